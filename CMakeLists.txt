@@ -1,0 +1,62 @@
+cmake_minimum_required(VERSION 3.25)
+project(danceformer VERSION 0.1.0 LANGUAGES CXX)
+
+# Options (lower-case, ozz style). Torch is needed only by the model and train stages.
+option(danceformer_build_tests "Build the GoogleTest suites" ON)
+option(danceformer_build_bench "Build the Google Benchmark programs" ON)
+option(danceformer_with_torch "Build the LibTorch stages (model, train)" ON)
+option(danceformer_sanitize "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(danceformer_fuzz "Build the libFuzzer targets (needs clang)" OFF)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  # CCACHE_BASEDIR makes the cache hit across clones in different folders (CI's fresh clone).
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR}
+      CCACHE_NOHASHDIR=1 ${CCACHE_PROGRAM})
+endif()
+
+include(cmake/danceformer_helpers.cmake)
+
+# The shared data folder beside the checkout (tests skip what needs it when it is absent).
+set(DANCEFORMER_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "shared/data folder")
+
+if(danceformer_with_torch)
+  find_package(Torch REQUIRED)
+endif()
+
+# One library per stage; dependencies point one way:
+# base <- motion <- curves <- io ; base <- audio ; eval -> motion, curves, audio ;
+# data -> io, audio, curves ; model -> audio, motion, curves (Torch) ; train -> model, data ;
+# cli -> everything.
+add_subdirectory(src/base)
+add_subdirectory(src/motion)
+add_subdirectory(src/audio)
+add_subdirectory(src/curves)
+add_subdirectory(src/io)
+add_subdirectory(src/eval)
+add_subdirectory(src/data)
+if(danceformer_with_torch)
+  add_subdirectory(src/model)
+  add_subdirectory(src/train)
+endif()
+add_subdirectory(apps/cli)
+
+if(danceformer_build_tests)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(danceformer_build_bench)
+  add_subdirectory(bench)
+endif()
+
+message(STATUS "danceformer ${PROJECT_VERSION}: tests=${danceformer_build_tests} bench=${danceformer_build_bench} "
+               "torch=${danceformer_with_torch} sanitize=${danceformer_sanitize} fuzz=${danceformer_fuzz}")

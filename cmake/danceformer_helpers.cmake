@@ -1,0 +1,57 @@
+# Shared target settings and the helpers every stage uses.
+
+function(danceformer_target_defaults target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter)
+  if(danceformer_sanitize)
+    target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer)
+    target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+  endif()
+endfunction()
+
+# danceformer_add_stage(NAME DEPS dep... [TORCH]): one static library per folder src/NAME,
+# its sources are every .cpp in the folder; headers are included as "NAME/file.h".
+function(danceformer_add_stage name)
+  cmake_parse_arguments(ARG "TORCH" "" "DEPS;SYSTEM" ${ARGN})
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+  if(srcs)
+    add_library(danceformer_${name} STATIC ${srcs})
+    set(scope PUBLIC)
+    danceformer_target_defaults(danceformer_${name})
+  else()  # a stage with headers only (or none yet)
+    add_library(danceformer_${name} INTERFACE)
+    set(scope INTERFACE)
+  endif()
+  add_library(danceformer::${name} ALIAS danceformer_${name})
+  target_include_directories(danceformer_${name} ${scope} ${PROJECT_SOURCE_DIR}/src)
+  foreach(dep IN LISTS ARG_DEPS)
+    target_link_libraries(danceformer_${name} ${scope} danceformer::${dep})
+  endforeach()
+  if(ARG_SYSTEM)
+    target_link_libraries(danceformer_${name} ${scope} ${ARG_SYSTEM})
+  endif()
+  if(ARG_TORCH)
+    target_link_libraries(danceformer_${name} ${scope} torch)
+  endif()
+endfunction()
+
+# danceformer_add_test(NAME LIBS lib...): one test binary per stage, every *_test.cpp in the
+# folder, registered with CTest test by test. Tests find data through environment variables:
+#   DANCEFORMER_SHARED_DATA  ../shared/data (may be absent: such tests GTEST_SKIP with a message)
+#   DANCEFORMER_SOURCE_DIR   the checkout     DANCEFORMER_BIN  the CLI binary
+function(danceformer_add_test name)
+  cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/*_test.cpp)
+  if(NOT srcs)
+    return()
+  endif()
+  add_executable(test_${name} ${srcs})
+  target_link_libraries(test_${name} PRIVATE ${ARG_LIBS} danceformer_test_support GTest::gtest_main GTest::gmock)
+  danceformer_target_defaults(test_${name})
+  gtest_discover_tests(test_${name}
+    DISCOVERY_MODE PRE_TEST
+    PROPERTIES ENVIRONMENT
+      "DANCEFORMER_SHARED_DATA=${DANCEFORMER_SHARED_DATA};DANCEFORMER_SOURCE_DIR=${PROJECT_SOURCE_DIR};DANCEFORMER_BIN=$<TARGET_FILE:danceformer>;DANCEFORMER_BUILD_DIR=${PROJECT_BINARY_DIR}"
+    TEST_PREFIX "${name}."
+    LABELS ${name})
+  add_dependencies(test_${name} danceformer)
+endfunction()

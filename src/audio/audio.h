@@ -1,0 +1,28 @@
+// Decoding and resampling (DESIGN.md §3): any file libsndfile opens (WAV, FLAC, OGG/Vorbis,
+// Opus, MP3), downmixed to mono and resampled to the analysis rate.
+//
+//   df::audio::Audio a = df::audio::load_audio("song.mp3");   // mono, 22050 Hz
+//   df::audio::BeatResult b = df::audio::track_beats(a);
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace df::audio {
+
+inline constexpr double kAnalysisRateHz = 22050.0;
+
+struct Audio {
+  std::vector<float> samples;   // mono, in [-1, 1]
+  double sample_rate_hz = 0;    // after resampling
+  double duration_s = 0;        // decoded duration of the source
+  std::string source;           // the file it came from (for messages)
+};
+
+// Decodes, downmixes to mono and resamples. Throws df::input_error naming the file for a
+// missing, empty, corrupt or unsupported file, or one longer than max_duration_s.
+Audio load_audio(const std::filesystem::path& path, double target_rate_hz = kAnalysisRateHz,
+                 double max_duration_s = 3 * 3600.0);
+
+}  // namespace df::audio

@@ -1,0 +1,2 @@
+find_package(nlohmann_json REQUIRED)
+danceformer_add_stage(io DEPS base motion curves SYSTEM nlohmann_json::nlohmann_json)

@@ -1,0 +1,37 @@
+// Reading and writing motion in the formats of the field (DESIGN.md §6-7). Every reader
+// converts into the project's conventions (right-handed, y up, metres, SMPL skeleton, local
+// rotations); every writer converts out of them. Errors: df::input_error / df::output_error
+// naming the file and the problem; writers write atomically (no partial output on failure).
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <string_view>
+
+#include "motion/clip.h"
+#include "motion/keyframes.h"
+
+namespace df::io {
+
+enum class MotionFormat { kAuto, kJson, kBvh, kGlb, kGltf, kPhantomDance, kAist, kDwm };
+
+// "json", "bvh", "glb", "gltf", "phantomdance", "aist" (or "pkl"), "dwm"; throws usage_error.
+MotionFormat parse_motion_format(std::string_view name);
+// From the extension (.json, .bvh, .glb, .gltf, .pkl); a folder is Dance with Melody.
+MotionFormat format_from_path(const std::filesystem::path& path);
+
+motion::MotionClip read_motion(const std::filesystem::path& path,
+                               MotionFormat format = MotionFormat::kAuto);
+
+struct WriteOptions {
+  double fps = 0;  // resample to this rate before writing; 0 keeps the clip's rate
+};
+
+// Format from the extension: .glb / .gltf (LINEAR keys at the frames), .bvh, .json.
+void write_motion(const std::filesystem::path& path, const motion::MotionClip& clip,
+                  const WriteOptions& options = {});
+
+// glTF 2.0 from keyframes (LINEAR or CUBICSPLINE tracks): .glb (binary) or .gltf + .bin.
+void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyframes);
+
+}  // namespace df::io

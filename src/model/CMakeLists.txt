@@ -1,0 +1,1 @@
+danceformer_add_stage(model DEPS base audio motion curves TORCH)

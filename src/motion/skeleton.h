@@ -1,0 +1,46 @@
+// The SMPL 24-joint skeleton: names, parents, rest offsets in metres (DESIGN.md §2,
+// SPECS.md §6.1-6.2). One subject-invariant skeleton with unified limb lengths.
+#pragma once
+
+#include <array>
+#include <optional>
+#include <string_view>
+
+#include "motion/math.h"
+
+namespace df::motion {
+
+inline constexpr int kNumJoints = 24;
+inline constexpr int kNoParent = -1;
+
+template <typename T>
+using PerJoint = std::array<T, kNumJoints>;
+
+struct Skeleton {
+  // SMPL names as the PhantomDance / Unity SMPL rig spells them (Pelvis, L_Hip, ...).
+  PerJoint<std::string_view> names;
+  // Parent index of each joint, kNoParent for the root; every parent index is lower than its
+  // child's (topological order).
+  PerJoint<int> parents;
+  // Offset of each joint from its parent in the rest pose, metres, in the parent's frame
+  // (the rest pose has identity local rotations). The root's is zero.
+  PerJoint<Vec3> rest_offsets_m;
+
+  // Rest-pose world positions with the root at the origin.
+  PerJoint<Vec3> rest_positions_m() const;
+  // Index of a joint by its SMPL name; also accepts the snake_case smplx names
+  // ("left_hip") and the "m_avg_" prefix of the official Unity model. Case-insensitive.
+  std::optional<int> find(std::string_view name) const;
+  // The joints in tree levels: level 0 = the root, level k = joints whose parent is in level k-1.
+  std::vector<std::vector<int>> levels() const;
+};
+
+// The unified SMPL skeleton: mean SMPL rest offsets (ref: Stanford-TML/EDGE vis.py smpl_offsets,
+// SPECS.md §6.2). The rest pelvis sits at the origin; a pose's root translation is the pelvis's
+// world position.
+const Skeleton& smpl_skeleton();
+
+// The smplx snake_case name of a joint ("left_hip"), for readers of SMPL-based data.
+std::string_view smplx_name(int joint);
+
+}  // namespace df::motion

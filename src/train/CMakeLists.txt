@@ -1,0 +1,1 @@
+danceformer_add_stage(train DEPS model io eval data TORCH)

@@ -1,0 +1,141 @@
+#include "test_util.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <thread>
+
+extern char** environ;
+
+namespace df::test {
+
+namespace fs = std::filesystem;
+
+fs::path shared_data_dir() {
+  const char* env = std::getenv("DANCEFORMER_SHARED_DATA");
+  if (env == nullptr || !fs::is_directory(env)) return {};
+  return fs::path(env);
+}
+
+fs::path source_dir() {
+  const char* env = std::getenv("DANCEFORMER_SOURCE_DIR");
+  return env ? fs::path(env) : fs::current_path();
+}
+
+TempDir::TempDir() {
+  std::random_device rd;
+  path_ = fs::temp_directory_path() / ("danceformer-test-" + std::to_string(::getpid()) + "-" +
+                                       std::to_string(rd()));
+  fs::create_directories(path_);
+}
+
+TempDir::~TempDir() {
+  std::error_code ec;
+  fs::permissions(path_, fs::perms::owner_all, fs::perm_options::add, ec);
+  fs::remove_all(path_, ec);
+}
+
+std::vector<std::string> TempDir::files() const {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(path_)) out.push_back(e.path().filename().string());
+  return out;
+}
+
+CliResult run_program(const std::vector<std::string>& argv, const fs::path& cwd, double timeout_s) {
+  TempDir io;
+  const auto out_path = io / "stdout", err_path = io / "stderr";
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_addopen(&fa, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  std::string dir = cwd.empty() ? std::string() : cwd.string();
+#if defined(__GLIBC__) && (__GLIBC__ > 2 || (__GLIBC__ == 2 && __GLIBC_MINOR__ >= 29))
+  if (!dir.empty()) posix_spawn_file_actions_addchdir_np(&fa, dir.c_str());
+#endif
+  std::vector<char*> args;
+  for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  pid_t pid = 0;
+  CliResult r;
+  if (posix_spawnp(&pid, args[0], &fa, nullptr, args.data(), environ) != 0) {
+    posix_spawn_file_actions_destroy(&fa);
+    r.err = "cannot start " + argv[0];
+    return r;
+  }
+  posix_spawn_file_actions_destroy(&fa);
+  int status = 0;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  while (true) {
+    pid_t w = ::waitpid(pid, &status, WNOHANG);
+    if (w == pid) break;
+    if (std::chrono::steady_clock::now() > deadline) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, &status, 0);
+      r.err = "timed out";
+      r.exit_code = -2;
+      return r;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  r.out = read_text(out_path);
+  r.err = read_text(err_path);
+  return r;
+}
+
+CliResult run_cli(const std::vector<std::string>& args, const fs::path& cwd) {
+  const char* bin = std::getenv("DANCEFORMER_BIN");
+  std::vector<std::string> argv{bin ? bin : "danceformer"};
+  argv.insert(argv.end(), args.begin(), args.end());
+  return run_program(argv, cwd);
+}
+
+bool have_program(const std::string& program) {
+  const char* path = std::getenv("PATH");
+  if (!path) return false;
+  std::stringstream ss(path);
+  std::string dir;
+  while (std::getline(ss, dir, ':')) {
+    if (::access((fs::path(dir) / program).c_str(), X_OK) == 0) return true;
+  }
+  return false;
+}
+
+void write_text(const fs::path& path, const std::string& text) {
+  std::ofstream(path, std::ios::binary) << text;
+}
+
+std::string read_text(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+::testing::AssertionResult near(const motion::Vec3& a, const motion::Vec3& b, double tol) {
+  const double d = motion::norm(a - b);
+  if (d <= tol) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "(" << a.x << ", " << a.y << ", " << a.z << ") vs ("
+                                       << b.x << ", " << b.y << ", " << b.z << "): distance " << d
+                                       << " > " << tol;
+}
+
+::testing::AssertionResult same_rotation(const motion::Quat& a, const motion::Quat& b, double tol) {
+  const double d = std::min(motion::norm(motion::Quat{a.x - b.x, a.y - b.y, a.z - b.z, a.w - b.w}),
+                            motion::norm(motion::Quat{a.x + b.x, a.y + b.y, a.z + b.z, a.w + b.w}));
+  if (d <= tol) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "(" << a.x << ", " << a.y << ", " << a.z << ", " << a.w
+                                       << ") vs (" << b.x << ", " << b.y << ", " << b.z << ", "
+                                       << b.w << "): distance " << d << " > " << tol;
+}
+
+}  // namespace df::test
