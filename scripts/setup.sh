@@ -6,10 +6,10 @@ set -euo pipefail
 # Build toolchain and libraries.
 PKGS_BUILD=(build-essential cmake ninja-build ccache pkg-config clang
   libtorch-dev libopenblas0-openmp
-  libsndfile1-dev libsamplerate0-dev nlohmann-json3-dev libtinygltf-dev libcli11-dev
+  libsndfile1-dev libsamplerate0-dev libsoxr-dev nlohmann-json3-dev libtinygltf-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev libgloo-dev)
 # Tools the tests use as real clients / references.
-PKGS_TEST=(ffmpeg python3 python3-numpy python3-scipy aubio-tools blender xvfb)
+PKGS_TEST=(ffmpeg python3 python3-numpy python3-scipy aubio-tools blender xvfb chromium)
 
 want=("${PKGS_BUILD[@]}")
 if [[ "${DANCEFORMER_SETUP_MINIMAL:-0}" != 1 ]]; then
@@ -56,6 +56,11 @@ if [[ "${DANCEFORMER_SETUP_MINIMAL:-0}" != 1 ]]; then
   if [[ ! -e "$root/tools/validator/node_modules/gltf-validator/package.json" ]]; then
     echo "setup: installing gltf-validator (npm)" >&2
     (cd "$root/tools/validator" && npm ci --silent --no-audit --no-fund >/dev/null)
+  fi
+  # three.js for the headless-Chromium import check of the generated .glb (tools/threejs).
+  if [[ -e "$root/tools/threejs/package-lock.json" && ! -e "$root/tools/threejs/node_modules/three/package.json" ]]; then
+    echo "setup: installing three.js (npm)" >&2
+    (cd "$root/tools/threejs" && npm ci --silent --no-audit --no-fund >/dev/null)
   fi
 fi
 exit 0

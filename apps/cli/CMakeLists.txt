@@ -9,7 +9,7 @@ configure_file(version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/version.h @ONL
 add_executable(danceformer ${cli_srcs})
 target_include_directories(danceformer PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(danceformer PRIVATE danceformer::base danceformer::motion danceformer::audio
-  danceformer::curves danceformer::io danceformer::eval danceformer::data CLI11::CLI11)
+  danceformer::curves danceformer::io danceformer::render danceformer::eval danceformer::data CLI11::CLI11)
 if(danceformer_with_torch)
   target_link_libraries(danceformer PRIVATE danceformer::model danceformer::train)
   target_compile_definitions(danceformer PRIVATE DANCEFORMER_WITH_TORCH=1)

@@ -1,5 +1,8 @@
 // Tempo estimation and the Ellis (2007) dynamic-programming beat tracker as librosa 0.10.2
 // implements it (DESIGN.md §3, SPECS.md §1.2-1.5).
+//
+//   df::audio::BeatResult b = df::audio::track_beats(df::audio::load_audio("song.ogg"));
+//   // b.tempo_bpm (e.g. 172.27), b.beat_times_s (seconds, strictly increasing)
 #pragma once
 
 #include <filesystem>
@@ -12,6 +15,9 @@ namespace df::audio {
 
 struct BeatOptions {
   std::optional<double> bpm;  // override the tempo estimate (the DP still places the beats)
+  double start_bpm = 120.0;   // centre of the tempo prior (librosa start_bpm)
+  double tightness = 100.0;   // DP transition weight (librosa tightness)
+  bool trim = true;           // drop weak leading / trailing beats (librosa trim)
 };
 
 struct BeatResult {
@@ -20,10 +26,36 @@ struct BeatResult {
 };
 
 // Throws df::input_error naming audio.source when no beat can be found (silence, too short).
+// With options.bpm and an onset envelope that is all zeros (silence), returns a grid at that
+// tempo from 0 s instead. Throws df::usage_error for a bpm outside (0, 1000].
 BeatResult track_beats(const Audio& audio, const BeatOptions& options = {});
 
 // Reads beat times (seconds, the first number on each line; '#' comments and blank lines
 // ignored). Throws df::input_error for a missing file, a bad number, or non-increasing times.
 std::vector<double> read_beat_file(const std::filesystem::path& path);
+
+// ---- Lower-level pieces (librosa-compatible; exposed for tests and tools) ----
+
+// The onset strength envelope beat_track uses: 128-band Slaney mel power spectrogram
+// (n_fft 2048, hop 512, fmax sr/2), power_to_db (top_db 80), spectral flux with lag 1,
+// median over bands, centred. One value per STFT frame.
+std::vector<float> beat_onset_envelope(const Audio& audio);
+
+// ref: librosa 0.10.2 beat.__beat_tracker: beat frames from an onset envelope at the given
+// tempo. Returns no beats (rather than failing) for the degenerate cases of SPECS.md §8: an
+// all-zero envelope, fewer than 2 frames, no local maximum of the cumulative score, or no frame
+// above the trim threshold.
+std::vector<long long> beat_track_frames(const std::vector<float>& onset_envelope,
+                                         double frame_rate_hz, double bpm,
+                                         double tightness = 100.0, bool trim = true);
+
+// track_beats from an onset envelope already computed from `audio` (same errors).
+BeatResult beats_from_onset(const Audio& audio, const std::vector<float>& onset_envelope,
+                            const BeatOptions& options = {});
+
+// librosa.beat.beat_track(onset_envelope=..., sr, hop_length, start_bpm, tightness, trim, bpm)
+// with units='time': tempo 0 and no beats for an all-zero envelope.
+BeatResult beat_track_onset(const std::vector<float>& onset_envelope, double sr_hz, int hop,
+                            const BeatOptions& options = {});
 
 }  // namespace df::audio

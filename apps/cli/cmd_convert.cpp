@@ -1,0 +1,52 @@
+// danceformer convert IN OUT [--fps N] [--from FORMAT]: any motion reader to any writer.
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "base/error.h"
+#include "base/log.h"
+#include "command.h"
+#include "io/motion_io.h"
+
+namespace {
+
+struct ConvertOptions {
+  std::string input, output, from;
+  double fps = 0;
+};
+
+void run_convert(const ConvertOptions& o) {
+  using df::io::MotionFormat;
+  const MotionFormat format =
+      o.from.empty() ? df::io::format_from_path(o.input) : df::io::parse_motion_format(o.from);
+  if (format == MotionFormat::kDwm) throw df::usage_error("dwm: not available yet");
+  std::error_code ec;
+  if (!std::filesystem::exists(o.input, ec)) throw df::input_error(o.input, ": no such file");
+  if (std::filesystem::weakly_canonical(o.input, ec) == std::filesystem::weakly_canonical(o.output, ec)) {
+    throw df::usage_error("the output ", o.output, " would overwrite the input");
+  }
+  const auto clip = df::io::read_motion(o.input, format);
+  df::io::WriteOptions w;
+  w.fps = o.fps;
+  df::io::write_motion(o.output, clip, w);
+  df::log_info("wrote ", o.output, ": ", clip.num_frames(), " frames at ", clip.fps, " fps");
+}
+
+void setup_convert(CLI::App& app) {
+  auto opts = std::make_shared<ConvertOptions>();
+  auto* cmd = app.add_subcommand(
+      "convert",
+      "Convert a motion between formats: reads .json (ours or PhantomDance), .bvh, .glb/.gltf, "
+      ".pkl (AIST++); writes .glb (default glTF), .gltf + .bin, .bvh, .json");
+  cmd->add_option("IN", opts->input, "Input motion file")->required();
+  cmd->add_option("OUT", opts->output, "Output file; the format comes from its extension")->required();
+  cmd->add_option("--fps", opts->fps, "Resample to this frame rate (default: keep the input's)")
+      ->check(CLI::Range(0.001, 1000.0));
+  cmd->add_option("--from", opts->from,
+                  "Input format: json, phantomdance, aist, bvh, glb, gltf, dwm (default: from the extension)");
+  cmd->callback([opts] { run_convert(*opts); });
+}
+
+}  // namespace
+
+DANCEFORMER_COMMAND("convert", setup_convert);

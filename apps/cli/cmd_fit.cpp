@@ -1,0 +1,183 @@
+// danceformer fit MOTION (--music SONG | --beats FILE) -o OUT [--report FILE.json]
+// Fits the Kochanek-Bartels curves of a dense motion (docs/CURVES.md): key poses at the beats,
+// 7 parameters per curve per segment. OUT: .json (curves, docs/CURVES.md) or .glb / .gltf
+// (CUBICSPLINE keys that hold the curves exactly). The report holds the reconstruction errors
+// (root position mm, joint rotation degrees, FK joint position mm, mean and max) and the time;
+// with --baselines also those of linear interpolation and Catmull-Rom (t = c = b = 0) with the
+// same key poses. Bad input: a clear error, a non-zero exit code, and no output file.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "audio/audio.h"
+#include "audio/beats.h"
+#include "base/error.h"
+#include "base/file.h"
+#include "command.h"
+#include "curves/fit.h"
+#include "curves/tcb.h"
+#include "data/dwm.h"
+#include "io/curves_json.h"
+#include "io/motion_io.h"
+
+namespace {
+
+struct FitCliOptions {
+  std::string motion;
+  std::string music;
+  std::string beats;
+  std::string output;
+  std::string report;
+  bool baselines = false;
+  int threads = 0;
+  int max_iterations = 40;
+  double offset_s = std::nan("");
+  bool crop = false;
+};
+
+nlohmann::json error_json(const df::curves::ReconstructionError& e) {
+  return {{"frames", e.num_frames},
+          {"root_position_mm", {{"mean", e.root_mean_mm}, {"max", e.root_max_mm}}},
+          {"joint_rotation_deg", {{"mean", e.rotation_mean_deg}, {"max", e.rotation_max_deg}}},
+          {"fk_joint_position_mm", {{"mean", e.fk_mean_mm}, {"max", e.fk_max_mm}}}};
+}
+
+void run_fit(const FitCliOptions& o) {
+  namespace fs = std::filesystem;
+  // Options first, before any work.
+  const std::string ext = df::lower_extension(o.output);
+  if (ext != "json" && ext != "glb" && ext != "gltf") {
+    throw df::usage_error("-o ", o.output, ": the output must end in .json, .glb or .gltf");
+  }
+  if (o.report.empty() && o.baselines) throw df::usage_error("--baselines needs --report");
+  if (o.threads < 0) throw df::usage_error("--threads must be >= 0");
+  if (o.max_iterations < 1) throw df::usage_error("--max-iterations must be >= 1");
+
+  // The motion: a file read_motion reads, or a Dance with Melody pair folder (retargeted).
+  std::error_code ec;
+  const bool dwm = fs::is_directory(o.motion, ec);
+  const df::motion::MotionClip clip =
+      dwm ? df::data::read_dwm_motion(o.motion) : df::io::read_motion(o.motion);
+  clip.validate(o.motion);
+
+  // The beats, in song time; motion time = song time - offset.
+  std::vector<double> beats;
+  std::string beats_source;
+  if (!o.beats.empty()) {
+    beats = df::audio::read_beat_file(o.beats);
+    beats_source = o.beats;
+  } else {
+    beats = df::audio::track_beats(df::audio::load_audio(o.music)).beat_times_s;
+    beats_source = o.music + " (tracked beats)";
+  }
+  double offset = o.offset_s;
+  if (std::isnan(offset)) {
+    offset = dwm ? df::data::read_dwm_sequence(o.motion).nominal_start_s() : 0.0;
+  }
+  if (!std::isfinite(offset)) throw df::usage_error("--offset must be finite");
+  for (double& t : beats) t -= offset;
+  if (o.crop) {
+    std::vector<double> kept;
+    for (double t : beats)
+      if (t >= 0 && t <= clip.duration_s()) kept.push_back(t);
+    beats.swap(kept);
+  }
+  df::curves::check_fit_input(clip, beats, o.motion, beats_source);
+
+  df::curves::FitOptions fo;
+  fo.num_threads = o.threads;
+  fo.max_iterations = o.max_iterations;
+  df::curves::FitStats stats;
+  const df::curves::RawCurves raw = df::curves::fit_curves(clip, beats, fo, &stats);
+  const df::curves::Curves curves(raw);
+  const df::curves::ReconstructionError err = df::curves::curves_error(clip, curves);
+
+  nlohmann::json report;
+  if (!o.report.empty()) {
+    report["format"] = "danceformer.fit_report";
+    report["version"] = 1;
+    report["motion"] = o.motion;
+    report["beats"] = beats_source;
+    report["beat_offset_s"] = offset;
+    report["motion_fps"] = clip.fps;
+    report["motion_frames"] = clip.num_frames();
+    report["num_beats"] = raw.num_keys();
+    report["num_segments"] = raw.num_segments();
+    report["span_s"] = {beats.front(), beats.back()};
+    report["fit"] = {{"time_s", stats.time_s},
+                     {"cpu_s", stats.cpu_s},
+                     {"threads", o.threads > 0 ? o.threads
+                                               : static_cast<int>(std::thread::hardware_concurrency())},
+                     {"max_iterations", o.max_iterations},
+                     {"mean_iterations", stats.mean_iterations},
+                     {"initial_cost", stats.initial_cost},
+                     {"final_cost", stats.final_cost}};
+    report["errors"]["tcb"] = error_json(err);
+    if (o.baselines) {
+      df::curves::FitOptions cr = fo;
+      cr.fit_tcb = false;
+      df::curves::FitStats cr_stats;
+      const df::curves::Curves cr_curves(df::curves::fit_curves(clip, beats, cr, &cr_stats));
+      report["errors"]["catmull_rom"] = error_json(df::curves::curves_error(clip, cr_curves));
+      report["errors"]["catmull_rom"]["time_s"] = cr_stats.time_s;
+      report["errors"]["linear"] = error_json(df::curves::linear_error(clip, beats));
+    }
+  }
+
+  // Outputs: the curves, then the report (each atomic).
+  if (ext == "json") {
+    df::io::write_curves_json(o.output, raw);
+  } else {
+    df::io::write_gltf(o.output, curves.to_keyframes());
+  }
+  if (!o.report.empty()) df::write_file_atomic(o.report, report.dump(2) + "\n");
+  std::fprintf(stderr,
+               "fit: %d beats, %d frames in %.2f s; FK joint position error %.2f mm mean, %.2f mm "
+               "max; rotation %.3f deg mean; root %.2f mm mean\n",
+               raw.num_keys(), err.num_frames, stats.time_s, err.fk_mean_mm, err.fk_max_mm,
+               err.rotation_mean_deg, err.root_mean_mm);
+}
+
+void setup_fit(CLI::App& app) {
+  auto o = std::make_shared<FitCliOptions>();
+  CLI::App* cmd = app.add_subcommand(
+      "fit", "Fit Kochanek-Bartels curves (7 parameters per curve per beat segment) to a motion");
+  cmd->add_option("motion", o->motion,
+                  "Motion file (.json, .bvh, .glb, .gltf, .pkl, PhantomDance .json) or a Dance "
+                  "with Melody pair folder")
+      ->required();
+  auto* music = cmd->add_option("--music", o->music, "Song: its tracked beats are the key times");
+  auto* beats = cmd->add_option("--beats", o->beats,
+                                "Beat file (seconds, one per line): the key times");
+  music->excludes(beats);
+  beats->excludes(music);
+  cmd->add_option("-o,--output", o->output,
+                  "Output: .json (curves) or .glb / .gltf (CUBICSPLINE keys, exact)")
+      ->required();
+  cmd->add_option("--report", o->report,
+                  "Write the reconstruction errors (mm, degrees) and the time here (JSON)");
+  cmd->add_flag("--baselines", o->baselines,
+                "With --report: also linear interpolation and Catmull-Rom (t = c = b = 0)");
+  cmd->add_option("--threads", o->threads, "Fitting threads (0: all cores)");
+  cmd->add_option("--max-iterations", o->max_iterations,
+                  "Levenberg-Marquardt iterations per curve [40]");
+  cmd->add_option("--offset", o->offset_s,
+                  "Seconds subtracted from the beat times to get motion times (default 0; for a "
+                  "Dance with Melody folder its start position / 25)");
+  cmd->add_flag("--crop", o->crop, "Drop beats outside the motion instead of failing");
+  cmd->callback([o] {
+    if (o->music.empty() && o->beats.empty()) {
+      throw df::usage_error("fit: give the key times with --music SONG or --beats FILE");
+    }
+    run_fit(*o);
+  });
+}
+
+}  // namespace
+
+DANCEFORMER_COMMAND("fit", setup_fit);

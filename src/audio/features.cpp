@@ -1,0 +1,262 @@
+#include "audio/features.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+#include "audio/beats.h"
+#include "audio/chroma.h"
+#include "audio/mel.h"
+#include "audio/onset.h"
+#include "audio/stft.h"
+#include "base/error.h"
+#include "base/log.h"
+
+namespace df::audio {
+
+namespace {
+constexpr int kOnsetMels = 128;
+}  // namespace
+
+void savgol_delta(const float* x, std::size_t n, std::size_t stride, int order, float* out) {
+  // ref: librosa 0.10 feature.delta = scipy.signal.savgol_filter(width 9, polyorder = deriv =
+  //   order, mode='interp'). Interior taps (k = -4..4): order 1: k / 60; order 2:
+  //   (3k^2 - 20) / 462 (SPECS.md §2.4). 'interp' edges fit a polynomial of degree `order` to
+  //   the first / last 9 samples; its order-th derivative is constant, i.e. equal to the interior
+  //   value at index 4 / n - 5.
+  if (n < 9) {
+    for (std::size_t i = 0; i < n; ++i) out[i * stride] = 0.0f;
+    return;
+  }
+  double c[9];
+  for (int k = -4; k <= 4; ++k) c[k + 4] = order == 1 ? k / 60.0 : (3.0 * k * k - 20.0) / 462.0;
+  for (std::size_t i = 4; i + 4 < n; ++i) {
+    double acc = 0;
+    for (int k = -4; k <= 4; ++k) acc += c[k + 4] * x[(i + k) * stride];
+    out[i * stride] = static_cast<float>(acc);
+  }
+  for (std::size_t i = 0; i < 4; ++i) {
+    out[i * stride] = out[4 * stride];
+    out[(n - 1 - i) * stride] = out[(n - 5) * stride];
+  }
+}
+
+FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_features) {
+  if (audio.samples.empty() || !(audio.sample_rate_hz > 0)) {
+    throw input_error(audio.source, ": no audio samples to analyse");
+  }
+  const double sr = audio.sample_rate_hz;
+  const float* x = audio.samples.data();
+  const std::size_t n = audio.samples.size();
+  Stft stft(kNfft, kHop, true);
+  const int bins = stft.bins();
+  const std::size_t frames = stft.frames(n);
+  FrameAnalysis out;
+
+  // Filterbanks, built once per analysis.
+  const Filterbank mel_onset = mel_filterbank(sr, kNfft, kOnsetMels, 0.0, sr / 2.0);  // ref: onset.py fmax = sr/2
+  const Filterbank mel_mfcc = mel_filterbank(sr, kNfft, kMfccMels);
+  std::vector<float> onset_db, mfcc_db, energy;
+  if (want_onset) onset_db.resize(frames * kOnsetMels);
+  if (want_features) {
+    mfcc_db.resize(frames * kMfccMels);
+    energy.resize(frames);
+  }
+  TuningEstimator tuning(sr, kNfft, 12);
+  std::vector<float> power(bins);
+
+  // Pass 1: mel spectrograms, energy, piptrack peaks.
+  for (std::size_t t = 0; t < frames; ++t) {
+    stft.power(x, n, t, power.data());
+    if (want_onset) mel_onset.apply(power.data(), onset_db.data() + t * kOnsetMels);
+    if (want_features) {
+      mel_mfcc.apply(power.data(), mfcc_db.data() + t * kMfccMels);
+      // Parseval: sum_n (w x)^2 = (P[0] + P[N/2] + 2 sum_{0<k<N/2} P[k]) / N
+      double e = power[0] + power[bins - 1];
+      for (int k = 1; k < bins - 1; ++k) e += 2.0 * power[k];
+      energy[t] = static_cast<float>(e / kNfft);
+      tuning.add_frame(power.data());
+    }
+  }
+
+  if (want_onset) {
+    // ref: librosa 0.10 onset_strength_multi: power_to_db(melspectrogram) then flux, median
+    power_to_db_inplace(onset_db.data(), onset_db.size());
+    clamp_top_db(onset_db.data(), onset_db.size(), 80.0);
+    OnsetOptions o;
+    o.aggregate = Aggregate::kMedian;  // ref: beat_track uses aggregate=np.median
+    out.onset_envelope = onset_strength_from_db(onset_db.data(), frames, kOnsetMels, o);
+    std::vector<float>().swap(onset_db);
+  }
+  if (!want_features) return out;
+
+  FrameFeatures& ff = out.features;
+  ff.frame_rate_hz = sr / kHop;
+  ff.frames = frames;
+  ff.values.assign(frames * kFrameFeatureDim, 0.0f);
+
+  // MFCC: ref: librosa 0.10 feature.mfcc: power_to_db(mel, top_db=80) then scipy dct type 2,
+  //   norm 'ortho': c_k = s_k sum_n x_n cos(pi k (2n+1) / (2N)), s_0 = sqrt(1/N), s_k = sqrt(2/N)
+  power_to_db_inplace(mfcc_db.data(), mfcc_db.size());
+  clamp_top_db(mfcc_db.data(), mfcc_db.size(), 80.0);
+  std::vector<float> dct(static_cast<std::size_t>(kMfccCount) * kMfccMels);
+  for (int k = 0; k < kMfccCount; ++k) {
+    const double s = k == 0 ? std::sqrt(1.0 / kMfccMels) : std::sqrt(2.0 / kMfccMels);
+    for (int m = 0; m < kMfccMels; ++m) {
+      dct[k * kMfccMels + m] = static_cast<float>(s * std::cos(std::numbers::pi * k * (2 * m + 1) / (2.0 * kMfccMels)));
+    }
+  }
+  for (std::size_t t = 0; t < frames; ++t) {
+    const float* mdb = mfcc_db.data() + t * kMfccMels;
+    float* f = ff.values.data() + t * kFrameFeatureDim;
+    for (int k = 0; k < kMfccCount; ++k) {
+      float acc = 0;
+      for (int m = 0; m < kMfccMels; ++m) acc += dct[k * kMfccMels + m] * mdb[m];
+      f[k] = acc;
+    }
+    // DESIGN.md §3 log frame energy (dB of the windowed frame's energy)
+    f[kEnergyIndex] = 10.0f * std::log10(std::max(1e-10f, energy[t]));
+  }
+  std::vector<float>().swap(mfcc_db);
+  for (int k = 0; k < kMfccCount; ++k) {
+    savgol_delta(ff.values.data() + k, frames, kFrameFeatureDim, 1, ff.values.data() + kMfccCount + k);
+    savgol_delta(ff.values.data() + k, frames, kFrameFeatureDim, 2, ff.values.data() + 2 * kMfccCount + k);
+  }
+
+  // Pass 2: chroma_stft with the estimated tuning.
+  // ref: librosa 0.10 feature.chroma_stft(norm=inf, tuning=estimate_tuning(S=power))
+  ff.tuning = tuning.estimate();
+  const Filterbank chroma_fb = chroma_filterbank(sr, kNfft, 12, ff.tuning);
+  float chroma[12];
+  for (std::size_t t = 0; t < frames; ++t) {
+    stft.power(x, n, t, power.data());
+    chroma_fb.apply(power.data(), chroma);
+    float mx = 0;
+    for (float c : chroma) mx = std::max(mx, std::abs(c));
+    // ref: util.normalize(norm=inf): frames whose max is below tiny are left as they are
+    const float scale = mx < std::numeric_limits<float>::min() ? 1.0f : 1.0f / mx;
+    float* f = ff.values.data() + t * kFrameFeatureDim + kChromaOffset;
+    for (int c = 0; c < 12; ++c) f[c] = chroma[c] * scale;
+  }
+  return out;
+}
+
+MusicFeatures features_from_frames(const FrameFeatures& ff, double duration_s,
+                                   const std::vector<double>& beats) {
+  MusicFeatures mf;
+  mf.duration_s = duration_s;
+  mf.beat_times_s = beats;
+  const std::size_t nb = beats.size();
+  if (ff.frames == 0) return mf;
+  const double fr = ff.frame_rate_hz;
+  const long long last_frame = static_cast<long long>(ff.frames) - 1;
+  auto nearest_frame = [&](double t) {
+    return std::clamp<long long>(std::llround(t * fr), 0, last_frame);
+  };
+  mf.per_beat.resize(nb);
+  const double half = kBeatWindowS / 2.0;
+  for (std::size_t i = 0; i < nb; ++i) {
+    // DESIGN.md §3: Hamming-weighted mean over the 0.8 s window centred on the beat; frame f
+    // (time f / fr) has weight 0.54 + 0.46 cos(2 pi (t_f - t_b) / 0.8) for |t_f - t_b| <= 0.4 s
+    // (the Hamming window over the window's span); frames outside the audio do not count.
+    const double tb = beats[i];
+    const long long f0 = std::max<long long>(0, static_cast<long long>(std::ceil((tb - half) * fr - 1e-9)));
+    const long long f1 = std::min<long long>(last_frame, static_cast<long long>(std::floor((tb + half) * fr + 1e-9)));
+    double acc[kFrameFeatureDim] = {};
+    double wsum = 0;
+    for (long long f = f0; f <= f1; ++f) {
+      const double dt = f / fr - tb;
+      if (std::abs(dt) > half + 1e-9) continue;
+      const double w = 0.54 + 0.46 * std::cos(2.0 * std::numbers::pi * dt / kBeatWindowS);
+      const float* v = ff.frame(static_cast<std::size_t>(f));
+      for (int d = 0; d < kFrameFeatureDim; ++d) acc[d] += w * v[d];
+      wsum += w;
+    }
+    StepFeatures& s = mf.per_beat[i];
+    if (wsum > 0) {
+      for (int d = 0; d < kFrameFeatureDim; ++d) s[d] = static_cast<float>(acc[d] / wsum);
+    } else {
+      const float* v = ff.frame(static_cast<std::size_t>(nearest_frame(tb)));
+      std::copy(v, v + kFrameFeatureDim, s.begin());
+    }
+    const double interval = i + 1 < nb ? beats[i + 1] - beats[i] : (nb > 1 ? beats[i] - beats[i - 1] : 0.0);
+    s[kFrameFeatureDim] = static_cast<float>(interval);
+  }
+  if (nb >= 2) mf.per_segment.resize(nb - 1);
+  for (std::size_t i = 0; i + 1 < nb; ++i) {
+    // DESIGN.md §3: the mean of the framewise features over [t_i, t_{i+1}) + the duration.
+    const double a = beats[i], b = beats[i + 1];
+    const long long f0 = std::max<long long>(0, static_cast<long long>(std::ceil(a * fr - 1e-9)));
+    const long long f1 = std::min<long long>(last_frame, static_cast<long long>(std::ceil(b * fr - 1e-9)) - 1);
+    StepFeatures& s = mf.per_segment[i];
+    if (f1 >= f0) {
+      double acc[kFrameFeatureDim] = {};
+      for (long long f = f0; f <= f1; ++f) {
+        const float* v = ff.frame(static_cast<std::size_t>(f));
+        for (int d = 0; d < kFrameFeatureDim; ++d) acc[d] += v[d];
+      }
+      const double cnt = static_cast<double>(f1 - f0 + 1);
+      for (int d = 0; d < kFrameFeatureDim; ++d) s[d] = static_cast<float>(acc[d] / cnt);
+    } else {
+      // a segment shorter than one hop: the frame nearest its middle
+      const float* v = ff.frame(static_cast<std::size_t>(nearest_frame(0.5 * (a + b))));
+      std::copy(v, v + kFrameFeatureDim, s.begin());
+    }
+    s[kFrameFeatureDim] = static_cast<float>(b - a);
+  }
+  return mf;
+}
+
+namespace {
+std::vector<double> beats_inside(const Audio& audio, const std::vector<double>& beats, double duration) {
+  std::vector<double> in;
+  in.reserve(beats.size());
+  std::size_t dropped = 0;
+  for (std::size_t i = 0; i < beats.size(); ++i) {
+    const double t = beats[i];
+    if (!std::isfinite(t)) throw input_error(audio.source, ": beat ", i, " is not a finite time");
+    if (!in.empty() && t <= in.back()) throw input_error(audio.source, ": beat times must be strictly increasing");
+    if (t < 0 || t > duration) {
+      ++dropped;
+      continue;
+    }
+    in.push_back(t);
+  }
+  if (dropped) log_warn(audio.source, ": ", dropped, " beat(s) outside the audio (0-", duration, " s) were dropped");
+  if (in.size() < 2) {
+    throw input_error(audio.source, ": need at least two beats inside the audio for features, got ", in.size());
+  }
+  return in;
+}
+}  // namespace
+
+MusicFeatures extract_features(const Audio& audio, const std::vector<double>& beat_times_s) {
+  const double duration = audio.sample_rate_hz > 0 ? static_cast<double>(audio.samples.size()) / audio.sample_rate_hz : 0.0;
+  const std::vector<double> beats = beats_inside(audio, beat_times_s, duration);
+  const FrameAnalysis fa = analyze_frames(audio, false, true);
+  return features_from_frames(fa.features, audio.duration_s > 0 ? audio.duration_s : duration, beats);
+}
+
+AnalysisResult analyze_music(const Audio& audio, const BeatOptions& options, const std::vector<double>* given) {
+  AnalysisResult r;
+  const double duration = audio.sample_rate_hz > 0 ? static_cast<double>(audio.samples.size()) / audio.sample_rate_hz : 0.0;
+  std::vector<double> beats;
+  if (given) beats = beats_inside(audio, *given, duration);  // fail before the analysis
+  const FrameAnalysis fa = analyze_frames(audio, given == nullptr, true);
+  if (given) {
+    r.beats.beat_times_s = beats;
+    if (beats.size() >= 2) r.beats.tempo_bpm = 60.0 * (beats.size() - 1) / (beats.back() - beats.front());
+  } else {
+    r.beats = beats_from_onset(audio, fa.onset_envelope, options);
+    beats = beats_inside(audio, r.beats.beat_times_s, duration);
+  }
+  r.features = features_from_frames(fa.features, audio.duration_s > 0 ? audio.duration_s : duration, beats);
+  return r;
+}
+
+std::vector<float> beat_onset_envelope(const Audio& audio) {
+  return analyze_frames(audio, true, false).onset_envelope;
+}
+
+}  // namespace df::audio

@@ -1,0 +1,128 @@
+#include "audio/fft.h"
+
+#include <cmath>
+#include <numbers>
+
+#include "base/error.h"
+
+namespace df::audio {
+
+template <typename T>
+RealFft<T>::RealFft(std::size_t n) : n_(n), m_(n / 2) {
+  if (n < 4 || (n & (n - 1)) != 0) throw internal_error("RealFft: size ", n, " is not a power of two >= 4");
+  bitrev_.resize(m_);
+  int bits = 0;
+  while ((std::size_t{1} << bits) < m_) ++bits;
+  for (std::size_t i = 0; i < m_; ++i) {
+    std::size_t r = 0;
+    for (int b = 0; b < bits; ++b) r |= ((i >> b) & 1u) << (bits - 1 - b);
+    bitrev_[i] = r;
+  }
+  tw_re_.assign(std::max<std::size_t>(m_, 2), 0);
+  tw_im_.assign(std::max<std::size_t>(m_, 2), 0);
+  for (std::size_t h = 1; h < m_; h <<= 1) {
+    for (std::size_t j = 0; j < h; ++j) {
+      const double a = -std::numbers::pi * static_cast<double>(j) / static_cast<double>(h);
+      tw_re_[h + j] = static_cast<T>(std::cos(a));
+      tw_im_[h + j] = static_cast<T>(std::sin(a));
+    }
+  }
+  post_re_.resize(m_);
+  post_im_.resize(m_);
+  for (std::size_t k = 0; k < m_; ++k) {
+    const double a = -2.0 * std::numbers::pi * static_cast<double>(k) / static_cast<double>(n_);
+    post_re_[k] = static_cast<T>(std::cos(a));
+    post_im_[k] = static_cast<T>(std::sin(a));
+  }
+  zr_.resize(m_);
+  zi_.resize(m_);
+}
+
+template <typename T>
+void RealFft<T>::complex_fft(T* re, T* im, bool inverse) const {
+  // ref: iterative radix-2 decimation-in-time Cooley-Tukey (bit-reversed input order).
+  for (std::size_t i = 0; i < m_; ++i) {
+    const std::size_t r = bitrev_[i];
+    if (r > i) {
+      std::swap(re[i], re[r]);
+      std::swap(im[i], im[r]);
+    }
+  }
+  const T sign = inverse ? T(-1) : T(1);
+  for (std::size_t h = 1; h < m_; h <<= 1) {
+    const T* wr = tw_re_.data() + h;
+    const T* wi = tw_im_.data() + h;
+    for (std::size_t base = 0; base < m_; base += 2 * h) {
+      T* ar = re + base;
+      T* ai = im + base;
+      T* br = ar + h;
+      T* bi = ai + h;
+      for (std::size_t j = 0; j < h; ++j) {
+        const T w_r = wr[j], w_i = sign * wi[j];
+        const T tr = w_r * br[j] - w_i * bi[j];
+        const T ti = w_r * bi[j] + w_i * br[j];
+        br[j] = ar[j] - tr;
+        bi[j] = ai[j] - ti;
+        ar[j] += tr;
+        ai[j] += ti;
+      }
+    }
+  }
+}
+
+template <typename T>
+void RealFft<T>::forward(const T* in, T* re, T* im) {
+  // ref: real FFT of size n through one complex FFT of size n/2 (z[j] = x[2j] + i x[2j+1]),
+  // X[k] = (Z[k] + conj Z[m-k]) / 2 - i/2 (Z[k] - conj Z[m-k]) e^{-2 pi i k / n}.
+  T* zr = zr_.data();
+  T* zi = zi_.data();
+  for (std::size_t j = 0; j < m_; ++j) {
+    zr[j] = in[2 * j];
+    zi[j] = in[2 * j + 1];
+  }
+  complex_fft(zr, zi, false);
+  re[0] = zr[0] + zi[0];
+  im[0] = 0;
+  re[m_] = zr[0] - zi[0];
+  im[m_] = 0;
+  for (std::size_t k = 1; k < m_; ++k) {
+    const T ar = zr[k], ai = zi[k];
+    const T br = zr[m_ - k], bi = -zi[m_ - k];  // conj Z[m-k]
+    const T er = T(0.5) * (ar + br), ei = T(0.5) * (ai + bi);
+    const T dr = T(0.5) * (ar - br), di = T(0.5) * (ai - bi);
+    // -i * d * w
+    const T wr = post_re_[k], wi = post_im_[k];
+    const T pr = dr * wr - di * wi, pi = dr * wi + di * wr;
+    re[k] = er + pi;
+    im[k] = ei - pr;
+  }
+}
+
+template <typename T>
+void RealFft<T>::inverse(const T* re, const T* im, T* out) {
+  // ref: inverse of forward(): rebuild Z[k] = E[k] + i D[k] conj(w)... from X, one complex
+  // inverse FFT of size n/2, then de-interleave.
+  T* zr = zr_.data();
+  T* zi = zi_.data();
+  for (std::size_t k = 0; k < m_; ++k) {
+    // E = (X[k] + conj X[m-k]) / 2 ; O = (X[k] - conj X[m-k]) / 2 * e^{+2 pi i k/n} ; Z = E + i O
+    const T xr = re[k], xi = im[k];
+    const T yr = re[m_ - k], yi = -im[m_ - k];
+    const T er = xr + yr, ei = xi + yi;
+    const T dr = xr - yr, di = xi - yi;
+    const T wr = post_re_[k], wi = -post_im_[k];
+    const T orr = dr * wr - di * wi, oi = dr * wi + di * wr;
+    zr[k] = er - oi;
+    zi[k] = ei + orr;
+  }
+  complex_fft(zr, zi, true);
+  for (std::size_t j = 0; j < m_; ++j) {
+    out[2 * j] = zr[j];
+    out[2 * j + 1] = zi[j];
+  }
+}
+
+template class RealFft<float>;
+template class RealFft<double>;
+
+}  // namespace df::audio

@@ -1,0 +1,41 @@
+// Onset strength (spectral flux of a dB mel spectrogram) and tempo estimation as librosa 0.10
+// onset.onset_strength_multi and feature.rhythm.tempo / tempogram do (SPECS.md §1.2, §1.4).
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+namespace df::audio {
+
+enum class Aggregate { kMean, kMedian };
+
+struct OnsetOptions {
+  int lag = 1;                 // frames
+  bool center = true;          // front-pad by lag + n_fft / (2 hop) and truncate to the frames
+  int n_fft = 2048;
+  int hop = 512;
+  bool detrend = false;        // y[n] = x[n] - x[n-1] + 0.99 y[n-1]
+  Aggregate aggregate = Aggregate::kMedian;  // beat_track uses the median over bands
+};
+
+// s_db: frames x bands (frame-major) dB spectrogram, already top_db-clamped (max_size = 1, so
+// the reference is S itself). Returns one value per frame.
+std::vector<float> onset_strength_from_db(const float* s_db, std::size_t frames, int bands,
+                                          const OnsetOptions& options);
+
+struct TempoOptions {
+  double start_bpm = 120.0;
+  double std_bpm = 1.0;
+  double ac_size_s = 8.0;
+  double max_tempo_bpm = 320.0;  // <= 0 disables the limit
+};
+
+// ref: librosa 0.10 feature.rhythm.tempo (aggregate=mean, prior=None). Returns the tempo in BPM,
+// quantised to 60 sr / (hop k). 0 when the envelope is empty.
+double estimate_tempo(const std::vector<float>& onset_envelope, double sr_hz, int hop,
+                      const TempoOptions& options = {});
+
+// ref: librosa 0.10 core.convert.time_to_frames: floor(floor(t * sr) / hop).
+long long time_to_frames(double t_s, double sr_hz, int hop);
+
+}  // namespace df::audio

@@ -1,0 +1,344 @@
+#include "curves/tcb.h"
+
+#include <algorithm>
+#include <sstream>
+
+#include "base/error.h"
+
+namespace df::curves {
+
+namespace {
+
+constexpr double kMergeGap_s = 1e-9;
+
+const char* kParamNames[kNumParams] = {"tension", "continuity", "bias", "u1", "d1", "u2", "d2"};
+
+}  // namespace
+
+std::string curve_name(int curve) {
+  static const char* axes[] = {"x", "y", "z", "w"};
+  if (curve < 0 || curve >= kNumCurves) return "curve " + std::to_string(curve);
+  if (curve < 3) return std::string("root_translation.") + axes[curve];
+  const int j = (curve - 3) / 4, c = (curve - 3) % 4;
+  return std::string(motion::smpl_skeleton().names[j]) + ".rotation." + axes[c];
+}
+
+std::string RawCurves::validation_error() const {
+  std::ostringstream os;
+  const int n = num_keys();
+  if (n < 2) {
+    os << "needs at least 2 beats, has " << n;
+    return os.str();
+  }
+  for (int k = 0; k < n; ++k) {
+    const double t = beat_times_s[k];
+    if (!std::isfinite(t) || t < 0) {
+      os << "beat " << k << " time " << t << " is not a finite time >= 0";
+      return os.str();
+    }
+    if (k > 0 && !(t > beat_times_s[k - 1])) {
+      os << "beat times are not strictly increasing at beat " << k << " (" << beat_times_s[k - 1]
+         << " s then " << t << " s)";
+      return os.str();
+    }
+  }
+  if (static_cast<int>(key_poses.size()) != n) {
+    os << key_poses.size() << " key poses for " << n << " beats";
+    return os.str();
+  }
+  if (num_segments() != n - 1) {
+    os << num_segments() << " segments for " << n << " beats (needs " << n - 1 << ")";
+    return os.str();
+  }
+  for (int k = 0; k < n; ++k) {
+    const auto& p = key_poses[k];
+    if (!motion::is_finite(p.root_translation_m)) {
+      os << "key pose " << k << ": root translation is not finite";
+      return os.str();
+    }
+    for (int j = 0; j < motion::kNumJoints; ++j) {
+      const auto& q = p.local_rotations[j];
+      if (!motion::is_finite(q) || std::abs(motion::norm(q) - 1.0) > 1e-3) {
+        os << "key pose " << k << ": " << motion::smpl_skeleton().names[j]
+           << " rotation is not a unit quaternion";
+        return os.str();
+      }
+    }
+  }
+  for (int k = 0; k + 1 < n; ++k) {
+    for (int c = 0; c < kNumCurves; ++c) {
+      const TcbParams& p = segments[k][c];
+      const double vals[kNumParams] = {p.tension, p.continuity, p.bias, p.u1, p.d1, p.u2, p.d2};
+      auto where = [&](int i) {
+        std::ostringstream w;
+        w << "segment " << k << " " << curve_name(c) << ": " << kParamNames[i] << " " << vals[i];
+        return w.str();
+      };
+      for (int i = 0; i < kNumParams; ++i) {
+        if (!std::isfinite(vals[i])) return where(i) + " is not finite";
+      }
+      for (int i = 0; i < 3; ++i) {
+        if (vals[i] < -1.0 || vals[i] > 1.0) return where(i) + " is outside [-1, 1]";
+      }
+      if (p.u1 < kKnotMargin) return where(3) + " is below the knot margin 0.01";
+      if (p.u2 > 1.0 - kKnotMargin) return where(5) + " is above 1 - the knot margin 0.01";
+      if (p.u2 - p.u1 < kKnotMargin) {
+        return where(5) + " is not above u1 " + std::to_string(p.u1) + " by the knot margin 0.01";
+      }
+    }
+  }
+  return {};
+}
+
+void RawCurves::validate(const std::string& source) const {
+  const std::string e = validation_error();
+  if (!e.empty()) throw input_error(source, ": invalid curves: ", e);
+}
+
+std::array<double, kNumCurves> pose_to_values(const motion::Pose& pose) {
+  std::array<double, kNumCurves> v{};
+  v[0] = pose.root_translation_m.x;
+  v[1] = pose.root_translation_m.y;
+  v[2] = pose.root_translation_m.z;
+  for (int j = 0; j < motion::kNumJoints; ++j) {
+    const auto& q = pose.local_rotations[j];
+    v[rotation_curve(j, 0)] = q.x;
+    v[rotation_curve(j, 1)] = q.y;
+    v[rotation_curve(j, 2)] = q.z;
+    v[rotation_curve(j, 3)] = q.w;
+  }
+  return v;
+}
+
+motion::Pose values_to_pose(const std::array<double, kNumCurves>& v) {
+  motion::Pose p;
+  p.root_translation_m = {v[0], v[1], v[2]};
+  for (int j = 0; j < motion::kNumJoints; ++j) {
+    p.local_rotations[j] = motion::normalized(motion::Quat{
+        v[rotation_curve(j, 0)], v[rotation_curve(j, 1)], v[rotation_curve(j, 2)],
+        v[rotation_curve(j, 3)]});
+  }
+  return p;
+}
+
+std::vector<double> canonical_key_values(const std::vector<motion::Pose>& key_poses) {
+  const int n = static_cast<int>(key_poses.size());
+  std::vector<double> out(static_cast<size_t>(kNumCurves) * n);
+  std::vector<motion::Quat> q(n);
+  for (int k = 0; k < n; ++k) {
+    out[0 * n + k] = key_poses[k].root_translation_m.x;
+    out[1 * n + k] = key_poses[k].root_translation_m.y;
+    out[2 * n + k] = key_poses[k].root_translation_m.z;
+  }
+  for (int j = 0; j < motion::kNumJoints; ++j) {
+    for (int k = 0; k < n; ++k) q[k] = key_poses[k].local_rotations[j];
+    motion::canonicalize_signs(q);  // ref: DESIGN.md §2, SPECS.md §3.6
+    for (int k = 0; k < n; ++k) {
+      out[static_cast<size_t>(rotation_curve(j, 0)) * n + k] = q[k].x;
+      out[static_cast<size_t>(rotation_curve(j, 1)) * n + k] = q[k].y;
+      out[static_cast<size_t>(rotation_curve(j, 2)) * n + k] = q[k].z;
+      out[static_cast<size_t>(rotation_curve(j, 3)) * n + k] = q[k].w;
+    }
+  }
+  return out;
+}
+
+Curves::Curves(const RawCurves& raw) : raw_(raw) {
+  raw_.validate("curves");
+  const int n = raw_.num_keys(), ns = raw_.num_segments();
+  key_values_ = canonical_key_values(raw_.key_poses);
+  knots_.resize(static_cast<size_t>(ns) * kNumCurves);
+  const auto& tau = raw_.beat_times_s;
+  for (int k = 0; k < ns; ++k) {
+    for (int c = 0; c < kNumCurves; ++c) {
+      NeighbourKnotT<double> prev, next;
+      if (k > 0) {
+        const TcbParams& q = raw_.segments[k - 1][c];
+        prev.present = true;
+        prev.time = tau[k - 1] + (tau[k] - tau[k - 1]) * q.u2;
+        prev.value = lerp_value(key_value(c, k - 1), key_value(c, k), q.u2) + q.d2;
+      }
+      if (k + 1 < ns) {
+        const TcbParams& q = raw_.segments[k + 1][c];
+        next.present = true;
+        next.time = tau[k + 1] + (tau[k + 2] - tau[k + 1]) * q.u1;
+        next.value = lerp_value(key_value(c, k + 1), key_value(c, k + 2), q.u1) + q.d1;
+      }
+      knots_[static_cast<size_t>(k) * kNumCurves + c] =
+          segment_knots(tau[k], tau[k + 1], key_value(c, k), key_value(c, k + 1),
+                        raw_.segments[k][c], prev, next);
+    }
+  }
+  (void)n;
+}
+
+int Curves::segment_of(double time_s) const {
+  const auto& tau = raw_.beat_times_s;
+  const auto it = std::upper_bound(tau.begin(), tau.end(), time_s);
+  int k = static_cast<int>(it - tau.begin()) - 1;
+  return std::clamp(k, 0, raw_.num_segments() - 1);
+}
+
+double Curves::value(int curve, double time_s) const {
+  const double t = std::clamp(time_s, start_s(), end_s());
+  const SegmentKnots& s = knots(segment_of(t), curve);
+  return hermite_piece(s, piece_of(s, t), t);
+}
+
+namespace {
+// d/dt of the Hermite piece (ref: glTF 2.0 Appendix C, differentiated).
+double hermite_derivative(const SegmentKnots& s, int i, double t) {
+  const double h = s.time[i + 1] - s.time[i];
+  const double u = (t - s.time[i]) / h;
+  const double u2 = u * u;
+  return ((6 * u2 - 6 * u) * s.value[i] + h * (3 * u2 - 4 * u + 1) * s.out_tan[i] +
+          (6 * u - 6 * u2) * s.value[i + 1] + h * (3 * u2 - 2 * u) * s.in_tan[i]) /
+         h;
+}
+}  // namespace
+
+double Curves::derivative(int curve, double time_s) const {
+  const double t = std::clamp(time_s, start_s(), end_s());
+  const SegmentKnots& s = knots(segment_of(t), curve);
+  return hermite_derivative(s, piece_of(s, t), t);
+}
+
+motion::Pose Curves::pose_at(double time_s) const {
+  const double t = std::clamp(time_s, start_s(), end_s());
+  const int k = segment_of(t);
+  std::array<double, kNumCurves> v;
+  for (int c = 0; c < kNumCurves; ++c) {
+    const SegmentKnots& s = knots(k, c);
+    v[c] = hermite_piece(s, piece_of(s, t), t);
+  }
+  return values_to_pose(v);
+}
+
+motion::MotionClip Curves::sample(double fps) const {
+  if (!std::isfinite(fps) || fps <= 0) throw usage_error("sampling rate ", fps, " fps is not > 0");
+  motion::MotionClip clip;
+  clip.fps = fps;
+  const long count = static_cast<long>(std::floor(end_s() * fps + 1e-9)) + 1;
+  clip.frames.reserve(count);
+  for (long f = 0; f < count; ++f) clip.frames.push_back(pose_at(f / fps));
+  return clip;
+}
+
+namespace {
+
+// One key of one component: in-tangent, value, out-tangent.
+struct ComponentKey {
+  double in = 0, value = 0, out = 0;
+};
+
+// The key of `curve` at time t inside segment k: its own knot's data when t is one of its knots,
+// else the value and derivative of the piece that holds t.
+ComponentKey component_key(const Curves& curves, int k, int curve, double t, double tol_s) {
+  const SegmentKnots& s = curves.knots(k, curve);
+  const int ns = curves.raw().num_segments();
+  for (int i = 0; i < 4; ++i) {
+    if (std::abs(t - s.time[i]) <= tol_s) {
+      ComponentKey key;
+      key.value = s.value[i];
+      if (i == 0) {
+        key.in = k > 0 ? curves.knots(k - 1, curve).in_tan[2] : 0.0;
+        key.out = s.out_tan[0];
+      } else if (i == 3) {
+        key.in = s.in_tan[2];
+        key.out = k + 1 < ns ? curves.knots(k + 1, curve).out_tan[0] : 0.0;
+      } else {
+        key.in = s.in_tan[i - 1];
+        key.out = s.out_tan[i];
+      }
+      return key;
+    }
+  }
+  const int piece = piece_of(s, t);
+  ComponentKey key;
+  key.value = hermite_piece(s, piece, t);
+  key.in = key.out = hermite_derivative(s, piece, t);
+  return key;
+}
+
+// A time as single precision holds it.
+double to_float_time(double t) { return static_cast<double>(static_cast<float>(t)); }
+// Tolerance for matching a (possibly float-rounded) key time to a knot.
+double match_tolerance(double t, bool float_times) {
+  if (!float_times) return kMergeGap_s;
+  const float f = static_cast<float>(t);
+  return 2.0 * (static_cast<double>(std::nextafter(f, INFINITY)) - f) + kMergeGap_s;
+}
+
+// Key times of a track whose components are the curves [first, first + count): every knot of
+// every component, merged within kMergeGap_s (or, with float_times, rounded to single precision
+// and merged when equal). Returns (time, segment) pairs.
+std::vector<std::pair<double, int>> track_times(const Curves& curves, int first, int count,
+                                                bool float_times) {
+  std::vector<std::pair<double, int>> out;
+  const int ns = curves.raw().num_segments();
+  std::vector<double> inner;
+  for (int k = 0; k < ns; ++k) {
+    out.emplace_back(curves.raw().beat_times_s[k], k);
+    inner.clear();
+    for (int c = first; c < first + count; ++c) {
+      inner.push_back(curves.knots(k, c).time[1]);
+      inner.push_back(curves.knots(k, c).time[2]);
+    }
+    std::sort(inner.begin(), inner.end());
+    for (double t : inner) {
+      if (t - out.back().first > kMergeGap_s && curves.raw().beat_times_s[k + 1] - t > kMergeGap_s) {
+        out.emplace_back(t, k);
+      }
+    }
+  }
+  out.emplace_back(curves.raw().beat_times_s.back(), ns - 1);
+  if (float_times) {
+    std::vector<std::pair<double, int>> rounded;
+    for (const auto& [t, k] : out) {
+      const double f = to_float_time(t);
+      if (rounded.empty() || f > rounded.back().first) rounded.emplace_back(f, k);
+    }
+    out.swap(rounded);
+  }
+  return out;
+}
+
+}  // namespace
+
+motion::Keyframes Curves::to_keyframes(bool float_times) const {
+  motion::Keyframes kf;
+  {
+    auto& tr = kf.root_translation_m;
+    tr.interpolation = motion::Interpolation::kCubicSpline;
+    for (const auto& [t, k] : track_times(*this, 0, 3, float_times)) {
+      const double tol = match_tolerance(t, float_times);
+      ComponentKey x = component_key(*this, k, 0, t, tol), y = component_key(*this, k, 1, t, tol),
+                   z = component_key(*this, k, 2, t, tol);
+      tr.times_s.push_back(t);
+      tr.values.push_back({x.in, y.in, z.in});
+      tr.values.push_back({x.value, y.value, z.value});
+      tr.values.push_back({x.out, y.out, z.out});
+    }
+    tr.values.front() = {};  // ref: glTF 2.0 App. C: a_1 and b_n should be zero
+    tr.values.back() = {};
+  }
+  for (int j = 0; j < motion::kNumJoints; ++j) {
+    auto& tr = kf.rotations[j];
+    tr.interpolation = motion::Interpolation::kCubicSpline;
+    const int first = rotation_curve(j, 0);
+    for (const auto& [t, k] : track_times(*this, first, 4, float_times)) {
+      const double tol = match_tolerance(t, float_times);
+      ComponentKey c[4];
+      for (int i = 0; i < 4; ++i) c[i] = component_key(*this, k, first + i, t, tol);
+      tr.times_s.push_back(t);
+      tr.values.push_back({c[0].in, c[1].in, c[2].in, c[3].in});
+      tr.values.push_back({c[0].value, c[1].value, c[2].value, c[3].value});
+      tr.values.push_back({c[0].out, c[1].out, c[2].out, c[3].out});
+    }
+    tr.values.front() = motion::Quat{0, 0, 0, 0};
+    tr.values.back() = motion::Quat{0, 0, 0, 0};
+  }
+  return kf;
+}
+
+}  // namespace df::curves

@@ -1,0 +1,1061 @@
+#include "eval/motion_metrics.h"
+
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <cstdio>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <sstream>
+
+#include "base/error.h"
+#include "base/file.h"
+#include "base/log.h"
+#include "eval/frechet.h"
+
+namespace df::eval {
+
+using motion::kNumJoints;
+using motion::PerJoint;
+using motion::Quat;
+using motion::Vec3;
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// ---------------------------------------------------------------------------------------------
+// FFT of any length: iterative radix-2, and Bluestein's chirp-z for other lengths.
+// ref: Cooley & Tukey 1965; Bluestein 1970 ("A linear filtering approach to the computation of
+// the discrete Fourier transform"); the same result as numpy.fft.fft (unnormalised forward).
+using cd = std::complex<double>;
+
+// Plain complex product (std::complex's operator* checks for NaN / inf recovery, which is
+// several times slower without -ffast-math).
+inline cd mul(const cd& a, const cd& b) {
+  return {a.real() * b.real() - a.imag() * b.imag(), a.real() * b.imag() + a.imag() * b.real()};
+}
+
+// A plan for one power-of-two size: bit-reversal permutation and twiddle table.
+class Pow2Fft {
+ public:
+  explicit Pow2Fft(size_t n) : n_(n), rev_(n), tw_(n / 2) {
+    int bits = 0;
+    while ((size_t{1} << bits) < n) ++bits;
+    for (size_t i = 0; i < n; ++i) {
+      size_t r = 0;
+      for (int b = 0; b < bits; ++b) r |= ((i >> b) & 1) << (bits - 1 - b);
+      rev_[i] = r;
+    }
+    for (size_t k = 0; k < n / 2; ++k)
+      tw_[k] = std::polar(1.0, -2 * std::numbers::pi * static_cast<double>(k) / static_cast<double>(n));
+  }
+  size_t size() const { return n_; }
+  // In place; forward = exp(-i...), inverse unnormalised.
+  void run(std::vector<cd>& a, bool inverse) const {
+    for (size_t i = 0; i < n_; ++i)
+      if (i < rev_[i]) std::swap(a[i], a[rev_[i]]);
+    for (size_t len = 2; len <= n_; len <<= 1) {
+      const size_t half = len / 2, step = n_ / len;
+      for (size_t i = 0; i < n_; i += len) {
+        for (size_t k = 0; k < half; ++k) {
+          const cd w = inverse ? std::conj(tw_[k * step]) : tw_[k * step];
+          const cd u = a[i + k];
+          const cd v = mul(a[i + k + half], w);
+          a[i + k] = u + v;
+          a[i + k + half] = u - v;
+        }
+      }
+    }
+  }
+
+ private:
+  size_t n_;
+  std::vector<size_t> rev_;
+  std::vector<cd> tw_;
+};
+
+// The unnormalised forward DFT of real sequences of one length n (numpy.fft.fft): radix-2 for
+// powers of two, Bluestein's chirp-z otherwise, with the chirp and its transform computed once.
+class RealFft {
+ public:
+  explicit RealFft(size_t n) : n_(n), pow2_((n & (n - 1)) == 0), plan_(pow2_ ? n : padded(n)) {
+    if (pow2_) return;
+    const size_t m = plan_.size();
+    w_.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+      const unsigned long long sq = (static_cast<unsigned long long>(i) * i) % (2ull * n);
+      w_[i] = std::polar(1.0, -std::numbers::pi * static_cast<double>(sq) / static_cast<double>(n));
+    }
+    fb_.assign(m, 0.0);
+    fb_[0] = std::conj(w_[0]);
+    for (size_t i = 1; i < n; ++i) fb_[i] = fb_[m - i] = std::conj(w_[i]);
+    plan_.run(fb_, false);
+  }
+  // The DFT of the complex sequence x (length n).
+  std::vector<cd> complex_dft(const std::vector<cd>& x) const {
+    if (pow2_) {
+      std::vector<cd> out = x;
+      plan_.run(out, false);
+      return out;
+    }
+    // X_k = w_k sum_n (x_n w_n) conj(w_{k-n}), w_m = exp(-i pi m^2 / n).
+    const size_t m = plan_.size();
+    std::vector<cd> a(m, 0.0);
+    for (size_t i = 0; i < n_; ++i) a[i] = mul(x[i], w_[i]);
+    plan_.run(a, false);
+    for (size_t i = 0; i < m; ++i) a[i] = mul(a[i], fb_[i]);
+    plan_.run(a, true);
+    const double inv = 1.0 / static_cast<double>(m);
+    std::vector<cd> out(n_);
+    for (size_t k = 0; k < n_; ++k) out[k] = mul(a[k], w_[k]) * inv;
+    return out;
+  }
+  // The DFTs of two real sequences with one complex transform: z = x + i y, then
+  // X_k = (Z_k + conj(Z_{n-k})) / 2, Y_k = (Z_k - conj(Z_{n-k})) / (2i).
+  void pair(const std::vector<double>& x, const std::vector<double>& y, std::vector<cd>& fx,
+            std::vector<cd>& fy) const {
+    std::vector<cd> z(n_);
+    for (size_t i = 0; i < n_; ++i) z[i] = {x[i], y[i]};
+    const std::vector<cd> f = complex_dft(z);
+    fx.resize(n_);
+    fy.resize(n_);
+    for (size_t k = 0; k < n_; ++k) {
+      const cd a = f[k], b = std::conj(f[(n_ - k) % n_]);
+      fx[k] = 0.5 * (a + b);
+      const cd d = a - b;  // = 2i Y_k
+      fy[k] = {0.5 * d.imag(), -0.5 * d.real()};
+    }
+  }
+
+ private:
+  static size_t padded(size_t n) {
+    size_t m = 1;
+    while (m < 2 * n - 1) m <<= 1;
+    return m;
+  }
+  size_t n_;
+  bool pow2_;
+  Pow2Fft plan_;
+  std::vector<cd> w_, fb_;
+};
+
+// ---------------------------------------------------------------------------------------------
+
+double mean_ignoring_nan(const std::vector<double>& v) {
+  double s = 0;
+  int n = 0;
+  for (double x : v) {
+    if (std::isnan(x)) continue;
+    s += x;
+    ++n;
+  }
+  return n ? s / n : kNaN;
+}
+
+// Positions relative to the clip's frame-0 root ("zero start", Bailando metrics_new.py).
+std::vector<PerJoint<Vec3>> zero_start(const ClipJoints& j) {
+  std::vector<PerJoint<Vec3>> out = j.positions_m;
+  if (out.empty()) return out;
+  const Vec3 r0 = out[0][0];
+  for (auto& f : out)
+    for (auto& p : f) p = p - r0;
+  return out;
+}
+
+std::vector<double> flatten(const PerJoint<Vec3>& p) {
+  std::vector<double> v;
+  v.reserve(3 * kNumJoints);
+  for (const auto& q : p) {
+    v.push_back(q.x);
+    v.push_back(q.y);
+    v.push_back(q.z);
+  }
+  return v;
+}
+
+struct Standardizer {
+  std::vector<double> mean, std;
+};
+
+// ref: Bailando utils/metrics_new.py quantized_metrics: mean / std (ddof 0) of the GT features.
+Standardizer make_standardizer(const std::vector<std::vector<double>>& ref) {
+  Standardizer s;
+  const size_t d = ref.front().size();
+  s.mean.assign(d, 0.0);
+  s.std.assign(d, 0.0);
+  for (const auto& r : ref)
+    for (size_t k = 0; k < d; ++k) s.mean[k] += r[k];
+  for (auto& m : s.mean) m /= static_cast<double>(ref.size());
+  for (const auto& r : ref)
+    for (size_t k = 0; k < d; ++k) s.std[k] += (r[k] - s.mean[k]) * (r[k] - s.mean[k]);
+  for (auto& v : s.std) v = std::sqrt(v / static_cast<double>(ref.size()));
+  return s;
+}
+
+std::vector<std::vector<double>> standardize(const Standardizer& s,
+                                       const std::vector<std::vector<double>>& x) {
+  std::vector<std::vector<double>> out = x;
+  for (auto& r : out) {
+    if (r.size() != s.mean.size()) throw input_error("feature dimension mismatch");
+    for (size_t k = 0; k < r.size(); ++k) r[k] = (r[k] - s.mean[k]) / (s.std[k] + 1e-10);
+  }
+  return out;
+}
+
+// Strict local minima (argrelextrema(x, np.less), order 1, mode 'clip': never the end points).
+std::vector<int> strict_minima(const std::vector<double>& x) {
+  std::vector<int> out;
+  for (size_t i = 1; i + 1 < x.size(); ++i)
+    if (x[i] < x[i - 1] && x[i] < x[i + 1]) out.push_back(static_cast<int>(i));
+  return out;
+}
+
+// Joint indices for the geometric features (manual.py SMPL_JOINT_NAMES = SMPL order), and the
+// virtual points.
+enum J : int {
+  kRoot = 0, kLHip = 1, kRHip = 2, kBelly = 3, kLKnee = 4, kRKnee = 5, kSpine = 6,
+  kLAnkle = 7, kRAnkle = 8, kChest = 9, kLToes = 10, kRToes = 11, kNeck = 12,
+  kLInShoulder = 13, kRInShoulder = 14, kHead = 15, kLShoulder = 16, kRShoulder = 17,
+  kLElbow = 18, kRElbow = 19, kLWrist = 20, kRWrist = 21, kLHand = 22, kRHand = 23,
+  kZero = -1, kYUnit = -2, kMinusYUnit = -3, kYMin = -4,
+};
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+
+void MetricsOptions::validate() const {
+  if (!std::isfinite(fps) || fps <= 0) throw usage_error("metrics: fps must be > 0, got ", fps);
+  if (!std::isfinite(bc_sigma_s) || bc_sigma_s <= 0)
+    throw usage_error("metrics: BC sigma must be > 0 s, got ", bc_sigma_s);
+  if (!std::isfinite(bc_speed_smoothing_s) || bc_speed_smoothing_s < 0)
+    throw usage_error("metrics: BC speed smoothing must be >= 0 s, got ", bc_speed_smoothing_s);
+  if (!std::isfinite(foot_skating_speed_m_per_s) || foot_skating_speed_m_per_s <= 0)
+    throw usage_error("metrics: foot skating threshold must be > 0 m/s");
+  if (!std::isfinite(fd_eps) || fd_eps <= 0) throw usage_error("metrics: fd eps must be > 0");
+}
+
+ClipJoints clip_joints(const motion::MotionClip& clip, double fps, const std::string& source) {
+  clip.validate(source);
+  if (!std::isfinite(fps) || fps <= 0) throw usage_error("metrics: fps must be > 0, got ", fps);
+  motion::MotionClip c = std::abs(clip.fps - fps) > 1e-9 ? clip.resampled(fps) : clip;
+  c.fps = fps;
+  if (c.num_frames() < kMinFrames) {
+    throw input_error(source, ": ", c.num_frames(), " frames at ", fps,
+                      " fps; the metrics need at least ", kMinFrames);
+  }
+  ClipJoints j;
+  j.fps = fps;
+  j.positions_m = motion::joint_positions(motion::smpl_skeleton(), c);
+  j.rotations.reserve(c.frames.size());
+  for (const auto& f : c.frames) j.rotations.push_back(f.local_rotations);
+  // Canonical signs: frame 0 with w >= 0, then dot >= 0 with the previous frame (DESIGN.md §2).
+  for (int k = 0; k < kNumJoints; ++k) {
+    if (j.rotations[0][k].w < 0) j.rotations[0][k] = motion::negated(j.rotations[0][k]);
+    for (size_t t = 1; t < j.rotations.size(); ++t) {
+      if (motion::dot(j.rotations[t - 1][k], j.rotations[t][k]) < 0)
+        j.rotations[t][k] = motion::negated(j.rotations[t][k]);
+    }
+  }
+  return j;
+}
+
+// ---- NPSS ----
+
+namespace {
+
+// One sequence pair's power-weighted EMD sum and weight (the official compute_npss loop body).
+void npss_accumulate(const FeatureSequence& gt, const FeatureSequence& pred, bool complex_power,
+                     size_t s, double& weighted, double& total_weight) {
+  // ref: cr7anand/neural_temporal_models metrics.py compute_npss (METRICS.md §8).
+  const size_t t_len = gt.size();
+  if (pred.size() != t_len || t_len == 0) {
+    throw input_error("npss: sequence ", s, " has ", t_len, " ground-truth frames and ",
+                      pred.size(), " predicted frames");
+  }
+  const size_t dims = gt[0].size();
+  for (size_t t = 0; t < t_len; ++t) {
+    if (gt[t].size() != dims || pred[t].size() != dims)
+      throw input_error("npss: sequence ", s, " frame ", t, " has the wrong dimension");
+  }
+  std::vector<double> xg(t_len), xp(t_len), pg(t_len), pp(t_len);
+  const RealFft fft(t_len);
+  for (size_t d = 0; d < dims; ++d) {
+    for (size_t t = 0; t < t_len; ++t) {
+      xg[t] = gt[t][d];
+      xp[t] = pred[t][d];
+    }
+    std::vector<cd> fg, fp;
+    fft.pair(xg, xp, fg, fp);
+    double tg = 0, tp = 0;
+    for (size_t f = 0; f < t_len; ++f) {
+      // The official code stores the FFT in a real array: Re(X)^2 (the quirk).
+      pg[f] = complex_power ? std::norm(fg[f]) : fg[f].real() * fg[f].real();
+      pp[f] = complex_power ? std::norm(fp[f]) : fp[f].real() * fp[f].real();
+      tg += pg[f];
+      tp += pp[f];
+    }
+    double cg = 0, cp = 0, emd = 0;
+    for (size_t f = 0; f < t_len; ++f) {
+      cg += tg != 0 ? pg[f] / tg : 0.0;
+      cp += tp != 0 ? pp[f] / tp : 0.0;
+      emd += std::abs(cp - cg);  // ref: np.linalg.norm(cdf_pred - cdf_gt, ord=1)
+    }
+    weighted += emd * tg;  // ref: np.average(emd, weights=seq_feature_power)
+    total_weight += tg;
+  }
+}
+
+}  // namespace
+
+double npss(const std::vector<FeatureSequence>& gt, const std::vector<FeatureSequence>& pred,
+            bool complex_power) {
+  if (gt.size() != pred.size()) {
+    throw input_error("npss: ", gt.size(), " ground-truth sequences but ", pred.size(),
+                      " predictions");
+  }
+  double weighted = 0, total_weight = 0;
+  for (size_t s = 0; s < gt.size(); ++s) {
+    npss_accumulate(gt[s], pred[s], complex_power, s, weighted, total_weight);
+  }
+  return total_weight > 0 ? weighted / total_weight : kNaN;
+}
+
+FeatureSequence npss_features(const ClipJoints& joints) {
+  const auto pos = zero_start(joints);
+  FeatureSequence out(pos.size());
+  for (size_t t = 0; t < pos.size(); ++t) {
+    auto& v = out[t];
+    v.reserve(7 * kNumJoints);
+    for (int k = 0; k < kNumJoints; ++k) {
+      const Quat& q = joints.rotations[t][k];
+      v.insert(v.end(), {q.x, q.y, q.z, q.w, pos[t][k].x, pos[t][k].y, pos[t][k].z});
+    }
+  }
+  return out;
+}
+
+// ---- PFD / VFD / PVar ----
+
+FeatureSequence position_features(const ClipJoints& joints) {
+  FeatureSequence out;
+  out.reserve(joints.positions_m.size());
+  for (const auto& f : joints.positions_m) {
+    PerJoint<Vec3> rel;
+    for (int k = 0; k < kNumJoints; ++k) rel[k] = f[k] - f[0];
+    out.push_back(flatten(rel));
+  }
+  return out;
+}
+
+FeatureSequence velocity_features(const ClipJoints& joints) {
+  FeatureSequence out;
+  const auto& p = joints.positions_m;
+  for (size_t t = 0; t + 1 < p.size(); ++t) {
+    PerJoint<Vec3> v;
+    for (int k = 0; k < kNumJoints; ++k) v[k] = (p[t + 1][k] - p[t][k]) * joints.fps;
+    out.push_back(flatten(v));
+  }
+  return out;
+}
+
+double position_variance(const std::vector<ClipJoints>& clips) {
+  if (clips.size() < 2) return kNaN;
+  std::vector<std::vector<PerJoint<Vec3>>> pos;
+  size_t t_len = std::numeric_limits<size_t>::max();
+  for (const auto& c : clips) {
+    pos.push_back(zero_start(c));
+    t_len = std::min(t_len, pos.back().size());
+  }
+  const double n = static_cast<double>(clips.size());
+  double total = 0;
+  for (size_t t = 0; t < t_len; ++t) {
+    for (int k = 0; k < kNumJoints; ++k) {
+      Vec3 mean;
+      for (const auto& p : pos) mean += p[t][k];
+      mean = mean / n;
+      double var = 0;  // ddof 0, summed over x, y, z
+      for (const auto& p : pos) {
+        const Vec3 d = p[t][k] - mean;
+        var += motion::dot(d, d);
+      }
+      total += var / n;
+    }
+  }
+  return total / (static_cast<double>(t_len) * kNumJoints);
+}
+
+// ---- BC ----
+
+std::vector<double> mean_joint_speed(const ClipJoints& joints) {
+  const auto& p = joints.positions_m;
+  std::vector<double> s;
+  for (size_t t = 1; t + 1 < p.size(); ++t) {
+    double sum = 0;
+    for (int k = 0; k < kNumJoints; ++k) sum += motion::norm(p[t + 1][k] - p[t - 1][k]);
+    s.push_back(sum / kNumJoints * joints.fps / 2.0);  // central difference, m/s
+  }
+  return s;
+}
+
+std::vector<double> gaussian_filter_reflect(const std::vector<double>& x, double sigma) {
+  // ref: scipy.ndimage.gaussian_filter1d (scipy 1.10): radius = int(truncate * sigma + 0.5),
+  // truncate 4.0, weights exp(-0.5 k^2 / sigma^2) normalised, mode 'reflect' (d c b a | a b c d).
+  const int n = static_cast<int>(x.size());
+  if (n == 0 || sigma <= 0) return x;
+  const int radius = static_cast<int>(4.0 * sigma + 0.5);
+  std::vector<double> w(2 * radius + 1);
+  double wsum = 0;
+  for (int k = -radius; k <= radius; ++k) {
+    w[k + radius] = std::exp(-0.5 * k * k / (sigma * sigma));
+    wsum += w[k + radius];
+  }
+  for (auto& v : w) v /= wsum;
+  auto at = [&](int i) {
+    const int period = 2 * n;
+    int m = i % period;
+    if (m < 0) m += period;
+    return x[m < n ? m : period - 1 - m];
+  };
+  std::vector<double> out(n);
+  for (int i = 0; i < n; ++i) {
+    double s = 0;
+    for (int k = -radius; k <= radius; ++k) s += w[k + radius] * at(i + k);
+    out[i] = s;
+  }
+  return out;
+}
+
+std::vector<double> kinematic_beats_s(const ClipJoints& joints, double smoothing_s) {
+  std::vector<double> s = mean_joint_speed(joints);  // s[i] is frame i + 1
+  if (smoothing_s > 0) s = gaussian_filter_reflect(s, smoothing_s * joints.fps);
+  std::vector<double> beats;
+  const int n = static_cast<int>(s.size());
+  // Differences below 1e-9 of the peak speed are rounding, not motion: such values count as
+  // equal, so that a constant-speed stretch does not produce beats from floating-point noise.
+  double peak = 0;
+  for (double v : s) peak = std::max(peak, v);
+  const double tol = 1e-9 * peak + 1e-12;
+  int i = 1;
+  while (i < n - 1) {
+    if (!(s[i] < s[i - 1] - tol)) {
+      ++i;
+      continue;
+    }
+    int e = i;  // extent of a flat run starting at i
+    while (e + 1 < n && std::abs(s[e + 1] - s[i]) <= tol) ++e;
+    if (e + 1 < n && s[i] < s[e + 1] - tol) beats.push_back((0.5 * (i + e) + 1.0) / joints.fps);
+    i = e + 1;
+  }
+  return beats;
+}
+
+double beat_consistency(const std::vector<double>& kin, const std::vector<double>& music,
+                        double sigma_s, double duration_s) {
+  // ref: DanceFormer (AAAI 2022) Eq. 1, averaged over the music beats (METRICS.md §0).
+  double sum = 0;
+  int n = 0;
+  for (double ty : music) {
+    if (ty < -1e-9 || ty > duration_s + 1e-9) continue;
+    ++n;
+    double best = std::numeric_limits<double>::infinity();
+    for (double tx : kin) best = std::min(best, std::abs(tx - ty));
+    if (std::isfinite(best)) sum += std::exp(-best * best / (2 * sigma_s * sigma_s));
+  }
+  return n ? sum / n : kNaN;
+}
+
+// ---- AIST++ features ----
+
+std::vector<double> kinetic_features(const ClipJoints& joints, bool corrected) {
+  // ref: google/aistplusplus_api aist_plusplus/features/kinetic.py + utils.py (the version with
+  // the energy-expenditure bug, as Bailando vendors it), METRICS.md §2.
+  const auto p = zero_start(joints);
+  const int T = static_cast<int>(p.size());
+  if (T < 3) throw input_error("kinetic features need at least 3 frames, got ", T);
+  const double dt = 1.0 / joints.fps;
+  constexpr int kWindow = 2;
+  std::vector<double> out;
+  out.reserve(3 * kNumJoints);
+  for (int j = 0; j < kNumJoints; ++j) {
+    double ke_h = 0, ke_v = 0, ee = 0;
+    for (int i = 1; i < T; ++i) {
+      Vec3 sum;
+      int cnt = 0;
+      for (int k = -kWindow; k <= kWindow; ++k) {
+        if (i + k - 1 < 0 || i + k >= T) continue;
+        sum += p[i + k][j] - p[i + k - 1][j];
+        ++cnt;
+      }
+      const Vec3 v = sum / (cnt * dt);
+      ke_h += v.x * v.x + v.z * v.z;  // y up: horizontal = (x, z)
+      ke_v += v.y * v.y;
+      Vec3 acc;
+      int cnt2 = 0;
+      for (int k = -kWindow; k <= kWindow; ++k) {
+        if (i + k - 1 < 0 || i + k + 1 >= T) continue;
+        const Vec3 v2 = (p[i + k + 1][j] - p[i + k][j]) / dt;
+        // The reference's bug: only the second term is divided by dt.
+        const Vec3 v1 = corrected ? (p[i + k][j] - p[i + k - 1][j]) / dt
+                                  : p[i + k][j] - p[i + k - 1][j] / dt;
+        acc += (v2 - v1) / dt;
+        ++cnt2;
+      }
+      ee += motion::norm(acc / cnt2);
+    }
+    out.push_back(ke_h / (T - 1));
+    out.push_back(ke_v / (T - 1));
+    out.push_back(ee / (T - 1));
+  }
+  return out;
+}
+
+std::vector<double> geometric_features(const ClipJoints& joints, bool corrected) {
+  // ref: google/aistplusplus_api aist_plusplus/features/manual.py (091f00b) + utils.py,
+  // METRICS.md §3.
+  const auto pos = zero_start(joints);
+  const int T = static_cast<int>(pos.size());
+  if (T < 2) throw input_error("geometric features need at least 2 frames, got ", T);
+  auto dist = [](Vec3 a, Vec3 b) { return motion::norm(a - b); };
+  // Template constants (manual.py ManualFeatures.__init__).
+  const Vec3 tl_shoulder{1.99113488e-01, 2.36807942e-01, -1.80702247e-02};
+  const Vec3 tl_elbow{4.54445392e-01, 2.21158922e-01, -4.10167128e-02};
+  const Vec3 tr_shoulder{-1.91692337e-01, 2.36928746e-01, -1.23055102e-02};
+  const Vec3 tl_hip{5.64076714e-02, -3.23069185e-01, 1.09197125e-02};
+  const Vec3 tr_hip{-6.24834076e-02, -3.31302464e-01, 1.50412619e-02};
+  const double hl = dist(tl_shoulder, tl_elbow);
+  const double sw = dist(tl_shoulder, tr_shoulder);
+  const double hw = dist(tl_hip, tr_hip);
+  // The reference hard-codes 1/120 s per frame; corrected uses the real frame time.
+  const double tpf = corrected ? 1.0 / joints.fps : 1.0 / 120.0;
+
+  int f = 1;
+  auto cur = [&](int j) -> Vec3 {
+    switch (j) {
+      case kZero: return {0, 0, 0};
+      case kYUnit: return {0, 1, 0};
+      case kMinusYUnit: return {0, -1, 0};
+      case kYMin: {
+        double m = pos[f][0].y;
+        for (const auto& q : pos[f]) m = std::min(m, q.y);
+        return {0, m, 0};
+      }
+      default: return pos[f][j];
+    }
+  };
+  auto prev = [&](int j) -> Vec3 { return pos[f - 1][j]; };
+  // NaN from a zero-length direction compares false, as in numpy.
+  auto move = [&](int j1, int j2, int j3, int j4, double th) {
+    // Reference: vel of j3 relative to j1 (j4 unused). Corrected (Mueller et al. 2005 F_move):
+    // vel of j4 relative to j3, along j1 -> j2.
+    const Vec3 vel = corrected ? (cur(j4) - cur(j3)) - (prev(j4) - prev(j3))
+                               : (cur(j3) - cur(j1)) - (prev(j3) - prev(j1));
+    const Vec3 dir = cur(j2) - cur(j1);
+    return motion::dot(vel, dir) / motion::norm(dir) / tpf > th;
+  };
+  auto nmove = [&](int j1, int j2, int j3, int j4, double th) {
+    const Vec3 vel = (cur(j4) - cur(j1)) - (prev(j4) - prev(j1));
+    const Vec3 n = motion::cross(cur(j3) - cur(j1), cur(j2) - cur(j1));
+    return motion::dot(vel, n) / motion::norm(n) / tpf > th;
+  };
+  auto plane = [&](int a, int b, int c, int p, double th) {
+    const Vec3 n = motion::cross(cur(c) - cur(a), cur(b) - cur(a));
+    return motion::dot(n, cur(p) - cur(a)) / motion::norm(n) > th;
+  };
+  auto nplane = [&](int n1, int n2, int a, int p, double th) {
+    const Vec3 n = cur(n2) - cur(n1);
+    return motion::dot(n, cur(p) - cur(a)) / motion::norm(n) > th;
+  };
+  auto angle = [&](int j1, int j2, int j3, int j4, double lo, double hi) {
+    const Vec3 a = cur(j2) - cur(j1), b = cur(j4) - cur(j3);
+    const double c = motion::dot(a, b) / (motion::norm(a) * motion::norm(b));
+    const double deg = std::acos(c) * 180.0 / std::numbers::pi;  // NaN outside [-1, 1]
+    return deg > lo && deg < hi;
+  };
+  auto fast = [&](int j, double th) { return motion::norm(cur(j) - prev(j)) / tpf > th; };
+
+  std::vector<double> sum(32, 0.0);
+  for (f = 1; f < T; ++f) {
+    const bool v[32] = {
+        nmove(kNeck, kRHip, kLHip, kRWrist, 1.8 * hl),
+        nmove(kNeck, kLHip, kRHip, kLWrist, 1.8 * hl),
+        nplane(kChest, kNeck, kNeck, kRWrist, 0.2 * hl),
+        nplane(kChest, kNeck, kNeck, kLWrist, 0.2 * hl),
+        move(kBelly, kChest, kChest, kRWrist, 1.8 * hl),
+        move(kBelly, kChest, kChest, kLWrist, 1.8 * hl),
+        angle(kRElbow, kRShoulder, kRElbow, kRWrist, 0, 110),
+        angle(kLElbow, kLShoulder, kLElbow, kLWrist, 0, 110),
+        nplane(kLShoulder, kRShoulder, kLWrist, kRWrist, 2.5 * sw),
+        move(kLWrist, kRWrist, kRWrist, kLWrist, 1.4 * hl),
+        move(kRWrist, kRoot, kLWrist, kRoot, 1.4 * hl),
+        move(kLWrist, kRoot, kRWrist, kRoot, 1.4 * hl),
+        fast(kRWrist, 2.5 * hl),
+        fast(kLWrist, 2.5 * hl),
+        plane(kRoot, kLHip, kLToes, kRAnkle, 0.38 * hl),
+        plane(kRoot, kRHip, kRToes, kLAnkle, 0.38 * hl),
+        nplane(kZero, kYUnit, kYMin, kRAnkle, 1.2 * hl),
+        nplane(kZero, kYUnit, kYMin, kLAnkle, 1.2 * hl),
+        nplane(kLHip, kRHip, kLAnkle, kRAnkle, 2.1 * hw),
+        angle(kRKnee, kRHip, kRKnee, kRAnkle, 0, 110),
+        angle(kLKnee, kLHip, kLKnee, kLAnkle, 0, 110),
+        fast(kRAnkle, 2.5 * hl),
+        fast(kLAnkle, 2.5 * hl),
+        angle(kNeck, kRoot, kRShoulder, kRElbow, 25, 180),
+        angle(kNeck, kRoot, kLShoulder, kLElbow, 25, 180),
+        angle(kNeck, kRoot, kRHip, kRKnee, 50, 180),
+        angle(kNeck, kRoot, kLHip, kLKnee, 50, 180),
+        plane(kRAnkle, kNeck, kLAnkle, kRoot, 0.5 * hl),
+        angle(kNeck, kRoot, kZero, kYUnit, 70, 110),
+        nplane(kZero, kMinusYUnit, kYMin, kRWrist, -1.2 * hl),
+        nplane(kZero, kMinusYUnit, kYMin, kLWrist, -1.2 * hl),
+        fast(kRoot, 2.3 * hl),
+    };
+    for (int k = 0; k < 32; ++k) sum[k] += v[k] ? 1.0 : 0.0;
+  }
+  for (auto& s : sum) s /= (T - 1);
+  return sum;
+}
+
+double standardized_fid(const std::vector<std::vector<double>>& generated,
+                        const std::vector<std::vector<double>>& reference, double eps) {
+  if (generated.size() < 2 || reference.size() < 2) return kNaN;
+  const Standardizer s = make_standardizer(reference);
+  int flat = 0;
+  for (double v : s.std) flat += v == 0.0 ? 1 : 0;
+  if (flat > 0) {
+    log_warn("FID: ", flat, " of ", s.std.size(),
+             " reference features do not vary across the reference clips; the standardisation "
+             "(x - mean) / (std + 1e-10) of the reference code scales any difference there by "
+             "1e10. Use more reference clips.");
+  }
+  FrechetOptions fo;
+  fo.eps = eps;
+  return frechet_distance(standardize(s, generated), standardize(s, reference), fo);
+}
+
+double standardized_diversity(const std::vector<std::vector<double>>& features,
+                              const std::vector<std::vector<double>>& reference) {
+  // ref: Bailando utils/metrics_new.py calculate_avg_distance.
+  if (features.size() < 2 || reference.empty()) return kNaN;
+  const auto x = standardize(make_standardizer(reference), features);
+  double sum = 0;
+  long long n = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    for (size_t j = i + 1; j < x.size(); ++j) {
+      double d2 = 0;
+      for (size_t k = 0; k < x[i].size(); ++k) d2 += (x[i][k] - x[j][k]) * (x[i][k] - x[j][k]);
+      sum += std::sqrt(d2);
+      ++n;
+    }
+  }
+  return sum / static_cast<double>(n);
+}
+
+// ---- BAS ----
+
+double beat_align_score(const ClipJoints& joints, const std::vector<double>& music_beats_s,
+                        bool kernels_in_seconds) {
+  // ref: lisiyao21/Bailando utils/beat_align_score.py (calc_db, get_mb, BA), METRICS.md §6.
+  const auto& p = joints.positions_m;
+  std::vector<double> v;
+  for (size_t t = 0; t + 1 < p.size(); ++t) {
+    double s = 0;
+    for (int k = 0; k < kNumJoints; ++k) s += motion::norm(p[t + 1][k] - p[t][k]);
+    v.push_back(s / kNumJoints);
+  }
+  const double smooth_frames = kernels_in_seconds ? joints.fps / 12.0 : 5.0;
+  const double sigma_frames = kernels_in_seconds ? 0.05 * joints.fps : 3.0;
+  v = gaussian_filter_reflect(v, smooth_frames);
+  const std::vector<int> motion_beats = strict_minima(v);
+  const long long len = static_cast<long long>(v.size());
+  std::vector<long long> music;
+  for (double t : music_beats_s) {
+    const long long f = std::llround(t * joints.fps);
+    if (f >= 0 && f < len) music.push_back(f);
+  }
+  std::sort(music.begin(), music.end());
+  music.erase(std::unique(music.begin(), music.end()), music.end());
+  if (music.empty()) return kNaN;
+  double ba = 0;
+  for (long long b : music) {
+    if (motion_beats.empty()) continue;  // the reference would raise; the beat scores 0
+    double best = std::numeric_limits<double>::infinity();
+    for (int m : motion_beats) best = std::min(best, static_cast<double>((m - b) * (m - b)));
+    ba += std::exp(-best / 2.0 / (sigma_frames * sigma_frames));
+  }
+  return ba / static_cast<double>(music.size());
+}
+
+// ---- Foot skating, jerk ----
+
+FootSkating foot_skating(const ClipJoints& joints, bool corrected, double speed_m_per_s) {
+  // ref: li-ronghui/LODGE metric/foot_skating.py (set_on_ground_139, calc_foot_skating_ratio).
+  constexpr int kLAnkleJ = 7, kRAnkleJ = 8, kLToe = 10, kRToe = 11;
+  const auto& p = joints.positions_m;
+  const double l0 = p[0][kLToe].y, r0 = p[0][kRToe].y;
+  const double ground = std::abs(l0 - r0) < 0.02 ? 0.5 * (l0 + r0) : std::min(l0, r0);
+  const double threshold_m = speed_m_per_s / joints.fps;  // per-frame displacement
+  auto slides = [&](const Vec3& d) {
+    return corrected ? std::hypot(d.x, d.z) > threshold_m
+                     : std::abs(0.5 * (d.x + d.z)) > threshold_m;  // |mean(v_x, v_z)|
+  };
+  auto ratio = [&](int ankle, int toe) {
+    long long contact = 0, sliding = 0;
+    for (size_t t = 0; t < p.size(); ++t) {
+      const bool c = p[t][ankle].y - ground <= 0.08 && p[t][toe].y - ground <= 0.05;
+      if (!c) continue;
+      ++contact;
+      if (t + 1 < p.size()) {  // the reference's velocity of the last frame is 0
+        if (slides(p[t + 1][ankle] - p[t][ankle]) || slides(p[t + 1][toe] - p[t][toe]))
+          ++sliding;
+      }
+    }
+    return contact ? static_cast<double>(sliding) / static_cast<double>(contact) : kNaN;
+  };
+  return {ratio(kLAnkleJ, kLToe), ratio(kRAnkleJ, kRToe)};
+}
+
+double mean_jerk(const ClipJoints& joints, long long* num_terms) {
+  // ref: third forward difference, (p[t+3] - 3 p[t+2] + 3 p[t+1] - p[t]) / dt^3.
+  const auto& p = joints.positions_m;
+  const double f3 = joints.fps * joints.fps * joints.fps;
+  double sum = 0;
+  long long n = 0;
+  for (size_t t = 0; t + 3 < p.size(); ++t) {
+    for (int k = 0; k < kNumJoints; ++k) {
+      const Vec3 d = p[t + 3][k] - p[t + 2][k] * 3.0 + p[t + 1][k] * 3.0 - p[t][k];
+      sum += motion::norm(d) * f3;
+      ++n;
+    }
+  }
+  if (num_terms) *num_terms = n;
+  return n ? sum / static_cast<double>(n) : kNaN;
+}
+
+// ---- Rows ----
+
+namespace {
+
+struct SetStats {
+  std::vector<ClipJoints> joints;
+  std::vector<std::vector<double>> kinetic, geometric;
+};
+
+SetStats prepare(const std::vector<EvalClip>& clips, const MetricsOptions& o) {
+  SetStats s;
+  for (const auto& c : clips) {
+    s.joints.push_back(clip_joints(c.motion, o.fps, c.name));
+    s.kinetic.push_back(kinetic_features(s.joints.back(), o.kinetic_corrected));
+    s.geometric.push_back(geometric_features(s.joints.back(), o.geometric_corrected));
+  }
+  return s;
+}
+
+// BC, BAS, foot skating, jerk, PVar of one set with the beats `beats[i]`.
+void fill_self_metrics(MetricsRow& row, const SetStats& s,
+                       const std::vector<const std::vector<double>*>& beats,
+                       const MetricsOptions& o) {
+  row.pvar = position_variance(s.joints);
+  std::vector<double> bc, bas, left, right;
+  double jerk_sum = 0;
+  long long jerk_n = 0;
+  for (size_t i = 0; i < s.joints.size(); ++i) {
+    const ClipJoints& j = s.joints[i];
+    const double duration_s = (j.num_frames() - 1) / j.fps;
+    bc.push_back(beat_consistency(kinematic_beats_s(j, o.bc_speed_smoothing_s), *beats[i],
+                                  o.bc_sigma_s, duration_s));
+    bas.push_back(beat_align_score(j, *beats[i], o.bas_kernels_in_seconds));
+    const FootSkating fs = foot_skating(j, o.foot_skating_corrected, o.foot_skating_speed_m_per_s);
+    left.push_back(fs.left_ratio);
+    right.push_back(fs.right_ratio);
+    long long n = 0;
+    const double mj = mean_jerk(j, &n);
+    if (n) {
+      jerk_sum += mj * static_cast<double>(n);
+      jerk_n += n;
+    }
+  }
+  row.bc = mean_ignoring_nan(bc);
+  row.bas = mean_ignoring_nan(bas);
+  // ref: LODGE: (mean left ratio + mean right ratio) / 2.
+  row.foot_skating = mean_ignoring_nan({mean_ignoring_nan(left), mean_ignoring_nan(right)});
+  row.jerk = jerk_n ? jerk_sum / static_cast<double>(jerk_n) : kNaN;
+}
+
+}  // namespace
+
+MetricsRow compute_metrics_row(const std::string& name, const std::vector<EvalClip>& generated,
+                               const std::vector<EvalClip>& reference,
+                               const MetricsOptions& options) {
+  options.validate();
+  if (generated.empty()) throw input_error("metrics '", name, "': no generated clips");
+  if (generated.size() != reference.size()) {
+    throw input_error("metrics '", name, "': ", generated.size(), " generated clips but ",
+                      reference.size(), " reference clips (they are paired)");
+  }
+  const SetStats g = prepare(generated, options);
+  const SetStats r = prepare(reference, options);
+  MetricsRow row;
+  row.name = name;
+
+  double npss_weighted = 0, npss_weight = 0;
+  GaussianAccumulator pos_g, pos_r, vel_g, vel_r;
+  for (size_t i = 0; i < generated.size(); ++i) {
+    FeatureSequence fg = npss_features(g.joints[i]), fr = npss_features(r.joints[i]);
+    const size_t t = std::min(fg.size(), fr.size());  // pairs are cut to the shorter
+    fg.resize(t);
+    fr.resize(t);
+    npss_accumulate(fr, fg, options.npss_complex_power, i, npss_weighted, npss_weight);
+    for (const auto& v : position_features(g.joints[i])) pos_g.add(v);
+    for (const auto& v : position_features(r.joints[i])) pos_r.add(v);
+    for (const auto& v : velocity_features(g.joints[i])) vel_g.add(v);
+    for (const auto& v : velocity_features(r.joints[i])) vel_r.add(v);
+  }
+  row.npss = npss_weight > 0 ? npss_weighted / npss_weight : kNaN;
+  FrechetOptions fo;
+  fo.eps = options.fd_eps;
+  row.pfd = frechet_distance(pos_g.gaussian(), pos_r.gaussian(), fo);
+  row.vfd = frechet_distance(vel_g.gaussian(), vel_r.gaussian(), fo);
+  row.fid_k = standardized_fid(g.kinetic, r.kinetic, options.fd_eps);
+  row.fid_g = standardized_fid(g.geometric, r.geometric, options.fd_eps);
+  row.div_k = standardized_diversity(g.kinetic, r.kinetic);
+  row.div_g = standardized_diversity(g.geometric, r.geometric);
+  std::vector<const std::vector<double>*> beats;
+  for (size_t i = 0; i < generated.size(); ++i) {
+    // A generated clip without beats of its own dances to its reference's music.
+    beats.push_back(generated[i].music_beats_s.empty() ? &reference[i].music_beats_s
+                                                       : &generated[i].music_beats_s);
+  }
+  fill_self_metrics(row, g, beats, options);
+  return row;
+}
+
+MetricsRow compute_ground_truth_row(const std::vector<EvalClip>& reference,
+                                    const MetricsOptions& options) {
+  options.validate();
+  if (reference.empty()) throw input_error("metrics 'ground_truth': no reference clips");
+  const SetStats r = prepare(reference, options);
+  MetricsRow row;
+  row.name = "ground_truth";
+  row.npss = row.pfd = row.vfd = row.fid_k = row.fid_g = kNaN;
+  row.div_k = standardized_diversity(r.kinetic, r.kinetic);
+  row.div_g = standardized_diversity(r.geometric, r.geometric);
+  std::vector<const std::vector<double>*> beats;
+  for (const auto& c : reference) beats.push_back(&c.music_beats_s);
+  fill_self_metrics(row, r, beats, options);
+  return row;
+}
+
+MetricsReport evaluate_systems(const std::vector<EvalClip>& reference,
+                               const std::vector<SystemClips>& systems,
+                               const MetricsOptions& options) {
+  MetricsReport report;
+  report.options = options;
+  report.rows.push_back(compute_ground_truth_row(reference, options));
+  for (const auto& s : systems) {
+    report.rows.push_back(compute_metrics_row(s.name, s.clips, reference, options));
+  }
+  return report;
+}
+
+// ---- Output ----
+
+namespace {
+
+struct Field {
+  const char* key;
+  double MetricsRow::*member;
+  const char* header;
+};
+constexpr Field kFields[] = {
+    {"npss", &MetricsRow::npss, "NPSS-"},     {"pfd", &MetricsRow::pfd, "PFD-"},
+    {"vfd", &MetricsRow::vfd, "VFD-"},        {"pvar", &MetricsRow::pvar, "PVar+"},
+    {"bc", &MetricsRow::bc, "BC+"},           {"fid_k", &MetricsRow::fid_k, "FID_k-"},
+    {"fid_g", &MetricsRow::fid_g, "FID_g-"},  {"div_k", &MetricsRow::div_k, "Div_k"},
+    {"div_g", &MetricsRow::div_g, "Div_g"},   {"bas", &MetricsRow::bas, "BAS+"},
+    {"foot_skating", &MetricsRow::foot_skating, "FootSk-"},
+    {"jerk", &MetricsRow::jerk, "Jerk-"},
+};
+
+nlohmann::ordered_json settings_json(const MetricsOptions& o) {
+  nlohmann::ordered_json s;
+  s["bc_sigma_s"] = o.bc_sigma_s;
+  s["bc_speed_smoothing_s"] = o.bc_speed_smoothing_s;
+  s["npss_complex_power"] = o.npss_complex_power;
+  s["kinetic_corrected"] = o.kinetic_corrected;
+  s["geometric_corrected"] = o.geometric_corrected;
+  s["bas_kernels_in_seconds"] = o.bas_kernels_in_seconds;
+  s["foot_skating_corrected"] = o.foot_skating_corrected;
+  s["foot_skating_speed_m_per_s"] = o.foot_skating_speed_m_per_s;
+  s["fd_eps"] = o.fd_eps;
+  return s;
+}
+
+std::string format_value(double v) {
+  if (std::isnan(v)) return "-";
+  char buf[32];
+  const double a = std::abs(v);
+  if (a != 0 && (a >= 1e6 || a < 1e-3)) {
+    std::snprintf(buf, sizeof buf, "%.3e", v);
+  } else if (a >= 1000) {
+    std::snprintf(buf, sizeof buf, "%.1f", v);
+  } else {
+    std::snprintf(buf, sizeof buf, "%.4f", v);
+  }
+  return buf;
+}
+
+}  // namespace
+
+std::vector<std::pair<std::string, std::string>> metric_units(const MetricsOptions& o) {
+  char bc[160], bas[200], fs[200];
+  std::snprintf(bc, sizeof bc,
+                "ratio in [0,1]; sigma %.4g s; kinematic beats = local minima of the mean joint "
+                "speed%s",
+                o.bc_sigma_s, o.bc_speed_smoothing_s > 0 ? " (smoothed)" : "");
+  if (o.bas_kernels_in_seconds) {
+    std::snprintf(bas, sizeof bas, "ratio in [0,1]; Bailando; smoothing 0.0833 s, sigma 0.05 s");
+  } else {
+    std::snprintf(bas, sizeof bas,
+                  "ratio in [0,1]; Bailando; smoothing 5 frames, sigma 3 frames at %g fps "
+                  "(= %.4g s)",
+                  o.fps, 3.0 / o.fps);
+  }
+  std::snprintf(fs, sizeof fs, "ratio of sliding to contact frames; LODGE; threshold %.4g m/s%s",
+                o.foot_skating_speed_m_per_s,
+                o.foot_skating_corrected ? " on the horizontal speed" : " on |mean(v_x, v_z)|");
+  return {
+      {"npss", std::string("dimensionless; power-weighted EMD over frequency bins; T x 24 x 7 "
+                           "(quaternion + position m)") +
+                   (o.npss_complex_power ? "; |FFT|^2" : "; Re(FFT)^2 as the official code")},
+      {"pfd", "m^2; per-frame root-relative joint positions, 72-d"},
+      {"vfd", "(m/s)^2; per-frame world joint velocities, 72-d"},
+      {"pvar", "m^2; variance across clips at the same time index, summed over xyz"},
+      {"bc", bc},
+      {"fid_k", std::string("dimensionless; 72-d kinetic features standardised by the reference") +
+                    (o.kinetic_corrected ? "; corrected EE" : "; reference EE bug")},
+      {"fid_g", std::string("dimensionless; 32-d geometric features standardised by the "
+                            "reference") +
+                    (o.geometric_corrected ? "; corrected" : "; reference quirks")},
+      {"div_k", "dimensionless; mean pairwise distance of standardised kinetic features"},
+      {"div_g", "dimensionless; mean pairwise distance of standardised geometric features"},
+      {"bas", bas},
+      {"foot_skating", fs},
+      {"jerk", "m/s^3; mean third-difference joint jerk"},
+  };
+}
+
+std::string metrics_json(const MetricsReport& report) {
+  nlohmann::ordered_json j;
+  j["fps"] = report.options.fps;
+  nlohmann::ordered_json units;
+  for (const auto& [k, v] : metric_units(report.options)) units[k] = v;
+  j["units"] = units;
+  j["settings"] = settings_json(report.options);
+  nlohmann::ordered_json rows = nlohmann::ordered_json::array();
+  for (const auto& r : report.rows) {
+    nlohmann::ordered_json o;
+    o["name"] = r.name;
+    for (const auto& f : kFields) {
+      const double v = r.*(f.member);
+      if (std::isfinite(v)) {
+        o[f.key] = v;
+      } else {
+        o[f.key] = nullptr;
+      }
+    }
+    rows.push_back(o);
+  }
+  j["rows"] = rows;
+  return j.dump(2) + "\n";
+}
+
+void write_metrics_json(const std::filesystem::path& path, const MetricsReport& report) {
+  write_file_atomic(path, metrics_json(report));
+}
+
+MetricsReport read_metrics_json(const std::filesystem::path& path) {
+  const std::string text = read_file_text(path, 64ull << 20);
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    throw input_error(path.string(), ": not valid JSON: ", e.what());
+  }
+  auto number = [&](const nlohmann::json& o, const char* key, const std::string& where) {
+    if (!o.contains(key)) throw input_error(path.string(), ": ", where, " has no \"", key, "\"");
+    const auto& v = o.at(key);
+    if (v.is_null()) return kNaN;
+    if (!v.is_number()) {
+      throw input_error(path.string(), ": ", where, " \"", key, "\" is not a number or null");
+    }
+    return v.get<double>();
+  };
+  if (!j.is_object()) throw input_error(path.string(), ": the top level is not an object");
+  MetricsReport r;
+  r.options.fps = number(j, "fps", "the top level");
+  if (!std::isfinite(r.options.fps) || r.options.fps <= 0)
+    throw input_error(path.string(), ": \"fps\" must be > 0");
+  if (j.contains("settings") && j["settings"].is_object()) {
+    const auto& s = j["settings"];
+    auto get_d = [&](const char* k, double& dst) {
+      if (s.contains(k) && s[k].is_number()) dst = s[k].get<double>();
+    };
+    auto get_b = [&](const char* k, bool& dst) {
+      if (s.contains(k) && s[k].is_boolean()) dst = s[k].get<bool>();
+    };
+    get_d("bc_sigma_s", r.options.bc_sigma_s);
+    get_d("bc_speed_smoothing_s", r.options.bc_speed_smoothing_s);
+    get_b("npss_complex_power", r.options.npss_complex_power);
+    get_b("kinetic_corrected", r.options.kinetic_corrected);
+    get_b("geometric_corrected", r.options.geometric_corrected);
+    get_b("bas_kernels_in_seconds", r.options.bas_kernels_in_seconds);
+    get_b("foot_skating_corrected", r.options.foot_skating_corrected);
+    get_d("foot_skating_speed_m_per_s", r.options.foot_skating_speed_m_per_s);
+    get_d("fd_eps", r.options.fd_eps);
+  }
+  if (!j.contains("rows") || !j["rows"].is_array())
+    throw input_error(path.string(), ": \"rows\" is missing or not an array");
+  int i = 0;
+  for (const auto& o : j["rows"]) {
+    const std::string where = "row " + std::to_string(i++);
+    if (!o.is_object()) throw input_error(path.string(), ": ", where, " is not an object");
+    if (!o.contains("name") || !o["name"].is_string())
+      throw input_error(path.string(), ": ", where, " has no string \"name\"");
+    MetricsRow row;
+    row.name = o["name"].get<std::string>();
+    for (const auto& f : kFields) row.*(f.member) = number(o, f.key, where);
+    r.rows.push_back(row);
+  }
+  return r;
+}
+
+std::string format_metrics_table(const MetricsReport& report) {
+  size_t name_w = 12;
+  for (const auto& r : report.rows) name_w = std::max(name_w, r.name.size());
+  constexpr int kColW = 11;
+  std::ostringstream os;
+  char buf[64];
+  os << std::string(name_w, ' ');
+  for (const auto& f : kFields) {
+    std::snprintf(buf, sizeof buf, " %*s", kColW, f.header);
+    os << buf;
+  }
+  os << "\n";
+  for (const auto& r : report.rows) {
+    os << r.name << std::string(name_w - r.name.size(), ' ');
+    for (const auto& f : kFields) {
+      std::snprintf(buf, sizeof buf, " %*s", kColW, format_value(r.*(f.member)).c_str());
+      os << buf;
+    }
+    os << "\n";
+  }
+  os << "(- lower is better, + higher is better; '-' in a cell: undefined for that row)\n";
+  os << "fps: " << report.options.fps << " (every clip resampled to it)\n";
+  for (const auto& [k, v] : metric_units(report.options)) os << "  " << k << ": " << v << "\n";
+  return os.str();
+}
+
+}  // namespace df::eval

@@ -1,0 +1,45 @@
+// The individual readers and writers behind read_motion / write_motion (motion_io.h). Each
+// converts into / out of the project's conventions (DESIGN.md §2); docs/FORMATS.md describes
+// every format and conversion. Readers throw input_error("<path>: <problem>"); writers write
+// atomically and throw output_error.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <span>
+#include <string>
+
+#include "motion/clip.h"
+#include "motion/keyframes.h"
+
+namespace df::io {
+
+inline constexpr int kJsonMotionVersion = 1;
+inline constexpr double kPhantomDanceFps = 30.0;  // ref: SPECS.md §6.4
+inline constexpr double kAistFps = 60.0;          // ref: SPECS.md §6.3
+
+// Our JSON motion format (docs/FORMATS.md, "danceformer.motion" version 1).
+motion::MotionClip read_json_motion(const std::filesystem::path& path);
+motion::MotionClip parse_json_motion(const std::string& text, const std::string& source);
+std::string json_motion_text(const motion::MotionClip& clip);
+void write_json_motion(const std::filesystem::path& path, const motion::MotionClip& clip);
+
+// PhantomDance JSON: Unity left-handed world rotations -> right-handed local (SPECS.md §6.4).
+motion::MotionClip read_phantomdance(const std::filesystem::path& path);
+motion::MotionClip parse_phantomdance(const std::string& text, const std::string& source);
+
+// AIST++ .pkl (pickle protocol 2-5 holding numpy arrays; SPECS.md §6.3).
+motion::MotionClip read_aist(const std::filesystem::path& path);
+motion::MotionClip parse_aist(std::span<const std::uint8_t> bytes, const std::string& source);
+
+// BVH: any hierarchy whose joints map to SMPL by name (docs/FORMATS.md lists the names).
+motion::MotionClip read_bvh(const std::filesystem::path& path);
+motion::MotionClip parse_bvh(const std::string& text, const std::string& source);
+std::string bvh_text(const motion::MotionClip& clip);
+void write_bvh(const std::filesystem::path& path, const motion::MotionClip& clip);
+
+// glTF 2.0 (.glb or .gltf): the SMPL-named joint nodes of the first animation, sampled at the
+// keys' rate when they are uniform, else at 30 fps.
+motion::MotionClip read_gltf(const std::filesystem::path& path);
+
+}  // namespace df::io

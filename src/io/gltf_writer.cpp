@@ -1,0 +1,336 @@
+// glTF 2.0 writer (SPECS.md §4, layout of §4.8): a non-joint "Armature" root, one node per SMPL
+// joint (SMPL names, rest offsets as translations, identity rest rotations), a skin with inverse
+// bind matrices, a proxy mesh (a box per bone, each skinned rigidly to one joint) and one
+// animation with LINEAR or CUBICSPLINE samplers. .glb (one binary file) or .gltf + .bin.
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "base/error.h"
+#include "base/file.h"
+#include "io/motion_io.h"
+#include "motion/skeleton.h"
+
+namespace df::io {
+
+using motion::Interpolation;
+using motion::kNumJoints;
+using motion::Quat;
+using motion::Vec3;
+using nlohmann::json;
+
+namespace {
+
+constexpr int kFloat = 5126, kUnsignedByte = 5121, kUnsignedShort = 5123;
+constexpr int kArrayBuffer = 34962, kElementArrayBuffer = 34963;
+constexpr int kFirstJointNode = 1;  // node 0 is "Armature"
+
+class GltfBuilder {
+ public:
+  // Appends raw bytes as a new bufferView (4-byte aligned); returns its index.
+  int add_view(const void* data, size_t bytes, int target = 0) {
+    while (bin_.size() % 4) bin_.push_back(0);
+    json v = {{"buffer", 0}, {"byteOffset", bin_.size()}, {"byteLength", bytes}};
+    if (target) v["target"] = target;
+    const auto* p = static_cast<const std::uint8_t*>(data);
+    bin_.insert(bin_.end(), p, p + bytes);
+    views_.push_back(v);
+    return static_cast<int>(views_.size()) - 1;
+  }
+  int add_accessor(int view, int component, size_t count, const char* type, json min = nullptr,
+                   json max = nullptr) {
+    json a = {{"bufferView", view}, {"componentType", component}, {"count", count}, {"type", type}};
+    if (!min.is_null()) a["min"] = min;
+    if (!max.is_null()) a["max"] = max;
+    accessors_.push_back(a);
+    return static_cast<int>(accessors_.size()) - 1;
+  }
+  int add_floats(const std::vector<float>& f, size_t count, const char* type, int target = 0,
+                 bool bounds = false) {
+    const size_t n = f.size() / count;
+    json mn = nullptr, mx = nullptr;
+    if (bounds) {
+      mn = json::array(); mx = json::array();
+      for (size_t c = 0; c < n; ++c) {
+        float lo = f[c], hi = f[c];
+        for (size_t i = 0; i < count; ++i) { lo = std::min(lo, f[i * n + c]); hi = std::max(hi, f[i * n + c]); }
+        mn.push_back(lo); mx.push_back(hi);
+      }
+    }
+    return add_accessor(add_view(f.data(), f.size() * sizeof(float), target), kFloat, count, type, mn, mx);
+  }
+  std::vector<std::uint8_t>& bin() { return bin_; }
+  json& views() { return views_; }
+  json& accessors() { return accessors_; }
+
+ private:
+  std::vector<std::uint8_t> bin_;
+  json views_ = json::array();
+  json accessors_ = json::array();
+};
+
+// A box per bone: from each joint's parent to the joint (skinned to the parent), plus a tip
+// continuing each leaf joint's bone by half its length (skinned to the leaf).
+struct Mesh {
+  std::vector<float> positions, normals, weights;
+  std::vector<std::uint8_t> joints;
+  std::vector<std::uint16_t> indices;
+};
+
+void add_box(Mesh& m, const Vec3& a, const Vec3& b, double width, int joint) {
+  const Vec3 d = motion::normalized(b - a);
+  Vec3 ref = std::abs(d.z) < 0.9 ? Vec3{0, 0, 1} : Vec3{1, 0, 0};
+  const Vec3 u = motion::normalized(motion::cross(d, ref)) * (width / 2);
+  const Vec3 v = motion::normalized(motion::cross(d, u)) * (width / 2);
+  Vec3 c[8];
+  for (int i = 0; i < 8; ++i) {
+    c[i] = ((i & 4) ? b : a) + ((i & 1) ? u : -u) + ((i & 2) ? v : -v);
+  }
+  const int faces[6][4] = {{0, 1, 3, 2}, {4, 6, 7, 5}, {0, 4, 5, 1}, {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 5, 7, 3}};
+  const Vec3 centre = (a + b) * 0.5;
+  for (const auto& f : faces) {
+    const Vec3 n = motion::normalized(motion::cross(c[f[1]] - c[f[0]], c[f[2]] - c[f[0]]));
+    const Vec3 face_centre = (c[f[0]] + c[f[2]]) * 0.5;
+    const bool outward = motion::dot(n, face_centre - centre) > 0;
+    const auto base = static_cast<std::uint16_t>(m.positions.size() / 3);
+    for (int k = 0; k < 4; ++k) {
+      const Vec3& p = c[f[k]];
+      const Vec3 nn = outward ? n : -n;
+      m.positions.insert(m.positions.end(), {float(p.x), float(p.y), float(p.z)});
+      m.normals.insert(m.normals.end(), {float(nn.x), float(nn.y), float(nn.z)});
+      m.joints.insert(m.joints.end(), {std::uint8_t(joint), 0, 0, 0});
+      m.weights.insert(m.weights.end(), {1.f, 0.f, 0.f, 0.f});
+    }
+    if (outward) {
+      m.indices.insert(m.indices.end(), {base, std::uint16_t(base + 1), std::uint16_t(base + 2), base,
+                                         std::uint16_t(base + 2), std::uint16_t(base + 3)});
+    } else {
+      m.indices.insert(m.indices.end(), {base, std::uint16_t(base + 2), std::uint16_t(base + 1), base,
+                                         std::uint16_t(base + 3), std::uint16_t(base + 2)});
+    }
+  }
+}
+
+Mesh proxy_mesh() {
+  const auto& sk = motion::smpl_skeleton();
+  const auto rest = sk.rest_positions_m();
+  std::array<bool, kNumJoints> has_child{};
+  Mesh m;
+  for (int j = 1; j < kNumJoints; ++j) {
+    const int p = sk.parents[j];
+    has_child[p] = true;
+    const double len = motion::norm(sk.rest_offsets_m[j]);
+    add_box(m, rest[p], rest[j], std::clamp(0.3 * len, 0.03, 0.07), p);
+  }
+  for (int j = 1; j < kNumJoints; ++j) {
+    if (has_child[j]) continue;
+    const Vec3 tip = rest[j] + sk.rest_offsets_m[j] * (j == 15 ? 1.5 : 0.5);  // a taller head
+    const double len = motion::norm(tip - rest[j]);
+    add_box(m, rest[j], tip, std::clamp(0.8 * len, 0.04, j == 15 ? 0.16 : 0.09), j);
+  }
+  return m;
+}
+
+template <typename T>
+void push_value(std::vector<float>& out, const T& v);
+template <>
+void push_value(std::vector<float>& out, const Vec3& v) {
+  out.insert(out.end(), {float(v.x), float(v.y), float(v.z)});
+}
+template <>
+void push_value(std::vector<float>& out, const Quat& q) {
+  out.insert(out.end(), {float(q.x), float(q.y), float(q.z), float(q.w)});
+}
+
+std::vector<float> key_times(const std::vector<double>& times_s, const std::filesystem::path& path) {
+  std::vector<float> t(times_s.size());
+  for (size_t k = 0; k < t.size(); ++k) {
+    t[k] = static_cast<float>(times_s[k]);
+    if (k > 0 && !(t[k] > t[k - 1])) {
+      throw output_error(path.string(), ": key times ", times_s[k - 1], " and ", times_s[k],
+                         " s are not distinct in single precision");
+    }
+  }
+  return t;
+}
+
+// Output values of a track as glTF stores them. Rotations: normalised and hemisphere-continuous
+// (the whole (in, value, out) triple of a cubic key flips with its value), a_1 = b_n = 0.
+template <typename T>
+std::vector<float> track_outputs(motion::Track<T> tr) {
+  const bool cubic = tr.interpolation == Interpolation::kCubicSpline;
+  const int n = tr.num_keys();
+  if constexpr (std::is_same_v<T, Quat>) {
+    for (int k = 0; k < n; ++k) {
+      const int vi = cubic ? 3 * k + 1 : k;
+      const double len = motion::norm(tr.values[vi]);
+      bool flip = false;
+      if (k > 0) flip = motion::dot(tr.value(k - 1), tr.values[vi]) < 0;
+      if (cubic) {
+        // Tangents follow the value's scale and sign (d(q/|q|) ~ dq/|q| at unit length).
+        for (int c = 0; c < 3; ++c) {
+          Quat& q = tr.values[3 * k + c];
+          const double s = (flip ? -1.0 : 1.0) / (c == 1 ? len : 1.0);
+          q = {q.x * s, q.y * s, q.z * s, q.w * s};
+        }
+      } else {
+        tr.values[vi] = motion::normalized(tr.values[vi]);
+        if (flip) tr.values[vi] = motion::negated(tr.values[vi]);
+      }
+    }
+  }
+  if (cubic) {
+    tr.values.front() = T{};
+    tr.values.back() = T{};
+    if constexpr (std::is_same_v<T, Quat>) {
+      tr.values.front().w = 0;
+      tr.values.back().w = 0;
+    }
+  }
+  std::vector<float> out;
+  for (const auto& v : tr.values) push_value(out, v);
+  return out;
+}
+
+}  // namespace
+
+void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyframes_in) {
+  const std::string ext = lower_extension(path);
+  if (ext != "glb" && ext != "gltf") {
+    throw usage_error(path.string(), ": a glTF file must end in .glb or .gltf");
+  }
+  keyframes_in.validate(path.string());
+  motion::Keyframes keyframes = keyframes_in;
+  // A CUBICSPLINE sampler needs at least two keys (glTF 2.0 §3.11): a one-key cubic track is
+  // written as its LINEAR equivalent.
+  auto demote = [](auto& tr) {
+    if (tr.interpolation == Interpolation::kCubicSpline && tr.num_keys() < 2) {
+      tr.values = {tr.values[1]};
+      tr.interpolation = Interpolation::kLinear;
+    }
+  };
+  demote(keyframes.root_translation_m);
+  for (auto& r : keyframes.rotations) demote(r);
+
+  const auto& sk = motion::smpl_skeleton();
+  GltfBuilder g;
+  json nodes = json::array();
+  nodes.push_back({{"name", "Armature"}, {"children", {kFirstJointNode}}});
+  std::vector<json> children(kNumJoints, json::array());
+  for (int j = 1; j < kNumJoints; ++j) children[sk.parents[j]].push_back(kFirstJointNode + j);
+  for (int j = 0; j < kNumJoints; ++j) {
+    const Vec3& o = sk.rest_offsets_m[j];
+    json n = {{"name", std::string(sk.names[j])}};
+    if (j > 0) n["translation"] = {float(o.x), float(o.y), float(o.z)};
+    if (!children[j].empty()) n["children"] = children[j];
+    nodes.push_back(n);
+  }
+  const int body_node = static_cast<int>(nodes.size());
+  nodes.push_back({{"name", "Body"}, {"mesh", 0}, {"skin", 0}});
+
+  // Inverse bind matrices: the rest pose has identity rotations, so IBM_j = translate(-J_j^rest)
+  // (SPECS.md §4.4); column-major, the translation in elements 12-14. The node translations
+  // are floats, so the matrices use the float-rounded rest positions (a tight bind).
+  std::vector<float> ibm;
+  {
+    std::array<std::array<float, 3>, kNumJoints> rest{};
+    for (int j = 0; j < kNumJoints; ++j) {
+      const Vec3& o = sk.rest_offsets_m[j];
+      std::array<float, 3> off = {float(o.x), float(o.y), float(o.z)};
+      if (j == 0) off = {0, 0, 0};
+      for (int c = 0; c < 3; ++c) rest[j][c] = (j ? rest[sk.parents[j]][c] : 0.f) + off[c];
+    }
+    for (int j = 0; j < kNumJoints; ++j) {
+      const float m[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, -rest[j][0], -rest[j][1], -rest[j][2], 1};
+      ibm.insert(ibm.end(), m, m + 16);
+    }
+  }
+  const int ibm_acc = g.add_floats(ibm, kNumJoints, "MAT4");
+  json skin_joints = json::array();
+  for (int j = 0; j < kNumJoints; ++j) skin_joints.push_back(kFirstJointNode + j);
+
+  const Mesh mesh = proxy_mesh();
+  const size_t nv = mesh.positions.size() / 3;
+  const int pos_acc = g.add_floats(mesh.positions, nv, "VEC3", kArrayBuffer, true);
+  const int nrm_acc = g.add_floats(mesh.normals, nv, "VEC3", kArrayBuffer);
+  const int jnt_acc = g.add_accessor(g.add_view(mesh.joints.data(), mesh.joints.size(), kArrayBuffer),
+                                     kUnsignedByte, nv, "VEC4");
+  const int wgt_acc = g.add_floats(mesh.weights, nv, "VEC4", kArrayBuffer);
+  const int idx_acc = g.add_accessor(
+      g.add_view(mesh.indices.data(), mesh.indices.size() * sizeof(std::uint16_t), kElementArrayBuffer),
+      kUnsignedShort, mesh.indices.size(), "SCALAR");
+
+  // Animation: one sampler per track; tracks with the same key times share the input accessor.
+  json samplers = json::array(), channels = json::array();
+  std::map<std::vector<float>, int> inputs;
+  auto add_track = [&](const auto& tr, int node, const char* target_path, const char* type) {
+    const auto times = key_times(tr.times_s, path);
+    auto it = inputs.find(times);
+    if (it == inputs.end()) it = inputs.emplace(times, g.add_floats(times, times.size(), "SCALAR", 0, true)).first;
+    const auto out = track_outputs(tr);
+    const size_t per = std::strcmp(type, "VEC4") == 0 ? 4 : 3;
+    const int out_acc = g.add_floats(out, out.size() / per, type);
+    const bool cubic = tr.interpolation == Interpolation::kCubicSpline;
+    samplers.push_back({{"input", it->second}, {"output", out_acc},
+                        {"interpolation", cubic ? "CUBICSPLINE" : "LINEAR"}});
+    channels.push_back({{"sampler", samplers.size() - 1},
+                        {"target", {{"node", node}, {"path", target_path}}}});
+  };
+  add_track(keyframes.root_translation_m, kFirstJointNode, "translation", "VEC3");
+  for (int j = 0; j < kNumJoints; ++j) add_track(keyframes.rotations[j], kFirstJointNode + j, "rotation", "VEC4");
+
+  json doc = {
+      {"asset", {{"version", "2.0"}, {"generator", "danceformer"}}},
+      {"scene", 0},
+      {"scenes", {{{"name", "Scene"}, {"nodes", {0, body_node}}}}},
+      {"nodes", nodes},
+      {"skins", {{{"name", "SMPL"}, {"joints", skin_joints}, {"inverseBindMatrices", ibm_acc},
+                  {"skeleton", kFirstJointNode}}}},
+      {"meshes", {{{"name", "Body"},
+                   {"primitives", {{{"attributes", {{"POSITION", pos_acc}, {"NORMAL", nrm_acc},
+                                                    {"JOINTS_0", jnt_acc}, {"WEIGHTS_0", wgt_acc}}},
+                                    {"indices", idx_acc}, {"mode", 4}}}}}}},
+      {"animations", {{{"name", "Dance"}, {"samplers", samplers}, {"channels", channels}}}},
+      {"bufferViews", g.views()},
+      {"accessors", g.accessors()},
+  };
+  auto& bin = g.bin();
+  while (bin.size() % 4) bin.push_back(0);
+
+  if (ext == "gltf") {
+    std::filesystem::path bin_path = path;
+    bin_path.replace_extension(".bin");
+    doc["buffers"] = {{{"byteLength", bin.size()}, {"uri", bin_path.filename().string()}}};
+    write_file_atomic(bin_path, std::string(bin.begin(), bin.end()));
+    try {
+      write_file_atomic(path, doc.dump(1) + "\n");
+    } catch (...) {
+      std::error_code ec;
+      std::filesystem::remove(bin_path, ec);
+      throw;
+    }
+    return;
+  }
+  doc["buffers"] = {{{"byteLength", bin.size()}}};
+  // ref: glTF 2.0 §4.4 (GLB): header, JSON chunk padded with spaces, BIN chunk padded with zeros.
+  std::string js = doc.dump();
+  while (js.size() % 4) js += ' ';
+  auto u32 = [](std::string& s, std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) s += static_cast<char>((v >> (8 * i)) & 0xff);
+  };
+  std::string out;
+  const std::uint32_t total = 12 + 8 + static_cast<std::uint32_t>(js.size()) + 8 + static_cast<std::uint32_t>(bin.size());
+  out.reserve(total);
+  u32(out, 0x46546C67); u32(out, 2); u32(out, total);
+  u32(out, static_cast<std::uint32_t>(js.size())); u32(out, 0x4E4F534A);
+  out += js;
+  u32(out, static_cast<std::uint32_t>(bin.size())); u32(out, 0x004E4942);
+  out.append(reinterpret_cast<const char*>(bin.data()), bin.size());
+  write_file_atomic(path, out);
+}
+
+}  // namespace df::io

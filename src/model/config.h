@@ -1,0 +1,131 @@
+// Configuration of the DanTrans networks (DESIGN.md §5) and of a model file. Torch-free: the
+// CLI, the trainer and the generator read and write it without including LibTorch.
+//
+//   df::model::ModelConfig cfg = df::model::default_model_config("default");
+//   cfg.validate();                        // throws df::model_error on a bad field
+//   std::string text = to_json_text(cfg);  // what the model file stores
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "audio/features.h"
+#include "motion/skeleton.h"
+
+namespace df::model {
+
+inline constexpr int kNumJoints = motion::kNumJoints;  // 24 SMPL joints
+// Stage 1 output per joint: 3 position + 4 quaternion (x, y, z, w). The root's 3 position
+// slots hold the root translation (pelvis world position, m); every other joint's hold its
+// position relative to the pelvis (world frame, m), an auxiliary target (DESIGN.md §5).
+inline constexpr int kKeyPosePerJoint = 7;
+inline constexpr int kKeyPoseDim = kNumJoints * kKeyPosePerJoint;  // 168
+// Stage 2 output: 7 TCB parameters (tension, continuity, bias, u1, d1, u2, d2; DESIGN.md §4)
+// for each of the 99 curves of a segment. Curve order: 0..2 = root translation x, y, z;
+// 3 + 4 j + c = joint j's rotation component c (x, y, z, w). Flat layout: curve k's
+// parameters at [7 k, 7 k + 7).
+inline constexpr int kParamsPerCurve = 7;
+inline constexpr int kNumCurves = 3 + 4 * kNumJoints;                    // 99
+inline constexpr int kCurveParamDim = kNumCurves * kParamsPerCurve;       // 693
+inline constexpr int kRootExtraParams = 3 * kParamsPerCurve;              // 21
+inline constexpr int kCurveParamsPerJoint = 4 * kParamsPerCurve;          // 28
+
+// What a network predicts per step.
+enum class Task {
+  kKeyPoses,        // stage 1: per beat -> key pose (168)
+  kCurves,          // stage 2: per segment (+ bounding key poses) -> curve parameters (693)
+  kCurveToFrames,   // ablation baseline: per 60 fps frame (0.5 s window) -> pose (168)
+};
+
+// Attention masks of the paper's Table 3. All of them are relative: no absolute positions.
+enum class Attention {
+  kGlobal,    // every key (causal in the decoder)
+  kLocal,     // keys within the window
+  kGaussian,  // keys within the window, additive bias -r^2 / (2 sigma^2)
+  kLearned,   // keys within the window, learnable additive bias per relative offset (default)
+};
+
+// The decoder variants of the paper's Table 2.
+enum class Variant {
+  kKpm,     // DanTrans: structured attention (joints = heads) + KPM (FK-IK blocks)
+  kLinear,  // "KPM -> Linear": standard multi-head attention + feed-forward over d_model
+  kGnn,     // "KPM -> GNN": structured attention + 2 graph-convolution layers (skeleton adjacency)
+};
+
+std::string to_string(Task t);
+std::string to_string(Attention a);
+std::string to_string(Variant v);
+// Parse the names to_string writes ("key_poses", "learned", "kpm", ...); throw model_error.
+Task task_from_string(const std::string& s);
+Attention attention_from_string(const std::string& s);
+Variant variant_from_string(const std::string& s);
+
+struct NetConfig {
+  Task task = Task::kKeyPoses;
+  int input_dim = audio::kStepFeatureDim;  // 53 (52 for kCurveToFrames)
+  int d_model = 128;                       // encoder width d
+  int enc_heads = 4;                       // encoder attention heads (d_model % enc_heads == 0)
+  int enc_ff = 256;                        // encoder feed-forward width
+  int n_enc = 2;                           // encoder layers
+  int joint_features = 32;                 // F: decoder features per joint (paper 64)
+  int n_dec = 2;                           // decoder layers (paper 6)
+  int kpm_blocks = 2;                      // FK-IK blocks per decoder KPM (paper 2)
+  int lin_heads = 4;                       // heads of the kLinear variant (d_model % lin_heads == 0)
+  int lin_ff = 256;                        // feed-forward width of the kLinear variant
+  int noise_dim = 8;                       // z, drawn once per dance from N(0, I)
+  Attention attention = Attention::kLearned;
+  int window = 17;                         // odd; encoder / cross: |r| <= (window-1)/2; decoder: -(window-1) <= r <= 0
+  double gaussian_sigma = 4.0;             // steps, for kGaussian
+  Variant variant = Variant::kKpm;
+  double dropout = 0.1;                    // training only
+  int disc_hidden = 128;                   // discriminator MLP width
+
+  // Output values per step: 168 (key poses, frames) or 693 (curves).
+  int output_dim() const;
+  // Decoder input values per joint before the noise: 7 (previous key pose) or
+  // 28 + 21 + 7 + 7 = 63 (previous segment's curve parameters, padded to the root's 49, and
+  // the two bounding key poses).
+  int decoder_input_per_joint() const;
+  // Steps of context on each side that one encoder layer / the cross-attention sees;
+  // -1 for global attention (unbounded).
+  int half_window() const;
+  // Throws df::model_error("<what>: <field> ...") when a field is out of range.
+  void validate(const std::string& what = "model config") const;
+};
+
+// Per-dimension feature statistics, applied as (x - mean) / std before the encoder
+// (DESIGN.md §3 "Feature normalisation"). Empty vectors mean "identity".
+struct FeatureStats {
+  std::vector<float> mean;
+  std::vector<float> std;
+  // Throws model_error unless both are empty or both have `dim` finite entries with std > 0.
+  void validate(int dim, const std::string& what) const;
+};
+
+// A whole model: kind "danceformer" (stage 1 + stage 2) or "curve_to_frames" (one network).
+struct ModelConfig {
+  std::string kind = "danceformer";
+  NetConfig stage1;          // kKeyPoses (or kCurveToFrames for kind "curve_to_frames")
+  NetConfig stage2;          // kCurves (unused for "curve_to_frames")
+  FeatureStats stats1;       // stage 1 input statistics
+  FeatureStats stats2;       // stage 2 input statistics
+  std::string notes;         // free text (training run, data), kept in the file
+
+  bool has_stage2() const { return kind == "danceformer"; }
+  void validate(const std::string& what = "model config") const;
+};
+
+// Sizes: "default" (d 128, F 32, N_enc 2, N_dec 2: trainable in hours on 2 CPU cores),
+// "paper" (d 256, F 64, N_enc 2, N_dec 6), "tiny" (tests). Throws usage_error otherwise.
+NetConfig default_net_config(Task task, const std::string& size = "default");
+ModelConfig default_model_config(const std::string& size = "default");
+
+std::string to_json_text(const NetConfig& c);
+std::string to_json_text(const ModelConfig& c);
+// Parse what to_json_text wrote; missing fields keep their defaults, unknown fields and bad
+// values throw model_error naming `what` and the field.
+NetConfig net_config_from_json_text(const std::string& text, const std::string& what);
+ModelConfig model_config_from_json_text(const std::string& text, const std::string& what);
+
+}  // namespace df::model

@@ -1,0 +1,90 @@
+#include "model/formats.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "base/error.h"
+#include "motion/skeleton.h"
+
+namespace df::model {
+
+KeyPoseVector encode_key_pose(const motion::Pose& pose) {
+  const motion::WorldPose w = motion::forward_kinematics(motion::smpl_skeleton(), pose);
+  KeyPoseVector v{};
+  for (int j = 0; j < kNumJoints; ++j) {
+    const motion::Vec3 p = j == 0 ? pose.root_translation_m : w.positions_m[j] - w.positions_m[0];
+    const motion::Quat& q = pose.local_rotations[j];
+    float* o = v.data() + kKeyPosePerJoint * j;
+    o[0] = static_cast<float>(p.x);
+    o[1] = static_cast<float>(p.y);
+    o[2] = static_cast<float>(p.z);
+    o[3] = static_cast<float>(q.x);
+    o[4] = static_cast<float>(q.y);
+    o[5] = static_cast<float>(q.z);
+    o[6] = static_cast<float>(q.w);
+  }
+  return v;
+}
+
+motion::Pose decode_key_pose(const KeyPoseVector& v) {
+  motion::Pose pose;
+  auto fin = [](float x) { return std::isfinite(x) ? static_cast<double>(x) : 0.0; };
+  pose.root_translation_m = {fin(v[0]), fin(v[1]), fin(v[2])};
+  for (int j = 0; j < kNumJoints; ++j) {
+    const float* o = v.data() + kKeyPosePerJoint * j;
+    motion::Quat q{fin(o[3]), fin(o[4]), fin(o[5]), fin(o[6])};
+    const double n = motion::norm(q);
+    pose.local_rotations[j] = n > 1e-12 ? motion::Quat{q.x / n, q.y / n, q.z / n, q.w / n} : motion::Quat{};
+  }
+  return pose;
+}
+
+void sanitize_curve_params(CurveParamVector& p) {
+  for (int c = 0; c < kNumCurves; ++c) {
+    float* k = p.data() + kParamsPerCurve * c;  // t, c, b, u1, d1, u2, d2
+    for (int i : {0, 1, 2}) k[i] = std::isfinite(k[i]) ? std::clamp(k[i], -1.0f, 1.0f) : 0.0f;
+    for (int i : {4, 6}) k[i] = std::isfinite(k[i]) ? k[i] : 0.0f;
+    float u1 = std::isfinite(k[3]) ? k[3] : 1.0f / 3, u2 = std::isfinite(k[5]) ? k[5] : 2.0f / 3;
+    u1 = std::clamp(u1, kMinU, 1 - 2 * kMinU);
+    u2 = std::clamp(u2, u1 + kMinU, 1 - kMinU);
+    k[3] = u1;
+    k[5] = u2;
+  }
+}
+
+std::vector<FrameFeatures> curve_to_frames_features(const std::vector<FrameFeatures>& framewise,
+                                                    double frame_rate_hz, double duration_s,
+                                                    double out_fps, double window_s) {
+  if (framewise.empty()) throw input_error("curve_to_frames_features: no framewise features");
+  if (!(frame_rate_hz > 0) || !(out_fps > 0) || !(window_s > 0) || !(duration_s >= 0) ||
+      !std::isfinite(duration_s))
+    throw input_error("curve_to_frames_features: rates, window and duration must be positive");
+  const int64_t n_out = static_cast<int64_t>(std::floor(duration_s * out_fps)) + 1;
+  const int64_t n_in = static_cast<int64_t>(framewise.size());
+  std::vector<FrameFeatures> out(static_cast<size_t>(n_out));
+  const double half = window_s / 2;
+  for (int64_t k = 0; k < n_out; ++k) {
+    const double tc = k / out_fps;
+    const int64_t i0 = std::max<int64_t>(0, static_cast<int64_t>(std::ceil((tc - half) * frame_rate_hz)));
+    const int64_t i1 = std::min<int64_t>(n_in - 1, static_cast<int64_t>(std::floor((tc + half) * frame_rate_hz)));
+    FrameFeatures acc{};
+    double wsum = 0;
+    for (int64_t i = i0; i <= i1; ++i) {
+      // ref: Hamming window 0.54 + 0.46 cos(2 pi x / window), x = time from the centre.
+      const double x = i / frame_rate_hz - tc;
+      const double w = 0.54 + 0.46 * std::cos(2 * M_PI * x / window_s);
+      for (int d = 0; d < audio::kFrameFeatureDim; ++d) acc[d] += static_cast<float>(w * framewise[i][d]);
+      wsum += w;
+    }
+    if (wsum > 0) {
+      for (auto& a : acc) a = static_cast<float>(a / wsum);
+    } else {
+      const int64_t i = std::clamp<int64_t>(std::llround(tc * frame_rate_hz), 0, n_in - 1);
+      acc = framewise[i];
+    }
+    out[k] = acc;
+  }
+  return out;
+}
+
+}  // namespace df::model

@@ -1,0 +1,43 @@
+// The networks' value formats, Torch-free (the trainer, the generator and the data stage share
+// them): key-pose vectors (stage 1 output, stage 2 conditioning), curve-parameter vectors
+// (stage 2 output) and the Curve-to-Frames baseline's input windows.
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include "audio/features.h"
+#include "model/config.h"
+#include "motion/clip.h"
+
+namespace df::model {
+
+using KeyPoseVector = std::array<float, kKeyPoseDim>;      // 24 x (3 position + 4 quaternion)
+using CurveParamVector = std::array<float, kCurveParamDim>;  // 99 curves x 7 parameters
+using FrameFeatures = std::array<float, audio::kFrameFeatureDim>;
+
+// Pose -> key-pose vector: joint j's 7 values at [7 j, 7 j + 7): position (root: the root
+// translation in metres; other joints: world position minus the pelvis position, metres, from
+// forward kinematics on smpl_skeleton()), then the local rotation x, y, z, w.
+KeyPoseVector encode_key_pose(const motion::Pose& pose);
+// Key-pose vector -> Pose: the root translation and the 24 local rotations, each normalised
+// (a zero or non-finite quaternion becomes the identity). Joint positions are not used.
+motion::Pose decode_key_pose(const KeyPoseVector& v);
+
+// Makes network output usable as curve parameters (DESIGN.md §4): tension, continuity, bias
+// clamped to [-1, 1]; u1, u2 clamped to [kMinU, 1 - kMinU] and ordered with u2 - u1 >= kMinU;
+// non-finite values replaced by the neutral value (0; u1 = 1/3, u2 = 2/3).
+inline constexpr float kMinU = 0.05f;
+void sanitize_curve_params(CurveParamVector& p);
+
+// Input of the Curve-to-Frames baseline (paper "Effectiveness of Curve Prediction"): for each
+// output frame k at time k / out_fps, the Hamming-weighted mean of the framewise features
+// whose frame centres (i / frame_rate_hz) lie within the window_s window centred on it
+// (the frame nearest to it when none does). Frames before 0 or after the end are absent from
+// the mean. num_frames = floor(duration_s * out_fps) + 1. Throws input_error on bad arguments.
+// ref: DESIGN.md §3 (stage 1's Hamming-weighted window, here 0.5 s at a 1/60 s step).
+std::vector<FrameFeatures> curve_to_frames_features(const std::vector<FrameFeatures>& framewise,
+                                                    double frame_rate_hz, double duration_s,
+                                                    double out_fps = 60.0, double window_s = 0.5);
+
+}  // namespace df::model

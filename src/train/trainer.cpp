@@ -1,0 +1,672 @@
+#include "train/trainer.h"
+
+#include <ATen/Parallel.h>
+#include <torch/torch.h>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <optional>
+#include <thread>
+
+#include "base/error.h"
+#include "base/file.h"
+#include "base/log.h"
+#include "model/dantrans.h"
+#include "model/formats.h"
+#include "model/model_file.h"
+#include "train/checkpoint.h"
+#include "train/distributed.h"
+
+namespace df::train {
+
+using at::Tensor;
+
+namespace {
+
+// ---------------------------------------------------------------- random numbers
+
+// ref: splitmix64 (Steele, Lea, Flood 2014), the crop sampler's generator: its whole state is
+// one u64, stored in checkpoints.
+std::uint64_t splitmix64(std::uint64_t& s) {
+  std::uint64_t z = (s += 0x9E3779B97F4A7C15ull);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+std::uint64_t mix(std::uint64_t a, std::uint64_t b) {
+  std::uint64_t s = a ^ (b * 0xD6E8FEB86659FD93ull);
+  return splitmix64(s);
+}
+
+// ---------------------------------------------------------------- data as tensors
+
+struct Sequence {
+  std::string name;
+  int64_t n = 0;        // beats
+  Tensor f1, y1;        // [N, 53] normalised per-beat features, [N, 168] key poses
+  Tensor f2, y2;        // [N-1, 53] normalised per-segment features, [N-1, 693] curve params
+};
+
+Tensor feature_tensor(const std::vector<audio::StepFeatures>& v, const model::FeatureStats& st) {
+  Tensor t = at::empty({static_cast<int64_t>(v.size()), audio::kStepFeatureDim}, at::kFloat);
+  float* p = t.data_ptr<float>();
+  for (std::size_t i = 0; i < v.size(); ++i)
+    for (int k = 0; k < audio::kStepFeatureDim; ++k) {
+      const float x = v[i][static_cast<std::size_t>(k)];
+      // ref: DESIGN.md §3 "Feature normalisation": (x - mean) / std
+      p[i * audio::kStepFeatureDim + k] = st.mean.empty() ? x : (x - st.mean[k]) / st.std[k];
+    }
+  return t;
+}
+
+Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg) {
+  Sequence s;
+  s.name = r.name;
+  s.n = static_cast<int64_t>(r.key_poses.size());
+  s.f1 = feature_tensor(r.per_beat, cfg.stats1);
+  s.f2 = feature_tensor(r.per_segment, cfg.stats2);
+  s.y1 = at::empty({s.n, model::kKeyPoseDim}, at::kFloat);
+  for (int64_t i = 0; i < s.n; ++i) {
+    const auto v = model::encode_key_pose(r.key_poses[static_cast<std::size_t>(i)]);
+    std::copy(v.begin(), v.end(), s.y1.data_ptr<float>() + i * model::kKeyPoseDim);
+  }
+  const int64_t m = static_cast<int64_t>(r.segments.size());
+  s.y2 = at::empty({m, model::kCurveParamDim}, at::kFloat);
+  float* q = s.y2.data_ptr<float>();
+  for (int64_t i = 0; i < m; ++i)
+    for (int c = 0; c < curves::kNumCurves; ++c) {
+      const auto& p = r.segments[static_cast<std::size_t>(i)][static_cast<std::size_t>(c)];
+      float* o = q + i * model::kCurveParamDim + c * model::kParamsPerCurve;  // config.h layout
+      o[0] = static_cast<float>(p.tension);
+      o[1] = static_cast<float>(p.continuity);
+      o[2] = static_cast<float>(p.bias);
+      o[3] = static_cast<float>(p.u1);
+      o[4] = static_cast<float>(p.d1);
+      o[5] = static_cast<float>(p.u2);
+      o[6] = static_cast<float>(p.d2);
+    }
+  return s;
+}
+
+void check_pair(const data::PairRecord& r, const std::string& src) {
+  const std::size_t n = r.key_poses.size();
+  if (r.per_beat.size() != n || r.per_segment.size() + 1 != n || r.segments.size() + 1 != n)
+    throw input_error(src, ": pair '", r.name, "' has ", n, " key poses, ", r.per_beat.size(), " per-beat and ",
+                      r.per_segment.size(), " per-segment features, ", r.segments.size(),
+                      " curve segments (needs N, N, N-1, N-1)");
+}
+
+// A crop: pair index, first beat, noise seed.
+struct Crop {
+  int pair;
+  int64_t start;
+  std::uint64_t z_seed;
+};
+
+struct Batch {
+  Tensor f1, y1, z1, f2, y2, kp, z2;
+};
+
+Batch make_batch(const std::vector<Sequence>& seqs, const std::vector<Crop>& crops, int64_t t,
+                 const model::ModelConfig& cfg) {
+  std::vector<Tensor> f1, y1, f2, y2, kp, z1, z2;
+  for (const auto& c : crops) {
+    const Sequence& s = seqs[static_cast<std::size_t>(c.pair)];
+    f1.push_back(s.f1.narrow(0, c.start, t));
+    y1.push_back(s.y1.narrow(0, c.start, t));
+    f2.push_back(s.f2.narrow(0, c.start, t));
+    y2.push_back(s.y2.narrow(0, c.start, t));
+    kp.push_back(s.y1.narrow(0, c.start, t + 1));
+    z1.push_back(model::noise_for_seed(c.z_seed, cfg.stage1.noise_dim));
+    z2.push_back(model::noise_for_seed(c.z_seed ^ 0xD1B54A32D192ED03ull, cfg.stage2.noise_dim));
+  }
+  return {at::stack(f1), at::stack(y1), at::cat(z1), at::stack(f2), at::stack(y2), at::stack(kp), at::cat(z2)};
+}
+
+// Uniform over all (pair, start) windows of the train split.
+class CropSampler {
+ public:
+  CropSampler(const std::vector<Sequence>& seqs, int64_t t) {
+    int64_t total = 0;
+    for (const auto& s : seqs) {
+      total += std::max<int64_t>(0, s.n - t);  // starts 0 .. N - t - 1 (stage 2 needs t + 1 poses)
+      cum_.push_back(total);
+    }
+  }
+  int64_t windows() const { return cum_.empty() ? 0 : cum_.back(); }
+  std::vector<Crop> draw(int count, std::uint64_t& state) const {
+    std::vector<Crop> out;
+    for (int i = 0; i < count; ++i) {
+      const auto r = static_cast<int64_t>(splitmix64(state) % static_cast<std::uint64_t>(windows()));
+      const auto it = std::upper_bound(cum_.begin(), cum_.end(), r);
+      const int pair = static_cast<int>(it - cum_.begin());
+      const int64_t before = pair == 0 ? 0 : cum_[static_cast<std::size_t>(pair) - 1];
+      out.push_back({pair, r - before, splitmix64(state)});
+    }
+    return out;
+  }
+
+ private:
+  std::vector<int64_t> cum_;
+};
+
+// ---------------------------------------------------------------- options <-> JSON
+
+nlohmann::json options_json(const TrainOptions& o, int64_t steps) {
+  return {{"size", o.size}, {"variant", o.variant}, {"attention", o.attention}, {"stage", o.stage},
+          {"steps", steps}, {"seed", std::to_string(o.seed)}, {"batch", o.batch}, {"crop", o.crop},
+          {"lr", o.lr}, {"lambda_adv", o.lambda_adv}, {"checkpoint_every", o.checkpoint_every},
+          {"val_every", o.val_every}, {"log_every", o.log_every}, {"free_running_val", o.free_running_val}};
+}
+
+// The settings that shape the run's mathematics come from the checkpoint.
+void apply_options_json(TrainOptions& o, int64_t& steps, const nlohmann::json& j) {
+  o.size = j.at("size");
+  o.variant = j.at("variant");
+  o.attention = j.at("attention");
+  o.stage = j.at("stage");
+  steps = j.at("steps");
+  o.seed = std::stoull(j.at("seed").get<std::string>());
+  o.batch = j.at("batch");
+  o.crop = j.at("crop");
+  o.lr = j.at("lr");
+  o.lambda_adv = j.at("lambda_adv");
+}
+
+nlohmann::json val_json(int64_t step, const ValLosses& v) {
+  return {{"step", step}, {"l2_stage1", v.l2_stage1}, {"l2_stage2", v.l2_stage2},
+          {"free_l2_stage1", v.free_l2_stage1}, {"free_l2_stage2", v.free_l2_stage2}};
+}
+
+// ---------------------------------------------------------------- validation and baselines
+
+struct ValWindow {
+  int pair;
+  int64_t start;
+};
+
+std::vector<ValWindow> val_windows(const std::vector<Sequence>& seqs, int64_t t) {
+  std::vector<ValWindow> w;
+  for (std::size_t i = 0; i < seqs.size(); ++i)
+    for (int64_t s = 0; s + t + 1 <= seqs[i].n; s += t) w.push_back({static_cast<int>(i), s});
+  return w;
+}
+
+double sq_sum(const Tensor& a, const Tensor& b) { return (a - b).pow(2).sum().item<double>(); }
+
+ValLosses validate(model::Model& m, const std::vector<Sequence>& val, int64_t t, bool stage1_on,
+                   bool stage2_on, bool free_running) {
+  at::NoGradGuard ng;
+  m.stage1->eval();
+  m.stage2->eval();
+  ValLosses v;
+  const auto wins = val_windows(val, t);
+  double s1 = 0, s2 = 0;
+  int64_t n1 = 0, n2 = 0;
+  for (std::size_t a = 0; a < wins.size(); a += 16) {
+    std::vector<Crop> crops;
+    for (std::size_t i = a; i < std::min(wins.size(), a + 16); ++i)
+      crops.push_back({wins[i].pair, wins[i].start, 12345 + i});
+    const Batch b = make_batch(val, crops, t, m.config);
+    const Tensor p1 = m.stage1->forward(b.f1, m.stage1->decoder_input(model::shift_right(b.y1)), b.z1);
+    const Tensor p2 = m.stage2->forward(b.f2, m.stage2->decoder_input(model::shift_right(b.y2), b.kp), b.z2);
+    s1 += sq_sum(p1, b.y1);
+    s2 += sq_sum(p2, b.y2);
+    n1 += b.y1.numel();
+    n2 += b.y2.numel();
+  }
+  v.l2_stage1 = n1 ? s1 / static_cast<double>(n1) : 0;
+  v.l2_stage2 = n2 ? s2 / static_cast<double>(n2) : 0;
+  v.steps1 = v.steps2 = static_cast<int64_t>(wins.size()) * t;
+  if (free_running) {
+    // The whole song autoregressively (what `generate` does), scored on the same steps.
+    double g1 = 0, g2 = 0;
+    for (std::size_t i = 0; i < val.size(); ++i) {
+      const Sequence& s = val[i];
+      const int64_t covered = (s.n - 1) / t * t;
+      if (covered == 0) continue;
+      if (stage1_on) {
+        const Tensor z = model::noise_for_seed(777 + i, m.config.stage1.noise_dim);
+        const Tensor g = m.stage1->generate(s.f1.unsqueeze(0), z);
+        g1 += sq_sum(g[0].narrow(0, 0, covered), s.y1.narrow(0, 0, covered));
+      }
+      if (stage2_on) {
+        const Tensor z = model::noise_for_seed(778 + i, m.config.stage2.noise_dim);
+        const Tensor g = m.stage2->generate(s.f2.unsqueeze(0), z, s.y1.unsqueeze(0));
+        g2 += sq_sum(g[0].narrow(0, 0, covered), s.y2.narrow(0, 0, covered));
+      }
+    }
+    if (stage1_on && n1) v.free_l2_stage1 = g1 / static_cast<double>(n1);
+    if (stage2_on && n2) v.free_l2_stage2 = g2 / static_cast<double>(n2);
+  }
+  m.stage1->train();
+  m.stage2->train();
+  return v;
+}
+
+// Mean-pose and nearest-music baselines on the validation windows.
+Baselines baselines(const std::vector<Sequence>& train, const std::vector<Sequence>& val, int64_t t) {
+  at::NoGradGuard ng;
+  Baselines b;
+  const auto wins = val_windows(val, t);
+  if (wins.empty() || train.empty()) return b;
+  std::vector<Tensor> ty1, ty2;
+  for (const auto& s : train) {
+    ty1.push_back(s.y1);
+    ty2.push_back(s.y2);
+  }
+  const Tensor mean1 = at::cat(ty1).mean(0), mean2 = at::cat(ty2).mean(0);
+  // Train windows every 2 beats: the candidates for "nearest in music features".
+  std::vector<Tensor> cf1, cf2, cy1, cy2;
+  for (const auto& s : train)
+    for (int64_t a = 0; a + t + 1 <= s.n; a += 2) {
+      cf1.push_back(s.f1.narrow(0, a, t).reshape({-1}));
+      cf2.push_back(s.f2.narrow(0, a, t).reshape({-1}));
+      cy1.push_back(s.y1.narrow(0, a, t));
+      cy2.push_back(s.y2.narrow(0, a, t));
+    }
+  const Tensor C1 = at::stack(cf1), C2 = at::stack(cf2);
+  double m1 = 0, m2 = 0, k1 = 0, k2 = 0;
+  int64_t n1 = 0, n2 = 0;
+  for (const auto& w : wins) {
+    const Sequence& s = val[static_cast<std::size_t>(w.pair)];
+    const Tensor f1 = s.f1.narrow(0, w.start, t).reshape({1, -1}), f2 = s.f2.narrow(0, w.start, t).reshape({1, -1});
+    const Tensor y1 = s.y1.narrow(0, w.start, t), y2 = s.y2.narrow(0, w.start, t);
+    m1 += sq_sum(mean1.expand_as(y1), y1);
+    m2 += sq_sum(mean2.expand_as(y2), y2);
+    const int64_t j1 = (C1 - f1).pow(2).sum(1).argmin().item<int64_t>();
+    const int64_t j2 = (C2 - f2).pow(2).sum(1).argmin().item<int64_t>();
+    k1 += sq_sum(cy1[static_cast<std::size_t>(j1)], y1);
+    k2 += sq_sum(cy2[static_cast<std::size_t>(j2)], y2);
+    n1 += y1.numel();
+    n2 += y2.numel();
+  }
+  b.mean_pose = {m1 / n1, m2 / n2, m1 / n1, m2 / n2, n1 / model::kKeyPoseDim, n2 / model::kCurveParamDim};
+  b.nearest = {k1 / n1, k2 / n2, k1 / n1, k2 / n2, n1 / model::kKeyPoseDim, n2 / model::kCurveParamDim};
+  return b;
+}
+
+// ---------------------------------------------------------------- helpers
+
+std::vector<Tensor> params_of(std::initializer_list<const torch::nn::Module*> mods) {
+  std::vector<Tensor> v;
+  for (const auto* m : mods)
+    if (m)
+      for (const auto& p : m->parameters()) v.push_back(p);
+  return v;
+}
+
+std::vector<Tensor> grads_of(const std::vector<Tensor>& params) {
+  std::vector<Tensor> g;
+  for (auto p : params) {
+    if (!p.grad().defined()) p.mutable_grad() = at::zeros_like(p);
+    g.push_back(p.grad());
+  }
+  return g;
+}
+
+void set_lr(torch::optim::Adam& opt, double lr) {
+  for (auto& g : opt.param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
+}
+
+std::string format_duration(double s) {
+  if (!std::isfinite(s) || s < 0) return "?";
+  const long t = std::lround(s);
+  char b[32];
+  if (t >= 3600)
+    std::snprintf(b, sizeof b, "%ldh%02ldm", t / 3600, (t / 60) % 60);
+  else
+    std::snprintf(b, sizeof b, "%ldm%02lds", t / 60, t % 60);
+  return b;
+}
+
+class RunLog {
+ public:
+  RunLog(const std::filesystem::path& path, bool active, std::function<void(const std::string&)> sink)
+      : active_(active), sink_(std::move(sink)) {
+    if (active_) {
+      f_.open(path, std::ios::app);
+      if (!f_) throw output_error(path.string(), ": cannot open the training log for writing");
+    }
+  }
+  void line(const std::string& s) {
+    if (!active_) return;
+    f_ << s << '\n';
+    f_.flush();
+    if (sink_) sink_(s);
+  }
+
+ private:
+  bool active_;
+  std::ofstream f_;
+  std::function<void(const std::string&)> sink_;
+};
+
+std::string fmt(const char* f, double a) {
+  char b[64];
+  std::snprintf(b, sizeof b, f, a);
+  return b;
+}
+
+std::string val_text(const ValLosses& v) {
+  std::string s = "l2_1 " + fmt("%.6f", v.l2_stage1) + " l2_2 " + fmt("%.6f", v.l2_stage2);
+  if (v.free_l2_stage1 >= 0) s += " free_l2_1 " + fmt("%.6f", v.free_l2_stage1);
+  if (v.free_l2_stage2 >= 0) s += " free_l2_2 " + fmt("%.6f", v.free_l2_stage2);
+  return s;
+}
+
+}  // namespace
+
+double learning_rate(double base_lr, int64_t step, int64_t steps) {
+  // ref: paper "Implementation Details": 2e-4, 2e-5 after 100k, 2e-6 after 200k of 300k steps.
+  if (steps <= 0) return base_lr;
+  const int64_t drops = std::min<int64_t>(2, 3 * step / steps);
+  return base_lr * std::pow(0.1, static_cast<double>(drops));
+}
+
+void compute_feature_stats(const data::Dataset& ds, model::FeatureStats& stats1, model::FeatureStats& stats2) {
+  auto stats = [](const std::vector<const std::vector<audio::StepFeatures>*>& all, model::FeatureStats& st) {
+    const int d = audio::kStepFeatureDim;
+    std::vector<double> sum(d, 0), sq(d, 0), mag(d, 0);
+    double n = 0;
+    for (const auto* v : all)
+      for (const auto& f : *v) {
+        for (int k = 0; k < d; ++k) {
+          sum[k] += f[k];
+          sq[k] += static_cast<double>(f[k]) * f[k];
+          mag[k] += std::abs(f[k]);
+        }
+        n += 1;
+      }
+    st.mean.assign(d, 0);
+    st.std.assign(d, 1);
+    for (int k = 0; k < d; ++k) {
+      const double mu = sum[k] / n;
+      const double var = std::max(0.0, sq[k] / n - mu * mu);
+      st.mean[k] = static_cast<float>(mu);
+      st.std[k] = static_cast<float>(std::max(std::sqrt(var), 1e-3 * mag[k] / n + 1e-6));
+    }
+  };
+  std::vector<const std::vector<audio::StepFeatures>*> b, s;
+  for (const auto& p : ds.pairs)
+    if (p.split == "train") {
+      b.push_back(&p.per_beat);
+      s.push_back(&p.per_segment);
+    }
+  if (b.empty()) throw input_error("dataset: no pairs in the train split (prepare it with --split)");
+  stats(b, stats1);
+  stats(s, stats2);
+}
+
+TrainResult train(const TrainOptions& in) {
+  TrainOptions o = in;
+  TrainResult res;
+  auto comm = Communicator::from_environment();
+  const int rank = comm->rank(), world = comm->world_size();
+  const bool lead = rank == 0;
+  {
+    int threads = o.threads;
+    if (threads <= 0) {
+      const char* lw = std::getenv("LOCAL_WORLD_SIZE");
+      const int local = lw && *lw ? std::max(1, std::atoi(lw)) : world;
+      threads = std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / local);
+    }
+    at::set_num_threads(threads);
+  }
+  std::error_code ec;
+  std::filesystem::create_directories(o.out_dir, ec);
+  if (ec) throw output_error(o.out_dir.string(), ": cannot create the output folder (", ec.message(), ")");
+  RunLog log(o.out_dir / "train.log", lead, o.progress);
+
+  // Resume: the newest checkpoint that verifies.
+  std::optional<LoadedCheckpoint> ck;
+  if (o.resume) {
+    for (const auto& p : list_checkpoints(o.out_dir)) {
+      try {
+        ck.emplace(load_checkpoint(p));
+        res.resumed_from = p.string();
+        break;
+      } catch (const df::Error& e) {
+        log.line(std::string("refused checkpoint: ") + e.what());
+      }
+    }
+    if (!ck && !list_checkpoints(o.out_dir).empty())
+      throw model_error(o.out_dir.string(), ": no checkpoint in the folder verifies; cannot resume");
+    if (!ck) log.line("resume: no checkpoint in " + o.out_dir.string() + ", starting a fresh run");
+  }
+  int64_t steps = o.steps;
+  if (ck) {
+    int64_t stored = 0;
+    apply_options_json(o, stored, nlohmann::json::parse(ck->state.options_json));
+    if (steps <= 0) steps = stored;
+    if (steps != stored) log.line("resume: --steps " + std::to_string(steps) + " replaces " +
+                                  std::to_string(stored) + " (the lr schedule rescales)");
+  }
+  if (steps <= 0) steps = 3000;
+  if (o.variant == "curve_to_frames")
+    throw usage_error("--variant curve_to_frames: the prepared dataset holds per-beat and per-segment features "
+                      "only, not the per-frame windows this baseline needs; it cannot be trained from it");
+  if (o.stage != "1" && o.stage != "2" && o.stage != "both")
+    throw usage_error("--stage must be 1, 2 or both (got '", o.stage, "')");
+  if (o.batch < 1 || o.batch % world != 0)
+    throw usage_error("--batch ", o.batch, " must be a positive multiple of WORLD_SIZE ", world);
+  if (o.crop < 2) throw usage_error("--crop must be at least 2 beats");
+  const bool on1 = o.stage != "2", on2 = o.stage != "1";
+
+  const data::Dataset ds = data::load_dataset(o.data);
+  for (const auto& p : ds.pairs) check_pair(p, o.data.string());
+
+  // The model: fresh (config + statistics of the train split) or the checkpoint's.
+  model::Model m;
+  if (ck) {
+    m = ck->model;
+  } else {
+    model::ModelConfig cfg;
+    if (!o.config_file.empty()) {
+      cfg = model::model_config_from_json_text(read_file_text(o.config_file), o.config_file.string());
+    } else {
+      cfg = model::default_model_config(o.size);
+      for (auto* n : {&cfg.stage1, &cfg.stage2}) {
+        n->variant = model::variant_from_string(o.variant);
+        n->attention = model::attention_from_string(o.attention);
+      }
+    }
+    if (!cfg.has_stage2()) throw usage_error("train: only kind 'danceformer' configs are trainable here");
+    compute_feature_stats(ds, cfg.stats1, cfg.stats2);
+    cfg.notes = "danceformer train: data " + o.data.filename().string() + " (" + ds.header.format +
+                ", train split), " + std::to_string(steps) + " steps, batch " + std::to_string(o.batch) +
+                ", crop " + std::to_string(o.crop) + " beats, seed " + std::to_string(o.seed) + ", stage " + o.stage;
+    cfg.validate("model config");
+    m = model::Model::create(cfg, true, o.seed);
+  }
+  if (!m.has_discriminators()) throw model_error("checkpoint: no discriminators");
+  m.stage1->train();
+  m.stage2->train();
+  m.disc1->train();
+  m.disc2->train();
+
+  std::vector<Sequence> train_seqs, val_seqs;
+  const int64_t t = o.crop;
+  for (const auto& p : ds.pairs) {
+    if (p.split != "train" && p.split != "val") continue;
+    if (static_cast<int64_t>(p.key_poses.size()) < t + 1) {
+      log.line("skipping pair " + p.name + ": " + std::to_string(p.key_poses.size()) + " beats < crop + 1");
+      continue;
+    }
+    (p.split == "train" ? train_seqs : val_seqs).push_back(make_sequence(p, m.config));
+  }
+  if (train_seqs.empty()) throw input_error(o.data.string(), ": no train pair has crop + 1 = ", t + 1, " beats");
+  const CropSampler sampler(train_seqs, t);
+
+  const auto g_params = params_of({m.stage1.get(), m.stage2.get()});
+  const auto d_params = params_of({m.disc1.get(), m.disc2.get()});
+  std::vector<Tensor> buffers;
+  for (const auto* mod : {m.stage1.get(), m.stage2.get()})
+    for (const auto& b : mod->buffers()) buffers.push_back(b);
+  torch::optim::Adam opt_g(g_params, torch::optim::AdamOptions(o.lr).betas({0.5, 0.999}));
+  torch::optim::Adam opt_d(d_params, torch::optim::AdamOptions(o.lr).betas({0.5, 0.999}));
+
+  int64_t step = 0;
+  std::uint64_t sampler_state = mix(o.seed, 0x5A17u);
+  nlohmann::json val_history = nlohmann::json::array();
+  if (ck) {
+    apply_optimizer_state(opt_g, ck->opt_g, res.resumed_from);
+    apply_optimizer_state(opt_d, ck->opt_d, res.resumed_from);
+    apply_rng_state(ck->rng, res.resumed_from);
+    step = ck->state.step;
+    sampler_state = ck->state.sampler_state;
+    val_history = nlohmann::json::parse(ck->state.val_history_json);
+    log.line("resumed from " + res.resumed_from + " at step " + std::to_string(step));
+  }
+  ck.reset();
+  {
+    at::NoGradGuard ng;
+    std::vector<Tensor> all = g_params;
+    all.insert(all.end(), d_params.begin(), d_params.end());
+    all.insert(all.end(), buffers.begin(), buffers.end());
+    comm->broadcast(all, 0);
+  }
+  const int64_t until = o.until > 0 ? std::min(o.until, steps) : steps;
+  res.start_step = step;
+  if (step == 0 || !o.resume)
+    log.line("train: " + std::to_string(train_seqs.size()) + " train / " + std::to_string(val_seqs.size()) +
+             " val pairs, " + std::to_string(sampler.windows()) + " crops of " + std::to_string(t) +
+             " beats; stage 1 " + std::to_string(m.stage1->parameter_count()) + " + stage 2 " +
+             std::to_string(m.stage2->parameter_count()) + " parameters; " + std::to_string(world) +
+             " process(es) x " + std::to_string(at::get_num_threads()) + " thread(s); " + std::to_string(steps) +
+             " steps, batch " + std::to_string(o.batch) + ", lambda_adv " + fmt("%g", o.lambda_adv));
+
+  res.baselines = lead ? baselines(train_seqs, val_seqs, t) : Baselines{};
+  if (lead && !val_seqs.empty())
+    log.line("baselines on val (" + std::to_string(res.baselines.mean_pose.steps1) +
+             " beats): mean pose " + val_text({res.baselines.mean_pose.l2_stage1, res.baselines.mean_pose.l2_stage2}) +
+             "; nearest train crop in music features " +
+             val_text({res.baselines.nearest.l2_stage1, res.baselines.nearest.l2_stage2}));
+
+  auto save = [&](int64_t at_step) {
+    if (!lead) return;
+    CheckpointState s{at_step, options_json(o, steps).dump(), sampler_state, val_history.dump()};
+    save_checkpoint(checkpoint_path(o.out_dir, at_step), s, m, opt_g, opt_d);
+    const auto all = list_checkpoints(o.out_dir);
+    for (std::size_t i = 2; i < all.size(); ++i) std::filesystem::remove(all[i], ec);  // keep the last two
+  };
+  auto run_val = [&](int64_t at_step) {
+    if (!lead || val_seqs.empty()) return;
+    const ValLosses v = validate(m, val_seqs, t, on1, on2, o.free_running_val);
+    res.val.emplace_back(at_step, v);
+    val_history.push_back(val_json(at_step, v));
+    log.line("val step " + std::to_string(at_step) + ": " + val_text(v));
+  };
+
+  const int local_b = o.batch / world;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto last = t0;
+  int64_t last_step = step;
+  Tensor acc = at::zeros({6}, at::kDouble);
+  int acc_n = 0;
+  while (step < until) {
+    const double lr = learning_rate(o.lr, step, steps);
+    set_lr(opt_g, lr);
+    set_lr(opt_d, lr);
+    torch::manual_seed(mix(mix(o.seed, static_cast<std::uint64_t>(step)), static_cast<std::uint64_t>(rank)));  // dropout
+    const auto crops_all = sampler.draw(o.batch, sampler_state);
+    const std::vector<Crop> crops(crops_all.begin() + rank * local_b, crops_all.begin() + (rank + 1) * local_b);
+    const Batch b = make_batch(train_seqs, crops, t, m.config);
+
+    Tensor zero = at::zeros({}, at::kFloat);
+    Tensor l2_1 = zero, l2_2 = zero, p1, p2;
+    if (on1) {
+      p1 = m.stage1->forward(b.f1, m.stage1->decoder_input(model::shift_right(b.y1)), b.z1);
+      l2_1 = at::mse_loss(p1, b.y1);
+    }
+    if (on2) {
+      p2 = m.stage2->forward(b.f2, m.stage2->decoder_input(model::shift_right(b.y2), b.kp), b.z2);
+      l2_2 = at::mse_loss(p2, b.y2);
+    }
+    // Discriminator step. ref: Goodfellow et al. 2014, the standard (non-saturating) GAN losses.
+    opt_d.zero_grad();
+    Tensor d1 = zero, d2 = zero;
+    if (on1)
+      d1 = at::softplus(-m.disc1->forward(b.f1, b.y1)).mean() + at::softplus(m.disc1->forward(b.f1, p1.detach())).mean();
+    if (on2)
+      d2 = at::softplus(-m.disc2->forward(b.f2, b.y2)).mean() + at::softplus(m.disc2->forward(b.f2, p2.detach())).mean();
+    if (on1 || on2) (d1 + d2).backward();
+    comm->allreduce_mean(grads_of(d_params));
+    opt_d.step();
+    // Generator step: L2 + lambda_adv x softplus(-D(G(x))).
+    opt_g.zero_grad();
+    Tensor a1 = zero, a2 = zero;
+    if (on1) a1 = at::softplus(-m.disc1->forward(b.f1, p1)).mean();
+    if (on2) a2 = at::softplus(-m.disc2->forward(b.f2, p2)).mean();
+    (l2_1 + l2_2 + o.lambda_adv * (a1 + a2)).backward();
+    comm->allreduce_mean(grads_of(g_params));
+    opt_g.step();
+    {
+      at::NoGradGuard ng;
+      comm->allreduce_mean(buffers);  // BatchNorm running statistics: the mean over the ranks
+      Tensor l = at::stack({l2_1, a1, d1, l2_2, a2, d2}).detach().to(at::kFloat);
+      comm->allreduce_mean({l});
+      acc += l.to(at::kDouble);
+      ++acc_n;
+    }
+    ++step;
+    if (o.throttle_ms > 0) std::this_thread::sleep_for(std::chrono::milliseconds(o.throttle_ms));
+
+    if ((o.log_every > 0 && step % o.log_every == 0) || step == until) {
+      const auto now = std::chrono::steady_clock::now();
+      const double dt = std::chrono::duration<double>(now - last).count();
+      const double sps = dt > 0 ? static_cast<double>(step - last_step) / dt : 0;
+      const Tensor mean = acc / std::max(1, acc_n);
+      const auto* q = mean.data_ptr<double>();
+      char line[400];
+      std::snprintf(line, sizeof line,
+                    "step %lld/%lld  l2_1 %.5f adv_1 %.3f d_1 %.3f  l2_2 %.5f adv_2 %.3f d_2 %.3f  lr %.1e  "
+                    "%.2f steps/s %.1f samples/s  ETA %s",
+                    static_cast<long long>(step), static_cast<long long>(steps), q[0], q[1], q[2], q[3], q[4], q[5],
+                    lr, sps, sps * o.batch, format_duration(sps > 0 ? (until - step) / sps : -1).c_str());
+      log.line(line);
+      acc.zero_();
+      acc_n = 0;
+      last = now;
+      last_step = step;
+    }
+    const bool val_now = o.val_every > 0 && step % o.val_every == 0;
+    if (val_now && step != steps) run_val(step);
+    if (step == steps) run_val(step);
+    if ((o.checkpoint_every > 0 && step % o.checkpoint_every == 0) || step == until) save(step);
+  }
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  res.end_step = step;
+  if (wall > 0 && step > res.start_step) {
+    res.steps_per_s = static_cast<double>(step - res.start_step) / wall;
+    res.samples_per_s = res.steps_per_s * o.batch;
+  }
+  if (!o.dump_params.empty()) {
+    // Test aid: every rank's generator weights and buffers after training.
+    model::Model dm = m;
+    dm.disc1 = model::Discriminator(nullptr);
+    dm.disc2 = model::Discriminator(nullptr);
+    const auto bytes = model::model_to_bytes(dm);
+    write_file_atomic(o.dump_params.string() + ".rank" + std::to_string(rank), std::string(bytes.begin(), bytes.end()));
+  }
+  if (step == steps && lead) {
+    model::Model fm = m;
+    fm.disc1 = model::Discriminator(nullptr);
+    fm.disc2 = model::Discriminator(nullptr);
+    res.model_file = o.out_dir / "model.dfm";
+    save_model_file(res.model_file, fm);
+    log.line("wrote " + res.model_file.string() + " (" + fmt("%.2f", res.steps_per_s) + " steps/s, " +
+             fmt("%.1f", res.samples_per_s) + " samples/s over steps " + std::to_string(res.start_step) + ".." +
+             std::to_string(step) + ")");
+  }
+  comm->barrier();
+  return res;
+}
+
+}  // namespace df::train

@@ -1,0 +1,105 @@
+// The DanceFormer trainer (DESIGN.md §5 "Loss", §8 "Training at scale").
+//
+//   df::train::TrainOptions o;
+//   o.data = "dwm.dfdata"; o.out_dir = "run"; o.steps = 3000;
+//   df::train::TrainResult r = df::train::train(o);   // run/model.dfm, run/train.log, checkpoints
+//
+// What one step does (both stages unless `stage` says otherwise), on a global batch of
+// `batch` random crops of `crop` beats from the train split:
+//   stage 1: features = per-beat features [B, T, 53], targets = key poses [B, T, 168];
+//   stage 2: features = per-segment features [B, T, 53], targets = fitted TCB curve parameters
+//            [B, T, 693], conditioned on the T + 1 ground-truth key poses bounding the segments.
+//   Teacher forcing: the decoder sees the right-shifted ground truth. z: per crop, from the crop
+//   sampler (noise_for_seed), so it does not depend on the process layout.
+//   Discriminator step: softplus(-D(real)) + softplus(D(fake)), fake detached.
+//   Generator step: L2 (mean squared error) + lambda_adv x softplus(-D(fake)) (the
+//   non-saturating GAN loss). ref: paper "Training Objective"; Goodfellow et al. 2014 §3.
+//   Adam betas (0.5, 0.999), lr 2e-4, x0.1 at steps/3 and 2 steps/3. ref: paper
+//   "Implementation Details" (100k / 200k of 300k steps, scaled to the run).
+//
+// Checkpoints (<out>/ckpt-<step>.dfckpt, the last two kept; layout in checkpoint.h) hold the
+// config, feature statistics, weights and buffers, both Adam states, the step, the crop
+// sampler's state and the torch generator's state; `resume` continues from the newest one that
+// verifies, bit-identically on the same process layout and thread count.
+//
+// Data parallel: RANK / WORLD_SIZE / MASTER_ADDR / MASTER_PORT (as torchrun sets them) select
+// c10d over Gloo; every rank draws the same global batch from the shared sampler and trains on
+// its own contiguous slice (batch must divide by the world size); gradients are averaged in
+// ~25 MB flattened buckets (one allreduce each); BatchNorm running statistics are averaged over
+// the ranks after every step (batch statistics stay per rank, as with DDP without SyncBatchNorm);
+// parameters are broadcast from rank 0 at the start; rank 0 writes logs, checkpoints and the model.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "data/dataset.h"
+#include "model/config.h"
+
+namespace df::train {
+
+struct TrainOptions {
+  std::filesystem::path data;         // prepared dataset (danceformer prepare)
+  std::filesystem::path config_file;  // optional ModelConfig JSON (model/config.h); else size etc.
+  std::filesystem::path out_dir = "train-out";
+  std::string size = "default";       // tiny | default | paper (without config_file)
+  std::string variant = "kpm";        // kpm | linear | gnn (curve_to_frames: see train())
+  std::string attention = "learned";  // global | local | gaussian | learned
+  std::string stage = "both";         // "1", "2" or "both": which losses are trained
+  std::int64_t steps = 0;             // total steps (lr schedule scales to it); 0: 3000, or the checkpoint's
+  std::int64_t until = -1;            // stop after this step (a chunk of the run), -1: steps
+  bool resume = false;
+  std::uint64_t seed = 1;
+  int batch = 8;                      // global batch (crops per step, all ranks together)
+  int crop = 32;                      // beats per crop (stage 2: segments)
+  double lr = 2e-4;
+  double lambda_adv = 0.01;
+  int checkpoint_every = 200;
+  int val_every = 500;                // 0: only at the end
+  int log_every = 10;
+  int threads = 0;                    // intra-op threads; 0: hardware threads / local ranks
+  int throttle_ms = 0;                // test aid: sleep per step (makes kill timing reliable)
+  bool free_running_val = true;       // also generate the val songs autoregressively
+  std::filesystem::path dump_params;  // test aid: every rank writes <this>.rank<r> (model bytes)
+  // Receives every log line (rank 0), e.g. to print progress on stderr; the library never prints.
+  std::function<void(const std::string&)> progress;
+};
+
+struct ValLosses {
+  double l2_stage1 = 0, l2_stage2 = 0;          // teacher-forced
+  double free_l2_stage1 = -1, free_l2_stage2 = -1;  // autoregressive generation, -1: not run
+  std::int64_t steps1 = 0, steps2 = 0;          // val steps the means are over
+};
+
+struct Baselines {
+  ValLosses mean_pose;  // predict the train split's mean target everywhere
+  ValLosses nearest;    // the train crop nearest in (normalised) music features
+};
+
+struct TrainResult {
+  std::int64_t start_step = 0, end_step = 0;
+  double steps_per_s = 0;           // measured over this invocation's steps
+  double samples_per_s = 0;         // global crops per second
+  std::vector<std::pair<std::int64_t, ValLosses>> val;  // this invocation's validations
+  Baselines baselines;
+  std::filesystem::path model_file;  // written at end_step == steps (rank 0), else empty
+  std::string resumed_from;          // checkpoint file used, "" for a fresh run
+};
+
+// The step's learning rate: lr x 0.1^floor(3 step / steps), at most two drops.
+double learning_rate(double base_lr, std::int64_t step, std::int64_t steps);
+
+// Per-dimension mean / std of the train split's per-beat and per-segment features (std floored
+// at 1e-3 of the mean |x| + 1e-6 to keep constant dimensions finite). Throws input_error when
+// the split has no pairs.
+void compute_feature_stats(const data::Dataset& ds, model::FeatureStats& stats1,
+                           model::FeatureStats& stats2);
+
+// Runs (or resumes) training. Throws usage_error on bad options, input_error on bad data,
+// output_error when out_dir cannot be written, model_error on a bad config file.
+TrainResult train(const TrainOptions& options);
+
+}  // namespace df::train

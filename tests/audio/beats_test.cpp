@@ -1,0 +1,128 @@
+// The tracker on synthetic music: click tracks at known tempi, silence, short audio, the --bpm
+// override, and the beat-file reader.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "audio/audio.h"
+#include "audio/beats.h"
+#include "audio/onset.h"
+#include "base/error.h"
+#include "test_util.h"
+#include "wav_writer.h"
+
+namespace df::audio {
+namespace {
+
+Audio make_audio(std::vector<float> y, const std::string& name = "synthetic.wav") {
+  Audio a;
+  a.sample_rate_hz = 22050;
+  a.duration_s = static_cast<double>(y.size()) / 22050;
+  a.samples = std::move(y);
+  a.source = name;
+  return a;
+}
+
+// Fraction of clicks with a beat within 50 ms.
+double hit_rate(const std::vector<double>& clicks, const std::vector<double>& beats) {
+  int hits = 0;
+  for (double c : clicks) {
+    for (double b : beats) {
+      if (std::abs(b - c) <= 0.05) {
+        ++hits;
+        break;
+      }
+    }
+  }
+  return static_cast<double>(hits) / clicks.size();
+}
+
+TEST(Beats, ClickTracksAtSeveralTempi) {
+  for (double bpm : {90.0, 120.0, 150.0}) {
+    const auto clicks = test::grid(0.5, 60.0 / bpm, 29.5);
+    const Audio a = make_audio(test::click_track(30.0, 22050, clicks));
+    const BeatResult r = track_beats(a);
+    // the tempo is quantised to 60 * 22050 / (512 k)
+    EXPECT_NEAR(r.tempo_bpm, bpm, 0.035 * bpm) << bpm;
+    EXPECT_GT(hit_rate(clicks, r.beat_times_s), 0.9) << bpm;
+    EXPECT_TRUE(std::is_sorted(r.beat_times_s.begin(), r.beat_times_s.end()));
+    EXPECT_GE(r.beat_times_s.size(), clicks.size() - 6);
+    // librosa 0.10.2 trims frames from each end whose local score is at or below the threshold
+    // (about the beats' RMS local score), so weaker clicks at the very ends may go; the rest stay.
+    EXPECT_GT(r.beat_times_s.back(), clicks.back() - 3 * 60.0 / bpm);
+    EXPECT_LT(r.beat_times_s.front(), clicks.front() + 3 * 60.0 / bpm);
+  }
+}
+
+TEST(Beats, BpmOverrideSteersTheTracker) {
+  const auto clicks = test::grid(0.5, 0.5, 19.5);  // 120 BPM
+  const Audio a = make_audio(test::click_track(20.0, 22050, clicks));
+  BeatOptions o;
+  o.bpm = 60.0;  // half tempo: every other click
+  const BeatResult r = track_beats(a, o);
+  EXPECT_EQ(r.tempo_bpm, 60.0);
+  ASSERT_GT(r.beat_times_s.size(), 10u);
+  for (std::size_t i = 1; i < r.beat_times_s.size(); ++i) EXPECT_NEAR(r.beat_times_s[i] - r.beat_times_s[i - 1], 1.0, 0.06);
+  o.bpm = -3;
+  EXPECT_THROW(track_beats(a, o), df::Error);
+}
+
+TEST(Beats, SilenceIsAClearErrorOrAGridWithBpm) {
+  const Audio a = make_audio(std::vector<float>(22050 * 5, 0.0f), "silence.wav");
+  try {
+    track_beats(a);
+    ADD_FAILURE() << "no error";
+  } catch (const df::Error& e) {
+    EXPECT_EQ(e.kind(), df::ErrorKind::kInput);
+    EXPECT_NE(std::string(e.what()).find("silence.wav"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("silent"), std::string::npos) << e.what();
+  }
+  BeatOptions o;
+  o.bpm = 120;
+  const BeatResult g = track_beats(a, o);
+  ASSERT_EQ(g.beat_times_s.size(), 10u);  // 0, 0.5, ..., 4.5
+  EXPECT_DOUBLE_EQ(g.beat_times_s[3], 1.5);
+}
+
+TEST(Beats, ShortAudioWorksOrFailsClearly) {
+  for (double seconds : {0.01, 0.3, 1.0}) {
+    const Audio a = make_audio(test::click_track(seconds, 22050, {0.05, 0.15}), "short.wav");
+    try {
+      const BeatResult r = track_beats(a);
+      EXPECT_FALSE(r.beat_times_s.empty());
+      for (double t : r.beat_times_s) EXPECT_LE(t, seconds + 0.05);
+    } catch (const df::Error& e) {
+      EXPECT_EQ(e.kind(), df::ErrorKind::kInput);
+      EXPECT_NE(std::string(e.what()).find("short.wav"), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(Beats, DegenerateEnvelopesGiveNoBeats) {
+  EXPECT_TRUE(beat_track_frames({}, 43.07, 120).empty());
+  EXPECT_TRUE(beat_track_frames({0, 0, 0, 0}, 43.07, 120).empty());
+  EXPECT_TRUE(beat_track_frames({1.0f}, 43.07, 120).empty());
+  // a constant envelope: no local maximum of the cumulative score
+  EXPECT_NO_THROW(beat_track_frames(std::vector<float>(500, 1.0f), 43.07, 120));
+  EXPECT_TRUE(beat_track_onset(std::vector<float>(100, 0.0f), 22050, 512).beat_times_s.empty());
+  EXPECT_EQ(estimate_tempo({}, 22050, 512), 0.0);
+}
+
+TEST(Beats, ReadBeatFile) {
+  test::TempDir dir;
+  test::write_text(dir / "b.txt", "# comment\n0.5\t1\n\n1.0 2\n1.5,3\n");
+  EXPECT_EQ(read_beat_file(dir / "b.txt"), (std::vector<double>{0.5, 1.0, 1.5}));
+  test::write_text(dir / "bad.txt", "0.5\nabc\n");
+  EXPECT_THROW(read_beat_file(dir / "bad.txt"), df::Error);
+  test::write_text(dir / "dec.txt", "0.5\n0.4\n");
+  try {
+    read_beat_file(dir / "dec.txt");
+    ADD_FAILURE();
+  } catch (const df::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("dec.txt:2"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(read_beat_file(dir / "missing.txt"), df::Error);
+}
+
+}  // namespace
+}  // namespace df::audio

@@ -1,0 +1,125 @@
+// load_audio on the formats and on bad input: every case works or fails with an input_error
+// that names the file and the problem. Fixtures are made here, in a TempDir.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "audio/audio.h"
+#include "base/error.h"
+#include "test_util.h"
+#include "wav_writer.h"
+
+namespace df::audio {
+namespace {
+
+using test::TempDir;
+
+std::vector<float> tone(double seconds, int sr, double hz = 440.0, double amp = 0.5) {
+  std::vector<float> y(static_cast<std::size_t>(seconds * sr));
+  for (std::size_t i = 0; i < y.size(); ++i) y[i] = static_cast<float>(amp * std::sin(2 * std::numbers::pi * hz * i / sr));
+  return y;
+}
+
+// Expects load_audio to throw an input error whose message names the file and contains `what`.
+void expect_input_error(const std::filesystem::path& p, const std::string& what) {
+  try {
+    load_audio(p);
+    ADD_FAILURE() << p << ": no error";
+  } catch (const df::Error& e) {
+    EXPECT_EQ(e.kind(), df::ErrorKind::kInput) << e.what();
+    EXPECT_NE(std::string(e.what()).find(p.string()), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+  }
+}
+
+TEST(Decode, MissingEmptyTextAndDirectory) {
+  TempDir dir;
+  expect_input_error(dir / "nope.wav", "no such file");
+  test::write_text(dir / "empty.wav", "");
+  expect_input_error(dir / "empty.wav", "empty");
+  test::write_text(dir / "text.wav", "this is not audio, just text in a file named .wav\n");
+  expect_input_error(dir / "text.wav", "not a supported audio file");
+  expect_input_error(dir / "text.wav", "MP3");  // the message lists the supported formats
+  expect_input_error(dir.path(), "directory");
+}
+
+TEST(Decode, DownmixesAndResamplesAnyRateAndChannelCount) {
+  TempDir dir;
+  struct Case { int sr, ch; };
+  for (const Case c : {Case{8000, 1}, Case{44100, 2}, Case{48000, 8}, Case{192000, 2}, Case{22050, 1}}) {
+    const auto p = dir / ("t" + std::to_string(c.sr) + "_" + std::to_string(c.ch) + ".wav");
+    test::write_wav16(p, test::interleave(tone(2.0, c.sr), c.ch), c.sr, c.ch);
+    const Audio a = load_audio(p);
+    EXPECT_EQ(a.sample_rate_hz, 22050.0);
+    EXPECT_NEAR(a.duration_s, 2.0, 1e-9) << p;
+    EXPECT_EQ(a.samples.size(), 44100u) << p;  // ceil(n * 22050 / sr)
+    // The 440 Hz tone survives resampling with its level (RMS 0.5 / sqrt 2) away from the edges.
+    double rms = 0;
+    for (std::size_t i = 2000; i < 42000; ++i) rms += a.samples[i] * a.samples[i];
+    rms = std::sqrt(rms / 40000);
+    EXPECT_NEAR(rms, 0.5 / std::sqrt(2.0), 0.01) << p;
+  }
+}
+
+TEST(Decode, StereoIsTheChannelMean) {
+  TempDir dir;
+  std::vector<float> lr;
+  for (int i = 0; i < 22050; ++i) {
+    lr.push_back(0.5f);
+    lr.push_back(-0.25f);
+  }
+  test::write_wav16(dir / "s.wav", lr, 22050, 2);
+  const Audio a = load_audio(dir / "s.wav");
+  ASSERT_EQ(a.samples.size(), 22050u);
+  EXPECT_NEAR(a.samples[100], 0.125f, 1e-4);
+}
+
+TEST(Decode, LongerThanTheLimitFailsClearly) {
+  TempDir dir;
+  test::write_wav16(dir / "long.wav", tone(3.0, 8000), 8000, 1);
+  try {
+    load_audio(dir / "long.wav", 22050.0, 2.0);
+    ADD_FAILURE() << "no error";
+  } catch (const df::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("longer than"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Decode, CompressedFormatsAndATruncatedMp3) {
+  if (!test::have_program("ffmpeg")) GTEST_SKIP() << "needs ffmpeg to make the fixtures";
+  TempDir dir;
+  test::write_wav16(dir / "src.wav", test::interleave(tone(4.0, 44100), 2), 44100, 2);
+  struct Fmt { const char* ext; std::vector<std::string> args; };
+  const std::vector<Fmt> fmts = {{"flac", {}}, {"ogg", {"-c:a", "libvorbis"}}, {"opus", {"-c:a", "libopus"}},
+                                 {"mp3", {"-c:a", "libmp3lame", "-b:a", "128k"}}};
+  for (const auto& f : fmts) {
+    const auto out = dir / (std::string("song.") + f.ext);
+    std::vector<std::string> cmd = {"ffmpeg", "-v", "error", "-y", "-i", (dir / "src.wav").string()};
+    cmd.insert(cmd.end(), f.args.begin(), f.args.end());
+    cmd.push_back(out.string());
+    const auto r = test::run_program(cmd);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const Audio a = load_audio(out);
+    EXPECT_NEAR(a.duration_s, 4.0, 0.1) << f.ext;  // MP3 / Opus add encoder padding
+    EXPECT_EQ(a.sample_rate_hz, 22050.0);
+  }
+  // Truncated MP3: half of the bytes decode to about half of the audio (works); a 300-byte
+  // stump fails clearly or decodes the little it holds: neither crashes.
+  const auto full = test::read_text(dir / "song.mp3");
+  test::write_text(dir / "half.mp3", full.substr(0, full.size() / 2));
+  const Audio half = load_audio(dir / "half.mp3");
+  EXPECT_NEAR(half.duration_s, 2.0, 0.3);
+  test::write_text(dir / "stump.mp3", full.substr(0, 300));
+  try {
+    const Audio s = load_audio(dir / "stump.mp3");
+    EXPECT_LT(s.duration_s, 0.5);
+  } catch (const df::Error& e) {
+    EXPECT_EQ(e.kind(), df::ErrorKind::kInput);
+    EXPECT_NE(std::string(e.what()).find("stump.mp3"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace df::audio

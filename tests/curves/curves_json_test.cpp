@@ -1,0 +1,103 @@
+#include "io/curves_json.h"
+
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "base/error.h"
+#include "curve_fixtures.h"
+#include "test_util.h"
+
+using namespace df::curves;
+
+TEST(curves_json_test, round_trips_exactly) {
+  std::mt19937 rng(8);
+  const RawCurves raw = df::test::random_curves(rng);
+  df::test::TempDir dir;
+  df::io::write_curves_json(dir / "c.json", raw);
+  const RawCurves back = df::io::read_curves_json(dir / "c.json");
+  ASSERT_EQ(back.num_keys(), raw.num_keys());
+  ASSERT_EQ(back.num_segments(), raw.num_segments());
+  for (int k = 0; k < raw.num_keys(); ++k) {
+    EXPECT_EQ(back.beat_times_s[k], raw.beat_times_s[k]);
+    EXPECT_EQ(back.key_poses[k].root_translation_m, raw.key_poses[k].root_translation_m);
+    for (int j = 0; j < df::motion::kNumJoints; ++j)
+      EXPECT_EQ(back.key_poses[k].local_rotations[j], raw.key_poses[k].local_rotations[j]);
+  }
+  for (int k = 0; k < raw.num_segments(); ++k) {
+    for (int c = 0; c < kNumCurves; ++c) {
+      const TcbParams &a = raw.segments[k][c], &b = back.segments[k][c];
+      EXPECT_EQ(a.tension, b.tension);
+      EXPECT_EQ(a.continuity, b.continuity);
+      EXPECT_EQ(a.bias, b.bias);
+      EXPECT_EQ(a.u1, b.u1);
+      EXPECT_EQ(a.d1, b.d1);
+      EXPECT_EQ(a.u2, b.u2);
+      EXPECT_EQ(a.d2, b.d2);
+    }
+  }
+  // The document names its format, version, curves and parameter order.
+  const auto j = nlohmann::json::parse(df::test::read_text(dir / "c.json"));
+  EXPECT_EQ(j["format"], "danceformer.curves");
+  EXPECT_EQ(j["version"], 1);
+  EXPECT_EQ(j["curves"].size(), 99u);
+  EXPECT_EQ(j["curves"][3], "Pelvis.rotation.x");
+  EXPECT_EQ(j["parameters"][4], "d1");
+  EXPECT_EQ(j["skeleton"].size(), 24u);
+}
+
+TEST(curves_json_test, bad_documents_get_errors_naming_the_problem) {
+  std::mt19937 rng(9);
+  df::test::RandomCurveSpec spec;
+  spec.num_beats = 3;
+  const std::string good = df::io::curves_to_json(df::test::random_curves(rng, spec));
+  ASSERT_NO_THROW(df::io::curves_from_json(good, "good.json"));
+  auto error_of = [](const std::string& text) -> std::string {
+    try {
+      df::io::curves_from_json(text, "bad.json");
+    } catch (const df::Error& e) {
+      EXPECT_EQ(e.kind(), df::ErrorKind::kInput);
+      return e.what();
+    }
+    return "no error";
+  };
+  auto edited = [&](const std::function<void(nlohmann::json&)>& f) {
+    auto j = nlohmann::json::parse(good);
+    f(j);
+    return j.dump();
+  };
+  EXPECT_NE(error_of("{not json").find("bad.json: not valid JSON"), std::string::npos);
+  EXPECT_NE(error_of(edited([](auto& j) { j["format"] = "danceformer.motion"; })).find("format"),
+            std::string::npos);
+  EXPECT_NE(error_of(edited([](auto& j) { j["version"] = 2; })).find("unsupported \"version\" 2"),
+            std::string::npos);
+  EXPECT_NE(error_of(edited([](auto& j) { j.erase("segments"); })).find("no \"segments\""),
+            std::string::npos);
+  EXPECT_NE(error_of(edited([](auto& j) { j["segments"][0].erase(5); }))
+                .find("segments[0] has 98 elements, expected 99"),
+            std::string::npos);
+  EXPECT_NE(error_of(edited([](auto& j) { j["segments"][1][7][2] = "x"; }))
+                .find("segments[1][7] (bias) is not a number"),
+            std::string::npos);
+  EXPECT_NE(error_of(edited([](auto& j) { j["key_poses"][0]["rotations_xyzw"][3] = {0, 0, 1}; }))
+                .find("key_poses[0].rotations_xyzw[3] has 3 elements"),
+            std::string::npos);
+  // Parsed but invalid curves: validate()'s message.
+  EXPECT_NE(error_of(edited([](auto& j) { j["segments"][0][0][0] = 3.0; }))
+                .find("bad.json: invalid curves: segment 0 root_translation.x: tension 3"),
+            std::string::npos);
+  EXPECT_NE(error_of(edited([](auto& j) { j["beat_times_s"][1] = 0.0; })).find("not strictly increasing"),
+            std::string::npos);
+  // Missing file.
+  EXPECT_THROW(df::io::read_curves_json("/nonexistent/c.json"), df::Error);
+}
+
+TEST(curves_json_test, writing_invalid_curves_is_refused_and_leaves_no_file) {
+  std::mt19937 rng(10);
+  RawCurves raw = df::test::random_curves(rng);
+  raw.segments[0][0].u1 = 0.9;
+  df::test::TempDir dir;
+  EXPECT_THROW(df::io::write_curves_json(dir / "c.json", raw), df::Error);
+  EXPECT_TRUE(dir.files().empty());
+}

@@ -1,0 +1,341 @@
+// The trainer: schedule, statistics, checkpoint integrity, kill -9 + --resume equality, and
+// two data-parallel processes on 127.0.0.1 (docs/TRAINING.md).
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
+#include <netinet/in.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <thread>
+
+#include "base/error.h"
+#include "base/file.h"
+#include "data/dataset.h"
+#include "model/generator.h"
+#include "model/model_file.h"
+#include "test_util.h"
+#include "train/checkpoint.h"
+#include "train/trainer.h"
+
+extern char** environ;
+
+namespace df::train {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A small synthetic dataset: smooth motion driven by the "music" so there is something to learn.
+data::Dataset synthetic_dataset(int train_pairs = 4, int val_pairs = 1, int beats = 24) {
+  data::Dataset ds;
+  ds.header.format = "synthetic";
+  std::mt19937 rng(7);
+  std::normal_distribution<float> noise(0, 0.1f);
+  for (int p = 0; p < train_pairs + val_pairs; ++p) {
+    data::PairRecord r;
+    r.name = "pair" + std::to_string(p);
+    r.split = p < train_pairs ? "train" : "val";
+    const double phase = 0.7 * p;
+    for (int i = 0; i < beats; ++i) {
+      r.beat_times_s.push_back(0.5 * i);
+      audio::StepFeatures f{};
+      for (int k = 0; k < audio::kStepFeatureDim; ++k)
+        f[static_cast<std::size_t>(k)] = std::sin(0.3f * i * (1 + k % 5) + static_cast<float>(phase)) + noise(rng);
+      r.per_beat.push_back(f);
+      if (i + 1 < beats) r.per_segment.push_back(f);
+      motion::Pose pose;
+      pose.root_translation_m = {0.1 * std::sin(0.3 * i + phase), 0.9, 0.05 * i};
+      for (int j = 0; j < motion::kNumJoints; ++j)
+        pose.local_rotations[static_cast<std::size_t>(j)] =
+            motion::from_axis_angle(motion::Vec3{1, 0, 0}, 0.3 * std::sin(0.3 * i + phase + j));
+      r.key_poses.push_back(pose);
+    }
+    for (int i = 0; i + 1 < beats; ++i) {
+      std::array<curves::TcbParams, curves::kNumCurves> seg;
+      for (int c = 0; c < curves::kNumCurves; ++c) {
+        seg[static_cast<std::size_t>(c)] = curves::default_params();
+        seg[static_cast<std::size_t>(c)].tension = 0.2 * std::sin(0.3 * i + c);
+      }
+      r.segments.push_back(seg);
+    }
+    r.motion.fps = 30;
+    r.motion.frames = r.key_poses;
+    ds.pairs.push_back(std::move(r));
+  }
+  return ds;
+}
+
+std::string bin() {
+  const char* b = std::getenv("DANCEFORMER_BIN");
+  return b ? b : "";
+}
+
+// Common tiny-run arguments.
+std::vector<std::string> tiny_args(const fs::path& data, const fs::path& out, int steps) {
+  return {"train", "--data", data.string(), "--out", out.string(), "--size", "tiny", "--steps",
+          std::to_string(steps), "--batch", "4", "--crop", "8", "--checkpoint-every", "4", "--val-every", "0",
+          "--log-every", "2", "--threads", "1", "--seed", "5", "--no-free-running-val"};
+}
+
+// Spawns the CLI with extra environment variables; returns the pid (stdout/stderr to files).
+pid_t spawn_cli(const std::vector<std::string>& args, const std::vector<std::string>& extra_env,
+                const fs::path& log_prefix) {
+  std::vector<std::string> argv_s{bin()};
+  argv_s.insert(argv_s.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : argv_s) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  std::vector<std::string> env_s;
+  for (char** e = environ; *e; ++e) {
+    const std::string s = *e;
+    if (s.rfind("RANK=", 0) == 0 || s.rfind("WORLD_SIZE=", 0) == 0 || s.rfind("MASTER_", 0) == 0) continue;
+    env_s.push_back(s);
+  }
+  env_s.insert(env_s.end(), extra_env.begin(), extra_env.end());
+  std::vector<char*> envp;
+  for (auto& e : env_s) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  const std::string out = log_prefix.string() + ".out", err = log_prefix.string() + ".err";
+  posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  pid_t pid = -1;
+  const int rc = posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), envp.data());
+  posix_spawn_file_actions_destroy(&fa);
+  return rc == 0 ? pid : -1;
+}
+
+int wait_exit(pid_t pid) {
+  int status = 0;
+  waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+std::vector<std::uint8_t> bytes_of(const fs::path& p) { return read_file_bytes(p); }
+
+// Largest |a - b| and |a - init| over all generator tensors of two model files.
+struct Diff {
+  double max_abs = 0, l2 = 0;
+};
+Diff param_diff(const fs::path& a, const fs::path& b) {
+  const model::Model ma = model::load_model_file(a), mb = model::load_model_file(b);
+  const auto na = ma.named_tensors(), nb = mb.named_tensors();
+  Diff d;
+  EXPECT_EQ(na.size(), nb.size());
+  for (std::size_t i = 0; i < na.size() && i < nb.size(); ++i) {
+    if (na[i].first.find("running") != std::string::npos || na[i].first.find("num_batches") != std::string::npos)
+      continue;  // parameters only
+    const auto x = (na[i].second - nb[i].second).abs();
+    d.max_abs = std::max(d.max_abs, x.max().item<double>());
+    d.l2 += x.pow(2).sum().item<double>();
+  }
+  d.l2 = std::sqrt(d.l2);
+  return d;
+}
+
+int free_port() {
+  const int s = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  a.sin_port = 0;
+  bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  socklen_t len = sizeof a;
+  getsockname(s, reinterpret_cast<sockaddr*>(&a), &len);
+  const int port = ntohs(a.sin_port);
+  close(s);
+  return port;
+}
+
+TEST(Schedule, PaperStepScheduleScaledToTheRun) {
+  EXPECT_DOUBLE_EQ(learning_rate(2e-4, 0, 300), 2e-4);
+  EXPECT_DOUBLE_EQ(learning_rate(2e-4, 99, 300), 2e-4);
+  EXPECT_NEAR(learning_rate(2e-4, 100, 300), 2e-5, 1e-12);
+  EXPECT_NEAR(learning_rate(2e-4, 199, 300), 2e-5, 1e-12);
+  EXPECT_NEAR(learning_rate(2e-4, 200, 300), 2e-6, 1e-13);
+  EXPECT_NEAR(learning_rate(2e-4, 299, 300), 2e-6, 1e-13);
+  EXPECT_NEAR(learning_rate(2e-4, 400, 300), 2e-6, 1e-13);  // never a third drop
+}
+
+TEST(FeatureStats, MeanAndStdOfTheTrainSplitOnly) {
+  data::Dataset ds = synthetic_dataset(2, 1, 6);
+  for (auto& p : ds.pairs)
+    for (auto& f : p.per_beat) f[0] = p.split == "train" ? 3.0f : 100.0f;
+  ds.pairs[0].per_beat[0][1] = 1;
+  model::FeatureStats s1, s2;
+  compute_feature_stats(ds, s1, s2);
+  ASSERT_EQ(s1.mean.size(), 53u);
+  EXPECT_FLOAT_EQ(s1.mean[0], 3.0f);        // val pair's 100 is not counted
+  EXPECT_GT(s1.std[0], 0.0f);               // constant dimension: floored, not zero
+  EXPECT_LT(s1.std[0], 1e-2f);
+  s1.validate(53, "stats");
+  data::Dataset none = synthetic_dataset(0, 2, 6);
+  EXPECT_THROW(compute_feature_stats(none, s1, s2), df::Error);
+}
+
+class TrainCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (bin().empty() || !fs::exists(bin())) GTEST_SKIP() << "DANCEFORMER_BIN not set";
+    data_ = dir_ / "tiny.dfdata";
+    data::save_dataset(data_, synthetic_dataset());
+  }
+  test::TempDir dir_;
+  fs::path data_;
+};
+
+TEST_F(TrainCli, TrainsBothStagesAndWritesALoadableModel) {
+  auto args = tiny_args(data_, dir_ / "run", 6);
+  for (std::size_t i = 0; i + 1 < args.size(); ++i)
+    if (args[i] == "--val-every") args[i + 1] = "3";
+  const auto r = test::run_cli(args);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("step 6/6"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("steps/s"), std::string::npos);
+  EXPECT_NE(r.err.find("ETA"), std::string::npos);
+  EXPECT_NE(r.err.find("val step 3"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("baselines on val"), std::string::npos) << r.err;
+  const std::string log = test::read_text(dir_ / "run" / "train.log");
+  EXPECT_NE(log.find("step 6/6"), std::string::npos);
+  // Last two checkpoints kept: 4 and 6.
+  const auto cks = list_checkpoints(dir_ / "run");
+  ASSERT_EQ(cks.size(), 2u);
+  EXPECT_EQ(cks[0].filename(), "ckpt-00000006.dfckpt");
+  EXPECT_EQ(cks[1].filename(), "ckpt-00000004.dfckpt");
+  // The model file is what the Generator loads, with the train split's statistics.
+  model::Generator gen(dir_ / "run" / "model.dfm");
+  EXPECT_EQ(gen.config().stats1.mean.size(), 53u);
+  const auto ds = data::load_dataset(data_);
+  const auto keys = gen.generate_key_poses(ds.pairs[4].per_beat, 3);
+  EXPECT_EQ(keys.poses.size(), ds.pairs[4].per_beat.size());
+  const auto c = load_checkpoint(cks[0]);
+  EXPECT_EQ(c.state.step, 6);
+}
+
+TEST_F(TrainCli, KillNineThenResumeEqualsAnUninterruptedRun) {
+  const int steps = 12;
+  auto full = tiny_args(data_, dir_ / "full", steps);
+  const auto r = test::run_cli(full);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+
+  auto killed = tiny_args(data_, dir_ / "killed", steps);
+  killed.insert(killed.end(), {"--throttle-ms", "250"});
+  const pid_t pid = spawn_cli(killed, {}, dir_ / "killed_log");
+  ASSERT_GT(pid, 0);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (!fs::exists(dir_ / "killed" / "ckpt-00000004.dfckpt") && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));  // a step or two past the checkpoint
+  ASSERT_EQ(kill(pid, SIGKILL), 0);
+  EXPECT_EQ(wait_exit(pid), 128 + SIGKILL);
+  ASSERT_FALSE(fs::exists(dir_ / "killed" / "model.dfm")) << "the run finished before the kill";
+  ASSERT_FALSE(list_checkpoints(dir_ / "killed").empty());
+  EXPECT_LT(load_checkpoint(list_checkpoints(dir_ / "killed")[0]).state.step, steps);
+
+  auto resume = tiny_args(data_, dir_ / "killed", steps);
+  resume.push_back("--resume");
+  const auto rr = test::run_cli(resume);
+  ASSERT_EQ(rr.exit_code, 0) << rr.err;
+  EXPECT_NE(rr.err.find("resumed from"), std::string::npos) << rr.err;
+  // Bit-identical: the same weights, buffers, config and statistics.
+  EXPECT_TRUE(bytes_of(dir_ / "full" / "model.dfm") == bytes_of(dir_ / "killed" / "model.dfm"));
+  EXPECT_TRUE(bytes_of(dir_ / "full" / "ckpt-00000012.dfckpt") == bytes_of(dir_ / "killed" / "ckpt-00000012.dfckpt"));
+}
+
+TEST_F(TrainCli, CheckpointCutShortIsRefusedAndThePreviousOneUsed) {
+  const auto r = test::run_cli(tiny_args(data_, dir_ / "run", 8));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const fs::path reference = dir_ / "reference.dfm";
+  fs::copy_file(dir_ / "run" / "model.dfm", reference);
+  fs::remove(dir_ / "run" / "model.dfm");
+  const fs::path last = dir_ / "run" / "ckpt-00000008.dfckpt";
+  const auto size = fs::file_size(last);
+  fs::resize_file(last, size / 2);
+  try {
+    load_checkpoint(last);
+    ADD_FAILURE() << "a truncated checkpoint was accepted";
+  } catch (const df::Error& e) {
+    EXPECT_EQ(e.kind(), df::ErrorKind::kModel);
+    EXPECT_NE(std::string(e.what()).find("ckpt-00000008"), std::string::npos) << e.what();
+  }
+  // One flipped byte in the middle: the checksum refuses it.
+  {
+    auto b = bytes_of(dir_ / "run" / "ckpt-00000004.dfckpt");
+    b[b.size() / 2] ^= 0x40;
+    write_file_atomic(dir_ / "flipped.dfckpt", std::string(b.begin(), b.end()));
+    EXPECT_THROW(load_checkpoint(dir_ / "flipped.dfckpt"), df::Error);
+  }
+  auto resume = tiny_args(data_, dir_ / "run", 8);
+  resume.push_back("--resume");
+  const auto rr = test::run_cli(resume);
+  ASSERT_EQ(rr.exit_code, 0) << rr.err;
+  EXPECT_NE(rr.err.find("refused checkpoint"), std::string::npos) << rr.err;
+  EXPECT_NE(rr.err.find("at step 4"), std::string::npos) << rr.err;
+  EXPECT_TRUE(bytes_of(reference) == bytes_of(dir_ / "run" / "model.dfm"));
+}
+
+TEST_F(TrainCli, TwoProcessesStayIdenticalAndMatchOneProcess) {
+  // Dropout off so that the only difference from one process is BatchNorm's batch statistics
+  // (each rank normalises over its own half of the batch) and the summation order.
+  model::ModelConfig cfg = model::default_model_config("tiny");
+  cfg.stage1.dropout = cfg.stage2.dropout = 0;
+  test::write_text(dir_ / "cfg.json", model::to_json_text(cfg));
+  const int steps = 6;
+  auto args_for = [&](const std::string& out) {
+    auto a = tiny_args(data_, dir_ / out, steps);
+    a.insert(a.end(), {"--config", (dir_ / "cfg.json").string(), "--dump-params", (dir_ / (out + ".params")).string()});
+    return a;
+  };
+  const auto one = test::run_cli(args_for("one"));
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  const std::string port = std::to_string(free_port());
+  std::vector<pid_t> pids;
+  for (int r = 0; r < 2; ++r)
+    pids.push_back(spawn_cli(args_for("two"),
+                             {"RANK=" + std::to_string(r), "WORLD_SIZE=2", "MASTER_ADDR=127.0.0.1", "MASTER_PORT=" + port},
+                             dir_ / ("rank" + std::to_string(r))));
+  for (int r = 0; r < 2; ++r) {
+    ASSERT_GT(pids[r], 0);
+    EXPECT_EQ(wait_exit(pids[r]), 0) << test::read_text(dir_ / ("rank" + std::to_string(r) + ".err"));
+  }
+  // The ranks hold bit-identical weights and buffers.
+  const auto p0 = bytes_of(dir_ / "two.params.rank0"), p1 = bytes_of(dir_ / "two.params.rank1");
+  EXPECT_TRUE(p0 == p1);
+  EXPECT_TRUE(fs::exists(dir_ / "two" / "ckpt-00000006.dfckpt"));  // rank 0 writes checkpoints
+  // Against one process with the same global batch: measured, relative to how far training
+  // moved the weights (the initial weights come from a 0-step run with the same seed).
+  auto init = tiny_args(data_, dir_ / "init", 1);
+  init.insert(init.end(), {"--config", (dir_ / "cfg.json").string(), "--lr", "0"});
+  ASSERT_EQ(test::run_cli(init).exit_code, 0);
+  const Diff moved = param_diff(dir_ / "one" / "model.dfm", dir_ / "init" / "model.dfm");
+  const Diff gap = param_diff(dir_ / "one" / "model.dfm", dir_ / "two" / "model.dfm");
+  std::printf("1 vs 2 processes after %d steps: max |dw| %.3g, ||dw|| %.3g; training moved ||w - w0|| %.3g\n",
+              steps, gap.max_abs, gap.l2, moved.l2);
+  EXPECT_GT(moved.l2, 0);
+  EXPECT_LT(gap.l2, 0.25 * moved.l2);  // stated tolerance (docs/TRAINING.md)
+}
+
+TEST_F(TrainCli, BadOptionsAreRefusedWithoutOutput) {
+  auto a = tiny_args(data_, dir_ / "bad", 4);
+  a.insert(a.end(), {"--variant", "curve_to_frames"});
+  auto r = test::run_cli(a);
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_NE(r.err.find("curve_to_frames"), std::string::npos);
+  EXPECT_FALSE(fs::exists(dir_ / "bad" / "model.dfm"));
+  r = test::run_cli(tiny_args(dir_ / "missing.dfdata", dir_ / "bad2", 4));
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("missing.dfdata"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace df::train
