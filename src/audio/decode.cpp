@@ -189,7 +189,8 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
     const std::size_t want = static_cast<std::size_t>(std::ceil(static_cast<double>(total) * ratio));
     a.samples.resize(want, 0.0f);
   }
-  a.samples.shrink_to_fit();
+  // Only give back a large slack: shrink_to_fit copies, which would double the peak memory.
+  if (a.samples.capacity() > a.samples.size() + a.samples.size() / 8 + 65536) a.samples.shrink_to_fit();
   a.duration_s = static_cast<double>(total) / in_rate;
   return a;
 }

@@ -438,6 +438,9 @@ struct Matrix {
 
 Matrix as_matrix(const Obj& a, const std::string& key, const std::string& src) {
   if (a.kind != Kind::kArray) throw input_error(src, ": \"", key, "\" is a ", kind_name(a.kind), ", not a numpy array");
+  if (!a.built || !a.dtype || a.dtype->itemsize <= 0) {
+    throw input_error(src, ": \"", key, "\" is an incomplete numpy array (malformed pickle)");
+  }
   Matrix m;
   if (a.shape.size() == 2) {
     m.rows = a.shape[0]; m.cols = a.shape[1];

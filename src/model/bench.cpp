@@ -1,6 +1,7 @@
 #include "model/bench.h"
 
 #include <ATen/Parallel.h>
+#include <c10/util/Exception.h>
 
 #include <chrono>
 #include <cstdio>
@@ -62,7 +63,17 @@ double measure_matmul_gflops(int n, int repeats) {
   return 2.0 * n * n * static_cast<double>(n) / best / 1e9;
 }
 
+BenchReport run_model_bench_impl(const BenchOptions& o);
+
 BenchReport run_model_bench(const BenchOptions& o) {
+  try {
+    return run_model_bench_impl(o);
+  } catch (const c10::Error& e) {
+    throw internal_error("bench model: LibTorch error: ", e.what_without_backtrace());
+  }
+}
+
+BenchReport run_model_bench_impl(const BenchOptions& o) {
   if (o.beats < 2 || o.repeats < 1 || o.threads < 0 || o.matmul_n < 64)
     throw usage_error("bench model: --beats must be >= 2, --repeats >= 1, --threads >= 0");
   BenchReport r;

@@ -200,11 +200,24 @@ struct PyResult {
   int used_eps = 0;
 };
 
+// tests/fixtures/frechet_ref.py under the checkout (DANCEFORMER_SOURCE_DIR), else searched
+// upwards from the working directory (ctest runs in <build>/tests).
+std::filesystem::path reference_script() {
+  const std::filesystem::path rel = "tests/fixtures/frechet_ref.py";
+  if (std::filesystem::exists(df::test::source_dir() / rel)) return df::test::source_dir() / rel;
+  for (auto d = std::filesystem::current_path(); !d.empty(); d = d.parent_path()) {
+    if (std::filesystem::exists(d / rel)) return d / rel;
+    if (d == d.parent_path()) break;
+  }
+  return df::test::source_dir() / rel;
+}
+
 PyResult python_frechet(const Samples& a, const Samples& b) {
   df::test::TempDir dir;
   write_samples(dir / "a.txt", a);
   write_samples(dir / "b.txt", b);
-  const auto script = df::test::source_dir() / "tests/fixtures/frechet_ref.py";
+  const auto script = reference_script();
+  EXPECT_TRUE(std::filesystem::exists(script)) << script;
   auto r = df::test::run_program(
       {"/usr/bin/python3", script.string(), (dir / "a.txt").string(), (dir / "b.txt").string()});
   EXPECT_EQ(r.exit_code, 0) << r.err;

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <nlohmann/json.hpp>
 #include <set>
 
@@ -142,6 +143,20 @@ TEST(dantrans_test, incremental_generation_equals_teacher_forced_forward) {
       Tensor tf = net->forward(in.x, net->decoder_input(shift_right(gen), in.kp), in.z);
       EXPECT_LT(max_abs_diff(gen, tf), 1e-5) << name_of(c) << " chunk " << chunk;
     }
+  }
+}
+
+TEST(dantrans_test, incremental_equals_forward_at_the_default_size) {
+  for (Task task : {Task::kKeyPoses, Task::kCurves}) {
+    NetConfig c = default_net_config(task, "default");
+    at::manual_seed(21);
+    DanTrans net(c);
+    randomize_state(*net, 22);
+    net->eval();
+    Inputs in = random_inputs(c, 1, 40, 23);
+    Tensor gen = net->generate(in.x, in.z, in.kp, 16);
+    Tensor tf = net->forward(in.x, net->decoder_input(shift_right(gen), in.kp), in.z);
+    EXPECT_LT(max_abs_diff(gen, tf), 1e-5) << to_string(task);
   }
 }
 
@@ -461,6 +476,16 @@ TEST(bench_test, tiny_bench_reports_positive_figures) {
   EXPECT_GT(r.stage2.flops_per_step, r.stage1.flops_per_step);
   EXPECT_GT(r.stage1.parameters, 0);
   EXPECT_NE(r.to_text().find("matmul rate"), std::string::npos);
+}
+
+TEST(bench_test, cli_bench_model_runs_and_rejects_a_bad_size) {
+  if (std::getenv("DANCEFORMER_BIN") == nullptr) GTEST_SKIP() << "DANCEFORMER_BIN is not set (run through ctest)";
+  const auto ok = test::run_cli({"bench", "model", "--size", "tiny", "--beats", "4", "--repeats", "1"});
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+  EXPECT_NE(ok.out.find("1 beat"), std::string::npos) << ok.out;
+  EXPECT_NE(ok.out.find("share_of_matmul"), std::string::npos) << ok.out;
+  const auto bad = test::run_cli({"bench", "model", "--size", "huge"});
+  EXPECT_EQ(bad.exit_code, 1) << bad.err;
 }
 
 }  // namespace

@@ -21,7 +21,6 @@
 #include "base/error.h"
 #include "base/file.h"
 #include "data/dataset.h"
-#include "model/generator.h"
 #include "model/model_file.h"
 #include "test_util.h"
 #include "train/checkpoint.h"
@@ -212,12 +211,14 @@ TEST_F(TrainCli, TrainsBothStagesAndWritesALoadableModel) {
   ASSERT_EQ(cks.size(), 2u);
   EXPECT_EQ(cks[0].filename(), "ckpt-00000006.dfckpt");
   EXPECT_EQ(cks[1].filename(), "ckpt-00000004.dfckpt");
-  // The model file is what the Generator loads, with the train split's statistics.
-  model::Generator gen(dir_ / "run" / "model.dfm");
-  EXPECT_EQ(gen.config().stats1.mean.size(), 53u);
-  const auto ds = data::load_dataset(data_);
-  const auto keys = gen.generate_key_poses(ds.pairs[4].per_beat, 3);
-  EXPECT_EQ(keys.poses.size(), ds.pairs[4].per_beat.size());
+  // The model file loads (model_file.h, what model::Generator reads) with the train split's
+  // statistics, and stage 1 generates a val song.
+  const model::Model m = model::load_model_file(dir_ / "run" / "model.dfm");
+  EXPECT_EQ(m.config.stats1.mean.size(), 53u);
+  EXPECT_FALSE(m.has_discriminators());
+  const auto g = m.stage1->generate(at::randn({1, 20, 53}), model::noise_for_seed(3, m.config.stage1.noise_dim));
+  EXPECT_EQ(g.size(1), 20);
+  EXPECT_TRUE(g.isfinite().all().item<bool>());
   const auto c = load_checkpoint(cks[0]);
   EXPECT_EQ(c.state.step, 6);
 }

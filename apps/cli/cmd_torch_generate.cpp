@@ -1,0 +1,481 @@
+// danceformer generate [SONG] -o OUT [--model FILE] [--seed N] [--fps N] [--bpm X | --beats FILE]
+//                      [--bake] [--preview FILE.mp4] [--also FILE ...] [--keyposes EDITED.json]
+// The main job (DESIGN.md §1, §7; docs/GENERATE.md): decode, beats, features, stage 1 (a key
+// pose per beat), stage 2 (TCB parameters per segment), curves, export. OUT's extension picks
+// the format: .glb / .gltf (CUBICSPLINE keys = the exact curves; --bake: LINEAR keys at --fps),
+// .bvh (baked at --fps), .json (the curves JSON of io/curves_json.h: beats, key poses, curve
+// parameters, readable back by --keyposes). Every output is computed and written into a hidden
+// staging folder beside its target first; only when all of them succeeded are they renamed into
+// place, so a failure leaves no partial output.
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "audio/audio.h"
+#include "audio/beats.h"
+#include "audio/features.h"
+#include "base/error.h"
+#include "base/file.h"
+#include "command.h"
+#include "curves/tcb.h"
+#include "io/curves_json.h"
+#include "io/motion_io.h"
+#include "model/config.h"
+#include "model/formats.h"
+#include "model/generator.h"
+#include "model/model_file.h"
+#include "motion/keyframes.h"
+#include "render/render.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct GenerateOptions {
+  std::string song;
+  std::string output;
+  std::string model;
+  std::uint64_t seed = 1;
+  double fps = 60;
+  double bpm = 0;
+  std::string beats;
+  bool bake = false;
+  std::string preview;
+  std::vector<std::string> also;
+  std::string keyposes;
+  int preview_width = 640, preview_height = 480;
+  double preview_fps = 30;
+  // Test aid: write a random-initialised model file and exit.
+  std::string make_model;
+  std::string make_kind = "danceformer";
+  std::string make_size = "tiny";
+};
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+fs::path exe_dir() {
+  std::error_code ec;
+  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? fs::path() : p.parent_path();
+}
+
+// --model, else $DANCEFORMER_MODEL, else the bundled model: <exe>/../../models/ (build/bin ->
+// checkout), <exe>/../share/danceformer/ (an install), ./models/.
+fs::path resolve_model(const std::string& given) {
+  if (!given.empty()) return given;
+  if (const char* env = std::getenv("DANCEFORMER_MODEL"); env && *env) return env;
+  const char* name = "danceformer-default.dfm";
+  const fs::path dir = exe_dir();
+  std::vector<fs::path> candidates;
+  if (!dir.empty()) {
+    candidates.push_back(dir / ".." / ".." / "models" / name);
+    candidates.push_back(dir / ".." / "share" / "danceformer" / name);
+  }
+  candidates.push_back(fs::path("models") / name);
+  for (const auto& c : candidates)
+    if (fs::exists(c)) return fs::weakly_canonical(c);
+  return candidates.front();  // load_model_file names it in its "missing" error
+}
+
+// SONG, else the project's example song, samples/sectoid_metal_madness_excerpt.ogg (beside the
+// executable's checkout: <exe>/../../samples/, or in ./samples/).
+inline constexpr const char* kExampleSong = "sectoid_metal_madness_excerpt.ogg";
+fs::path resolve_song(const std::string& given) {
+  if (!given.empty()) return given;
+  const fs::path dir = exe_dir();
+  std::vector<fs::path> candidates;
+  if (!dir.empty()) candidates.push_back(dir / ".." / ".." / "samples" / kExampleSong);
+  candidates.push_back(fs::path("samples") / kExampleSong);
+  for (const auto& c : candidates)
+    if (fs::exists(c)) return fs::weakly_canonical(c);
+  throw df::usage_error("no SONG given and the example song samples/", kExampleSong, " was not found");
+}
+
+enum class OutKind { kGltf, kBvh, kJson };
+OutKind out_kind(const fs::path& p) {
+  const std::string e = df::lower_extension(p);
+  if (e == "glb" || e == "gltf") return OutKind::kGltf;
+  if (e == "bvh") return OutKind::kBvh;
+  if (e == "json") return OutKind::kJson;
+  throw df::usage_error("output '", p.string(), "': unknown extension (use .glb, .gltf, .bvh or .json)");
+}
+
+// The directory a path's file goes in must exist and be writable (checked before any work).
+void check_writable_dir(const fs::path& p) {
+  const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec))
+    throw df::output_error(p.string(), ": cannot write: folder '", dir.string(), "' does not exist");
+  if (::access(dir.c_str(), W_OK) != 0)
+    throw df::output_error(p.string(), ": cannot write: folder '", dir.string(), "' is not writable");
+  if (fs::is_directory(p, ec)) throw df::output_error(p.string(), ": cannot write: it is a folder");
+}
+
+// Staging: every output is written into a hidden folder in its target's folder, then renamed.
+class Staging {
+ public:
+  ~Staging() { discard(); }
+  // Where to write `target` now.
+  fs::path stage(const fs::path& target) {
+    const fs::path dir = fs::absolute(target.has_parent_path() ? target.parent_path() : fs::path("."));
+    auto it = dirs_.find(dir);
+    if (it == dirs_.end()) {
+      const fs::path s = dir / (".danceformer-stage-" + std::to_string(::getpid()) + "-" + std::to_string(dirs_.size()));
+      std::error_code ec;
+      fs::create_directory(s, ec);
+      if (ec) throw df::output_error(target.string(), ": cannot write in '", dir.string(), "': ", ec.message());
+      it = dirs_.emplace(dir, s).first;
+    }
+    return it->second / target.filename();
+  }
+  // Moves every staged file into place. Returns the final paths.
+  std::vector<fs::path> commit() {
+    std::vector<std::pair<fs::path, fs::path>> moves;
+    for (const auto& [dir, s] : dirs_)
+      for (const auto& e : fs::directory_iterator(s)) moves.emplace_back(e.path(), dir / e.path().filename());
+    std::vector<fs::path> done;
+    for (const auto& [from, to] : moves) {
+      std::error_code ec;
+      fs::rename(from, to, ec);
+      if (ec) {
+        for (const auto& d : done) fs::remove(d, ec);
+        throw df::output_error(to.string(), ": cannot move the finished file into place: ", ec.message());
+      }
+      done.push_back(to);
+    }
+    discard();
+    return done;
+  }
+  void discard() {
+    for (const auto& [dir, s] : dirs_) {
+      std::error_code ec;
+      fs::remove_all(s, ec);
+    }
+    dirs_.clear();
+  }
+
+ private:
+  std::map<fs::path, fs::path> dirs_;
+};
+
+// Extends the beat grid to the whole song so that the dance starts and ends with the music:
+// beats continue backwards from the first beat (and forwards from the last) at the median beat
+// interval while they stay more than a quarter interval inside the song, and a key is added at
+// 0 s and at the end (the duration minus 1 ms) when no beat is within 1 ms of it.
+std::vector<double> cover_song(const std::vector<double>& beats, double duration_s, int* added) {
+  std::vector<double> iv;
+  for (size_t i = 1; i < beats.size(); ++i) iv.push_back(beats[i] - beats[i - 1]);
+  std::nth_element(iv.begin(), iv.begin() + iv.size() / 2, iv.end());
+  const double step = iv[iv.size() / 2];
+  const double end = std::max(beats.back(), duration_s - 1e-3);
+  std::vector<double> front, back;
+  for (double t = beats.front() - step; t > 0.25 * step; t -= step) front.push_back(t);
+  if ((front.empty() ? beats.front() : front.back()) > 1e-3) front.push_back(0.0);
+  for (double t = beats.back() + step; t < end - 0.25 * step; t += step) back.push_back(t);
+  if ((back.empty() ? beats.back() : back.back()) < end - 1e-3) back.push_back(end);
+  std::vector<double> out(front.rbegin(), front.rend());
+  out.insert(out.end(), beats.begin(), beats.end());
+  out.insert(out.end(), back.begin(), back.end());
+  *added = static_cast<int>(front.size() + back.size());
+  return out;
+}
+
+// Shifts every key pose's root height by one constant so that the median (over the keys) of
+// the lowest joint height is at the floor (y = 0). The relative motion is untouched.
+void ground(std::vector<df::motion::Pose>& keys) {
+  std::vector<double> low;
+  low.reserve(keys.size());
+  for (const auto& k : keys) {
+    const auto p = df::motion::forward_kinematics(df::motion::smpl_skeleton(), k).positions_m;
+    double m = p[0].y;
+    for (const auto& q : p) m = std::min(m, q.y);
+    low.push_back(m);
+  }
+  std::nth_element(low.begin(), low.begin() + low.size() / 2, low.end());
+  const double off = low[low.size() / 2];
+  if (!std::isfinite(off)) return;
+  for (auto& k : keys) k.root_translation_m.y -= off;
+}
+
+std::vector<df::model::FrameFeatures> framewise_arrays(const df::audio::FrameFeatures& f) {
+  std::vector<df::model::FrameFeatures> out(f.frames);
+  for (size_t t = 0; t < f.frames; ++t) std::copy_n(f.frame(t), df::audio::kFrameFeatureDim, out[t].begin());
+  return out;
+}
+
+void make_model(const GenerateOptions& o) {
+  df::model::ModelConfig cfg = df::model::default_model_config(o.make_size);
+  if (o.make_kind == "curve_to_frames") {
+    cfg.kind = "curve_to_frames";
+    cfg.stage1 = df::model::default_net_config(df::model::Task::kCurveToFrames, o.make_size);
+  } else if (o.make_kind != "danceformer") {
+    throw df::usage_error("--make-kind must be danceformer or curve_to_frames");
+  }
+  cfg.notes = "random initialisation (danceformer generate --make-model), untrained";
+  const df::model::Model m = df::model::Model::create(cfg, false, o.seed);
+  df::model::save_model_file(o.make_model, m);
+  std::fprintf(stderr, "wrote untrained %s model (%s) to %s\n", o.make_kind.c_str(), o.make_size.c_str(),
+               o.make_model.c_str());
+}
+
+void run_generate(const GenerateOptions& o) {
+  const auto t_start = Clock::now();
+  if (!o.make_model.empty()) return make_model(o);
+  if (o.output.empty()) throw df::usage_error("generate: -o OUT is required");
+  if (!(o.fps > 0 && o.fps <= 1000)) throw df::usage_error("--fps must be in (0, 1000], got ", o.fps);
+  if (o.bpm != 0 && !(o.bpm > 0 && o.bpm <= 1000)) throw df::usage_error("--bpm must be in (0, 1000], got ", o.bpm);
+  if (o.bpm != 0 && !o.beats.empty()) throw df::usage_error("--bpm and --beats exclude each other");
+  if (!o.keyposes.empty() && (o.bpm != 0 || !o.beats.empty()))
+    throw df::usage_error("--keyposes brings its own beats: drop --bpm / --beats");
+  std::vector<fs::path> outputs = {o.output};
+  for (const auto& a : o.also) outputs.push_back(a);
+  std::set<fs::path> seen;
+  for (const auto& p : outputs) {
+    out_kind(p);
+    if (!seen.insert(fs::weakly_canonical(fs::absolute(p))).second)
+      throw df::usage_error("output '", p.string(), "' is named twice");
+  }
+  fs::path strip_path;
+  if (!o.preview.empty()) {
+    if (df::lower_extension(o.preview) != "mp4") throw df::usage_error("--preview must name an .mp4 file, got '", o.preview, "'");
+    strip_path = fs::path(o.preview).replace_extension(".keyposes.png");
+    outputs.push_back(o.preview);
+    outputs.push_back(strip_path);
+  }
+  for (const auto& p : outputs) check_writable_dir(p);
+  const fs::path song = resolve_song(o.song);
+
+  // Model first: a missing or corrupt model fails before any slow work.
+  auto t0 = Clock::now();
+  const fs::path model_path = resolve_model(o.model);
+  const df::model::Generator gen(model_path);
+  const bool c2f = gen.config().kind == "curve_to_frames";
+  if (c2f && !o.keyposes.empty()) throw df::usage_error("--keyposes needs a two-stage (danceformer) model, not ", model_path.string());
+  const double t_model = seconds_since(t0);
+
+  std::optional<df::curves::RawCurves> edited;
+  if (!o.keyposes.empty()) edited = df::io::read_curves_json(o.keyposes);
+  std::vector<double> file_beats;
+  if (!o.beats.empty()) {
+    file_beats = df::audio::read_beat_file(o.beats);
+    if (file_beats.size() < 2) throw df::input_error(o.beats, ": needs at least two beat times, got ", file_beats.size());
+  }
+
+  t0 = Clock::now();
+  const df::audio::Audio audio = df::audio::load_audio(song);
+  const double t_decode = seconds_since(t0);
+
+  // One STFT analysis gives the onset envelope (beats) and the framewise features.
+  t0 = Clock::now();
+  const bool need_onset = !edited && o.beats.empty();
+  const df::audio::FrameAnalysis fa = df::audio::analyze_frames(audio, need_onset, true);
+  const double t_stft = seconds_since(t0);
+
+  t0 = Clock::now();
+  std::vector<double> music_beats;  // the music's beats (BC reference), before padding
+  std::vector<double> beats;        // the key times
+  int padded = 0;
+  double tempo = 0;
+  if (edited) {
+    beats = edited->beat_times_s;
+    music_beats = beats;
+  } else {
+    if (!o.beats.empty()) {
+      music_beats = file_beats;
+    } else {
+      df::audio::BeatOptions bo;
+      if (o.bpm > 0) bo.bpm = o.bpm;
+      const df::audio::BeatResult br = df::audio::beats_from_onset(audio, fa.onset_envelope, bo);
+      music_beats = br.beat_times_s;
+      tempo = br.tempo_bpm;
+    }
+    std::vector<double> inside;
+    for (double b : music_beats)
+      if (b >= 0 && b <= audio.duration_s) inside.push_back(b);
+    if (inside.size() < 2)
+      throw df::input_error(o.beats.empty() ? song.string() : o.beats, ": fewer than two beats inside the song (",
+                            inside.size(), ")");
+    beats = cover_song(inside, audio.duration_s, &padded);
+  }
+  const double t_beats = seconds_since(t0);
+
+  t0 = Clock::now();
+  df::audio::MusicFeatures feats;
+  std::vector<df::model::FrameFeatures> c2f_in;
+  if (c2f) {
+    c2f_in = df::model::curve_to_frames_features(framewise_arrays(fa.features), fa.features.frame_rate_hz,
+                                                 audio.duration_s, 60.0);
+  } else {
+    feats = df::audio::features_from_frames(fa.features, audio.duration_s, beats);
+    if (feats.beat_times_s.size() != beats.size()) {
+      if (edited)
+        throw df::input_error(o.keyposes, ": ", beats.size() - feats.beat_times_s.size(),
+                              " of its beats lie outside the song ", song.string(), " (",
+                              audio.duration_s, " s)");
+      beats = feats.beat_times_s;
+    }
+  }
+  const double t_features = t_stft + seconds_since(t0);
+
+  // Stage 1, stage 2 (or the Curve-to-Frames baseline).
+  double t_stage1 = 0, t_stage2 = 0, t_curves = 0;
+  std::optional<df::curves::Curves> curves;
+  df::motion::MotionClip c2f_clip;
+  if (c2f) {
+    t0 = Clock::now();
+    c2f_clip.fps = 60;
+    c2f_clip.frames = gen.generate_frames(c2f_in, o.seed);
+    ground(c2f_clip.frames);
+    c2f_clip.validate("Curve-to-Frames output");
+    t_stage1 = seconds_since(t0);
+  } else {
+    t0 = Clock::now();
+    std::vector<df::motion::Pose> keys;
+    if (edited) {
+      keys = edited->key_poses;
+    } else {
+      keys = gen.generate_key_poses(feats.per_beat, o.seed).poses;
+      ground(keys);
+    }
+    t_stage1 = seconds_since(t0);
+    t0 = Clock::now();
+    const auto params = gen.generate_curve_params(feats.per_segment, keys, o.seed);
+    t_stage2 = seconds_since(t0);
+    t0 = Clock::now();
+    df::curves::RawCurves raw;
+    raw.beat_times_s = beats;
+    raw.key_poses = keys;
+    raw.segments.resize(params.size());
+    for (size_t s = 0; s < params.size(); ++s)
+      for (int c = 0; c < df::curves::kNumCurves; ++c) {
+        const float* p = params[s].data() + c * df::model::kParamsPerCurve;
+        raw.segments[s][static_cast<size_t>(c)] = {p[0], p[1], p[2], p[3], p[4], p[5], p[6]};
+      }
+    raw.validate("generated curves");
+    curves.emplace(raw);
+    t_curves = seconds_since(t0);
+  }
+
+  // The dense motion at --fps, when a format needs it (sampled once).
+  std::optional<df::motion::MotionClip> baked;
+  auto dense = [&]() -> const df::motion::MotionClip& {
+    if (!baked) baked = c2f ? (o.fps == 60 ? c2f_clip : c2f_clip.resampled(o.fps)) : curves->sample(o.fps);
+    return *baked;
+  };
+  auto pose_at = [&](double t) {
+    return c2f ? c2f_clip.sample(t) : curves->pose_at(t);
+  };
+
+  // Export into the staging folders, then rename everything into place.
+  t0 = Clock::now();
+  Staging staging;
+  for (size_t i = 0; i < 1 + o.also.size(); ++i) {
+    const fs::path target = outputs[i];
+    const fs::path staged = staging.stage(target);
+    switch (out_kind(target)) {
+      case OutKind::kGltf:
+        df::io::write_gltf(staged, (c2f || o.bake) ? df::motion::keyframes_from_clip(dense()) : curves->to_keyframes());
+        break;
+      case OutKind::kBvh:
+        df::io::write_motion(staged, dense());
+        break;
+      case OutKind::kJson:
+        if (c2f)
+          df::io::write_motion(staged, dense());
+        else
+          df::io::write_curves_json(staged, curves->raw());
+        break;
+    }
+  }
+  const double t_export = seconds_since(t0);
+  double t_preview = 0;
+  if (!o.preview.empty()) {
+    t0 = Clock::now();
+    df::render::VideoOptions vo;
+    vo.fps = o.preview_fps;
+    vo.duration_s = audio.duration_s;
+    vo.audio_path = song;
+    df::render::RenderOptions ro;
+    ro.width = o.preview_width;
+    ro.height = o.preview_height;
+    df::render::write_preview(staging.stage(o.preview), pose_at, vo, ro);
+    std::vector<df::motion::Pose> strip_poses;
+    if (c2f) {
+      for (double b : music_beats)
+        if (b >= 0 && b <= audio.duration_s) strip_poses.push_back(c2f_clip.sample(b));
+    } else {
+      strip_poses = curves->raw().key_poses;
+    }
+    if (strip_poses.empty()) strip_poses.push_back(pose_at(0));
+    df::write_file_atomic(staging.stage(strip_path), df::render::encode_png_string(df::render::key_pose_strip(strip_poses)));
+    t_preview = seconds_since(t0);
+  }
+  t0 = Clock::now();
+  const auto written = staging.commit();
+  const double t_commit = seconds_since(t0);
+
+  const size_t n_keys = c2f ? 0 : curves->raw().beat_times_s.size();
+  const std::string edit_note = edited ? "; key poses from " + o.keyposes : std::string();
+  if (c2f)
+    std::fprintf(stderr, "generate: %s (%.2f s) with the Curve-to-Frames model %s: %d frames at 60 fps\n",
+                 song.string().c_str(), audio.duration_s, model_path.string().c_str(), c2f_clip.num_frames());
+  else
+    std::fprintf(stderr, "generate: %s (%.2f s%s) -> %zu key poses (%zu music beats, %d added to cover the song%s), model %s\n",
+                 song.string().c_str(), audio.duration_s,
+                 tempo > 0 ? (", " + std::to_string(static_cast<int>(std::lround(tempo))) + " BPM").c_str() : "",
+                 n_keys, music_beats.size(), padded, edit_note.c_str(),
+                 model_path.string().c_str());
+  std::fprintf(stderr,
+               "timing: model %.3f s | decode %.3f s | beats %.3f s | features %.3f s | stage 1 %.3f s | "
+               "stage 2 %.3f s | curves %.3f s | export %.3f s%s | total %.3f s\n",
+               t_model, t_decode, t_beats, t_features, t_stage1, t_stage2, t_curves, t_export + t_commit,
+               o.preview.empty() ? "" : (" | preview " + std::to_string(t_preview).substr(0, 5) + " s").c_str(),
+               seconds_since(t_start));
+  for (const auto& w : written) std::printf("wrote %s\n", w.string().c_str());
+}
+
+void setup_generate(CLI::App& app) {
+  auto o = std::make_shared<GenerateOptions>();
+  auto* cmd = app.add_subcommand("generate",
+                                 "Generate a dance for a song: beats, features, key poses (stage 1), curves "
+                                 "(stage 2), export to .glb/.gltf/.bvh/.json (docs/GENERATE.md)");
+  cmd->add_option("song", o->song, "Audio file (WAV, FLAC, OGG, MP3; default: the example song samples/sectoid_metal_madness_excerpt.ogg)");
+  cmd->add_option("-o,--output", o->output, "Output file: .glb, .gltf, .bvh or .json (the format comes from the extension)");
+  cmd->add_option("--model", o->model,
+                  "Model file (default: $DANCEFORMER_MODEL, else models/danceformer-default.dfm of the checkout)");
+  cmd->add_option("--seed", o->seed, "Seed of the dance's noise: the same seed gives the same dance")->capture_default_str();
+  cmd->add_option("--fps", o->fps, "Frame rate of baked outputs (.bvh, --bake)")->capture_default_str();
+  cmd->add_option("--bpm", o->bpm, "Use this tempo instead of estimating it");
+  cmd->add_option("--beats", o->beats, "Use these beat times (one per line, seconds) instead of tracking");
+  cmd->add_flag("--bake", o->bake, "glTF: LINEAR keys at --fps instead of the exact CUBICSPLINE curves");
+  cmd->add_option("--preview", o->preview, "Also render an MP4 preview with the song (and FILE.keyposes.png)");
+  cmd->add_option("--also", o->also, "More outputs of the same dance (any of the formats)");
+  cmd->add_option("--keyposes", o->keyposes,
+                  "Keep the beats and key poses of this (edited) .json and let stage 2 refill the curves");
+  cmd->add_option("--preview-size", o->preview_width, "Preview width (height = 3/4 of it)")->group("")->each([o](const std::string&) {
+    o->preview_height = (o->preview_width * 3 / 4) / 2 * 2;
+  });
+  cmd->add_option("--preview-fps", o->preview_fps, "Preview frame rate")->group("");
+  cmd->add_option("--make-model", o->make_model, "Test aid: write a random-initialised model file and exit")->group("");
+  cmd->add_option("--make-kind", o->make_kind, "Test aid: danceformer or curve_to_frames")->group("");
+  cmd->add_option("--make-size", o->make_size, "Test aid: tiny, default or paper")->group("");
+  cmd->callback([o] { run_generate(*o); });
+}
+
+}  // namespace
+
+DANCEFORMER_COMMAND("generate", setup_generate);
