@@ -49,8 +49,9 @@ function(danceformer_add_test name)
   danceformer_target_defaults(test_${name})
   gtest_discover_tests(test_${name}
     DISCOVERY_MODE PRE_TEST
-    PROPERTIES ENVIRONMENT
-      "DANCEFORMER_SHARED_DATA=${DANCEFORMER_SHARED_DATA};DANCEFORMER_SOURCE_DIR=${PROJECT_SOURCE_DIR};DANCEFORMER_BIN=$<TARGET_FILE:danceformer>;DANCEFORMER_BUILD_DIR=${PROJECT_BINARY_DIR}"
+    # One variable only: gtest_discover_tests keeps just the first entry of an ENVIRONMENT list;
+    # the others default to the build's paths in tests/support/test_util.cpp.
+    PROPERTIES ENVIRONMENT "DANCEFORMER_SHARED_DATA=${DANCEFORMER_SHARED_DATA}"
     TEST_PREFIX "${name}."
     LABELS ${name})
   add_dependencies(test_${name} danceformer)

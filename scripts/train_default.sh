@@ -22,7 +22,7 @@ fi
 resume=()
 ls "$out"/ckpt-*.dfckpt >/dev/null 2>&1 && resume=(--resume)
 "$bin" train --data "$data" --out "$out" --size default --stage both --steps "$steps" --until "$until" \
-  --batch 8 --crop 32 --seed 1 --checkpoint-every 100 --val-every 500 --log-every 20 "${resume[@]}"
+  --batch 8 --crop 32 --seed 1 --checkpoint-every 100 --val-every 1000 --log-every 50 --threads "${DANCEFORMER_TRAIN_THREADS:-0}" "${resume[@]}"
 if [ -f "$out/model.dfm" ]; then
   cp "$out/model.dfm" "$here/models/danceformer-default.dfm"
   cp "$out/train.log" "$here/models/train.log"

@@ -1,9 +1,17 @@
 include(GoogleTest)
 find_package(GTest REQUIRED)
 
-add_library(danceformer_test_support STATIC support/test_util.cpp)
+# An OBJECT library so that its start-up code (the default test environment) is always linked.
+add_library(danceformer_test_support OBJECT support/test_util.cpp)
 target_include_directories(danceformer_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_link_libraries(danceformer_test_support PUBLIC danceformer::motion GTest::gtest)
+# Defaults of the test environment variables (ctest sets them as well; a test binary run by
+# hand gets these). gtest_discover_tests keeps only the first ENVIRONMENT entry of a list.
+target_compile_definitions(danceformer_test_support PRIVATE
+  DF_TEST_DEFAULT_SHARED_DATA="${DANCEFORMER_SHARED_DATA}"
+  DF_TEST_DEFAULT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  DF_TEST_DEFAULT_BIN="$<TARGET_FILE:danceformer>"
+  DF_TEST_DEFAULT_BUILD_DIR="${PROJECT_BINARY_DIR}")
 
 # One test binary per stage: tests/<stage>/*_test.cpp -> test_<stage>.
 danceformer_add_test(base LIBS danceformer::base)

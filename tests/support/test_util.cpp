@@ -19,6 +19,18 @@ namespace df::test {
 
 namespace fs = std::filesystem;
 
+namespace {
+// Sets the test environment variables that are not set yet to the build's defaults, before any
+// test runs, so that std::getenv gives the same answer under ctest and when run by hand.
+[[maybe_unused]] const bool kDefaultEnvironment = [] {
+  ::setenv("DANCEFORMER_SHARED_DATA", DF_TEST_DEFAULT_SHARED_DATA, 0);
+  ::setenv("DANCEFORMER_SOURCE_DIR", DF_TEST_DEFAULT_SOURCE_DIR, 0);
+  ::setenv("DANCEFORMER_BIN", DF_TEST_DEFAULT_BIN, 0);
+  ::setenv("DANCEFORMER_BUILD_DIR", DF_TEST_DEFAULT_BUILD_DIR, 0);
+  return true;
+}();
+}  // namespace
+
 fs::path shared_data_dir() {
   const char* env = std::getenv("DANCEFORMER_SHARED_DATA");
   if (env == nullptr || !fs::is_directory(env)) return {};
