@@ -9,7 +9,7 @@ PKGS_BUILD=(build-essential cmake ninja-build ccache pkg-config clang
   libsndfile1-dev libsamplerate0-dev libsoxr-dev nlohmann-json3-dev libtinygltf-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev libgloo-dev)
 # Tools the tests use as real clients / references.
-PKGS_TEST=(ffmpeg python3 python3-numpy python3-scipy aubio-tools blender xvfb chromium)
+PKGS_TEST=(ffmpeg python3 python3-numpy python3-scipy aubio-tools blender xvfb chromium bc time)
 
 want=("${PKGS_BUILD[@]}")
 if [[ "${DANCEFORMER_SETUP_MINIMAL:-0}" != 1 ]]; then

@@ -2,8 +2,10 @@
 // dance for the same seed, the key-pose editing round trip, the preview, the Curve-to-Frames
 // baseline, songs the project has never seen (Frets-on-Fire excerpts made here) checked by the
 // Khronos validator, Blender and three.js, and bad input (clear error, exit code, no output).
-// The models are random-initialised "tiny" ones the test writes with the hidden --make-model
-// option (the trained default may not exist); the checks are on the pipeline, not on taste.
+// The dances come from the trained default model that ships in the repository
+// (models/danceformer-default.dfm): "the dance is a dance" is a property of the shipped model.
+// The Curve-to-Frames baseline is a random-initialised "tiny" model the test writes with the
+// hidden --make-model option (its test checks the pipeline only).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -30,7 +32,7 @@ namespace {
 
 struct Shared {
   TempDir dir;
-  fs::path model = dir / "tiny.dfm";
+  fs::path model = df::test::source_dir() / "models" / "danceformer-default.dfm";
   fs::path c2f_model = dir / "tiny_c2f.dfm";
   fs::path song = dir / "song.wav";  // 12 s, clicks every 0.5 s from 0.75 s
   double duration_s = 12.0;
@@ -46,12 +48,7 @@ Shared& shared() {
       s->why = "this build has no generate command (built without LibTorch)";
       return s;
     }
-    auto r = run_cli({"generate", "--make-model", s->model.string(), "--make-size", "tiny", "--seed", "5"});
-    if (r.exit_code != 0) {
-      s->why = "cannot make the test model: " + r.err;
-      return s;
-    }
-    r = run_cli({"generate", "--make-model", s->c2f_model.string(), "--make-kind", "curve_to_frames", "--make-size",
+    auto r = run_cli({"generate", "--make-model", s->c2f_model.string(), "--make-kind", "curve_to_frames", "--make-size",
                  "tiny", "--seed", "5"});
     if (r.exit_code != 0) {
       s->why = "cannot make the Curve-to-Frames test model: " + r.err;
