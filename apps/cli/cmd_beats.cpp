@@ -1,4 +1,4 @@
-// danceformer beats SONG [-o FILE] [--bpm X] [--reference FILE]
+// danceformer beats SONG [-o FILE] [--bpm X] [--reference FILE] [--librosa] [--tightness X]
 // Tracks the beats of a song: the tempo on stderr, one beat time in seconds per line (6
 // decimals) on stdout or in FILE (written atomically). With --reference, scores the beats
 // against a reference beat file with the mir_eval metrics (printed on stderr);
@@ -22,7 +22,8 @@ struct BeatsOptions {
   double bpm = 0;
   std::string reference;
   double trim_s = 5.0;
-  double tightness = 100.0;
+  double tightness = 0;  // 0: the default of BeatOptions (or of --librosa)
+  bool librosa = false;
   double shift_s = 0.0;
   std::string estimate;
 };
@@ -44,9 +45,9 @@ void run_beats(const BeatsOptions& o) {
   }
   if (o.song.empty()) throw df::usage_error("beats: SONG is required");
   const df::audio::Audio audio = df::audio::load_audio(o.song);
-  df::audio::BeatOptions bo;
+  df::audio::BeatOptions bo = o.librosa ? df::audio::BeatOptions::librosa() : df::audio::BeatOptions{};
   if (o.bpm > 0) bo.bpm = o.bpm;
-  bo.tightness = o.tightness;
+  if (o.tightness > 0) bo.tightness = o.tightness;
   df::audio::BeatResult r = df::audio::track_beats(audio, bo);
   if (o.shift_s != 0) {
     std::vector<double> moved;
@@ -82,7 +83,10 @@ void setup_beats(CLI::App& app) {
   cmd->add_option("--bpm", o->bpm, "Use this tempo instead of estimating it (the beats are still placed by the tracker)");
   cmd->add_option("--reference", o->reference, "Reference beat file: print the mir_eval beat scores");
   cmd->add_option("--trim", o->trim_s, "With --reference: ignore beats before this time in seconds (mir_eval: 5)");
-  cmd->add_option("--tightness", o->tightness, "DP tightness (librosa: 100)");
+  cmd->add_option("--tightness", o->tightness, "DP tightness (default 400, Ellis' MATLAB value; librosa: 100)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_flag("--librosa", o->librosa,
+                "Track exactly as librosa 0.10.2 beat_track does (tightness 100, whole-frame tempo, +46 ms latency)");
   cmd->add_option("--offset", o->shift_s, "Add this many seconds to every beat time (latency compensation; default 0)");
   cmd->add_option("--estimate", o->estimate, "Score this beat file (another tracker's) against --reference instead of tracking");
   cmd->callback([o] { run_beats(*o); });

@@ -1,10 +1,14 @@
 // danceformer fit MOTION (--music SONG | --beats FILE) -o OUT [--report FILE.json]
+// danceformer fit DATASET.dfdata --pair NAME -o OUT [--report FILE.json]
 // Fits the Kochanek-Bartels curves of a dense motion (docs/CURVES.md): key poses at the beats,
 // 7 parameters per curve per segment. OUT: .json (curves, docs/CURVES.md) or .glb / .gltf
-// (CUBICSPLINE keys that hold the curves exactly). The report holds the reconstruction errors
+// (CUBICSPLINE keys at every knot: docs/CURVES.md §4 says where they are exact). The report holds the reconstruction errors
 // (root position mm, joint rotation degrees, FK joint position mm, mean and max) and the time;
 // with --baselines also those of linear interpolation and Catmull-Rom (t = c = b = 0) with the
-// same key poses. Bad input: a clear error, a non-zero exit code, and no output file.
+// same key poses. A prepared training set (`danceformer prepare`, docs/DATA.md) gives a pair's
+// dense motion (time-aligned) and its beats, so the labels the trainer uses can be refitted and
+// scored (scripts/curves_report.sh). Bad input: a clear error, a non-zero exit code, and no
+// output file.
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -21,6 +25,7 @@
 #include "command.h"
 #include "curves/fit.h"
 #include "curves/tcb.h"
+#include "data/dataset.h"
 #include "data/dwm.h"
 #include "io/curves_json.h"
 #include "io/motion_io.h"
@@ -33,19 +38,36 @@ struct FitCliOptions {
   std::string beats;
   std::string output;
   std::string report;
+  std::string pair;
   bool baselines = false;
   int threads = 0;
   int max_iterations = 40;
+  double huber_k = 2;
   double offset_s = std::nan("");
   bool crop = false;
 };
 
 nlohmann::json error_json(const df::curves::ReconstructionError& e) {
+  const auto& names = df::motion::smpl_skeleton().names;
+  auto joint = [&](int j) { return j >= 0 ? std::string(names[j]) : std::string(); };
   return {{"frames", e.num_frames},
           {"root_position_mm", {{"mean", e.root_mean_mm}, {"max", e.root_max_mm}}},
-          {"joint_rotation_deg", {{"mean", e.rotation_mean_deg}, {"max", e.rotation_max_deg}}},
-          {"fk_joint_position_mm", {{"mean", e.fk_mean_mm}, {"max", e.fk_max_mm}}}};
+          {"joint_rotation_deg",
+           {{"mean", e.rotation_mean_deg},
+            {"p99", e.rotation_p99_deg},
+            {"max", e.rotation_max_deg},
+            {"max_joint", joint(e.rotation_max_joint)},
+            {"max_time_s", e.rotation_max_time_s}}},
+          {"fk_joint_position_mm",
+           {{"mean", e.fk_mean_mm},
+            {"p95", e.fk_p95_mm},
+            {"p99", e.fk_p99_mm},
+            {"max", e.fk_max_mm},
+            {"max_joint", joint(e.fk_max_joint)},
+            {"max_time_s", e.fk_max_time_s}}}};
 }
+
+std::string ext_of(const std::string& path) { return df::lower_extension(path); }
 
 void run_fit(const FitCliOptions& o) {
   namespace fs = std::filesystem;
@@ -58,26 +80,50 @@ void run_fit(const FitCliOptions& o) {
   if (o.threads < 0) throw df::usage_error("--threads must be >= 0");
   if (o.max_iterations < 1) throw df::usage_error("--max-iterations must be >= 1");
 
-  // The motion: a file read_motion reads, or a Dance with Melody pair folder (retargeted).
+  // The motion: a file read_motion reads, a Dance with Melody pair folder (retargeted), or a
+  // pair of a prepared training set (its dense motion, already in pair time).
   std::error_code ec;
-  const bool dwm = fs::is_directory(o.motion, ec);
-  const df::motion::MotionClip clip =
-      dwm ? df::data::read_dwm_motion(o.motion) : df::io::read_motion(o.motion);
-  clip.validate(o.motion);
-
-  // The beats, in song time; motion time = song time - offset.
+  const bool dataset = ext_of(o.motion) == "dfdata";
+  if (dataset == o.pair.empty()) {
+    throw df::usage_error(dataset ? "fit: a .dfdata input needs --pair NAME"
+                                  : "fit: --pair needs a prepared training set (.dfdata) input");
+  }
+  if (!dataset && o.music.empty() && o.beats.empty()) {
+    throw df::usage_error("fit: give the key times with --music SONG or --beats FILE");
+  }
+  const bool dwm = !dataset && fs::is_directory(o.motion, ec);
+  df::motion::MotionClip clip;
   std::vector<double> beats;
   std::string beats_source;
+  std::string motion_source = o.motion;
+  if (dataset) {
+    df::data::Dataset ds = df::data::load_dataset(o.motion);
+    const df::data::PairRecord* rec = nullptr;
+    for (const auto& p : ds.pairs)
+      if (p.name == o.pair) rec = &p;
+    if (!rec) throw df::input_error(o.motion, ": no pair named ", o.pair);
+    clip = rec->motion;
+    beats = rec->beat_times_s;
+    motion_source = o.motion + " pair " + o.pair;
+    beats_source = motion_source + " (prepared beats)";
+  } else {
+    clip = dwm ? df::data::read_dwm_motion(o.motion) : df::io::read_motion(o.motion);
+  }
+  clip.validate(motion_source);
+
+  // The beats, in song time; motion time = song time - offset.
   if (!o.beats.empty()) {
     beats = df::audio::read_beat_file(o.beats);
     beats_source = o.beats;
-  } else {
+  } else if (!o.music.empty()) {
     beats = df::audio::track_beats(df::audio::load_audio(o.music)).beat_times_s;
     beats_source = o.music + " (tracked beats)";
   }
   double offset = o.offset_s;
   if (std::isnan(offset)) {
-    offset = dwm ? df::data::read_dwm_sequence(o.motion).nominal_start_s() : 0.0;
+    offset = dwm && (!o.beats.empty() || !o.music.empty())
+                 ? df::data::read_dwm_sequence(o.motion).nominal_start_s()
+                 : 0.0;
   }
   if (!std::isfinite(offset)) throw df::usage_error("--offset must be finite");
   for (double& t : beats) t -= offset;
@@ -87,11 +133,12 @@ void run_fit(const FitCliOptions& o) {
       if (t >= 0 && t <= clip.duration_s()) kept.push_back(t);
     beats.swap(kept);
   }
-  df::curves::check_fit_input(clip, beats, o.motion, beats_source);
+  df::curves::check_fit_input(clip, beats, motion_source, beats_source);
 
   df::curves::FitOptions fo;
   fo.num_threads = o.threads;
   fo.max_iterations = o.max_iterations;
+  fo.huber_k = o.huber_k;
   df::curves::FitStats stats;
   const df::curves::RawCurves raw = df::curves::fit_curves(clip, beats, fo, &stats);
   const df::curves::Curves curves(raw);
@@ -101,7 +148,7 @@ void run_fit(const FitCliOptions& o) {
   if (!o.report.empty()) {
     report["format"] = "danceformer.fit_report";
     report["version"] = 1;
-    report["motion"] = o.motion;
+    report["motion"] = motion_source;
     report["beats"] = beats_source;
     report["beat_offset_s"] = offset;
     report["motion_fps"] = clip.fps;
@@ -114,6 +161,7 @@ void run_fit(const FitCliOptions& o) {
                      {"threads", o.threads > 0 ? o.threads
                                                : static_cast<int>(std::thread::hardware_concurrency())},
                      {"max_iterations", o.max_iterations},
+                     {"huber_k", o.huber_k},
                      {"mean_iterations", stats.mean_iterations},
                      {"initial_cost", stats.initial_cost},
                      {"final_cost", stats.final_cost}};
@@ -161,19 +209,23 @@ void setup_fit(CLI::App& app) {
       ->required();
   cmd->add_option("--report", o->report,
                   "Write the reconstruction errors (mm, degrees) and the time here (JSON)");
+  cmd->add_option("--pair", o->pair,
+                  "With a prepared training set (.dfdata) as MOTION: the pair to fit (its dense "
+                  "motion; its beats unless --music / --beats)");
   cmd->add_flag("--baselines", o->baselines,
                 "With --report: also linear interpolation and Catmull-Rom (t = c = b = 0)");
   cmd->add_option("--threads", o->threads, "Fitting threads (0: all cores)");
   cmd->add_option("--max-iterations", o->max_iterations,
                   "Levenberg-Marquardt iterations per curve [40]");
+  cmd->add_option("--huber", o->huber_k,
+                  "Robust (Huber) loss at this many robust standard deviations of each curve's "
+                  "start residuals; 0: least squares [2]")
+      ->check(CLI::Range(0.0, 1e6));
   cmd->add_option("--offset", o->offset_s,
                   "Seconds subtracted from the beat times to get motion times (default 0; for a "
                   "Dance with Melody folder its start position / 25)");
   cmd->add_flag("--crop", o->crop, "Drop beats outside the motion instead of failing");
   cmd->callback([o] {
-    if (o->music.empty() && o->beats.empty()) {
-      throw df::usage_error("fit: give the key times with --music SONG or --beats FILE");
-    }
     run_fit(*o);
   });
 }

@@ -15,6 +15,8 @@ namespace df::audio {
 
 namespace {
 
+constexpr double kMinTrackedDurationS = 1.0;
+
 // NumPy rounding: half to even (FE_TONEAREST is the default rounding mode).
 double round_half_even(double x) { return std::nearbyint(x); }
 
@@ -41,13 +43,14 @@ double median(std::vector<double> v) {
 }  // namespace
 
 std::vector<long long> beat_track_frames(const std::vector<float>& onset, double frame_rate,
-                                         double bpm, double tightness, bool trim) {
+                                         double bpm, double tightness, bool trim, bool fractional) {
   const std::size_t n = onset.size();
   if (n < 2 || !(bpm > 0) || !(tightness > 0)) return {};
   if (std::none_of(onset.begin(), onset.end(), [](float v) { return v != 0.0f; })) return {};
 
   // ref: librosa 0.10.2 __beat_tracker: frames_per_beat = np.round(frame_rate * 60 / bpm)
-  const double fpb = std::max(1.0, round_half_even(frame_rate * 60.0 / bpm));
+  //   (fractional: unrounded, not below 1)
+  const double fpb = std::max(1.0, fractional ? frame_rate * 60.0 / bpm : round_half_even(frame_rate * 60.0 / bpm));
 
   // ref: __normalize_onsets: onsets / (std(ddof=1) + tiny(float32))
   double mean = 0;
@@ -63,7 +66,7 @@ std::vector<long long> beat_track_frames(const std::vector<float>& onset, double
   // ref: __beat_local_score (static tempo): window = exp(-0.5 (arange(-P, P+1) * 32 / P)^2);
   //   localscore[i] = sum_{k = max(0, i+K//2-N+1)}^{min(i+K//2, K) - 1} window[k] x[i+K//2-k]
   //   (0.10.2's loop bound, which leaves x[0] out of every sum; harmless since x[0] is padding).
-  const long long P = static_cast<long long>(fpb);
+  const long long P = static_cast<long long>(round_half_even(fpb));  // kernel half-width
   const long long K = 2 * P + 1;
   std::vector<double> window(K);
   for (long long k = 0; k < K; ++k) {
@@ -80,17 +83,19 @@ std::vector<long long> beat_track_frames(const std::vector<float>& onset, double
     localscore[i] = acc;
   }
 
-  // ref: __beat_track_dp (0.10.2): predecessors loc from i - round(P/2) down to i - 2P,
+  // ref: __beat_track_dp (0.10.2): predecessors loc from i - round(P/2) down to i - 2P
+  //   (fractional P: i - round(2P)),
   //   score = cumscore[loc] - tightness (ln(i - loc) - ln P)^2, strictly greater wins (nearest).
   const double score_thresh = 0.01 * *std::max_element(localscore.begin(), localscore.end());
   const float tight = static_cast<float>(tightness);  // numba signature takes float32
   std::vector<double> cumscore(n, 0.0);
   std::vector<long long> backlink(n, -1);
   const long long near_off = static_cast<long long>(round_half_even(fpb / 2.0));
+  const long long far_off = static_cast<long long>(round_half_even(2.0 * fpb));
   const double log_p = std::log(fpb);
-  // The transition cost only depends on i - loc: precompute it for d in [round(P/2), 2P].
-  std::vector<double> txcost(2 * P + 1, 0.0);
-  for (long long d = std::max<long long>(near_off, 1); d <= 2 * P; ++d) {
+  // The transition cost only depends on i - loc: precompute it for d in [round(P/2), far].
+  std::vector<double> txcost(far_off + 1, 0.0);
+  for (long long d = std::max<long long>(near_off, 1); d <= far_off; ++d) {
     const double z = std::log(static_cast<double>(d)) - log_p;
     txcost[d] = tight * z * z;
   }
@@ -98,7 +103,7 @@ std::vector<long long> beat_track_frames(const std::vector<float>& onset, double
   for (long long i = 0; i < N; ++i) {
     double best_score = -std::numeric_limits<double>::infinity();
     long long beat_location = -1;
-    for (long long loc = i - near_off; loc > i - 2 * P - 1; --loc) {
+    for (long long loc = i - near_off; loc > i - far_off - 1; --loc) {
       if (loc < 0) break;
       const long long d = i - loc;
       const double score = d >= 1 ? cumscore[loc] - txcost[d]
@@ -180,11 +185,13 @@ BeatResult beat_track_onset(const std::vector<float>& onset, double sr, int hop,
   } else {
     TempoOptions t;
     t.start_bpm = o.start_bpm;
+    t.refine = o.fractional_tempo;
     bpm = estimate_tempo(onset, sr, hop, t);
   }
   r.tempo_bpm = bpm;
   if (!(bpm > 0)) return r;
-  const std::vector<long long> frames = beat_track_frames(onset, sr / hop, bpm, o.tightness, o.trim);
+  const std::vector<long long> frames =
+      beat_track_frames(onset, sr / hop, bpm, o.tightness, o.trim, o.fractional_tempo);
   r.beat_times_s.reserve(frames.size());
   // ref: librosa frames_to_time: frames * hop / sr
   for (long long f : frames) r.beat_times_s.push_back(static_cast<double>(f) * hop / sr);
@@ -215,10 +222,28 @@ BeatResult beats_from_onset(const Audio& audio, const std::vector<float>& onset,
     for (long long k = 0; k * period < duration; ++k) r.beat_times_s.push_back(k * period);
     return r;
   }
-  if (silent) {
-    throw input_error(audio.source, ": no beat found: the audio is silent (no onsets); pass --bpm to get a grid");
+  if (!options.bpm && duration < kMinTrackedDurationS) {
+    // The tempo comes from an 8 s autocorrelation window: below a second there is nothing to
+    // estimate (0.3 s of music "tracks" as one beat at 287 BPM).
+    throw input_error(audio.source, ": ", duration, " s of audio is too short to track beats (at least ",
+                      kMinTrackedDurationS, " s; pass --bpm to place beats at a given tempo)");
   }
-  BeatResult r = beat_track_onset(onset, audio.sample_rate_hz, kHop, options);
+  if (silent) {
+    throw input_error(audio.source,
+                      ": no beat found: the audio is silent or has no onsets (a steady sound); pass --bpm to get a grid");
+  }
+  BeatResult r;
+  if (options.compensate_latency) {
+    // librosa's centred envelope holds the flux between frames t-1 and t at index
+    // t + n_fft / (2 hop): move it back to t (the last two frames' flux is lost either way:
+    // librosa truncates the envelope to the frame count).
+    const std::size_t shift = static_cast<std::size_t>(kNfft / (2 * kHop));
+    std::vector<float> moved(onset.size(), 0.0f);
+    for (std::size_t t = 0; t + shift < onset.size(); ++t) moved[t] = onset[t + shift];
+    r = beat_track_onset(moved, audio.sample_rate_hz, kHop, options);
+  } else {
+    r = beat_track_onset(onset, audio.sample_rate_hz, kHop, options);
+  }
   if (r.beat_times_s.empty()) {
     throw input_error(audio.source, ": no beat found (", duration < 2.0 ? "the audio is too short" : "no regular onsets",
                       ", ", duration, " s)");

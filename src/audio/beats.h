@@ -1,8 +1,17 @@
-// Tempo estimation and the Ellis (2007) dynamic-programming beat tracker as librosa 0.10.2
-// implements it (DESIGN.md §3, SPECS.md §1.2-1.5).
+// Tempo estimation and the Ellis (2007) dynamic-programming beat tracker, built on librosa
+// 0.10.2's implementation (DESIGN.md §3, SPECS.md §1.2-1.5) with three changes that are on by
+// default (docs/AUDIO.md "Tracker changes" has the measurements behind each):
+//   - latency: librosa's centred onset envelope puts the flux between STFT frames t-1 and t at
+//     frame t + n_fft / (2 hop) = t + 2 although the frames are already centred, so its beats
+//     come 46 ms late; we put it at frame t;
+//   - the tempo is refined between autocorrelation lags and the DP uses the fractional frames
+//     per beat (librosa rounds both to whole frames: 170 BPM reads 172.27);
+//   - tightness 400 (Ellis' MATLAB default) instead of librosa's 100.
+// BeatOptions::librosa() gives librosa 0.10.2's beat_track settings (tightness 100, whole
+// frames, no compensation).
 //
 //   df::audio::BeatResult b = df::audio::track_beats(df::audio::load_audio("song.ogg"));
-//   // b.tempo_bpm (e.g. 172.27), b.beat_times_s (seconds, strictly increasing)
+//   // b.tempo_bpm (e.g. 170.7), b.beat_times_s (seconds, strictly increasing)
 #pragma once
 
 #include <filesystem>
@@ -16,8 +25,18 @@ namespace df::audio {
 struct BeatOptions {
   std::optional<double> bpm;  // override the tempo estimate (the DP still places the beats)
   double start_bpm = 120.0;   // centre of the tempo prior (librosa start_bpm)
-  double tightness = 100.0;   // DP transition weight (librosa tightness)
+  double tightness = 400.0;   // DP transition weight (librosa: 100; Ellis' beat2.m: 400)
   bool trim = true;           // drop weak leading / trailing beats (librosa trim)
+  bool fractional_tempo = true;     // refined tempo, fractional frames per beat (librosa: false)
+  bool compensate_latency = true;   // onset flux at its own frame (librosa: false, +2 frames)
+  // librosa 0.10.2 beat_track(y) defaults: tightness 100, whole-frame tempo, no compensation.
+  static BeatOptions librosa() {
+    BeatOptions o;
+    o.tightness = 100.0;
+    o.fractional_tempo = false;
+    o.compensate_latency = false;
+    return o;
+  }
 };
 
 struct BeatResult {
@@ -25,7 +44,8 @@ struct BeatResult {
   std::vector<double> beat_times_s;  // strictly increasing
 };
 
-// Throws df::input_error naming audio.source when no beat can be found (silence, too short).
+// Throws df::input_error naming audio.source when no beat can be found (silence, or under 1 s
+// of audio without options.bpm).
 // With options.bpm and an onset envelope that is all zeros (silence), returns a grid at that
 // tempo from 0 s instead. Throws df::usage_error for a bpm outside (0, 1000].
 BeatResult track_beats(const Audio& audio, const BeatOptions& options = {});
@@ -45,16 +65,23 @@ std::vector<float> beat_onset_envelope(const Audio& audio);
 // tempo. Returns no beats (rather than failing) for the degenerate cases of SPECS.md §8: an
 // all-zero envelope, fewer than 2 frames, no local maximum of the cumulative score, or no frame
 // above the trim threshold.
+// fractional_period: use frame_rate * 60 / bpm unrounded as the period in the local-score
+// kernel and the transition cost (librosa rounds it to whole frames).
 std::vector<long long> beat_track_frames(const std::vector<float>& onset_envelope,
                                          double frame_rate_hz, double bpm,
-                                         double tightness = 100.0, bool trim = true);
+                                         double tightness = 100.0, bool trim = true,
+                                         bool fractional_period = false);
 
-// track_beats from an onset envelope already computed from `audio` (same errors).
+// track_beats from an onset envelope already computed from `audio` by beat_onset_envelope /
+// analyze_frames (librosa's centred envelope; the latency compensation is applied here). Same
+// errors as track_beats.
 BeatResult beats_from_onset(const Audio& audio, const std::vector<float>& onset_envelope,
                             const BeatOptions& options = {});
 
 // librosa.beat.beat_track(onset_envelope=..., sr, hop_length, start_bpm, tightness, trim, bpm)
-// with units='time': tempo 0 and no beats for an all-zero envelope.
+// with units='time' (exactly so with BeatOptions::librosa(); options.fractional_tempo refines
+// the tempo and the period; compensate_latency is not used here: the envelope is taken as
+// given): tempo 0 and no beats for an all-zero envelope.
 BeatResult beat_track_onset(const std::vector<float>& onset_envelope, double sr_hz, int hop,
                             const BeatOptions& options = {});
 

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <memory>
 #include <system_error>
 
@@ -23,6 +25,24 @@ namespace {
 
 constexpr const char* kFormats = "WAV, FLAC, OGG/Vorbis, Opus, MP3";
 constexpr sf_count_t kChunkFrames = 1 << 16;
+
+// True when the file holds fewer frames than its header says (cut off, e.g. a partial download):
+// a header frame count beyond what was decoded (FLAC, ...; not MP3, whose count without a Xing
+// header is an estimate) or, for WAV, where libsndfile clamps the data chunk to the file, its log
+// line "data : N (should be M)" (N = 0 or 0xFFFFFFFF is a streaming writer's placeholder).
+bool shorter_than_header(SNDFILE* f, const SF_INFO& info, sf_count_t decoded) {
+  const bool exact_count = (info.format & SF_FORMAT_TYPEMASK) != SF_FORMAT_MPEG;
+  if (exact_count && info.frames > 0 && info.frames != SF_COUNT_MAX && decoded < info.frames) return true;
+  char log[4096] = {};
+  sf_command(f, SFC_GET_LOG_INFO, log, sizeof log - 1);
+  const char* data = std::strstr(log, "\ndata : ");
+  if (!data) return false;
+  const char* end = std::strchr(data + 1, '\n');
+  const char* should = std::strstr(data, "(should be");
+  if (!should || (end && should > end)) return false;
+  const unsigned long long stated = std::strtoull(data + 8, nullptr, 10);
+  return stated != 0 && stated != 0xFFFFFFFFull;
+}
 
 struct SndfileCloser {
   void operator()(SNDFILE* f) const { sf_close(f); }
@@ -123,7 +143,11 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
   SF_INFO info{};
   std::unique_ptr<SNDFILE, SndfileCloser> f(sf_open(src.c_str(), SFM_READ, &info));
   if (!f) {
-    throw input_error(src, ": not a supported audio file (", sf_strerror(nullptr), "; supported: ", kFormats, ")");
+    // sf_strerror(nullptr) is libsndfile's last error, which for some broken files is off the
+    // mark (a 300-byte MP3 stump reads "File does not exist or is not a regular file"): quote it
+    // as libsndfile's, after our own description.
+    throw input_error(src, ": not a supported audio file, or a truncated / corrupt one (libsndfile: ",
+                      sf_strerror(nullptr), "; supported: ", kFormats, ")");
   }
   if (info.channels < 1 || info.samplerate < 1) {
     throw input_error(src, ": bad audio header (", info.channels, " channels, ", info.samplerate, " Hz)");
@@ -182,7 +206,12 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
     throw input_error(src, ": no audio could be decoded (", err ? sf_error_number(err) : "no samples",
                       "; supported: ", kFormats, ")");
   }
-  if (err) log_warn(src, ": decoding stopped early (", sf_error_number(err), "); using the first ", total / in_rate, " s");
+  if (err) {
+    log_warn(src, ": decoding stopped early (", sf_error_number(err), "); using the first ", total / in_rate, " s");
+  } else if (shorter_than_header(f.get(), info, total)) {
+    log_warn(src, ": the file is shorter than its header says (truncated?); using the ", total / in_rate,
+             " s it holds");
+  }
   if (rs) {
     rs->push(nullptr, 0, true, a.samples);
     // ref: librosa 0.10 resample: output length ceil(n * ratio) (fix_length pads / trims)

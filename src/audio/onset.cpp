@@ -155,7 +155,15 @@ double estimate_tempo(const std::vector<float>& onset, double sr, int hop, const
     }
   }
   if (best == 0) return 0.0;
-  return 60.0 * sr / (hop * static_cast<double>(best));
+  double lag = static_cast<double>(best);
+  if (o.refine && best + 1 < win) {
+    // Vertex of the parabola through (k-1, k, k+1) of the mean autocorrelation, when k is a
+    // strict local peak of it (otherwise the quantised lag stays).
+    const double y0 = mean_ac[best - 1], y1 = mean_ac[best], y2 = mean_ac[best + 1];
+    const double den = y0 - 2.0 * y1 + y2;
+    if (den < 0 && y1 >= y0 && y1 >= y2) lag += std::clamp(0.5 * (y0 - y2) / den, -0.5, 0.5);
+  }
+  return 60.0 * sr / (hop * lag);
 }
 
 }  // namespace df::audio

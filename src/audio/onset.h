@@ -28,10 +28,14 @@ struct TempoOptions {
   double std_bpm = 1.0;
   double ac_size_s = 8.0;
   double max_tempo_bpm = 320.0;  // <= 0 disables the limit
+  // Not in librosa: refine the best lag k by parabolic interpolation of the mean
+  // autocorrelation over k-1, k, k+1, so the tempo is no longer quantised to 60 sr / (hop k)
+  // (at 22050/512, 170 BPM would otherwise read 172.27 and 115.38 read 117.45).
+  bool refine = false;
 };
 
 // ref: librosa 0.10 feature.rhythm.tempo (aggregate=mean, prior=None). Returns the tempo in BPM,
-// quantised to 60 sr / (hop k). 0 when the envelope is empty.
+// quantised to 60 sr / (hop k) unless options.refine. 0 when the envelope is empty.
 double estimate_tempo(const std::vector<float>& onset_envelope, double sr_hz, int hop,
                       const TempoOptions& options = {});
 

@@ -199,11 +199,24 @@ struct CurveProblem {
   std::vector<int> seg_begin;                // frames of segment k: [seg_begin[k], seg_begin[k+1])
   KnotMap km;
   bool fit_tcb = true;
+  double huber = 0;  // Huber threshold (curve units); 0: plain least squares
   int num_segments() const { return static_cast<int>(keys.size()) - 1; }
 };
 
+// The loss of one residual: r^2, or Huber's (r^2 inside delta, 2 delta |r| - delta^2 outside;
+// ref: Huber 1964, "Robust estimation of a location parameter"). IRLS weight: rho'(r) / 2r.
+inline double loss(double r, double delta) {
+  const double a = std::abs(r);
+  return delta > 0 && a > delta ? delta * (2.0 * a - delta) : r * r;
+}
+inline double loss_weight(double r, double delta) {
+  const double a = std::abs(r);
+  return delta > 0 && a > delta ? delta / a : 1.0;
+}
+
+// Residuals (curve - target) of every frame, or the cost when out is null.
 double cost_of(const CurveProblem& pb, const std::vector<double>& th,
-               const std::vector<double>& th0) {
+               const std::vector<double>& th0, std::vector<double>* out = nullptr) {
   const int ns = pb.num_segments();
   const auto& tau = *pb.tau;
   double cost = 0;
@@ -225,7 +238,8 @@ double cost_of(const CurveProblem& pb, const std::vector<double>& th,
         segment_knots(tau[k], tau[k + 1], pb.keys[k], pb.keys[k + 1], p[k], prev, next);
     for (int f = pb.seg_begin[k]; f < pb.seg_begin[k + 1]; ++f) {
       const double r = hermite_piece(s, piece_of(s, pb.t[f]), pb.t[f]) - pb.y[f];
-      cost += r * r;
+      if (out) out->push_back(r);
+      cost += loss(r, pb.huber);
     }
   }
   for (size_t i = 0; i < th.size(); ++i) {
@@ -335,6 +349,7 @@ void build_normal(const CurveProblem& pb, const std::vector<double>& th,
       const double val = cf[0].v + x * cf[1].v + x2 * cf[2].v + x3 * cf[3].v;
       const double dpdx = cf[1].v + 2.0 * x * cf[2].v + 3.0 * x2 * cf[3].v;
       const double r = val - pb.y[f];
+      const double w = loss_weight(r, pb.huber);  // IRLS: J^T W J, J^T W r
       // Non-zero slots: piece 0: 0..9, piece 1: 3..9, piece 2: 3..12.
       const int lo = piece == 0 ? 0 : 3, hi = piece == 2 ? kSlots : 10;
       double g[kSlots];
@@ -342,7 +357,7 @@ void build_normal(const CurveProblem& pb, const std::vector<double>& th,
         g[a] = cf[0].d[a] + x * cf[1].d[a] + x2 * cf[2].d[a] + x3 * cf[3].d[a] - dpdx * ti.d[a];
       }
       for (int a = lo; a < hi; ++a) {
-        const double ga = g[a];
+        const double ga = w * g[a];
         lg[a] += ga * r;
         double* row = &local[a * kSlots];
         for (int b = a; b < hi; ++b) row[b] += ga * g[b];
@@ -410,10 +425,11 @@ void upper_solve(const Block& l, double* b) {
 
 // Solves the block tridiagonal SPD system (diag, upper) x = rhs by block Cholesky.
 // ref: Golub & Van Loan, Matrix Computations, §4.5 (block tridiagonal LU, here symmetric).
-bool solve_block_tridiagonal(std::vector<Block> diag, const std::vector<Block>& upper,
-                             std::vector<double>& x) {
+// diag is overwritten by its factors; w is workspace (no allocation per call once sized).
+bool solve_block_tridiagonal(std::vector<Block>& diag, const std::vector<Block>& upper,
+                             std::vector<double>& x, std::vector<Block>& w) {
   const int n = static_cast<int>(diag.size());
-  std::vector<Block> w(n);  // w[k] = L_{k-1}^{-1} U_{k-1}, for k >= 1
+  if (static_cast<int>(w.size()) < n) w.resize(n);  // w[k] = L_{k-1}^{-1} U_{k-1}, k >= 1
   for (int k = 0; k < n; ++k) {
     if (k > 0) {
       // w = L_{k-1}^{-1} U_{k-1}: solve column by column.
@@ -478,9 +494,22 @@ CurveResult fit_one_curve(const CurveProblem& pb, std::vector<double> th, const 
   double lambda = 1e-3;
   bool rebuild = true;
   const bool frozen[7] = {!pb.fit_tcb, !pb.fit_tcb, !pb.fit_tcb, false, false, false, false};
+  // Buffers reused across iterations (they exceed malloc's mmap threshold for long dances, so
+  // allocating them per iteration cost page faults and zeroing).
+  std::vector<Block> up_frozen, work;
   int it = 0;
   for (; it < opt.max_iterations; ++it) {
-    if (rebuild) build_normal(pb, th, th0, diag, upper, grad);
+    if (rebuild) {
+      build_normal(pb, th, th0, diag, upper, grad);
+      if (!pb.fit_tcb) {
+        // Frozen T, C, B: their couplings to the neighbouring segment are removed.
+        up_frozen.assign(upper.begin(), upper.begin() + std::max(ns - 1, 0));
+        for (auto& blk : up_frozen)
+          for (int i = 0; i < 7; ++i)
+            for (int j = 0; j < 7; ++j)
+              if (frozen[i] || frozen[j]) blk[i * 7 + j] = 0;
+      }
+    }
     rebuild = false;
     // Damped system: (J^T J + rho I + lambda diag(J^T J + eps)) step = -grad.
     for (int k = 0; k < ns; ++k) {
@@ -495,17 +524,8 @@ CurveResult fit_one_curve(const CurveProblem& pb, std::vector<double> th, const 
         a += kRidge + lambda * (a + 1e-12);
       }
     }
-    std::vector<Block> up = upper;
-    if (pb.fit_tcb == false) {
-      for (int k = 0; k + 1 < ns; ++k) {
-        for (int i = 0; i < 7; ++i)
-          for (int j = 0; j < 7; ++j)
-            if (frozen[i] || frozen[j]) up[k][i * 7 + j] = 0;
-      }
-    }
-    up.resize(std::max(ns - 1, 0));
     for (size_t i = 0; i < th.size(); ++i) step[i] = frozen[i % 7] ? 0.0 : -grad[i];
-    if (!solve_block_tridiagonal(damped, up, step)) {
+    if (!solve_block_tridiagonal(damped, pb.fit_tcb ? upper : up_frozen, step, work)) {
       lambda *= 10;
       continue;
     }
@@ -648,6 +668,19 @@ RawCurves fit_curves(const motion::MotionClip& clip_in, const std::vector<double
         th[7 * k + kD1] = at(u1);
         th[7 * k + kD2] = at(u2);
       }
+      if (opt.huber_k > 0) {
+        // Huber threshold: huber_k robust standard deviations (1.4826 MAD) of the residuals at
+        // the start point, at least huber_floor.
+        std::vector<double> r;
+        cost_of(pb, th, th, &r);
+        for (double& x : r) x = std::abs(x);
+        double mad = 0;
+        if (!r.empty()) {
+          std::nth_element(r.begin(), r.begin() + static_cast<long>(r.size() / 2), r.end());
+          mad = r[r.size() / 2];
+        }
+        pb.huber = std::max(opt.huber_k * 1.4826 * mad, opt.huber_floor);
+      }
       if (!opt.fit_tcb) {
         results[c] = fit_one_curve(pb, std::move(th), opt);
       } else {
@@ -718,6 +751,7 @@ ReconstructionError reconstruction_error(const motion::MotionClip& ref,
   ReconstructionError e;
   const auto& sk = motion::smpl_skeleton();
   double root_sum = 0, rot_sum = 0, fk_sum = 0;
+  std::vector<double> fk_all, rot_all;
   for (int f = 0; f < ref.num_frames(); ++f) {
     const double t = f / ref.fps;
     if (t < start_s - 1e-9 || t > end_s + 1e-9) continue;
@@ -730,13 +764,23 @@ ReconstructionError reconstruction_error(const motion::MotionClip& ref,
       const double deg =
           motion::angle_between(a.local_rotations[j], b.local_rotations[j]) * 180.0 / M_PI;
       rot_sum += deg;
-      e.rotation_max_deg = std::max(e.rotation_max_deg, deg);
+      rot_all.push_back(deg);
+      if (deg > e.rotation_max_deg) {
+        e.rotation_max_deg = deg;
+        e.rotation_max_joint = j;
+        e.rotation_max_time_s = t;
+      }
     }
     const auto wa = motion::forward_kinematics(sk, a), wb = motion::forward_kinematics(sk, b);
     for (int j = 0; j < motion::kNumJoints; ++j) {
       const double mm = 1000.0 * motion::norm(wa.positions_m[j] - wb.positions_m[j]);
       fk_sum += mm;
-      e.fk_max_mm = std::max(e.fk_max_mm, mm);
+      fk_all.push_back(mm);
+      if (mm > e.fk_max_mm) {
+        e.fk_max_mm = mm;
+        e.fk_max_joint = j;
+        e.fk_max_time_s = t;
+      }
     }
     ++e.num_frames;
   }
@@ -744,6 +788,15 @@ ReconstructionError reconstruction_error(const motion::MotionClip& ref,
     e.root_mean_mm = root_sum / e.num_frames;
     e.rotation_mean_deg = rot_sum / (e.num_frames * motion::kNumJoints);
     e.fk_mean_mm = fk_sum / (e.num_frames * motion::kNumJoints);
+    // Nearest-rank percentiles.
+    auto pct = [](std::vector<double>& v, double q) {
+      const size_t k = std::min(v.size() - 1, static_cast<size_t>(std::ceil(q * v.size())) - 1);
+      std::nth_element(v.begin(), v.begin() + static_cast<long>(k), v.end());
+      return v[k];
+    };
+    e.fk_p95_mm = pct(fk_all, 0.95);
+    e.fk_p99_mm = pct(fk_all, 0.99);
+    e.rotation_p99_deg = pct(rot_all, 0.99);
   }
   return e;
 }

@@ -7,7 +7,9 @@
 // Key poses are the dense motion at the beat times (root: linear interpolation between frames;
 // rotations: component-wise interpolation of the sign-canonicalised frames, normalised). Then, per
 // curve, the 7 parameters of every segment jointly minimise
-//   sum over frames f in [first beat, last beat] of (curve(t_f) - y_f)^2  +  rho |theta - theta0|^2
+//   sum over frames f in [first beat, last beat] of L(curve(t_f) - y_f)  +  rho |theta - theta0|^2
+// with L Huber's loss (r^2 inside a threshold delta, 2 delta |r| - delta^2 outside; delta from
+// each curve's start residuals, FitOptions::huber_k; huber_k = 0: L(r) = r^2)
 // where y_f is the frame's value (quaternions sign-aligned with the keys of their segment) and
 // rho = 1e-9 a tiny ridge towards the start point that keeps unobserved parameters (segments
 // shorter than a frame) defined. Bounds hold by construction (reparametrisation):
@@ -41,6 +43,12 @@ struct FitOptions {
   // Fit each curve from two start points and keep the better: the default one, and the
   // Catmull-Rom optimum (15 iterations with t = c = b = 0 first). About 2.4x the time.
   bool two_starts = true;
+  // Robust loss: Huber with threshold huber_k x 1.4826 x the median absolute residual of each
+  // curve at its start point (at least huber_floor, curve units), by iteratively reweighted
+  // Gauss-Newton (default 2); 0: plain least squares. Keeps single-frame glitches of the data (e.g.
+  // retargeting twist flips) from pulling the curves (docs/CURVES.md).
+  double huber_k = 2;
+  double huber_floor = 1e-4;
 };
 
 struct FitStats {
@@ -76,6 +84,11 @@ struct ReconstructionError {
   double root_mean_mm = 0, root_max_mm = 0;          // root (pelvis) position distance
   double rotation_mean_deg = 0, rotation_max_deg = 0;  // local joint rotation angle, 24 joints
   double fk_mean_mm = 0, fk_max_mm = 0;  // world joint positions (FK on the SMPL skeleton)
+  double fk_p95_mm = 0, fk_p99_mm = 0;   // percentiles over all joint-frames
+  double rotation_p99_deg = 0;           // over all joint-frames
+  // Where the maxima are: joint index (SMPL order) and frame time.
+  int fk_max_joint = -1, rotation_max_joint = -1;
+  double fk_max_time_s = 0, rotation_max_time_s = 0;
 };
 
 ReconstructionError reconstruction_error(const motion::MotionClip& reference,

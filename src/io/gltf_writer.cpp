@@ -171,10 +171,13 @@ std::vector<float> track_outputs(motion::Track<T> tr) {
       bool flip = false;
       if (k > 0) flip = motion::dot(tr.value(k - 1), tr.values[vi]) < 0;
       if (cubic) {
-        // Tangents follow the value's scale and sign (d(q/|q|) ~ dq/|q| at unit length).
+        // The whole (in, value, out) triple is scaled by 1 / |value| and takes the value's sign:
+        // the played rotation normalise(curve) then keeps its value and first derivative at
+        // the key; between keys whose values are not unit the file only approximates the curve
+        // (docs/CURVES.md, "Export").
         for (int c = 0; c < 3; ++c) {
           Quat& q = tr.values[3 * k + c];
-          const double s = (flip ? -1.0 : 1.0) / (c == 1 ? len : 1.0);
+          const double s = (flip ? -1.0 : 1.0) / len;
           q = {q.x * s, q.y * s, q.z * s, q.w * s};
         }
       } else {

@@ -54,6 +54,42 @@ TEST(Beats, ClickTracksAtSeveralTempi) {
   }
 }
 
+TEST(Beats, TempoIsNotQuantisedToWholeFrames) {
+  // 170 BPM is 15.2 frames per beat at 22050 / 512: librosa's whole-lag tempo reads 172.27
+  // (2584 / 15) and its DP drifts; the refined tempo and fractional period stay on the clicks.
+  const auto clicks = test::grid(0.5, 60.0 / 170, 59.5);
+  const Audio a = make_audio(test::click_track(60.0, 22050, clicks));
+  const BeatResult lib = track_beats(a, BeatOptions::librosa());
+  EXPECT_NEAR(lib.tempo_bpm, 60.0 * 22050 / (512 * 15), 1e-9);
+  const BeatResult r = track_beats(a);
+  EXPECT_NEAR(r.tempo_bpm, 170.0, 0.01 * 170);  // parabolic interpolation of a peaky autocorrelation: 171.1
+  EXPECT_GT(hit_rate(clicks, r.beat_times_s), 0.97);
+  // and the fractional period in the DP itself: at the given exact tempo every click is hit
+  BeatOptions o;
+  o.bpm = 170.0;
+  EXPECT_GT(hit_rate(clicks, track_beats(a, o).beat_times_s), 0.97);
+}
+
+TEST(Beats, LatencyCompensationMovesBeatsTwoFramesEarlier) {
+  const auto clicks = test::grid(0.5, 0.5, 29.5);
+  const Audio a = make_audio(test::click_track(30.0, 22050, clicks));
+  BeatOptions late;
+  late.compensate_latency = false;
+  const BeatResult r0 = track_beats(a, late), r1 = track_beats(a);
+  ASSERT_FALSE(r1.beat_times_s.empty());
+  // the same beats, 2 frames (2 * 512 / 22050 = 46.4 ms) apart
+  int matched = 0;
+  for (double t : r1.beat_times_s) {
+    for (double u : r0.beat_times_s) {
+      if (std::abs((u - t) - 2 * 512.0 / 22050) < 1e-9) {
+        ++matched;
+        break;
+      }
+    }
+  }
+  EXPECT_GE(matched, static_cast<int>(r1.beat_times_s.size()) - 2);
+}
+
 TEST(Beats, BpmOverrideSteersTheTracker) {
   const auto clicks = test::grid(0.5, 0.5, 19.5);  // 120 BPM
   const Audio a = make_audio(test::click_track(20.0, 22050, clicks));
@@ -91,10 +127,23 @@ TEST(Beats, ShortAudioWorksOrFailsClearly) {
       const BeatResult r = track_beats(a);
       EXPECT_FALSE(r.beat_times_s.empty());
       for (double t : r.beat_times_s) EXPECT_LE(t, seconds + 0.05);
+      EXPECT_GE(seconds, 1.0) << "under 1 s must be an error";
     } catch (const df::Error& e) {
       EXPECT_EQ(e.kind(), df::ErrorKind::kInput);
       EXPECT_NE(std::string(e.what()).find("short.wav"), std::string::npos) << e.what();
+      if (seconds < 1.0) {
+        EXPECT_NE(std::string(e.what()).find("too short"), std::string::npos) << e.what();
+      }
     }
+  }
+  // with --bpm, short audio gets beats (no crash, times inside the audio)
+  BeatOptions o;
+  o.bpm = 120;
+  const Audio a = make_audio(test::click_track(0.3, 22050, {0.05, 0.15}), "short.wav");
+  try {
+    for (double t : track_beats(a, o).beat_times_s) EXPECT_LE(t, 0.35);
+  } catch (const df::Error& e) {
+    EXPECT_EQ(e.kind(), df::ErrorKind::kInput) << e.what();
   }
 }
 

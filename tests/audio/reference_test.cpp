@@ -7,7 +7,7 @@
 //     weights are float32 like librosa's)
 //   STFT (float32 FFT like librosa's complex64): atol 2e-6 * max|D| of the file, rtol 1e-4
 //   onset envelope (float32): rtol 1e-4, atol 1e-4 (values up to ~20)
-//   tempo: within 1 % of 115.38 or 57.69 BPM
+//   tempo: within 1 % of 115.38 or 57.69 BPM (from the reference envelope and from the audio)
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -45,6 +45,12 @@ std::vector<double> arr(const nlohmann::json& j, const char* key = "data") {
 double num(const nlohmann::json& j) {
   if (j.is_number()) return j.get<double>();
   return j.at("data").at(0).get<double>();
+}
+
+std::string sci(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3g", v);
+  return b;
 }
 
 bool allclose(double a, double b, double rtol, double atol) { return std::abs(a - b) <= atol + rtol * std::abs(b); }
@@ -114,7 +120,7 @@ TEST(LibrosaReference, MelFilterbanksSlaneyAndHtk) {
   }
   EXPECT_GT(htk_count, 0);
   EXPECT_LT(htk_count, 144);
-  RecordProperty("max_abs_error", std::to_string(max_err));
+  RecordProperty("max_abs_error", sci(max_err));
   // norm=None variant
   const auto j = load_json(ref_dir() / "feature-melfbnorm-002.json");
   const Filterbank fb = mel_filterbank(num(j["sr"]), static_cast<int>(num(j["nfft"])), static_cast<int>(num(j["nfilts"])),
@@ -138,6 +144,7 @@ TEST(LibrosaReference, ChromaFilterbanks) {
                                             num(j["ctroct"]), ow == 0 ? std::nullopt : std::optional<double>(ow), false);
     check_filterbank(fb, j["wts"], p.filename().string(), max_err);
   }
+  RecordProperty("max_abs_error", sci(max_err));
 }
 
 TEST(LibrosaReference, StftOfTest1) {
@@ -167,7 +174,7 @@ TEST(LibrosaReference, StftOfTest1) {
       max_err = std::max(max_err, err);
       ASSERT_LE(err, 2e-6 * peak + 1e-4 * std::hypot(re[i], im[i])) << name << " element " << i;
     }
-    RecordProperty(std::string(name) + "_max_abs_error", std::to_string(max_err));
+    RecordProperty(std::string(name) + "_max_abs_error", sci(max_err));
     RecordProperty(std::string(name) + "_peak", std::to_string(peak));
   }
 }
@@ -212,18 +219,26 @@ TEST(LibrosaReference, OnsetEnvelopeFromReferenceMelSpectrogram) {
     max_err = std::max(max_err, std::abs(env[i + 1] - expect[i]));
     ASSERT_TRUE(allclose(env[i + 1], expect[i], 1e-4, 1e-4)) << i << ": " << env[i + 1] << " vs " << expect[i];
   }
-  RecordProperty("max_abs_error", std::to_string(max_err));
+  RecordProperty("max_abs_error", sci(max_err));
+}
+
+bool tempo_ok(double bpm) {
+  // ref: beat-tempo-000: 57.69 or 115.38 BPM, within 1 %
+  return std::abs(bpm - 115.3846154) <= 0.01 * 115.3846154 || std::abs(bpm - 57.69230769) <= 0.01 * 57.69230769;
 }
 
 TEST(LibrosaReference, TempoOfReferenceOnsetEnvelope) {
   DF_REQUIRE_SHARED_DATA(kRef);
   const std::vector<double> env_d = read_numbers(ref_dir() / "beat-beat-000.onsetenv.txt");
   const std::vector<float> env(env_d.begin(), env_d.end());
-  const double bpm = estimate_tempo(env, 8000.0, 32);
-  const bool fast = std::abs(bpm - 115.3846154) <= 0.01 * 115.3846154;
-  const bool slow = std::abs(bpm - 57.69230769) <= 0.01 * 57.69230769;
-  EXPECT_TRUE(fast || slow) << "tempo " << bpm;
+  const double bpm = estimate_tempo(env, 8000.0, 32);  // librosa's (whole lags)
+  EXPECT_TRUE(tempo_ok(bpm)) << "tempo " << bpm;
+  TempoOptions refined;
+  refined.refine = true;
+  const double bpm_refined = estimate_tempo(env, 8000.0, 32, refined);
+  EXPECT_TRUE(tempo_ok(bpm_refined)) << "tempo " << bpm_refined;
   RecordProperty("tempo_bpm", std::to_string(bpm));
+  RecordProperty("tempo_bpm_refined", std::to_string(bpm_refined));
 }
 
 TEST(LibrosaReference, TempoOfTest2Audio) {
@@ -232,11 +247,13 @@ TEST(LibrosaReference, TempoOfTest2Audio) {
   const Audio a = load_audio(ref_dir() / "test2_8000.wav");
   EXPECT_NEAR(a.duration_s, 30.2, 0.05);
   const BeatResult r = track_beats(a);
-  const bool fast = std::abs(r.tempo_bpm - 115.3846154) <= 0.01 * 115.3846154;
-  const bool slow = std::abs(r.tempo_bpm - 57.69230769) <= 0.01 * 57.69230769;
-  // 22050/512 quantises the tempo to 2584/k BPM: 117.45 (k 22) is the nearest to 115.38 (1.8 %).
-  EXPECT_TRUE(fast || slow || std::abs(r.tempo_bpm - 117.45) < 0.01) << r.tempo_bpm;
+  EXPECT_TRUE(tempo_ok(r.tempo_bpm)) << r.tempo_bpm;
+  // librosa's whole-lag tempo is quantised to 60 * 22050 / (512 k) BPM: 117.45 (k 22) is the
+  // nearest to 115.38, 1.8 % off; the refined tempo (the default) is within 1 %.
+  const BeatResult lib = track_beats(a, BeatOptions::librosa());
+  EXPECT_NEAR(lib.tempo_bpm, 60.0 * 22050 / (512 * 22), 1e-9);
   RecordProperty("tempo_bpm", std::to_string(r.tempo_bpm));
+  RecordProperty("tempo_bpm_librosa", std::to_string(lib.tempo_bpm));
 }
 
 }  // namespace

@@ -31,10 +31,11 @@ inline void write_wav16(const std::filesystem::path& p, const std::vector<float>
   u16(16);
   f.write("data", 4);
   u32(bytes);
-  for (float v : interleaved) {
-    const auto s = static_cast<int16_t>(std::lround(std::clamp(v, -1.0f, 1.0f) * 32767.0f));
-    f.write(reinterpret_cast<const char*>(&s), 2);
+  std::vector<int16_t> pcm(interleaved.size());
+  for (std::size_t i = 0; i < pcm.size(); ++i) {
+    pcm[i] = static_cast<int16_t>(std::lround(std::clamp(interleaved[i], -1.0f, 1.0f) * 32767.0f));
   }
+  f.write(reinterpret_cast<const char*>(pcm.data()), static_cast<std::streamsize>(pcm.size() * 2));
 }
 
 // Decaying noise bursts (drum-like clicks) at the given times over a quiet 220 Hz tone.

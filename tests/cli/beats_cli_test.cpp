@@ -2,6 +2,8 @@
 // messages, and no output file left behind on error.
 #include <gtest/gtest.h>
 
+#include <sys/resource.h>
+
 #include <nlohmann/json.hpp>
 #include <regex>
 
@@ -119,8 +121,70 @@ TEST(BeatsCli, OddFormatsWorkOrFailClearly) {
     } else {
       EXPECT_NE(r.err.find(s.string()), std::string::npos) << r.err;
     }
-    if (s.filename() != "short.wav") EXPECT_EQ(r.exit_code, 0) << s << ": " << r.err;
+    if (s.filename() != "short.wav") {
+      EXPECT_EQ(r.exit_code, 0) << s << ": " << r.err;
+    } else {
+      EXPECT_EQ(r.exit_code, 2) << r.err;
+      EXPECT_NE(r.err.find("too short"), std::string::npos) << r.err;
+    }
   }
+}
+
+TEST(BeatsCli, TruncatedMp3WorksOrFailsClearly) {
+  if (!test::have_program("ffmpeg")) GTEST_SKIP() << "needs ffmpeg to make the MP3";
+  TempDir dir;
+  const auto wav = click_song(dir, "src.wav", 44100, 2, 12.0);
+  const auto mp3 = dir / "song.mp3";
+  ASSERT_EQ(test::run_program({"ffmpeg", "-v", "error", "-y", "-i", wav.string(), "-c:a", "libmp3lame", "-b:a", "128k",
+                               mp3.string()}).exit_code, 0);
+  const std::string full = test::read_text(mp3);
+  // Cut in the middle of a frame: the first ~6 s decode (a warning), the beats are tracked.
+  test::write_text(dir / "half.mp3", full.substr(0, full.size() / 2 + 77));
+  const auto half = run_cli({"beats", (dir / "half.mp3").string()});
+  EXPECT_EQ(half.exit_code, 0) << half.err;
+  EXPECT_FALSE(half.out.empty());
+  // 300 bytes (the header and a frame or so): an error naming the file, or too short for beats.
+  test::write_text(dir / "stump.mp3", full.substr(0, 300));
+  const auto stump = run_cli({"beats", (dir / "stump.mp3").string()});
+  EXPECT_EQ(stump.exit_code, 2) << stump.err;
+  EXPECT_NE(stump.err.find("stump.mp3"), std::string::npos) << stump.err;
+  EXPECT_NE(stump.err.find("truncated"), std::string::npos) << stump.err;
+}
+
+TEST(BeatsCli, TruncatedWavWorksWithAWarning) {
+  TempDir dir;
+  const auto wav = click_song(dir, "full.wav", 44100, 2, 12.0);
+  const std::string full = test::read_text(wav);
+  test::write_text(dir / "cut.wav", full.substr(0, full.size() / 2));
+  const auto r = run_cli({"beats", (dir / "cut.wav").string()});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("cut.wav: the file is shorter than its header says"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("6.00 s of audio"), std::string::npos) << r.err;
+}
+
+TEST(BeatsCli, OneHourOfAudioInBoundedMemory) {
+  // One hour of 8 kHz mono (57.6 MB of WAV) at 128 BPM. Decoding streams in 65536-frame blocks
+  // (downmix and resample as it goes), so the peak is the 22.05 kHz mono float signal (318 MB)
+  // plus the analysis (~0.25 KB per frame), independent of the input rate and channel count.
+  TempDir dir;
+  const int sr = 8000;
+  const double seconds = 3600.0;
+  test::write_wav16(dir / "hour.wav", test::click_track(seconds, sr, test::grid(0.5, 60.0 / 128, seconds - 0.5)), sr, 1);
+  rusage before{};
+  getrusage(RUSAGE_CHILDREN, &before);
+  const auto r = run_cli({"beats", (dir / "hour.wav").string(), "-o", (dir / "b.txt").string()});
+  rusage after{};
+  getrusage(RUSAGE_CHILDREN, &after);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::istringstream in(test::read_text(dir / "b.txt"));
+  std::size_t n = 0;
+  for (std::string line; std::getline(in, line);) ++n;
+  EXPECT_NEAR(static_cast<double>(n), 128.0 * 60, 20.0);
+  // ru_maxrss (KiB) of the largest child so far; this run's peak is at most that.
+  const double peak_mb = static_cast<double>(after.ru_maxrss) / 1024.0;
+  EXPECT_LT(peak_mb, 700.0) << "peak resident memory of `danceformer beats` on 1 h of audio";
+  RecordProperty("peak_rss_mb", std::to_string(peak_mb));
+  std::printf("peak RSS of danceformer beats on 1 h of 8 kHz mono: %.0f MB\n", peak_mb);
 }
 
 TEST(FeaturesCli, WritesBeatsAndStepVectors) {

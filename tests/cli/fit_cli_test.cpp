@@ -2,6 +2,7 @@
 // (a clear error, a non-zero exit code, no output file).
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <cmath>
 #include <nlohmann/json.hpp>
 
@@ -61,6 +62,30 @@ void expect_rejected(const Fixture& fx, const std::vector<std::string>& args, in
   EXPECT_FALSE(std::filesystem::exists(fx.dir / "out.json"));
   EXPECT_FALSE(std::filesystem::exists(fx.dir / "report.json"));
   for (const auto& f : fx.dir.files()) EXPECT_EQ(f.find(".tmp"), std::string::npos) << f;
+}
+
+// A click track (1 kHz bursts every period_s from 0.25 s), 16-bit mono WAV.
+void write_click_wav(const std::filesystem::path& path, double seconds, double period_s) {
+  const int rate = 22050, n = static_cast<int>(seconds * rate);
+  std::vector<std::int16_t> pcm(n, 0);
+  for (double t0 = 0.25; t0 < seconds; t0 += period_s) {
+    const int s0 = static_cast<int>(t0 * rate);
+    for (int i = 0; i < static_cast<int>(0.03 * rate) && s0 + i < n; ++i) {
+      const double t = static_cast<double>(i) / rate;
+      pcm[s0 + i] = static_cast<std::int16_t>(20000 * std::exp(-t / 0.008) * std::sin(2 * M_PI * 1000 * t));
+    }
+  }
+  std::string b;
+  auto u32 = [&](std::uint32_t v) { b.append(reinterpret_cast<const char*>(&v), 4); };
+  auto u16 = [&](std::uint16_t v) { b.append(reinterpret_cast<const char*>(&v), 2); };
+  b += "RIFF";
+  u32(36 + 2 * n);
+  b += "WAVEfmt ";
+  u32(16), u16(1), u16(1), u32(rate), u32(2 * rate), u16(2), u16(16);
+  b += "data";
+  u32(2 * n);
+  b.append(reinterpret_cast<const char*>(pcm.data()), 2 * n);
+  df::test::write_text(path, b);
 }
 
 }  // namespace
@@ -155,4 +180,41 @@ TEST(fit_cli_test, bad_input_is_rejected_without_output) {
   // A missing motion file.
   expect_rejected(fx, {(fx.dir / "missing.json").string(), "--beats", fx.beats.string()}, 2,
                   "missing.json");
+}
+
+// A pair of a prepared training set (`danceformer prepare`): its dense motion and its beats.
+TEST(fit_cli_test, fits_a_pair_of_a_prepared_training_set) {
+  Fixture fx;
+  const auto src = fx.dir / "src";
+  std::filesystem::create_directories(src);
+  df::io::write_motion(src / "one.bvh", smooth_motion());
+  write_click_wav(src / "one.wav", 7, 0.5);
+  const auto set = fx.dir / "set.dfdata";
+  const auto prep = run_cli({"prepare", "--format", "bvh", src.string(), "-o", set.string()});
+  ASSERT_EQ(prep.exit_code, 0) << prep.err;
+
+  const auto out = fx.dir / "one.json", report = fx.dir / "one.report.json";
+  const auto r = run_cli({"fit", set.string(), "--pair", "one", "-o", out.string(), "--report",
+                          report.string(), "--baselines"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(df::test::read_text(report));
+  EXPECT_NE(j["motion"].get<std::string>().find("pair one"), std::string::npos) << j["motion"];
+  EXPECT_NE(j["beats"].get<std::string>().find("prepared beats"), std::string::npos) << j["beats"];
+  const df::curves::RawCurves raw = df::io::read_curves_json(out);
+  EXPECT_GE(raw.num_keys(), 8);  // a click every 0.5 s over the 6 s motion
+  EXPECT_EQ(j["num_beats"], raw.num_keys());
+  const auto& e = j["errors"];
+  EXPECT_LT(e["tcb"]["fk_joint_position_mm"]["mean"].get<double>(),
+            e["linear"]["fk_joint_position_mm"]["mean"].get<double>());
+  for (const char* f : {"p95", "p99", "max_joint", "max_time_s"})
+    EXPECT_TRUE(e["tcb"]["fk_joint_position_mm"].contains(f)) << f;
+
+  // --pair and .dfdata go together; an unknown pair is named.
+  expect_rejected(fx, {set.string()}, 1, "needs --pair");
+  expect_rejected(fx, {fx.motion.string(), "--beats", fx.beats.string(), "--pair", "one"}, 1,
+                  "--pair needs a prepared training set");
+  expect_rejected(fx, {set.string(), "--pair", "nope"}, 2, "no pair named nope");
+  // A corrupt training set: an error naming the file.
+  df::test::write_text(fx.dir / "bad.dfdata", "DFDATA\r\nnot really");
+  expect_rejected(fx, {(fx.dir / "bad.dfdata").string(), "--pair", "one"}, 2, "bad.dfdata");
 }

@@ -221,3 +221,36 @@ TEST(fit_test, single_segment_and_threads_agree) {
   }
   EXPECT_LT(curves_error(clip, Curves(a)).fk_mean_mm, linear_error(clip, beats).fk_mean_mm);
 }
+
+// Single-frame glitches (a joint twisted by ~150 degrees for one frame, as the retargeted Dance
+// with Melody data has them) pull a least-squares fit away from the motion around them; the
+// Huber loss (the default) keeps the fit on the clean frames.
+TEST(fit_test, huber_loss_keeps_single_frame_glitches_from_pulling_the_fit) {
+  const MotionClip clean = synthetic_motion(25, 12, 7);
+  MotionClip glitchy = clean;
+  std::vector<bool> glitch(clean.num_frames(), false);
+  for (int f = 20; f < clean.num_frames() - 5; f += 37) {
+    for (int j : {1, 4, 7}) {  // L_Hip, L_Knee, L_Ankle
+      auto& q = glitchy.frames[f].local_rotations[j];
+      q = df::motion::normalized(df::motion::from_axis_angle(df::motion::Vec3{0, 2.6, 0}) * q);
+    }
+    glitch[f] = true;
+  }
+  const std::vector<double> beats = beat_grid(0.3, 0.6, 11.7);
+  FitOptions ls;
+  ls.huber_k = 0;
+  FitOptions robust;  // default
+  ASSERT_GT(robust.huber_k, 0.0);
+  const Curves c_ls(fit_curves(glitchy, beats, ls)), c_rb(fit_curves(glitchy, beats, robust));
+  // Errors against the clean motion on the frames that were not glitched.
+  auto clean_error = [&](const Curves& c) {
+    MotionClip ref = clean;
+    for (int f = 0; f < ref.num_frames(); ++f)
+      if (glitch[f]) ref.frames[f] = c.pose_at(f / ref.fps);  // excluded: zero error there
+    return curves_error(ref, c).fk_mean_mm;
+  };
+  const double e_ls = clean_error(c_ls), e_rb = clean_error(c_rb);
+  const double e_clean = curves_error(clean, Curves(fit_curves(clean, beats, robust))).fk_mean_mm;
+  EXPECT_LT(e_rb, 0.7 * e_ls) << "least squares " << e_ls << " mm, Huber " << e_rb << " mm";
+  EXPECT_LT(e_rb, e_clean + 1.0) << "Huber " << e_rb << " mm, fit of the clean motion " << e_clean;
+}
