@@ -9,11 +9,18 @@
 // motion's first frame. Prints a table like the paper's Tables 2-4 (rows ground_truth and the
 // generated set) with the fps and units, and writes it as JSON with --json.
 //
-// Extension point: the held-out-split mode (--data FILE --split val [--model] [--baselines])
-// builds one df::eval::SystemClips per system (the model, Curve-to-Frames, ...) plus the
-// reference clips, and hands them to report(), exactly as run_folders() does.
+//   danceformer evaluate --data FILE [--split val] [--model FILE] [--baselines NAME=FILE,...]
+//                        [--seed N] [--dump DIR] [--json OUT] [same metric flags]
+//
+// The held-out-split mode (LibTorch builds; torch_evaluate_data.h): every model generates a dance
+// for every pair of the split from its prepared music features (the same seed for all), and the
+// table has the rows ground_truth, "danceformer" (--model, default the bundled model) and one per
+// --baselines entry. --dump DIR also writes every evaluated clip (DIR/<row>/<pair>.json) and the
+// beats (DIR/beats/<pair>.txt), so that the folder mode reproduces the table and peers' outputs
+// can be scored on the same clips. Both modes end in report().
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -28,6 +35,9 @@
 #include "command.h"
 #include "eval/motion_metrics.h"
 #include "io/motion_io.h"
+#ifdef DANCEFORMER_WITH_TORCH
+#include "torch_evaluate_data.h"
+#endif
 
 namespace {
 
@@ -35,6 +45,8 @@ namespace fs = std::filesystem;
 
 struct EvaluateOptions {
   std::string generated, reference, music, beats, json, name;
+  std::string data, split = "val", model, baselines, dump;
+  std::uint64_t seed = 1;
   double fps = 60;
   double bc_sigma_s = 0.05;
   double bc_smoothing_s = 0;
@@ -153,9 +165,96 @@ void run_folders(const EvaluateOptions& o) {
   report(reference, {system}, o);
 }
 
+#ifdef DANCEFORMER_WITH_TORCH
+fs::path exe_dir() {
+  std::error_code ec;
+  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? fs::path() : p.parent_path();
+}
+
+// --model, else $DANCEFORMER_MODEL, else the bundled model (as `generate` resolves it).
+fs::path resolve_model(const std::string& given) {
+  if (!given.empty()) return given;
+  if (const char* env = std::getenv("DANCEFORMER_MODEL"); env && *env) return env;
+  const char* name = "danceformer-default.dfm";
+  std::vector<fs::path> candidates;
+  if (const fs::path dir = exe_dir(); !dir.empty()) {
+    candidates.push_back(dir / ".." / ".." / "models" / name);
+    candidates.push_back(dir / ".." / "share" / "danceformer" / name);
+  }
+  candidates.push_back(fs::path("models") / name);
+  for (const auto& c : candidates)
+    if (fs::exists(c)) return fs::weakly_canonical(c);
+  return candidates.front();  // the model loader names it in its "missing" error
+}
+
+// "name=FILE,name=FILE" -> pairs, in order.
+std::vector<std::pair<std::string, fs::path>> parse_baselines(const std::string& list) {
+  std::vector<std::pair<std::string, fs::path>> out;
+  size_t a = 0;
+  while (a <= list.size() && !list.empty()) {
+    const size_t b = std::min(list.find(',', a), list.size());
+    const std::string item = list.substr(a, b - a);
+    const size_t eq = item.find('=');
+    if (eq == std::string::npos || eq == 0 || eq + 1 == item.size())
+      throw df::usage_error("--baselines: '", item, "' is not NAME=FILE (e.g. curve_to_frames=c2f.dfm)");
+    out.emplace_back(item.substr(0, eq), item.substr(eq + 1));
+    a = b + 1;
+  }
+  return out;
+}
+
+// --dump: every evaluated clip as DIR/<row>/<pair>.json, the beats as DIR/beats/<pair>.txt.
+void dump_clips(const fs::path& dir, const std::vector<df::eval::EvalClip>& reference,
+                const std::vector<df::eval::SystemClips>& systems) {
+  auto write_set = [&](const std::string& row, const std::vector<df::eval::EvalClip>& clips) {
+    fs::create_directories(dir / row);
+    for (size_t i = 0; i < clips.size(); ++i) df::io::write_motion(dir / row / (reference[i].name + ".json"), clips[i].motion);
+  };
+  std::error_code ec;
+  fs::create_directories(dir / "beats", ec);
+  if (ec) throw df::output_error(dir.string(), ": cannot create the folder: ", ec.message());
+  write_set("ground_truth", reference);
+  for (const auto& s : systems) write_set(s.name, s.clips);
+  for (const auto& r : reference) {
+    std::string text;
+    char b[64];
+    for (double t : r.music_beats_s) {
+      std::snprintf(b, sizeof b, "%.17g\n", t);
+      text += b;
+    }
+    df::write_file_atomic(dir / "beats" / (r.name + ".txt"), text);
+  }
+  df::log_info("wrote the evaluated clips to ", dir.string());
+}
+#endif  // DANCEFORMER_WITH_TORCH
+
+void run_data(const EvaluateOptions& o) {
+  if (!o.generated.empty() || !o.reference.empty() || !o.music.empty() || !o.beats.empty() || !o.name.empty())
+    throw df::usage_error("evaluate: --data excludes --generated, --reference, --music, --beats and --name");
+  metrics_options(o);  // bad options fail before any work
+#ifdef DANCEFORMER_WITH_TORCH
+  df::cli::DataEvaluationInput in;
+  in.data = o.data;
+  in.split = o.split;
+  in.seed = o.seed;
+  in.models.emplace_back("danceformer", resolve_model(o.model));
+  for (auto& b : parse_baselines(o.baselines)) in.models.push_back(std::move(b));
+  const df::cli::DataEvaluation ev = df::cli::generate_for_split(in);
+  if (!o.dump.empty()) dump_clips(o.dump, ev.reference, ev.systems);
+  report(ev.reference, ev.systems, o);
+#else
+  throw df::usage_error("evaluate --data needs the models, and this build has no LibTorch "
+                        "(configure with -Ddanceformer_with_torch=ON); --generated/--reference works");
+#endif
+}
+
 void run_evaluate(const EvaluateOptions& o) {
+  if (!o.data.empty()) return run_data(o);
+  if (!o.model.empty() || !o.baselines.empty() || !o.dump.empty())
+    throw df::usage_error("evaluate: --model, --baselines and --dump go with --data");
   if (o.generated.empty() || o.reference.empty()) {
-    throw df::usage_error("evaluate needs --generated DIR and --reference DIR");
+    throw df::usage_error("evaluate needs --data FILE, or --generated DIR and --reference DIR");
   }
   if (!o.music.empty() && !o.beats.empty()) {
     throw df::usage_error("evaluate: give --music or --beats, not both");
@@ -170,6 +269,19 @@ void setup_evaluate(CLI::App& app) {
       "Score dances with the DanceFormer paper's metrics (NPSS, PFD, VFD, PVar, BC) and the "
       "AIST++ protocol's (FID_k, FID_g, Div_k, Div_g, BAS), plus foot skating and jerk "
       "(docs/METRICS.md)");
+  cmd->add_option("--data", o->data,
+                  "Prepared dataset (danceformer prepare --split): generate for every pair of --split "
+                  "with --model and --baselines and score against its ground truth");
+  cmd->add_option("--split", o->split, "With --data: the split to evaluate")->capture_default_str();
+  cmd->add_option("--model", o->model,
+                  "With --data: the model of the \"danceformer\" row (default: $DANCEFORMER_MODEL, else "
+                  "models/danceformer-default.dfm)");
+  cmd->add_option("--baselines", o->baselines,
+                  "With --data: more rows, NAME=MODEL_FILE,... (e.g. curve_to_frames=c2f.dfm,kpm_linear=lin.dfm)");
+  cmd->add_option("--seed", o->seed, "With --data: the seed of every generated dance")->capture_default_str();
+  cmd->add_option("--dump", o->dump,
+                  "With --data: also write the evaluated clips (DIR/<row>/<pair>.json) and beats "
+                  "(DIR/beats/<pair>.txt)");
   cmd->add_option("--generated", o->generated,
                   "Folder of generated motions (.json .bvh .glb .gltf .pkl), paired with "
                   "--reference by file stem");

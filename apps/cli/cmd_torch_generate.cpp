@@ -196,17 +196,23 @@ std::vector<double> cover_song(const std::vector<double>& beats, double duration
 
 // Shifts every key pose's root height by one constant so that the median (over the keys) of
 // the lowest joint height is at the floor (y = 0). The relative motion is untouched.
-void ground(std::vector<df::motion::Pose>& keys) {
+// The median over the poses of the lowest joint's height (metres).
+double median_lowest_joint_m(const std::vector<df::motion::Pose>& poses) {
   std::vector<double> low;
-  low.reserve(keys.size());
-  for (const auto& k : keys) {
+  low.reserve(poses.size());
+  for (const auto& k : poses) {
     const auto p = df::motion::forward_kinematics(df::motion::smpl_skeleton(), k).positions_m;
     double m = p[0].y;
     for (const auto& q : p) m = std::min(m, q.y);
     low.push_back(m);
   }
+  if (low.empty()) return 0;
   std::nth_element(low.begin(), low.begin() + low.size() / 2, low.end());
-  const double off = low[low.size() / 2];
+  return low[low.size() / 2];
+}
+
+void ground(std::vector<df::motion::Pose>& keys) {
+  const double off = median_lowest_joint_m(keys);
   if (!std::isfinite(off)) return;
   for (auto& k : keys) k.root_translation_m.y -= off;
 }
@@ -367,6 +373,17 @@ void run_generate(const GenerateOptions& o) {
       }
     raw.validate("generated curves");
     curves.emplace(raw);
+    if (!edited) {
+      // Ground the continuous motion, not only the keys: between the keys the curves may rise or
+      // dip, so the median over the dense motion (30 fps) of the lowest joint is put at y = 0 by
+      // one constant shift of the root keys (the curves are translation-equivariant: DESIGN.md §4,
+      // inner knots relative to the keys). The edited keys of --keyposes are kept as given.
+      const double off = median_lowest_joint_m(curves->sample(30).frames);
+      if (std::isfinite(off) && std::abs(off) > 1e-4) {
+        for (auto& k : raw.key_poses) k.root_translation_m.y -= off;
+        curves.emplace(raw);
+      }
+    }
     t_curves = seconds_since(t0);
   }
 

@@ -31,7 +31,7 @@ void setup_train(CLI::App& app) {
   c->add_option("--stage", o->stage, "Which stages to train: 1, 2 or both")
       ->check(CLI::IsMember({"1", "2", "both"}))
       ->capture_default_str();
-  c->add_option("--variant", o->variant, "Decoder variant: kpm, linear, gnn (curve_to_frames is refused)")
+  c->add_option("--variant", o->variant, "Decoder variant: kpm, linear, gnn, or curve_to_frames (the baseline: 60 fps poses from per-frame music windows recomputed from each pair's song; --crop then counts frames)")
       ->check(CLI::IsMember({"kpm", "linear", "gnn", "curve_to_frames"}))
       ->capture_default_str();
   c->add_option("--attention", o->attention, "Attention mask: global, local, gaussian, learned")
@@ -44,7 +44,7 @@ void setup_train(CLI::App& app) {
   c->add_option("--batch", o->batch, "Global batch: crops per step over all processes")
       ->check(CLI::Range(1, 4096))
       ->capture_default_str();
-  c->add_option("--crop", o->crop, "Beats per crop")->check(CLI::Range(2, 4096))->capture_default_str();
+  c->add_option("--crop", o->crop, "Beats per crop (curve_to_frames: frames)")->check(CLI::Range(2, 4096))->capture_default_str();
   c->add_option("--lr", o->lr, "Initial learning rate (x0.1 at 1/3 and 2/3 of --steps)")->capture_default_str();
   c->add_option("--lambda-adv", o->lambda_adv, "Weight of the adversarial loss")->capture_default_str();
   c->add_option("--checkpoint-every", o->checkpoint_every, "Steps between checkpoints (0: only at the end)")

@@ -22,12 +22,16 @@
 #include "model/model_file.h"
 #include "train/checkpoint.h"
 #include "train/distributed.h"
+#include "train/frame_data.h"
 
 namespace df::train {
 
 using at::Tensor;
 
 namespace {
+
+// The Curve-to-Frames baseline's frame rate (model::curve_to_frames_features' default).
+constexpr double kCurveToFramesFps = 60.0;
 
 // ---------------------------------------------------------------- random numbers
 
@@ -48,21 +52,39 @@ std::uint64_t mix(std::uint64_t a, std::uint64_t b) {
 
 struct Sequence {
   std::string name;
-  int64_t n = 0;        // beats
+  int64_t n = 0;        // beats (Curve-to-Frames: 60 fps frames)
   Tensor f1, y1;        // [N, 53] normalised per-beat features, [N, 168] key poses
+                        // (Curve-to-Frames: [N, 52] per-frame windows, [N, 168] poses)
   Tensor f2, y2;        // [N-1, 53] normalised per-segment features, [N-1, 693] curve params
+                        // (undefined for Curve-to-Frames)
 };
 
-Tensor feature_tensor(const std::vector<audio::StepFeatures>& v, const model::FeatureStats& st) {
-  Tensor t = at::empty({static_cast<int64_t>(v.size()), audio::kStepFeatureDim}, at::kFloat);
+template <std::size_t D>
+Tensor feature_tensor(const std::vector<std::array<float, D>>& v, const model::FeatureStats& st) {
+  constexpr int d = static_cast<int>(D);
+  Tensor t = at::empty({static_cast<int64_t>(v.size()), d}, at::kFloat);
   float* p = t.data_ptr<float>();
   for (std::size_t i = 0; i < v.size(); ++i)
-    for (int k = 0; k < audio::kStepFeatureDim; ++k) {
+    for (int k = 0; k < d; ++k) {
       const float x = v[i][static_cast<std::size_t>(k)];
       // ref: DESIGN.md §3 "Feature normalisation": (x - mean) / std
-      p[i * audio::kStepFeatureDim + k] = st.mean.empty() ? x : (x - st.mean[k]) / st.std[k];
+      p[i * d + k] = st.mean.empty() ? x : (x - st.mean[k]) / st.std[k];
     }
   return t;
+}
+
+// Curve-to-Frames: the pair's 60 fps frames (features recomputed from its song, frame_data.h).
+Sequence make_frame_sequence(const std::string& name, const PairFrames& fr, const model::ModelConfig& cfg) {
+  Sequence s;
+  s.name = name;
+  s.n = static_cast<int64_t>(fr.poses.size());
+  s.f1 = feature_tensor(fr.features, cfg.stats1);
+  s.y1 = at::empty({s.n, model::kKeyPoseDim}, at::kFloat);
+  for (int64_t i = 0; i < s.n; ++i) {
+    const auto v = model::encode_key_pose(fr.poses[static_cast<std::size_t>(i)]);
+    std::copy(v.begin(), v.end(), s.y1.data_ptr<float>() + i * model::kKeyPoseDim);
+  }
+  return s;
 }
 
 Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg) {
@@ -120,12 +142,14 @@ Batch make_batch(const std::vector<Sequence>& seqs, const std::vector<Crop>& cro
     const Sequence& s = seqs[static_cast<std::size_t>(c.pair)];
     f1.push_back(s.f1.narrow(0, c.start, t));
     y1.push_back(s.y1.narrow(0, c.start, t));
+    z1.push_back(model::noise_for_seed(c.z_seed, cfg.stage1.noise_dim));
+    if (!s.f2.defined()) continue;  // Curve-to-Frames: one network
     f2.push_back(s.f2.narrow(0, c.start, t));
     y2.push_back(s.y2.narrow(0, c.start, t));
     kp.push_back(s.y1.narrow(0, c.start, t + 1));
-    z1.push_back(model::noise_for_seed(c.z_seed, cfg.stage1.noise_dim));
     z2.push_back(model::noise_for_seed(c.z_seed ^ 0xD1B54A32D192ED03ull, cfg.stage2.noise_dim));
   }
+  if (f2.empty()) return {at::stack(f1), at::stack(y1), at::cat(z1), {}, {}, {}, {}};
   return {at::stack(f1), at::stack(y1), at::cat(z1), at::stack(f2), at::stack(y2), at::stack(kp), at::cat(z2)};
 }
 
@@ -203,8 +227,10 @@ double sq_sum(const Tensor& a, const Tensor& b) { return (a - b).pow(2).sum().it
 ValLosses validate(model::Model& m, const std::vector<Sequence>& val, int64_t t, bool stage1_on,
                    bool stage2_on, bool free_running) {
   at::NoGradGuard ng;
+  const bool two = static_cast<bool>(m.stage2);  // false for Curve-to-Frames
+  stage2_on = stage2_on && two;
   m.stage1->eval();
-  m.stage2->eval();
+  if (two) m.stage2->eval();
   ValLosses v;
   const auto wins = val_windows(val, t);
   double s1 = 0, s2 = 0;
@@ -215,10 +241,11 @@ ValLosses validate(model::Model& m, const std::vector<Sequence>& val, int64_t t,
       crops.push_back({wins[i].pair, wins[i].start, 12345 + i});
     const Batch b = make_batch(val, crops, t, m.config);
     const Tensor p1 = m.stage1->forward(b.f1, m.stage1->decoder_input(model::shift_right(b.y1)), b.z1);
-    const Tensor p2 = m.stage2->forward(b.f2, m.stage2->decoder_input(model::shift_right(b.y2), b.kp), b.z2);
     s1 += sq_sum(p1, b.y1);
-    s2 += sq_sum(p2, b.y2);
     n1 += b.y1.numel();
+    if (!two) continue;
+    const Tensor p2 = m.stage2->forward(b.f2, m.stage2->decoder_input(model::shift_right(b.y2), b.kp), b.z2);
+    s2 += sq_sum(p2, b.y2);
     n2 += b.y2.numel();
   }
   v.l2_stage1 = n1 ? s1 / static_cast<double>(n1) : 0;
@@ -246,49 +273,59 @@ ValLosses validate(model::Model& m, const std::vector<Sequence>& val, int64_t t,
     if (stage2_on && n2) v.free_l2_stage2 = g2 / static_cast<double>(n2);
   }
   m.stage1->train();
-  m.stage2->train();
+  if (two) m.stage2->train();
   return v;
 }
 
-// Mean-pose and nearest-music baselines on the validation windows.
-Baselines baselines(const std::vector<Sequence>& train, const std::vector<Sequence>& val, int64_t t) {
+// Mean-pose and nearest-music baselines on the validation windows. The nearest-music
+// candidates are the train windows every `stride` steps (2 beats; Curve-to-Frames: 60 frames,
+// 1 s, about 2 beats, which keeps the search over the 60 fps sequences affordable).
+// Without stage 2 (Curve-to-Frames) its figures are 0.
+Baselines baselines(const std::vector<Sequence>& train, const std::vector<Sequence>& val, int64_t t,
+                    int64_t stride) {
   at::NoGradGuard ng;
   Baselines b;
   const auto wins = val_windows(val, t);
   if (wins.empty() || train.empty()) return b;
+  const bool two = train.front().f2.defined();
   std::vector<Tensor> ty1, ty2;
   for (const auto& s : train) {
     ty1.push_back(s.y1);
-    ty2.push_back(s.y2);
+    if (two) ty2.push_back(s.y2);
   }
-  const Tensor mean1 = at::cat(ty1).mean(0), mean2 = at::cat(ty2).mean(0);
-  // Train windows every 2 beats: the candidates for "nearest in music features".
+  const Tensor mean1 = at::cat(ty1).mean(0), mean2 = two ? at::cat(ty2).mean(0) : Tensor();
+  // Train windows every `stride` steps: the candidates for "nearest in music features".
   std::vector<Tensor> cf1, cf2, cy1, cy2;
   for (const auto& s : train)
-    for (int64_t a = 0; a + t + 1 <= s.n; a += 2) {
+    for (int64_t a = 0; a + t + 1 <= s.n; a += stride) {
       cf1.push_back(s.f1.narrow(0, a, t).reshape({-1}));
-      cf2.push_back(s.f2.narrow(0, a, t).reshape({-1}));
       cy1.push_back(s.y1.narrow(0, a, t));
+      if (!two) continue;
+      cf2.push_back(s.f2.narrow(0, a, t).reshape({-1}));
       cy2.push_back(s.y2.narrow(0, a, t));
     }
-  const Tensor C1 = at::stack(cf1), C2 = at::stack(cf2);
+  const Tensor C1 = at::stack(cf1), C2 = two ? at::stack(cf2) : Tensor();
   double m1 = 0, m2 = 0, k1 = 0, k2 = 0;
   int64_t n1 = 0, n2 = 0;
   for (const auto& w : wins) {
     const Sequence& s = val[static_cast<std::size_t>(w.pair)];
-    const Tensor f1 = s.f1.narrow(0, w.start, t).reshape({1, -1}), f2 = s.f2.narrow(0, w.start, t).reshape({1, -1});
-    const Tensor y1 = s.y1.narrow(0, w.start, t), y2 = s.y2.narrow(0, w.start, t);
+    const Tensor f1 = s.f1.narrow(0, w.start, t).reshape({1, -1});
+    const Tensor y1 = s.y1.narrow(0, w.start, t);
     m1 += sq_sum(mean1.expand_as(y1), y1);
-    m2 += sq_sum(mean2.expand_as(y2), y2);
     const int64_t j1 = (C1 - f1).pow(2).sum(1).argmin().item<int64_t>();
-    const int64_t j2 = (C2 - f2).pow(2).sum(1).argmin().item<int64_t>();
     k1 += sq_sum(cy1[static_cast<std::size_t>(j1)], y1);
-    k2 += sq_sum(cy2[static_cast<std::size_t>(j2)], y2);
     n1 += y1.numel();
+    if (!two) continue;
+    const Tensor f2 = s.f2.narrow(0, w.start, t).reshape({1, -1});
+    const Tensor y2 = s.y2.narrow(0, w.start, t);
+    m2 += sq_sum(mean2.expand_as(y2), y2);
+    const int64_t j2 = (C2 - f2).pow(2).sum(1).argmin().item<int64_t>();
+    k2 += sq_sum(cy2[static_cast<std::size_t>(j2)], y2);
     n2 += y2.numel();
   }
-  b.mean_pose = {m1 / n1, m2 / n2, m1 / n1, m2 / n2, n1 / model::kKeyPoseDim, n2 / model::kCurveParamDim};
-  b.nearest = {k1 / n1, k2 / n2, k1 / n1, k2 / n2, n1 / model::kKeyPoseDim, n2 / model::kCurveParamDim};
+  const double d2 = std::max<int64_t>(1, n2);
+  b.mean_pose = {m1 / n1, m2 / d2, m1 / n1, m2 / d2, n1 / model::kKeyPoseDim, n2 / model::kCurveParamDim};
+  b.nearest = {k1 / n1, k2 / d2, k1 / n1, k2 / d2, n1 / model::kKeyPoseDim, n2 / model::kCurveParamDim};
   return b;
 }
 
@@ -370,9 +407,11 @@ double learning_rate(double base_lr, int64_t step, int64_t steps) {
   return base_lr * std::pow(0.1, static_cast<double>(drops));
 }
 
-void compute_feature_stats(const data::Dataset& ds, model::FeatureStats& stats1, model::FeatureStats& stats2) {
-  auto stats = [](const std::vector<const std::vector<audio::StepFeatures>*>& all, model::FeatureStats& st) {
-    const int d = audio::kStepFeatureDim;
+namespace {
+// Per-dimension mean / std over every vector of `all` (see compute_feature_stats).
+template <std::size_t D>
+void vector_stats(const std::vector<const std::vector<std::array<float, D>>*>& all, model::FeatureStats& st) {
+    const int d = static_cast<int>(D);
     std::vector<double> sum(d, 0), sq(d, 0), mag(d, 0);
     double n = 0;
     for (const auto* v : all)
@@ -392,7 +431,10 @@ void compute_feature_stats(const data::Dataset& ds, model::FeatureStats& stats1,
       st.mean[k] = static_cast<float>(mu);
       st.std[k] = static_cast<float>(std::max(std::sqrt(var), 1e-3 * mag[k] / n + 1e-6));
     }
-  };
+}
+}  // namespace
+
+void compute_feature_stats(const data::Dataset& ds, model::FeatureStats& stats1, model::FeatureStats& stats2) {
   std::vector<const std::vector<audio::StepFeatures>*> b, s;
   for (const auto& p : ds.pairs)
     if (p.split == "train") {
@@ -400,8 +442,14 @@ void compute_feature_stats(const data::Dataset& ds, model::FeatureStats& stats1,
       s.push_back(&p.per_segment);
     }
   if (b.empty()) throw input_error("dataset: no pairs in the train split (prepare it with --split)");
-  stats(b, stats1);
-  stats(s, stats2);
+  vector_stats(b, stats1);
+  vector_stats(s, stats2);
+}
+
+void compute_frame_stats(const std::vector<const std::vector<model::FrameFeatures>*>& train_frames,
+                         model::FeatureStats& stats) {
+  if (train_frames.empty()) throw input_error("dataset: no pairs in the train split (prepare it with --split)");
+  vector_stats(train_frames, stats);
 }
 
 TrainResult train(const TrainOptions& in) {
@@ -449,11 +497,20 @@ TrainResult train(const TrainOptions& in) {
                                   std::to_string(stored) + " (the lr schedule rescales)");
   }
   if (steps <= 0) steps = 3000;
-  if (o.variant == "curve_to_frames")
-    throw usage_error("--variant curve_to_frames: the prepared dataset holds per-beat and per-segment features "
-                      "only, not the per-frame windows this baseline needs; it cannot be trained from it");
   if (o.stage != "1" && o.stage != "2" && o.stage != "both")
     throw usage_error("--stage must be 1, 2 or both (got '", o.stage, "')");
+  // Curve-to-Frames (--variant curve_to_frames, or a config of kind "curve_to_frames"): one
+  // network from the 60 fps per-frame music windows to the 60 fps poses, trained with the same
+  // losses as stage 1 (L2 + lambda_adv x adversarial); --crop counts frames.
+  std::optional<model::ModelConfig> file_cfg;
+  if (!ck && !o.config_file.empty())
+    file_cfg = model::model_config_from_json_text(read_file_text(o.config_file), o.config_file.string());
+  if (file_cfg && file_cfg->kind == "curve_to_frames") o.variant = "curve_to_frames";
+  const bool c2f = ck ? ck->model.config.kind == "curve_to_frames" : o.variant == "curve_to_frames";
+  if (c2f) {
+    if (o.stage == "2") throw usage_error("--variant curve_to_frames has one network: --stage 2 does not apply");
+    o.stage = "1";
+  }
   if (o.batch < 1 || o.batch % world != 0)
     throw usage_error("--batch ", o.batch, " must be a positive multiple of WORLD_SIZE ", world);
   if (o.crop < 2) throw usage_error("--crop must be at least 2 beats");
@@ -463,13 +520,28 @@ TrainResult train(const TrainOptions& in) {
   for (const auto& p : ds.pairs) check_pair(p, o.data.string());
 
   // The model: fresh (config + statistics of the train split) or the checkpoint's.
+  // Curve-to-Frames: every train / val pair's 60 fps frames, from its song (frame_data.h).
+  std::vector<std::pair<const data::PairRecord*, PairFrames>> frames;
+  if (c2f) {
+    const auto f0 = std::chrono::steady_clock::now();
+    for (const auto& p : ds.pairs)
+      if (p.split == "train" || p.split == "val") frames.emplace_back(&p, pair_frame_data(p, kCurveToFramesFps));
+    log.line("curve_to_frames: per-frame music windows of " + std::to_string(frames.size()) + " pairs at " +
+             fmt("%g", kCurveToFramesFps) + " fps from their songs in " +
+             fmt("%.1f", std::chrono::duration<double>(std::chrono::steady_clock::now() - f0).count()) + " s");
+  }
   model::Model m;
   if (ck) {
     m = ck->model;
   } else {
     model::ModelConfig cfg;
-    if (!o.config_file.empty()) {
-      cfg = model::model_config_from_json_text(read_file_text(o.config_file), o.config_file.string());
+    if (file_cfg) {
+      cfg = *file_cfg;
+    } else if (c2f) {
+      cfg = model::default_model_config(o.size);
+      cfg.kind = "curve_to_frames";
+      cfg.stage1 = model::default_net_config(model::Task::kCurveToFrames, o.size);
+      cfg.stage1.attention = model::attention_from_string(o.attention);
     } else {
       cfg = model::default_model_config(o.size);
       for (auto* n : {&cfg.stage1, &cfg.stage2}) {
@@ -477,23 +549,32 @@ TrainResult train(const TrainOptions& in) {
         n->attention = model::attention_from_string(o.attention);
       }
     }
-    if (!cfg.has_stage2()) throw usage_error("train: only kind 'danceformer' configs are trainable here");
-    compute_feature_stats(ds, cfg.stats1, cfg.stats2);
+    if (c2f) {
+      std::vector<const std::vector<model::FrameFeatures>*> tf;
+      for (const auto& [p, fr] : frames)
+        if (p->split == "train") tf.push_back(&fr.features);
+      compute_frame_stats(tf, cfg.stats1);
+      cfg.stats2 = {};
+    } else {
+      compute_feature_stats(ds, cfg.stats1, cfg.stats2);
+    }
     cfg.notes = "danceformer train: data " + o.data.filename().string() + " (" + ds.header.format +
                 ", train split), " + std::to_string(steps) + " steps, batch " + std::to_string(o.batch) +
-                ", crop " + std::to_string(o.crop) + " beats, seed " + std::to_string(o.seed) + ", stage " + o.stage;
+                ", crop " + std::to_string(o.crop) + (c2f ? " frames at 60 fps" : " beats") + ", seed " +
+                std::to_string(o.seed) + ", stage " + o.stage;
     cfg.validate("model config");
     m = model::Model::create(cfg, true, o.seed);
   }
   if (!m.has_discriminators()) throw model_error("checkpoint: no discriminators");
   m.stage1->train();
-  m.stage2->train();
+  if (m.stage2) m.stage2->train();
   m.disc1->train();
-  m.disc2->train();
+  if (m.disc2) m.disc2->train();
 
   std::vector<Sequence> train_seqs, val_seqs;
   const int64_t t = o.crop;
   for (const auto& p : ds.pairs) {
+    if (c2f) break;
     if (p.split != "train" && p.split != "val") continue;
     if (static_cast<int64_t>(p.key_poses.size()) < t + 1) {
       log.line("skipping pair " + p.name + ": " + std::to_string(p.key_poses.size()) + " beats < crop + 1");
@@ -501,14 +582,23 @@ TrainResult train(const TrainOptions& in) {
     }
     (p.split == "train" ? train_seqs : val_seqs).push_back(make_sequence(p, m.config));
   }
+  for (const auto& [p, fr] : frames) {
+    if (static_cast<int64_t>(fr.poses.size()) < t + 1) {
+      log.line("skipping pair " + p->name + ": " + std::to_string(fr.poses.size()) + " frames < crop + 1");
+      continue;
+    }
+    (p->split == "train" ? train_seqs : val_seqs).push_back(make_frame_sequence(p->name, fr, m.config));
+  }
+  frames.clear();
   if (train_seqs.empty()) throw input_error(o.data.string(), ": no train pair has crop + 1 = ", t + 1, " beats");
   const CropSampler sampler(train_seqs, t);
 
-  const auto g_params = params_of({m.stage1.get(), m.stage2.get()});
-  const auto d_params = params_of({m.disc1.get(), m.disc2.get()});
+  const auto g_params = params_of({m.stage1.get(), m.stage2 ? m.stage2.get() : nullptr});
+  const auto d_params = params_of({m.disc1.get(), m.disc2 ? m.disc2.get() : nullptr});
   std::vector<Tensor> buffers;
-  for (const auto* mod : {m.stage1.get(), m.stage2.get()})
-    for (const auto& b : mod->buffers()) buffers.push_back(b);
+  for (const auto* mod : {m.stage1.get(), m.stage2 ? m.stage2.get() : nullptr})
+    if (mod)
+      for (const auto& b : mod->buffers()) buffers.push_back(b);
   torch::optim::Adam opt_g(g_params, torch::optim::AdamOptions(o.lr).betas({0.5, 0.999}));
   torch::optim::Adam opt_d(d_params, torch::optim::AdamOptions(o.lr).betas({0.5, 0.999}));
 
@@ -537,15 +627,16 @@ TrainResult train(const TrainOptions& in) {
   if (step == 0 || !o.resume)
     log.line("train: " + std::to_string(train_seqs.size()) + " train / " + std::to_string(val_seqs.size()) +
              " val pairs, " + std::to_string(sampler.windows()) + " crops of " + std::to_string(t) +
-             " beats; stage 1 " + std::to_string(m.stage1->parameter_count()) + " + stage 2 " +
-             std::to_string(m.stage2->parameter_count()) + " parameters; " + std::to_string(world) +
+             (c2f ? " frames" : " beats") + "; stage 1 " + std::to_string(m.stage1->parameter_count()) + " + stage 2 " +
+             std::to_string(m.stage2 ? m.stage2->parameter_count() : 0) + " parameters" +
+             (c2f ? " (curve_to_frames: one network, crops of " + std::to_string(t) + " frames at 60 fps)" : "") + "; " + std::to_string(world) +
              " process(es) x " + std::to_string(at::get_num_threads()) + " thread(s); " + std::to_string(steps) +
              " steps, batch " + std::to_string(o.batch) + ", lambda_adv " + fmt("%g", o.lambda_adv));
 
-  res.baselines = lead ? baselines(train_seqs, val_seqs, t) : Baselines{};
+  res.baselines = lead ? baselines(train_seqs, val_seqs, t, c2f ? 60 : 2) : Baselines{};
   if (lead && !val_seqs.empty())
     log.line("baselines on val (" + std::to_string(res.baselines.mean_pose.steps1) +
-             " beats): mean pose " + val_text({res.baselines.mean_pose.l2_stage1, res.baselines.mean_pose.l2_stage2}) +
+             (c2f ? " frames): mean pose " : " beats): mean pose ") + val_text({res.baselines.mean_pose.l2_stage1, res.baselines.mean_pose.l2_stage2}) +
              "; nearest train crop in music features " +
              val_text({res.baselines.nearest.l2_stage1, res.baselines.nearest.l2_stage2}));
 

@@ -38,6 +38,7 @@
 
 #include "data/dataset.h"
 #include "model/config.h"
+#include "model/formats.h"
 
 namespace df::train {
 
@@ -46,7 +47,7 @@ struct TrainOptions {
   std::filesystem::path config_file;  // optional ModelConfig JSON (model/config.h); else size etc.
   std::filesystem::path out_dir = "train-out";
   std::string size = "default";       // tiny | default | paper (without config_file)
-  std::string variant = "kpm";        // kpm | linear | gnn (curve_to_frames: see train())
+  std::string variant = "kpm";        // kpm | linear | gnn | curve_to_frames (the baseline, see train())
   std::string attention = "learned";  // global | local | gaussian | learned
   std::string stage = "both";         // "1", "2" or "both": which losses are trained
   std::int64_t steps = 0;             // total steps (lr schedule scales to it); 0: 3000, or the checkpoint's
@@ -98,6 +99,17 @@ double learning_rate(double base_lr, std::int64_t step, std::int64_t steps);
 void compute_feature_stats(const data::Dataset& ds, model::FeatureStats& stats1,
                            model::FeatureStats& stats2);
 
+// The same statistics over per-frame windows (Curve-to-Frames, 52-d), from the train pairs'
+// frame features (frame_data.h). Throws input_error when the list is empty.
+void compute_frame_stats(const std::vector<const std::vector<model::FrameFeatures>*>& train_frames,
+                         model::FeatureStats& stats);
+
+// Curve-to-Frames (variant "curve_to_frames", or a config file of kind "curve_to_frames"): one
+// network (model::Task::kCurveToFrames, the "linear" decoder) from the 0.5 s per-frame music
+// windows to the 60 fps poses, both recomputed per pair from its song and dense motion
+// (frame_data.h); crops of `crop` FRAMES; the same losses as stage 1 (L2 on the 168 pose values
+// + lambda_adv x the non-saturating adversarial loss, with its own discriminator); stage is "1".
+//
 // Runs (or resumes) training. Throws usage_error on bad options, input_error on bad data,
 // output_error when out_dir cannot be written, model_error on a bad config file.
 TrainResult train(const TrainOptions& options);

@@ -160,3 +160,179 @@ TEST(evaluate_cli_test, bad_command_lines_are_usage_errors) {
   EXPECT_EQ(a.exit_code, 2);
   EXPECT_NE(a.err.find("two files with the stem 'a'"), std::string::npos) << a.err;
 }
+
+// ---- The held-out-split mode: --data (LibTorch builds) ----
+
+namespace {
+
+void write_click_wav(const std::filesystem::path& path, double seconds, double period_s) {
+  const int rate = 22050, n = static_cast<int>(seconds * rate);
+  std::vector<std::int16_t> pcm(static_cast<size_t>(n), 0);
+  for (double t0 = 0.25; t0 < seconds; t0 += period_s) {
+    const int s0 = static_cast<int>(t0 * rate);
+    for (int i = 0; i < static_cast<int>(0.03 * rate) && s0 + i < n; ++i) {
+      const double t = static_cast<double>(i) / rate;
+      pcm[static_cast<size_t>(s0 + i)] =
+          static_cast<std::int16_t>(20000 * std::exp(-t / 0.008) * std::sin(2 * kPi * 1000 * t));
+    }
+  }
+  std::string b;
+  auto u32 = [&](std::uint32_t v) { b.append(reinterpret_cast<const char*>(&v), 4); };
+  auto u16 = [&](std::uint16_t v) { b.append(reinterpret_cast<const char*>(&v), 2); };
+  b += "RIFF";
+  u32(static_cast<std::uint32_t>(36 + 2 * n));
+  b += "WAVEfmt ";
+  u32(16), u16(1), u16(1), u32(rate), u32(2 * rate), u16(2), u16(16);
+  b += "data";
+  u32(static_cast<std::uint32_t>(2 * n));
+  b.append(reinterpret_cast<const char*>(pcm.data()), static_cast<size_t>(2 * n));
+  df::test::write_text(path, b);
+}
+
+// A prepared set of four BVH + WAV pairs (three in "val"), and two tiny untrained models.
+struct PreparedFixture {
+  TempDir dir;
+  std::filesystem::path data, dm, c2f;
+  bool have_torch = false;
+  std::string error;
+  PreparedFixture() {
+    namespace fs = std::filesystem;
+    fs::create_directories(dir / "src");
+    std::string val;
+    for (int i = 0; i < 4; ++i) {
+      const std::string name = "p" + std::to_string(i);
+      df::motion::MotionClip c = stopping_dance(30, 5.5, 0.15 + 0.1 * i);
+      df::io::write_motion(dir / "src" / (name + ".bvh"), c);
+      write_click_wav(dir / "src" / (name + ".wav"), 6.0, 0.5);
+      if (i > 0) val += std::string(val.empty() ? "" : ", ") + "\"" + name + "\"";
+    }
+    df::test::write_text(dir / "split.json", "{\"train\": [\"p0\"], \"val\": [" + val + "]}");
+    data = dir / "set.dfdata";
+    const auto p = run_cli({"prepare", "--format", "bvh", (dir / "src").string(), "-o", data.string(),
+                            "--split", (dir / "split.json").string()});
+    if (p.exit_code != 0) {
+      error = "prepare failed: " + p.err;
+      return;
+    }
+    dm = dir / "dm.dfm";
+    c2f = dir / "c2f.dfm";
+    const auto a = run_cli({"generate", "--make-model", dm.string(), "--make-size", "tiny"});
+    const auto b = run_cli({"generate", "--make-model", c2f.string(), "--make-size", "tiny", "--make-kind",
+                            "curve_to_frames"});
+    have_torch = a.exit_code == 0 && b.exit_code == 0;
+    if (!have_torch) error = run_cli({"evaluate", "--data", data.string()}).err;  // the no-torch message
+  }
+};
+
+const char* const kMetricKeys[] = {"npss", "pfd", "vfd", "pvar", "bc", "fid_k", "fid_g",
+                                   "div_k", "div_g", "bas", "foot_skating", "jerk"};
+
+// Equal numbers (within `rel`, relative) or both null.
+::testing::AssertionResult same_value(const nlohmann::json& a, const nlohmann::json& b, double rel = 1e-9) {
+  if (a.is_null() || b.is_null()) {
+    if (a.is_null() && b.is_null()) return ::testing::AssertionSuccess();
+    return ::testing::AssertionFailure() << a.dump() << " vs " << b.dump();
+  }
+  const double x = a.get<double>(), y = b.get<double>();
+  if (std::abs(x - y) <= rel * std::max({1.0, std::abs(x), std::abs(y)})) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << x << " vs " << y;
+}
+
+}  // namespace
+
+TEST(evaluate_cli_test, data_mode_generates_for_the_val_split_and_writes_the_table) {
+  PreparedFixture fx;
+  if (!fx.have_torch) {
+    ASSERT_NE(fx.error.find("no LibTorch"), std::string::npos) << fx.error;
+    GTEST_SKIP() << fx.error;
+  }
+  const auto out = fx.dir / "table.json";
+  const auto dump = fx.dir / "dump";
+  const auto r = run_cli({"evaluate", "--data", fx.data.string(), "--split", "val", "--model", fx.dm.string(),
+                          "--baselines", "curve_to_frames=" + fx.c2f.string() + ",again=" + fx.dm.string(),
+                          "--json", out.string(), "--dump", dump.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* row : {"ground_truth", "danceformer", "curve_to_frames", "again"})
+    EXPECT_NE(r.out.find(row), std::string::npos) << row << "\n" << r.out;
+  EXPECT_NE(r.out.find("fps: 60"), std::string::npos) << r.out;
+  const auto j = read_json(out);
+  EXPECT_EQ(j["fps"].get<double>(), 60.0);
+  ASSERT_EQ(j["rows"].size(), 4u);
+  const auto& gt = j["rows"][0];
+  EXPECT_EQ(gt["name"], "ground_truth");
+  EXPECT_EQ(j["rows"][1]["name"], "danceformer");
+  EXPECT_EQ(j["rows"][2]["name"], "curve_to_frames");
+  for (const auto& row : j["rows"])
+    for (const char* key : kMetricKeys) {
+      ASSERT_TRUE(row.contains(key)) << key;
+      EXPECT_TRUE(row[key].is_null() || row[key].is_number()) << key;
+    }
+  // The ground truth against itself: NPSS, PFD, VFD, FID_k, FID_g are left undefined; the
+  // metrics of the references alone are numbers (three val clips, each with its beats).
+  for (const char* key : {"npss", "pfd", "vfd", "fid_k", "fid_g"}) EXPECT_TRUE(gt[key].is_null()) << key;
+  for (const char* key : {"pvar", "bc", "div_k", "div_g", "bas", "jerk"}) EXPECT_TRUE(gt[key].is_number()) << key;
+  for (const char* key : {"npss", "pfd", "vfd", "pvar", "bc", "fid_k", "div_k", "jerk"}) {
+    EXPECT_TRUE(j["rows"][1][key].is_number()) << key;
+    EXPECT_TRUE(j["rows"][2][key].is_number()) << key;
+  }
+  // The same model with the same seed makes the same dances: the same row.
+  for (const char* key : kMetricKeys) EXPECT_TRUE(same_value(j["rows"][3][key], j["rows"][1][key])) << key;
+  EXPECT_GT(j["rows"][1]["npss"].get<double>(), 0.0);  // an untrained model is not the ground truth
+
+  // The dumped clips reproduce the table in the folder mode, and the ground truth compared with
+  // itself gives the zero distances that the ground-truth row leaves out.
+  for (const char* sub : {"ground_truth", "danceformer", "curve_to_frames", "beats"})
+    ASSERT_TRUE(std::filesystem::exists(dump / sub / (std::string("p1") + (std::string(sub) == "beats" ? ".txt" : ".json"))))
+        << sub;
+  const auto self_json = fx.dir / "self.json";
+  const auto s = run_cli({"evaluate", "--generated", (dump / "ground_truth").string(), "--reference",
+                          (dump / "ground_truth").string(), "--beats", (dump / "beats").string(), "--json",
+                          self_json.string()});
+  ASSERT_EQ(s.exit_code, 0) << s.err;
+  const auto js = read_json(self_json);
+  const auto& self = js["rows"][1];
+  EXPECT_NEAR(self["npss"].get<double>(), 0.0, 1e-12);
+  for (const char* key : {"pfd", "vfd", "fid_k", "fid_g"}) EXPECT_NEAR(self[key].get<double>(), 0.0, 1e-9) << key;
+  // The motion files round the values a little (measured: jerk, a third difference x fps^3,
+  // moves by 3e-8 relative), hence 1e-6.
+  for (const char* key : {"pvar", "bc", "div_k", "div_g", "bas", "foot_skating", "jerk"}) {
+    EXPECT_TRUE(same_value(self[key], gt[key], 1e-6)) << key;             // the ground truth as a system
+    EXPECT_TRUE(same_value(js["rows"][0][key], gt[key], 1e-6)) << key;   // and as the reference row
+  }
+  const auto dm_json = fx.dir / "dm.json";
+  const auto d = run_cli({"evaluate", "--generated", (dump / "danceformer").string(), "--reference",
+                          (dump / "ground_truth").string(), "--beats", (dump / "beats").string(), "--json",
+                          dm_json.string()});
+  ASSERT_EQ(d.exit_code, 0) << d.err;
+  const auto jd = read_json(dm_json);
+  // FID_k / FID_g: the fixture's still joints have zero spread in the reference features, and the
+  // reference code's std + 1e-10 scales the rounding by 1e10 (measured 1e-5 relative).
+  for (const char* key : kMetricKeys) {
+    const bool fid = std::string(key).rfind("fid_", 0) == 0;
+    EXPECT_TRUE(same_value(jd["rows"][1][key], j["rows"][1][key], fid ? 1e-3 : 1e-6)) << key;
+  }
+}
+
+TEST(evaluate_cli_test, data_mode_refuses_bad_input_with_no_output) {
+  PreparedFixture fx;
+  if (!fx.have_torch) GTEST_SKIP() << fx.error;
+  const auto out = fx.dir / "t.json";
+  auto run = [&](std::vector<std::string> extra) {
+    std::vector<std::string> a = {"evaluate", "--data", fx.data.string(), "--model", fx.dm.string(), "--json",
+                                  out.string()};
+    a.insert(a.end(), extra.begin(), extra.end());
+    return run_cli(a);
+  };
+  auto r = run({"--generated", fx.dir.path().string()});
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  r = run({"--baselines", "nameless"});
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_NE(r.err.find("NAME=FILE"), std::string::npos) << r.err;
+  r = run({"--baselines", "x=" + (fx.dir / "missing.dfm").string()});
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_NE(r.err.find("missing.dfm"), std::string::npos) << r.err;
+  r = run({"--split", "test"});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("no pair in the split 'test'"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+}

@@ -408,7 +408,11 @@ TEST(GenerateCli, UnseenSongsPassTheValidatorBlenderAndThreejs) {
     const fs::path tjs = df::test::source_dir() / "tools/threejs";
     if (df::test::have_program("chromium") && df::test::have_program("node") &&
         fs::exists(tjs / "node_modules/three/package.json")) {
-      // three.js plays the exact CUBICSPLINE .glb: its joints at t match our curves.
+      // three.js plays the CUBICSPLINE .glb: its joints at t match our curves. The root
+      // translation is exact; the rotation keys are unit quaternions (the validator requires it)
+      // whose triples are rescaled per key, so between knots the played rotation approximates
+      // our per-sample-normalised curve (measured up to 13 mm at the joints on these songs:
+      // docs/CURVES.md, "Export"); 2 cm is the stated tolerance.
       const double t = 4.321;
       r = run_program({"node", (tjs / "check_glb.js").string(), glb.string(), "--t", std::to_string(t)}, {}, 200);
       ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
@@ -421,8 +425,10 @@ TEST(GenerateCli, UnseenSongsPassTheValidatorBlenderAndThreejs) {
       for (int i = 0; i < df::motion::kNumJoints; ++i) {
         const auto& p = j["joints"][std::string(sk.names[i])];
         ASSERT_TRUE(p.is_array()) << sk.names[i];
-        EXPECT_TRUE(df::test::near({p[0].get<double>(), p[1].get<double>(), p[2].get<double>()}, want[i], 0.005))
+        EXPECT_TRUE(df::test::near({p[0].get<double>(), p[1].get<double>(), p[2].get<double>()}, want[i], 0.02))
             << sk.names[i];
+        if (i == 0)  // the root joint: translation exact, rotation not used
+          EXPECT_TRUE(df::test::near({p[0].get<double>(), p[1].get<double>(), p[2].get<double>()}, want[0], 1e-4));
       }
     }
   }

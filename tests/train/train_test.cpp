@@ -24,9 +24,12 @@
 #include "base/error.h"
 #include "base/file.h"
 #include "data/dataset.h"
+#include "model/formats.h"
+#include "model/generator.h"
 #include "model/model_file.h"
 #include "test_util.h"
 #include "train/checkpoint.h"
+#include "train/frame_data.h"
 #include "train/trainer.h"
 
 extern char** environ;
@@ -72,6 +75,57 @@ data::Dataset synthetic_dataset(int train_pairs = 4, int val_pairs = 1, int beat
     r.motion.fps = 30;
     r.motion.frames = r.key_poses;
     ds.pairs.push_back(std::move(r));
+  }
+  return ds;
+}
+
+// A mono 16-bit WAV of clicks every `period_s` (a 1 kHz burst each), so that the framewise
+// features change with time.
+void write_click_wav(const fs::path& path, double seconds, double period_s) {
+  const int rate = 22050, n = static_cast<int>(seconds * rate);
+  std::vector<std::int16_t> pcm(static_cast<std::size_t>(n), 0);
+  for (double t0 = 0.1; t0 < seconds; t0 += period_s) {
+    const int s0 = static_cast<int>(t0 * rate);
+    for (int i = 0; i < static_cast<int>(0.05 * rate) && s0 + i < n; ++i) {
+      const double t = static_cast<double>(i) / rate;
+      pcm[static_cast<std::size_t>(s0 + i)] =
+          static_cast<std::int16_t>(20000 * std::exp(-t / 0.02) * std::sin(2 * M_PI * 1000 * t));
+    }
+  }
+  std::string b;
+  auto u32 = [&](std::uint32_t v) { b.append(reinterpret_cast<const char*>(&v), 4); };
+  auto u16 = [&](std::uint16_t v) { b.append(reinterpret_cast<const char*>(&v), 2); };
+  b += "RIFF";
+  u32(static_cast<std::uint32_t>(36 + 2 * n));
+  b += "WAVEfmt ";
+  u32(16), u16(1), u16(1), u32(rate), u32(2 * rate), u16(2), u16(16);
+  b += "data";
+  u32(static_cast<std::uint32_t>(2 * n));
+  b.append(reinterpret_cast<const char*>(pcm.data()), static_cast<std::size_t>(2 * n));
+  write_file_atomic(path, b);
+}
+
+// The synthetic dataset with songs (Curve-to-Frames reads the music from them) and a dense
+// 30 fps motion of 2 s per pair that follows the clicks: the arms swing with the click period.
+data::Dataset synthetic_dataset_with_songs(const fs::path& dir) {
+  data::Dataset ds = synthetic_dataset(4, 1, 8);
+  for (std::size_t p = 0; p < ds.pairs.size(); ++p) {
+    auto& r = ds.pairs[p];
+    const double period = 0.3 + 0.1 * static_cast<double>(p);
+    r.audio_path = (dir / ("song" + std::to_string(p) + ".wav")).string();
+    write_click_wav(r.audio_path, 3.0, period);
+    r.motion_start_s = 0.25;
+    r.motion.fps = 30;
+    r.motion.frames.clear();
+    for (int k = 0; k <= 60; ++k) {
+      const double t = k / 30.0;
+      motion::Pose pose;
+      pose.root_translation_m = {0.05 * std::sin(2 * M_PI * t / period), 0.9, 0};
+      for (int j : {16, 17, 18, 19})
+        pose.local_rotations[static_cast<std::size_t>(j)] =
+            motion::from_axis_angle(motion::Vec3{0, 0, 1}, 0.5 * std::sin(2 * M_PI * (t + 0.25) / period));
+      r.motion.frames.push_back(pose);
+    }
   }
   return ds;
 }
@@ -195,6 +249,48 @@ TEST(FeatureStats, MeanAndStdOfTheTrainSplitOnly) {
   s1.validate(53, "stats");
   data::Dataset none = synthetic_dataset(0, 2, 6);
   EXPECT_THROW(compute_feature_stats(none, s1, s2), df::Error);
+}
+
+TEST(FrameData, ShiftedWindowsEqualTheModelStagesAtZeroAndShift) {
+  std::vector<model::FrameFeatures> fw(200);
+  for (std::size_t i = 0; i < fw.size(); ++i)
+    for (int d = 0; d < audio::kFrameFeatureDim; ++d) fw[i][d] = std::sin(0.05f * i * (1 + d % 7)) + 0.01f * d;
+  const double rate = 22050.0 / 512, dur = 199 / rate;
+  const auto ref = model::curve_to_frames_features(fw, rate, dur, 60.0);
+  const auto n = static_cast<std::int64_t>(ref.size());
+  const auto same = shifted_frame_features(fw, rate, 0.0, n, 60.0);
+  ASSERT_EQ(same.size(), ref.size());
+  for (std::size_t k = 0; k < ref.size(); ++k)
+    for (int d = 0; d < audio::kFrameFeatureDim; ++d) ASSERT_EQ(same[k][d], ref[k][d]) << k << " " << d;
+  // Starting 30 frames (0.5 s) later is the same sequence 30 frames on.
+  const auto later = shifted_frame_features(fw, rate, 0.5, n - 30, 60.0);
+  for (std::size_t k = 0; k + 30 < ref.size(); ++k)
+    for (int d = 0; d < audio::kFrameFeatureDim; ++d) ASSERT_NEAR(later[k][d], ref[k + 30][d], 1e-6) << k;
+  EXPECT_THROW(shifted_frame_features({}, rate, 0, 3), df::Error);
+}
+
+TEST(FrameData, APairGivesItsSongsWindowsAndItsPosesAt60Fps) {
+  test::TempDir dir;
+  const data::Dataset ds = synthetic_dataset_with_songs(dir.path());
+  const auto& p = ds.pairs[0];
+  EXPECT_EQ(pair_frame_count(p, 60), 121);  // 2 s at 60 fps, both ends
+  const PairFrames fr = pair_frame_data(p, 60);
+  ASSERT_EQ(fr.features.size(), 121u);
+  ASSERT_EQ(fr.poses.size(), 121u);
+  EXPECT_TRUE(test::near(fr.poses[2].root_translation_m, p.motion.frames[1].root_translation_m, 1e-12));
+  // The music changes along the pair (clicks), so the windows are not all equal.
+  double spread = 0;
+  for (const auto& f : fr.features) spread = std::max(spread, std::abs(static_cast<double>(f[39] - fr.features[0][39])));
+  EXPECT_GT(spread, 1.0);
+  data::PairRecord silent = p;
+  silent.audio_path = (dir / "missing.wav").string();
+  try {
+    pair_frame_data(silent, 60);
+    ADD_FAILURE() << "a missing song was accepted";
+  } catch (const df::Error& e) {
+    EXPECT_EQ(e.kind(), df::ErrorKind::kInput);
+    EXPECT_NE(std::string(e.what()).find("missing.wav"), std::string::npos) << e.what();
+  }
 }
 
 class TrainCli : public ::testing::Test {
@@ -354,12 +450,58 @@ TEST_F(TrainCli, TwoProcessesStayIdenticalAndMatchOneProcess) {
   EXPECT_LT(gap.l2, 2.0 * moved.l2);
 }
 
+TEST_F(TrainCli, CurveToFramesTrainsOnTheSongsAndItsModelGenerates) {
+  const fs::path data = dir_ / "songs.dfdata";
+  data::save_dataset(data, synthetic_dataset_with_songs(dir_.path()));
+  auto args = tiny_args(data, dir_ / "c2f", 30);
+  for (std::size_t i = 0; i + 1 < args.size(); ++i) {
+    if (args[i] == "--val-every") args[i + 1] = "15";
+    if (args[i] == "--crop") args[i + 1] = "24";
+  }
+  args.insert(args.end(), {"--variant", "curve_to_frames", "--lr", "1e-3"});
+  const auto r = test::run_cli(args);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("curve_to_frames: per-frame music windows of 5 pairs"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("crops of 24 frames at 60 fps"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("val step 15"), std::string::npos) << r.err;
+  // The L2 on the poses goes down: the mean of the last three progress lines against the first.
+  const auto l2 = logged_l2(dir_ / "c2f" / "train.log");
+  ASSERT_EQ(l2.size(), 15u);
+  const double first = l2.front()[0], last = (l2[12][0] + l2[13][0] + l2[14][0]) / 3;
+  std::printf("curve_to_frames l2: first line %.5f, mean of the last three %.5f\n", first, last);
+  EXPECT_LT(last, 0.7 * first);
+  for (const auto& l : l2) EXPECT_EQ(l[1], 0.0);  // no stage 2
+  // The model file loads as a Curve-to-Frames model and generates one finite pose per frame.
+  const model::Generator gen(dir_ / "c2f" / "model.dfm");
+  EXPECT_EQ(gen.config().kind, "curve_to_frames");
+  EXPECT_EQ(gen.config().stats1.mean.size(), 52u);
+  const data::Dataset ds = data::load_dataset(data);
+  const PairFrames fr = pair_frame_data(ds.pairs[4], 60);
+  const auto poses = gen.generate_frames(fr.features, 3);
+  ASSERT_EQ(poses.size(), fr.features.size());
+  for (const auto& p : poses) {
+    ASSERT_TRUE(std::isfinite(p.root_translation_m.x) && std::isfinite(p.root_translation_m.y));
+    ASSERT_NEAR(motion::norm(p.local_rotations[16]), 1.0, 1e-9);
+  }
+  // Its checkpoints hold the Curve-to-Frames network (what --resume continues).
+  const auto c = load_checkpoint(list_checkpoints(dir_ / "c2f")[0]);
+  EXPECT_EQ(c.model.config.kind, "curve_to_frames");
+  EXPECT_FALSE(static_cast<bool>(c.model.stage2));
+}
+
 TEST_F(TrainCli, BadOptionsAreRefusedWithoutOutput) {
   auto a = tiny_args(data_, dir_ / "bad", 4);
-  a.insert(a.end(), {"--variant", "curve_to_frames"});
+  a.insert(a.end(), {"--variant", "curve_to_frames", "--stage", "2"});
   auto r = test::run_cli(a);
   EXPECT_EQ(r.exit_code, 1) << r.err;
   EXPECT_NE(r.err.find("curve_to_frames"), std::string::npos);
+  EXPECT_FALSE(fs::exists(dir_ / "bad" / "model.dfm"));
+  // Curve-to-Frames reads the songs: a dataset without them is an input error.
+  a = tiny_args(data_, dir_ / "bad", 4);
+  a.insert(a.end(), {"--variant", "curve_to_frames"});
+  r = test::run_cli(a);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("no audio file"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir_ / "bad" / "model.dfm"));
   r = test::run_cli(tiny_args(dir_ / "missing.dfdata", dir_ / "bad2", 4));
   EXPECT_EQ(r.exit_code, 2) << r.err;

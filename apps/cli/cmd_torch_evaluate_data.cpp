@@ -1,0 +1,143 @@
+// `danceformer evaluate --data FILE --split val [--model FILE] [--baselines LIST]`: generation for
+// the held-out split (torch_evaluate_data.h). No subcommand of its own: cmd_evaluate.cpp calls
+// generate_for_split() in LibTorch builds.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "base/error.h"
+#include "base/log.h"
+#include "curves/tcb.h"
+#include "data/dataset.h"
+#include "model/config.h"
+#include "model/formats.h"
+#include "model/generator.h"
+#include "motion/skeleton.h"
+#include "torch_evaluate_data.h"
+#include "train/frame_data.h"
+
+namespace df::cli {
+namespace {
+
+// Shifts every pose's root height by one constant so that the median (over the poses) of the
+// lowest joint height is at y = 0: `generate`'s grounding (copied from cmd_torch_generate.cpp's
+// ground(), so that the evaluated dances are the ones `generate` makes).
+void ground(std::vector<motion::Pose>& keys) {
+  if (keys.empty()) return;
+  std::vector<double> low;
+  low.reserve(keys.size());
+  for (const auto& k : keys) {
+    const auto p = motion::forward_kinematics(motion::smpl_skeleton(), k).positions_m;
+    double m = p[0].y;
+    for (const auto& q : p) m = std::min(m, q.y);
+    low.push_back(m);
+  }
+  std::nth_element(low.begin(), low.begin() + low.size() / 2, low.end());
+  const double off = low[low.size() / 2];
+  if (!std::isfinite(off)) return;
+  for (auto& k : keys) k.root_translation_m.y -= off;
+}
+
+// The evaluation window of a pair: times first beat + k / fps up to the last beat.
+struct Window {
+  double start_s = 0, fps = 0;
+  int frames = 0;
+};
+Window window_of(const data::PairRecord& p) {
+  Window w;
+  w.start_s = p.beat_times_s.front();
+  w.fps = p.motion.fps;
+  w.frames = static_cast<int>(std::floor((p.beat_times_s.back() - w.start_s) * w.fps + 1e-9)) + 1;
+  return w;
+}
+
+template <class PoseAt>
+motion::MotionClip sample_window(const Window& w, PoseAt&& pose_at) {
+  motion::MotionClip c;
+  c.fps = w.fps;
+  c.frames.reserve(static_cast<size_t>(w.frames));
+  for (int k = 0; k < w.frames; ++k) c.frames.push_back(pose_at(w.start_s + k / w.fps));
+  return c;
+}
+
+motion::MotionClip danceformer_clip(const model::Generator& gen, const data::PairRecord& p, const Window& w,
+                                    std::uint64_t seed) {
+  std::vector<motion::Pose> keys = gen.generate_key_poses(p.per_beat, seed).poses;
+  ground(keys);
+  const auto params = gen.generate_curve_params(p.per_segment, keys, seed);
+  curves::RawCurves raw;
+  raw.beat_times_s = p.beat_times_s;
+  raw.key_poses = keys;
+  raw.segments.resize(params.size());
+  for (size_t s = 0; s < params.size(); ++s)
+    for (int c = 0; c < curves::kNumCurves; ++c) {
+      const float* q = params[s].data() + c * model::kParamsPerCurve;
+      raw.segments[s][static_cast<size_t>(c)] = {q[0], q[1], q[2], q[3], q[4], q[5], q[6]};
+    }
+  raw.validate("generated curves for " + p.name);
+  const curves::Curves curves(raw);
+  return sample_window(w, [&](double t) { return curves.pose_at(t); });
+}
+
+motion::MotionClip frames_clip(const model::Generator& gen, const std::vector<model::FrameFeatures>& features,
+                               const Window& w, std::uint64_t seed) {
+  motion::MotionClip c60;
+  c60.fps = 60;
+  c60.frames = gen.generate_frames(features, seed);
+  ground(c60.frames);
+  return sample_window(w, [&](double t) { return c60.sample(t); });
+}
+
+}  // namespace
+
+DataEvaluation generate_for_split(const DataEvaluationInput& in) {
+  for (const auto& [name, file] : in.models) {
+    if (name.empty() || name == "ground_truth")
+      throw usage_error("evaluate: bad row name '", name, "' for ", file.string());
+    if (std::count_if(in.models.begin(), in.models.end(), [&](const auto& m) { return m.first == name; }) > 1)
+      throw usage_error("evaluate: the row name '", name, "' is given twice");
+  }
+  // Models first: a missing or corrupt model fails before any slow work.
+  std::vector<model::Generator> gens;
+  for (const auto& [name, file] : in.models) gens.emplace_back(file);
+  const data::Dataset ds = data::load_dataset(in.data);
+  std::vector<const data::PairRecord*> pairs;
+  for (const auto& p : ds.pairs)
+    if (p.split == in.split) pairs.push_back(&p);
+  if (pairs.empty())
+    throw input_error(in.data.string(), ": no pair in the split '", in.split, "' (",
+                      ds.pairs.size(), " pairs; prepare it with --split)");
+  DataEvaluation out;
+  for (const auto& [name, file] : in.models) out.systems.push_back({name, {}});
+  const bool any_frames = std::any_of(gens.begin(), gens.end(), [](const model::Generator& g) {
+    return g.config().kind == "curve_to_frames";
+  });
+  for (const data::PairRecord* p : pairs) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (p->beat_times_s.size() < 2 || p->motion.frames.empty())
+      throw input_error(in.data.string(), ": pair '", p->name, "' has no beats or no motion");
+    const Window w = window_of(*p);
+    std::vector<double> beats;
+    for (double b : p->beat_times_s) beats.push_back(b - w.start_s);
+    out.reference.push_back({p->name, sample_window(w, [&](double t) { return p->motion.sample(t); }), beats});
+    std::optional<train::PairFrames> frames;
+    if (any_frames) frames = train::pair_frame_data(*p, 60.0);
+    for (size_t i = 0; i < gens.size(); ++i) {
+      const bool c2f = gens[i].config().kind == "curve_to_frames";
+      motion::MotionClip clip =
+          c2f ? frames_clip(gens[i], frames->features, w, in.seed) : danceformer_clip(gens[i], *p, w, in.seed);
+      clip.validate(in.models[i].first + " on " + p->name);
+      out.systems[i].clips.push_back({in.models[i].first + ":" + p->name, std::move(clip), beats});
+    }
+    log_info("evaluate: ", p->name, ": ", w.frames, " frames at ", w.fps, " fps (beats ", w.start_s, " .. ",
+             p->beat_times_s.back(), " s), ", gens.size(), " model(s) in ",
+             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), " s");
+  }
+  return out;
+}
+
+}  // namespace df::cli

@@ -1,0 +1,43 @@
+// The held-out-split mode of `danceformer evaluate` (LibTorch builds only; implemented in
+// cmd_torch_evaluate_data.cpp, called by cmd_evaluate.cpp under DANCEFORMER_WITH_TORCH).
+//
+// For every pair of the prepared dataset's `split`, every model generates a dance from the
+// pair's music with the same seed, exactly as `generate` makes one, but from the prepared inputs:
+//   kind "danceformer": stage 1 on the pair's per-beat features (key poses, grounded as
+//     `generate` grounds them), stage 2 on its per-segment features, the TCB curves through the
+//     pair's beats (df::curves::Curves);
+//   kind "curve_to_frames": the 0.5 s per-frame music windows recomputed from the pair's song
+//     (train/frame_data.h), 60 fps poses (grounded the same way).
+// Every clip, the ground truth's included, is then sampled at the pair's own frame rate (the
+// dataset's fps) at the times first beat + k / fps up to the last beat: the span the curves
+// cover. The music beats are the pair's beats, in seconds from that first beat.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "eval/motion_metrics.h"
+
+namespace df::cli {
+
+struct DataEvaluationInput {
+  std::filesystem::path data;  // prepared dataset (danceformer prepare)
+  std::string split = "val";
+  // (row name, model file), in table order.
+  std::vector<std::pair<std::string, std::filesystem::path>> models;
+  std::uint64_t seed = 1;
+};
+
+struct DataEvaluation {
+  std::vector<eval::EvalClip> reference;    // named by pair
+  std::vector<eval::SystemClips> systems;   // one per model, clips paired with `reference`
+};
+
+// Throws input_error (dataset, split with no pair, a song that cannot be read), model_error
+// (a model file), usage_error (a bad row name).
+DataEvaluation generate_for_split(const DataEvaluationInput& in);
+
+}  // namespace df::cli
