@@ -58,6 +58,14 @@ endif()
 if(danceformer_build_bench)
   add_subdirectory(bench)
 endif()
+# libFuzzer targets (docs/HARDENING.md): clang only; every library is built with coverage
+# instrumentation + ASan/UBSan (cmake/danceformer_helpers.cmake).
+if(danceformer_fuzz)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "danceformer_fuzz needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_subdirectory(fuzz)
+endif()
 
 message(STATUS "danceformer ${PROJECT_VERSION}: tests=${danceformer_build_tests} bench=${danceformer_build_bench} "
                "torch=${danceformer_with_torch} sanitize=${danceformer_sanitize} fuzz=${danceformer_fuzz}")

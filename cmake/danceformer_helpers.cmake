@@ -2,8 +2,15 @@
 
 function(danceformer_target_defaults target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter)
-  if(danceformer_sanitize)
-    target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer)
+  # Sanitizers: every report is fatal (-fno-sanitize-recover), so that a UBSan finding fails the
+  # test or the fuzz run instead of only printing. The fuzz build also adds libFuzzer's coverage
+  # instrumentation (fuzzer-no-link) to every library; fuzz/ links the targets with -fsanitize=fuzzer.
+  if(danceformer_sanitize OR danceformer_fuzz)
+    set(df_san -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+    if(danceformer_fuzz)
+      list(APPEND df_san -fsanitize=fuzzer-no-link)
+    endif()
+    target_compile_options(${target} PRIVATE ${df_san})
     target_link_options(${target} PRIVATE -fsanitize=address,undefined)
   endif()
 endfunction()

@@ -17,8 +17,9 @@ inline nlohmann::json parse_json(const std::string& text, const std::string& sou
   }
   try {
     return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    // e.what() is "[json.exception.parse_error.101] parse error at line 1, column 7: ..."
+  } catch (const nlohmann::json::exception& e) {
+    // e.what() is "[json.exception.parse_error.101] parse error at line 1, column 7: ..." or, for
+    // a number beyond double (1e999), "[json.exception.out_of_range.406] number overflow ..."
     std::string what = e.what();
     const auto p = what.find("] ");
     throw input_error(source, ": not valid JSON (truncated or malformed): ",

@@ -1,0 +1,32 @@
+// Our JSON motion format (src/io/json_motion.cpp): parse_json_motion on arbitrary text; a clip
+// that parses must write back (json_motion_text) to text that parses again to the same frames.
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include "base/error.h"
+#include "fuzz_util.h"
+#include "io/formats.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string text(reinterpret_cast<const char*>(data), size);
+  df::motion::MotionClip clip;
+  try {
+    clip = df::io::parse_json_motion(text, "fuzz.json");
+  } catch (const df::Error&) {
+    return 0;
+  }
+  df::fuzz::check_clip(clip, "parse_json_motion");
+  try {
+    const auto again = df::io::parse_json_motion(df::io::json_motion_text(clip), "roundtrip.json");
+    if (again.frames.size() != clip.frames.size()) {
+      std::fprintf(stderr, "round trip changed the frame count\n");
+      std::abort();
+    }
+  } catch (const df::Error& e) {
+    std::fprintf(stderr, "our own output does not parse: %s\n", e.what());
+    std::abort();
+  }
+  return 0;
+}
