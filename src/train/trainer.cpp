@@ -467,6 +467,9 @@ TrainResult train(const TrainOptions& in) {
     }
     at::set_num_threads(threads);
   }
+  // The dataset first: a missing or corrupt one is refused before the output folder and its
+  // log are made (no output left behind, docs/HARDENING.md).
+  const data::Dataset ds = data::load_dataset(o.data);
   std::error_code ec;
   std::filesystem::create_directories(o.out_dir, ec);
   if (ec) throw output_error(o.out_dir.string(), ": cannot create the output folder (", ec.message(), ")");
@@ -516,7 +519,6 @@ TrainResult train(const TrainOptions& in) {
   if (o.crop < 2) throw usage_error("--crop must be at least 2 beats");
   const bool on1 = o.stage != "2", on2 = o.stage != "1";
 
-  const data::Dataset ds = data::load_dataset(o.data);
   for (const auto& p : ds.pairs) check_pair(p, o.data.string());
 
   // The model: fresh (config + statistics of the train split) or the checkpoint's.

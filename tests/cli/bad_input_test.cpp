@@ -310,7 +310,7 @@ TEST_F(BadInputTable, every_command_refuses_bad_input_clearly_and_leaves_no_outp
     add("generate", "-o", "unwritable output", {"generate", "in/song.wav", "--model", "in/tiny.dfm", "-o", "notdir/d.glb"},
          4, "notdir/d.glb");
 
-    // train: the dataset (an empty train.log may be left, see docs/HARDENING.md).
+    // train: the dataset (refused before the output folder is made: nothing may be left).
     const std::pair<const char*, const char*> sets[] = {{"missing", "in/missing.dfdata"}, {"empty", "in/empty.dfdata"},
                                                         {"truncated", "in/truncated.dfdata"},
                                                         {"wrong format", "in/motion_as.dfdata"},
@@ -318,7 +318,7 @@ TEST_F(BadInputTable, every_command_refuses_bad_input_clearly_and_leaves_no_outp
     for (const auto& [name, file] : sets) {
       const std::string o = fresh_out(n++);
       add("train", "--data", name, {"train", "--data", file, "--out", o + "/run", "--size", "tiny", "--steps", "2"}, 2,
-          file, o + "/run", true);
+          file, o + "/run");
     }
     add("train", "--out", "unwritable output",
          {"train", "--data", "in/set.dfdata", "--out", "notdir/run", "--size", "tiny", "--steps", "2"}, 4, "notdir/run");
