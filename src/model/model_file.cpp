@@ -185,6 +185,22 @@ Model model_from_bytes(const std::vector<std::uint8_t>& in, const std::string& s
     throw model_error(source, ": checksum mismatch (the file is corrupted)");
   const ModelConfig cfg = model_config_from_json_text(header["config"].dump(), source);
   cfg.validate(source);
+  // Before any allocation: a config whose networks cannot fit in the weights the file holds is
+  // refused here, so that a small file with a huge config cannot make Model::create allocate
+  // gigabytes (found by review, docs/HARDENING.md F3). The bound counts only the encoder
+  // (in_proj + per layer Q, K, V, O and the feed-forward): a lower bound of every network.
+  {
+    const auto held = static_cast<double>(offset - (kFixedHeader + hlen)) / 4.0;
+    auto encoder_floor = [](const NetConfig& n) {
+      const double d = n.d_model;
+      return static_cast<double>(n.input_dim) * d + n.n_enc * (4.0 * d * d + 2.0 * d * n.enc_ff);
+    };
+    double need = encoder_floor(cfg.stage1);
+    if (cfg.kind != "curve_to_frames") need += encoder_floor(cfg.stage2);
+    if (need > held)
+      throw model_error(source, ": mismatched weights: the config's networks need at least ",
+                        static_cast<long long>(need), " weights, the file holds ", static_cast<long long>(held));
+  }
   return torch_guard(source, [&] {
     Model m = Model::create(cfg, (flags & 1u) != 0, 0);
     at::NoGradGuard no_grad;

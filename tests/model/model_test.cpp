@@ -338,6 +338,14 @@ TEST(model_test, refuses_wrong_truncated_and_mismatched_files) {
   bad.stage1.window = 4;
   write_bytes(dir / "badcfg.dfm", with_config(good, bad));
   expect_model_error(dir / "badcfg.dfm", "window");
+  // A small file whose config asks for huge networks is refused before anything is allocated
+  // (d 8192, 64 encoder layers, feed-forward 65536: tens of GB if Model::create ran).
+  ModelConfig huge = tiny_model();
+  huge.stage1.d_model = 8192;
+  huge.stage1.n_enc = 64;
+  huge.stage1.enc_ff = 65536;
+  write_bytes(dir / "huge.dfm", with_config(good, huge));
+  expect_model_error(dir / "huge.dfm", "need at least");
   write_bytes(dir / "sane.dfm", with_config(good, tiny_model()));
   EXPECT_NO_THROW(load_model_file(dir / "sane.dfm")) << "the re-packer itself keeps good files good";
 }
