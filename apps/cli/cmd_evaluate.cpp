@@ -32,6 +32,7 @@
 #include "base/error.h"
 #include "base/file.h"
 #include "base/log.h"
+#include "bundled.h"
 #include "command.h"
 #include "eval/motion_metrics.h"
 #include "io/motion_io.h"
@@ -166,27 +167,7 @@ void run_folders(const EvaluateOptions& o) {
 }
 
 #ifdef DANCEFORMER_WITH_TORCH
-fs::path exe_dir() {
-  std::error_code ec;
-  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
-  return ec ? fs::path() : p.parent_path();
-}
-
-// --model, else $DANCEFORMER_MODEL, else the bundled model (as `generate` resolves it).
-fs::path resolve_model(const std::string& given) {
-  if (!given.empty()) return given;
-  if (const char* env = std::getenv("DANCEFORMER_MODEL"); env && *env) return env;
-  const char* name = "danceformer-default.dfm";
-  std::vector<fs::path> candidates;
-  if (const fs::path dir = exe_dir(); !dir.empty()) {
-    candidates.push_back(dir / ".." / ".." / "models" / name);
-    candidates.push_back(dir / ".." / "share" / "danceformer" / name);
-  }
-  candidates.push_back(fs::path("models") / name);
-  for (const auto& c : candidates)
-    if (fs::exists(c)) return fs::weakly_canonical(c);
-  return candidates.front();  // the model loader names it in its "missing" error
-}
+using df::cli::resolve_model;
 
 // "name=FILE,name=FILE" -> pairs, in order.
 std::vector<std::pair<std::string, fs::path>> parse_baselines(const std::string& list) {

@@ -17,30 +17,16 @@
 #include "model/formats.h"
 #include "model/generator.h"
 #include "motion/skeleton.h"
+#include "bundled.h"
 #include "torch_evaluate_data.h"
 #include "train/frame_data.h"
 
 namespace df::cli {
 namespace {
 
-// Shifts every pose's root height by one constant so that the median (over the poses) of the
-// lowest joint height is at y = 0: `generate`'s grounding (copied from cmd_torch_generate.cpp's
-// ground(), so that the evaluated dances are the ones `generate` makes).
-void ground(std::vector<motion::Pose>& keys) {
-  if (keys.empty()) return;
-  std::vector<double> low;
-  low.reserve(keys.size());
-  for (const auto& k : keys) {
-    const auto p = motion::forward_kinematics(motion::smpl_skeleton(), k).positions_m;
-    double m = p[0].y;
-    for (const auto& q : p) m = std::min(m, q.y);
-    low.push_back(m);
-  }
-  std::nth_element(low.begin(), low.begin() + low.size() / 2, low.end());
-  const double off = low[low.size() / 2];
-  if (!std::isfinite(off)) return;
-  for (auto& k : keys) k.root_translation_m.y -= off;
-}
+// `generate`'s grounding of the key poses (bundled.h), so that the evaluated dances are the ones
+// `generate` makes from the same key poses.
+using df::cli::ground;
 
 // The evaluation window of a pair: times first beat + k / fps up to the last beat.
 struct Window {

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "audio/audio.h"
+#include "bundled.h"
 #include "audio/beats.h"
 #include "audio/features.h"
 #include "base/error.h"
@@ -67,42 +68,18 @@ double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-fs::path exe_dir() {
-  std::error_code ec;
-  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
-  return ec ? fs::path() : p.parent_path();
-}
+using df::cli::ground;
+using df::cli::median_lowest_joint_m;
+using df::cli::resolve_model;
 
-// --model, else $DANCEFORMER_MODEL, else the bundled model: <exe>/../../models/ (build/bin ->
-// checkout), <exe>/../share/danceformer/ (an install), ./models/.
-fs::path resolve_model(const std::string& given) {
-  if (!given.empty()) return given;
-  if (const char* env = std::getenv("DANCEFORMER_MODEL"); env && *env) return env;
-  const char* name = "danceformer-default.dfm";
-  const fs::path dir = exe_dir();
-  std::vector<fs::path> candidates;
-  if (!dir.empty()) {
-    candidates.push_back(dir / ".." / ".." / "models" / name);
-    candidates.push_back(dir / ".." / "share" / "danceformer" / name);
-  }
-  candidates.push_back(fs::path("models") / name);
-  for (const auto& c : candidates)
-    if (fs::exists(c)) return fs::weakly_canonical(c);
-  return candidates.front();  // load_model_file names it in its "missing" error
-}
-
-// SONG, else the project's example song, samples/sectoid_metal_madness_excerpt.ogg (beside the
-// executable's checkout: <exe>/../../samples/, or in ./samples/).
+// SONG, else the project's example song, samples/sectoid_metal_madness_excerpt.ogg (bundled.h).
 inline constexpr const char* kExampleSong = "sectoid_metal_madness_excerpt.ogg";
 fs::path resolve_song(const std::string& given) {
   if (!given.empty()) return given;
-  const fs::path dir = exe_dir();
-  std::vector<fs::path> candidates;
-  if (!dir.empty()) candidates.push_back(dir / ".." / ".." / "samples" / kExampleSong);
-  candidates.push_back(fs::path("samples") / kExampleSong);
-  for (const auto& c : candidates)
-    if (fs::exists(c)) return fs::weakly_canonical(c);
-  throw df::usage_error("no SONG given and the example song samples/", kExampleSong, " was not found");
+  const fs::path song = df::cli::find_bundled(fs::path("samples") / kExampleSong);
+  if (!fs::exists(song))
+    throw df::usage_error("no SONG given and the example song samples/", kExampleSong, " was not found");
+  return song;
 }
 
 enum class OutKind { kGltf, kBvh, kJson };
@@ -196,27 +173,6 @@ std::vector<double> cover_song(const std::vector<double>& beats, double duration
 
 // Shifts every key pose's root height by one constant so that the median (over the keys) of
 // the lowest joint height is at the floor (y = 0). The relative motion is untouched.
-// The median over the poses of the lowest joint's height (metres).
-double median_lowest_joint_m(const std::vector<df::motion::Pose>& poses) {
-  std::vector<double> low;
-  low.reserve(poses.size());
-  for (const auto& k : poses) {
-    const auto p = df::motion::forward_kinematics(df::motion::smpl_skeleton(), k).positions_m;
-    double m = p[0].y;
-    for (const auto& q : p) m = std::min(m, q.y);
-    low.push_back(m);
-  }
-  if (low.empty()) return 0;
-  std::nth_element(low.begin(), low.begin() + low.size() / 2, low.end());
-  return low[low.size() / 2];
-}
-
-void ground(std::vector<df::motion::Pose>& keys) {
-  const double off = median_lowest_joint_m(keys);
-  if (!std::isfinite(off)) return;
-  for (auto& k : keys) k.root_translation_m.y -= off;
-}
-
 std::vector<df::model::FrameFeatures> framewise_arrays(const df::audio::FrameFeatures& f) {
   std::vector<df::model::FrameFeatures> out(f.frames);
   for (size_t t = 0; t < f.frames; ++t) std::copy_n(f.frame(t), df::audio::kFrameFeatureDim, out[t].begin());

@@ -52,19 +52,14 @@ void sanitize_curve_params(CurveParamVector& p) {
   }
 }
 
-std::vector<FrameFeatures> curve_to_frames_features(const std::vector<FrameFeatures>& framewise,
-                                                    double frame_rate_hz, double duration_s,
-                                                    double out_fps, double window_s) {
-  if (framewise.empty()) throw input_error("curve_to_frames_features: no framewise features");
-  if (!(frame_rate_hz > 0) || !(out_fps > 0) || !(window_s > 0) || !(duration_s >= 0) ||
-      !std::isfinite(duration_s))
-    throw input_error("curve_to_frames_features: rates, window and duration must be positive");
-  const int64_t n_out = static_cast<int64_t>(std::floor(duration_s * out_fps)) + 1;
+std::vector<FrameFeatures> windowed_frame_features(const std::vector<FrameFeatures>& framewise,
+                                                   double frame_rate_hz, double start_s, int64_t num_frames,
+                                                   double out_fps, double window_s) {
   const int64_t n_in = static_cast<int64_t>(framewise.size());
-  std::vector<FrameFeatures> out(static_cast<size_t>(n_out));
+  std::vector<FrameFeatures> out(static_cast<size_t>(std::max<int64_t>(num_frames, 0)));
   const double half = window_s / 2;
-  for (int64_t k = 0; k < n_out; ++k) {
-    const double tc = k / out_fps;
+  for (int64_t k = 0; k < num_frames; ++k) {
+    const double tc = start_s + k / out_fps;
     const int64_t i0 = std::max<int64_t>(0, static_cast<int64_t>(std::ceil((tc - half) * frame_rate_hz)));
     const int64_t i1 = std::min<int64_t>(n_in - 1, static_cast<int64_t>(std::floor((tc + half) * frame_rate_hz)));
     FrameFeatures acc{};
@@ -85,6 +80,17 @@ std::vector<FrameFeatures> curve_to_frames_features(const std::vector<FrameFeatu
     out[k] = acc;
   }
   return out;
+}
+
+std::vector<FrameFeatures> curve_to_frames_features(const std::vector<FrameFeatures>& framewise,
+                                                    double frame_rate_hz, double duration_s,
+                                                    double out_fps, double window_s) {
+  if (framewise.empty()) throw input_error("curve_to_frames_features: no framewise features");
+  if (!(frame_rate_hz > 0) || !(out_fps > 0) || !(window_s > 0) || !(duration_s >= 0) ||
+      !std::isfinite(duration_s))
+    throw input_error("curve_to_frames_features: rates, window and duration must be positive");
+  const int64_t n_out = static_cast<int64_t>(std::floor(duration_s * out_fps)) + 1;
+  return windowed_frame_features(framewise, frame_rate_hz, 0.0, n_out, out_fps, window_s);
 }
 
 }  // namespace df::model

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <vector>
 
 #include "audio/features.h"
@@ -36,6 +37,11 @@ void sanitize_curve_params(CurveParamVector& p);
 // (the frame nearest to it when none does). Frames before 0 or after the end are absent from
 // the mean. num_frames = floor(duration_s * out_fps) + 1. Throws input_error on bad arguments.
 // ref: DESIGN.md §3 (stage 1's Hamming-weighted window, here 0.5 s at a 1/60 s step).
+// The same windows centred on start_s + k / out_fps for k = 0 .. num_frames - 1 (no argument
+// checks: framewise non-empty, rates and window positive). The trainer's crops use it.
+std::vector<FrameFeatures> windowed_frame_features(const std::vector<FrameFeatures>& framewise,
+                                                   double frame_rate_hz, double start_s, std::int64_t num_frames,
+                                                   double out_fps, double window_s);
 std::vector<FrameFeatures> curve_to_frames_features(const std::vector<FrameFeatures>& framewise,
                                                     double frame_rate_hz, double duration_s,
                                                     double out_fps = 60.0, double window_s = 0.5);

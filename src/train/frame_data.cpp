@@ -16,33 +16,8 @@ std::vector<model::FrameFeatures> shifted_frame_features(const std::vector<model
   if (framewise.empty()) throw input_error("shifted_frame_features: no framewise features");
   if (!(frame_rate_hz > 0) || !(out_fps > 0) || !(window_s > 0) || !std::isfinite(start_s) || num_frames < 0)
     throw input_error("shifted_frame_features: rates and window must be positive, start finite, count >= 0");
-  const std::int64_t n_in = static_cast<std::int64_t>(framewise.size());
-  std::vector<model::FrameFeatures> out(static_cast<std::size_t>(num_frames));
-  const double half = window_s / 2;
-  for (std::int64_t k = 0; k < num_frames; ++k) {
-    const double tc = start_s + k / out_fps;
-    // The same window as model::curve_to_frames_features (formats.cpp), centred on tc.
-    const std::int64_t i0 = std::max<std::int64_t>(0, static_cast<std::int64_t>(std::ceil((tc - half) * frame_rate_hz)));
-    const std::int64_t i1 =
-        std::min<std::int64_t>(n_in - 1, static_cast<std::int64_t>(std::floor((tc + half) * frame_rate_hz)));
-    model::FrameFeatures acc{};
-    double wsum = 0;
-    for (std::int64_t i = i0; i <= i1; ++i) {
-      // ref: Hamming window 0.54 + 0.46 cos(2 pi x / window), x = time from the centre.
-      const double x = i / frame_rate_hz - tc;
-      const double w = 0.54 + 0.46 * std::cos(2 * M_PI * x / window_s);
-      for (int d = 0; d < audio::kFrameFeatureDim; ++d) acc[d] += static_cast<float>(w * framewise[i][d]);
-      wsum += w;
-    }
-    if (wsum > 0) {
-      for (auto& a : acc) a = static_cast<float>(a / wsum);
-    } else {
-      const std::int64_t i = std::clamp<std::int64_t>(std::llround(tc * frame_rate_hz), 0, n_in - 1);
-      acc = framewise[i];
-    }
-    out[static_cast<std::size_t>(k)] = acc;
-  }
-  return out;
+  // The same windows as model::curve_to_frames_features, centred on start_s + k / out_fps.
+  return model::windowed_frame_features(framewise, frame_rate_hz, start_s, num_frames, out_fps, window_s);
 }
 
 std::int64_t pair_frame_count(const data::PairRecord& pair, double fps) {
