@@ -1,10 +1,10 @@
 cmake_minimum_required(VERSION 3.25)
 project(danceformer VERSION 0.1.0 LANGUAGES CXX)
 
-# Options (lower-case, ozz style). Torch is needed only by the model and train stages.
+# Options (lower-case, ozz style). Torch is needed only by the nn and train stages.
 option(danceformer_build_tests "Build the GoogleTest suites" ON)
 option(danceformer_build_bench "Build the Google Benchmark programs" ON)
-option(danceformer_with_torch "Build the LibTorch stages (model, train)" ON)
+option(danceformer_with_torch "Build the LibTorch stages (nn, train) and danceformer-torch" ON)
 option(danceformer_sanitize "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(danceformer_fuzz "Build the libFuzzer targets (needs clang)" OFF)
 
@@ -35,8 +35,8 @@ endif()
 
 # One library per stage; dependencies point one way:
 # base <- motion <- curves <- io ; base <- audio ; eval -> motion, curves, audio ;
-# data -> io, audio, curves ; model -> audio, motion, curves (Torch) ; train -> model, data ;
-# cli -> everything.
+# data -> io, audio, curves ; model -> audio, motion, curves (Torch-free: file + runtime) ;
+# nn -> model (Torch) ; train -> nn, data ; cli -> everything (LibTorch only in danceformer-torch).
 add_subdirectory(src/base)
 add_subdirectory(src/motion)
 add_subdirectory(src/audio)
@@ -45,8 +45,9 @@ add_subdirectory(src/io)
 add_subdirectory(src/render)
 add_subdirectory(src/eval)
 add_subdirectory(src/data)
+add_subdirectory(src/model)
 if(danceformer_with_torch)
-  add_subdirectory(src/model)
+  add_subdirectory(src/nn)
   add_subdirectory(src/train)
 endif()
 add_subdirectory(apps/cli)

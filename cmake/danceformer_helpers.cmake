@@ -62,4 +62,7 @@ function(danceformer_add_test name)
     TEST_PREFIX "${name}."
     LABELS ${name})
   add_dependencies(test_${name} danceformer)
+  if(TARGET danceformer-torch)
+    add_dependencies(test_${name} danceformer-torch)
+  endif()
 endfunction()

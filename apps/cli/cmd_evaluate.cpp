@@ -12,7 +12,7 @@
 //   danceformer evaluate --data FILE [--split val] [--model FILE] [--baselines NAME=FILE,...]
 //                        [--seed N] [--dump DIR] [--json OUT] [same metric flags]
 //
-// The held-out-split mode (LibTorch builds; torch_evaluate_data.h): every model generates a dance
+// The held-out-split mode (evaluate_data.h): every model generates a dance
 // for every pair of the split from its prepared music features (the same seed for all), and the
 // table has the rows ground_truth, "danceformer" (--model, default the bundled model) and one per
 // --baselines entry. --dump DIR also writes every evaluated clip (DIR/<row>/<pair>.json) and the
@@ -36,9 +36,7 @@
 #include "command.h"
 #include "eval/motion_metrics.h"
 #include "io/motion_io.h"
-#ifdef DANCEFORMER_WITH_TORCH
-#include "torch_evaluate_data.h"
-#endif
+#include "evaluate_data.h"
 
 namespace {
 
@@ -166,7 +164,6 @@ void run_folders(const EvaluateOptions& o) {
   report(reference, {system}, o);
 }
 
-#ifdef DANCEFORMER_WITH_TORCH
 using df::cli::resolve_model;
 
 // "name=FILE,name=FILE" -> pairs, in order.
@@ -208,13 +205,11 @@ void dump_clips(const fs::path& dir, const std::vector<df::eval::EvalClip>& refe
   }
   df::log_info("wrote the evaluated clips to ", dir.string());
 }
-#endif  // DANCEFORMER_WITH_TORCH
 
 void run_data(const EvaluateOptions& o) {
   if (!o.generated.empty() || !o.reference.empty() || !o.music.empty() || !o.beats.empty() || !o.name.empty())
     throw df::usage_error("evaluate: --data excludes --generated, --reference, --music, --beats and --name");
   metrics_options(o);  // bad options fail before any work
-#ifdef DANCEFORMER_WITH_TORCH
   df::cli::DataEvaluationInput in;
   in.data = o.data;
   in.split = o.split;
@@ -224,10 +219,6 @@ void run_data(const EvaluateOptions& o) {
   const df::cli::DataEvaluation ev = df::cli::generate_for_split(in);
   if (!o.dump.empty()) dump_clips(o.dump, ev.reference, ev.systems);
   report(ev.reference, ev.systems, o);
-#else
-  throw df::usage_error("evaluate --data needs the models, and this build has no LibTorch "
-                        "(configure with -Ddanceformer_with_torch=ON); --generated/--reference works");
-#endif
 }
 
 void run_evaluate(const EvaluateOptions& o) {

@@ -7,7 +7,7 @@
 
 #include "base/error.h"
 #include "command.h"
-#include "model/bench.h"
+#include "nn/bench.h"
 
 namespace {
 

@@ -93,4 +93,23 @@ std::vector<FrameFeatures> curve_to_frames_features(const std::vector<FrameFeatu
   return windowed_frame_features(framewise, frame_rate_hz, 0.0, n_out, out_fps, window_s);
 }
 
+std::vector<float> noise_values(std::uint64_t seed, int dim) {
+  // ref: splitmix64 (Steele, Lea, Flood 2014); Box-Muller transform (1958).
+  std::uint64_t s = seed;
+  auto next = [&s]() {
+    std::uint64_t z = (s += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  };
+  auto uniform = [&]() { return (static_cast<double>(next() >> 11) + 0.5) * (1.0 / 9007199254740992.0); };
+  std::vector<float> v(static_cast<size_t>(std::max(dim, 0)));
+  for (int i = 0; i < dim; i += 2) {
+    const double r = std::sqrt(-2.0 * std::log(uniform())), th = 2.0 * M_PI * uniform();
+    v[i] = static_cast<float>(r * std::cos(th));
+    if (i + 1 < dim) v[i + 1] = static_cast<float>(r * std::sin(th));
+  }
+  return v;
+}
+
 }  // namespace df::model

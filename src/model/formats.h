@@ -31,6 +31,10 @@ motion::Pose decode_key_pose(const KeyPoseVector& v);
 inline constexpr float kMinU = 0.05f;
 void sanitize_curve_params(CurveParamVector& p);
 
+// Noise z for a dance: dim values from N(0, 1), portable across platforms and Torch versions
+// (splitmix64 + Box-Muller on the seed). ref: Steele, Lea, Flood 2014; Box & Muller 1958.
+std::vector<float> noise_values(std::uint64_t seed, int dim);
+
 // Input of the Curve-to-Frames baseline (paper "Effectiveness of Curve Prediction"): for each
 // output frame k at time k / out_fps, the Hamming-weighted mean of the framewise features
 // whose frame centres (i / frame_rate_hz) lie within the window_s window centred on it

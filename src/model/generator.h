@@ -8,9 +8,10 @@
 // The inputs are raw features (audio/features.h); the generator normalises them with the
 // statistics stored in the model file. Generation is autoregressive with incremental state:
 // N steps cost O(N x window) time and O(window) decoder state, for any N. The same seed gives
-// the same dance (z is drawn from the seed with a portable generator; stage 2 uses the seed
-// XOR 0xD1B54A32D192ED03). Thread-safety: one Generator per thread (LibTorch modules hold
-// state). Every LibTorch error is turned into a df::Error (model_error) here.
+// the same dance (z is drawn from the seed with a portable generator, noise_values; stage 2
+// uses the seed XOR 0xD1B54A32D192ED03). The networks run on the Torch-free runtime
+// (runtime.h): no LibTorch is loaded. A Generator is immutable after construction; its
+// methods may run concurrently.
 #pragma once
 
 #include <cstdint>
@@ -26,7 +27,7 @@
 
 namespace df::model {
 
-struct Model;
+struct ModelFile;
 
 struct KeyPoseResult {
   std::vector<motion::Pose> poses;    // one per beat: root translation + normalised rotations
@@ -36,8 +37,8 @@ struct KeyPoseResult {
 class Generator {
  public:
   explicit Generator(const std::filesystem::path& model_file);
-  // Wraps networks already in memory (tests, the trainer); they are put in eval mode.
-  explicit Generator(std::shared_ptr<Model> model, std::string source = "<memory>");
+  // A model already in memory (tests, the trainer: nn/torch_model.h to_model_file); validated.
+  explicit Generator(const ModelFile& model, std::string source = "<memory>");
   ~Generator();
   Generator(Generator&&) noexcept;
   Generator& operator=(Generator&&) noexcept;

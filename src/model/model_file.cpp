@@ -1,10 +1,5 @@
-// The model file format (model_file.h) and the Torch side of the generator (generator.h).
 #include "model/model_file.h"
 
-#include <ATen/core/grad_mode.h>
-#include <c10/util/Exception.h>
-
-#include <array>
 #include <bit>
 #include <cmath>
 #include <cstring>
@@ -13,7 +8,8 @@
 
 #include "base/error.h"
 #include "base/file.h"
-#include "model/generator.h"
+#include "model/formats.h"
+#include "motion/skeleton.h"
 
 namespace df::model {
 
@@ -37,99 +33,251 @@ T get(const std::vector<std::uint8_t>& in, std::size_t at) {
   return v;
 }
 
-std::string shape_text(at::IntArrayRef s) {
+std::string shape_text(const std::vector<std::int64_t>& s) {
   std::string r = "[";
   for (size_t i = 0; i < s.size(); ++i) r += (i ? ", " : "") + std::to_string(s[i]);
   return r + "]";
 }
 
-// Runs f, turning LibTorch's exceptions into df::Error naming `source`.
-template <typename F>
-auto torch_guard(const std::string& source, F&& f) -> decltype(f()) {
-  try {
-    return f();
-  } catch (const c10::Error& e) {
-    throw model_error(source, ": LibTorch error: ", e.what_without_backtrace());
+// Collects the specs of one network, module by module, with the names nn/dantrans.cpp registers.
+class SpecList {
+ public:
+  explicit SpecList(std::vector<TensorSpec>& out) : out_(out) {}
+  void uniform(const std::string& name, std::vector<std::int64_t> shape, std::int64_t fan_in) {
+    out_.push_back({name, std::move(shape), TensorSpec::Init::kUniform,
+                    1.0 / std::sqrt(static_cast<double>(std::max<std::int64_t>(fan_in, 1))), false});
   }
+  void fixed(const std::string& name, std::vector<std::int64_t> shape, TensorSpec::Init init, bool buffer) {
+    out_.push_back({name, std::move(shape), init, 0, buffer});
+  }
+  // torch::nn::Linear(in, out): weight [out, in], bias [out].
+  void linear(const std::string& p, std::int64_t in, std::int64_t out) {
+    uniform(p + "weight", {out, in}, in);
+    uniform(p + "bias", {out}, in);
+  }
+  // JointLinear(J, in, out): weight [J, in, out], bias [J, out].
+  void joint_linear(const std::string& p, std::int64_t in, std::int64_t out) {
+    uniform(p + "weight", {kNumJoints, in, out}, in);
+    uniform(p + "bias", {kNumJoints, out}, in);
+  }
+  void layer_norm(const std::string& p, std::int64_t d) {
+    fixed(p + "weight", {d}, TensorSpec::Init::kOnes, false);
+    fixed(p + "bias", {d}, TensorSpec::Init::kZeros, false);
+  }
+  void joint_layer_norm(const std::string& p, std::int64_t f) {
+    fixed(p + "gamma", {kNumJoints, f}, TensorSpec::Init::kOnes, false);
+    fixed(p + "beta", {kNumJoints, f}, TensorSpec::Init::kZeros, false);
+  }
+  void kpm(const std::string& p, std::int64_t f, int blocks) {
+    for (int b = 0; b < blocks; ++b) {
+      for (const char* fc : {"fk", "ik"}) {
+        const std::string q = p + "block" + std::to_string(b) + "." + fc + ".";
+        fixed(q + "bn.gamma", {kNumJoints, f}, TensorSpec::Init::kOnes, false);
+        fixed(q + "bn.beta", {kNumJoints, f}, TensorSpec::Init::kZeros, false);
+        fixed(q + "bn.running_mean", {kNumJoints, f}, TensorSpec::Init::kZeros, true);
+        fixed(q + "bn.running_var", {kNumJoints, f}, TensorSpec::Init::kOnes, true);
+        joint_linear(q + "lin.", f, f);
+      }
+    }
+  }
+  void gcn(const std::string& p, std::int64_t f) {
+    fixed(p + "adjacency", {kNumJoints, kNumJoints}, TensorSpec::Init::kAdjacency, true);
+    for (int l = 0; l < 2; ++l) linear(p + "layer" + std::to_string(l) + ".", f, f);
+  }
+  // RelativeBias: a learned table only for Attention::kLearned.
+  void rel(const std::string& p, const NetConfig& cfg, std::int64_t heads, bool causal) {
+    if (cfg.attention != Attention::kLearned) return;
+    const std::int64_t w = cfg.window, span = causal ? w : 2 * ((w - 1) / 2) + 1;
+    fixed(p + "learned", {heads, span}, TensorSpec::Init::kZeros, false);
+  }
+  void mha(const std::string& p, const NetConfig& cfg, std::int64_t d, std::int64_t heads, bool causal) {
+    for (const char* w : {"wq", "wk", "wv", "wo"}) linear(p + w + ".", d, d);
+    rel(p + "rel.", cfg, heads, causal);
+  }
+  void structured(const std::string& p, const NetConfig& cfg, std::int64_t kv_dim, bool causal) {
+    const std::int64_t f = cfg.joint_features;
+    joint_linear(p + "wq.", f, f);
+    uniform(p + "wk", {kNumJoints, kv_dim, f}, kv_dim);
+    uniform(p + "wv", {kNumJoints, kv_dim, f}, kv_dim);
+    uniform(p + "bk", {kNumJoints, f}, kv_dim);
+    uniform(p + "bv", {kNumJoints, f}, kv_dim);
+    rel(p + "rel.", cfg, kNumJoints, causal);
+  }
+
+ private:
+  std::vector<TensorSpec>& out_;
+};
+
+// The symmetric-normalised skeleton adjacency with self loops, D^-1/2 (A + I) D^-1/2.
+// ref: Kipf & Welling 2017 eq. 2 (as nn/dantrans.cpp SkeletonGcn).
+std::vector<float> skeleton_adjacency() {
+  const auto& sk = motion::smpl_skeleton();
+  std::vector<double> a(kNumJoints * kNumJoints, 0.0);
+  for (int j = 0; j < kNumJoints; ++j) {
+    a[j * kNumJoints + j] = 1;
+    if (sk.parents[j] != motion::kNoParent) {
+      a[j * kNumJoints + sk.parents[j]] = 1;
+      a[sk.parents[j] * kNumJoints + j] = 1;
+    }
+  }
+  std::vector<double> deg(kNumJoints, 0.0);
+  for (int i = 0; i < kNumJoints; ++i)
+    for (int j = 0; j < kNumJoints; ++j) deg[i] += a[i * kNumJoints + j];
+  std::vector<float> out(a.size());
+  for (int i = 0; i < kNumJoints; ++i)
+    for (int j = 0; j < kNumJoints; ++j)
+      out[i * kNumJoints + j] = static_cast<float>(a[i * kNumJoints + j] / std::sqrt(deg[i] * deg[j]));
+  return out;
 }
 
 }  // namespace
 
-std::uint32_t crc32(const std::uint8_t* data, std::size_t n, std::uint32_t crc) {
-  // ref: zlib crc32(), reflected CRC-32 with polynomial 0xEDB88320.
-  static const std::array<std::uint32_t, 256> table = [] {
-    std::array<std::uint32_t, 256> t{};
-    for (std::uint32_t i = 0; i < 256; ++i) {
-      std::uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      t[i] = c;
-    }
-    return t;
-  }();
-  crc = ~crc;
-  for (std::size_t i = 0; i < n; ++i) crc = table[(crc ^ data[i]) & 0xFF] ^ (crc >> 8);
-  return ~crc;
+std::int64_t TensorSpec::numel() const {
+  std::int64_t n = 1;
+  for (auto s : shape) n *= s;
+  return n;
 }
 
-Model Model::create(const ModelConfig& config, bool with_discriminators, std::uint64_t seed) {
-  config.validate();
-  at::manual_seed(seed);
-  Model m;
-  m.config = config;
-  m.stage1 = DanTrans(config.stage1);
-  if (config.has_stage2()) m.stage2 = DanTrans(config.stage2);
-  if (with_discriminators) {
-    m.disc1 = Discriminator(config.stage1);
-    if (config.has_stage2()) m.disc2 = Discriminator(config.stage2);
+std::vector<TensorSpec> net_tensor_specs(const NetConfig& cfg, const std::string& prefix) {
+  // Mirrors the constructors of nn/dantrans.cpp (DanTransImpl and its modules).
+  std::vector<TensorSpec> out;
+  SpecList s(out);
+  const std::int64_t d = cfg.d_model, f = cfg.joint_features;
+  s.linear(prefix + "in_proj.", cfg.input_dim, d);
+  for (int i = 0; i < cfg.n_enc; ++i) {
+    const std::string p = prefix + "enc" + std::to_string(i) + ".";
+    s.mha(p + "attn.", cfg, d, cfg.enc_heads, false);
+    s.linear(p + "ff1.", d, cfg.enc_ff);
+    s.linear(p + "ff2.", cfg.enc_ff, d);
+    s.layer_norm(p + "ln1.", d);
+    s.layer_norm(p + "ln2.", d);
   }
-  return m;
-}
-
-std::vector<std::pair<std::string, Tensor>> Model::named_tensors() const {
-  std::vector<std::pair<std::string, Tensor>> out;
-  auto add = [&](const std::string& prefix, const torch::nn::Module* mod) {
-    if (!mod) return;
-    for (const auto& p : mod->named_parameters(true)) out.emplace_back(prefix + p.key(), p.value());
-    for (const auto& b : mod->named_buffers(true)) out.emplace_back(prefix + b.key(), b.value());
-  };
-  add("stage1.", stage1 ? stage1.get() : nullptr);
-  add("stage2.", stage2 ? stage2.get() : nullptr);
-  add("disc1.", disc1 ? disc1.get() : nullptr);
-  add("disc2.", disc2 ? disc2.get() : nullptr);
+  const std::int64_t c = cfg.decoder_input_per_joint() + cfg.noise_dim;
+  if (cfg.variant == Variant::kLinear) {
+    s.linear(prefix + "embed_lin.", kNumJoints * c, d);
+  } else {
+    s.joint_linear(prefix + "lift.", c, f);
+    if (cfg.variant == Variant::kKpm)
+      s.kpm(prefix + "embed_kpm.", f, 1);
+    else
+      s.gcn(prefix + "embed_gcn.", f);
+  }
+  for (int i = 0; i < cfg.n_dec; ++i) {
+    const std::string p = prefix + "dec" + std::to_string(i) + ".";
+    if (cfg.variant == Variant::kLinear) {
+      s.mha(p + "self.", cfg, d, cfg.lin_heads, true);
+      s.mha(p + "cross.", cfg, d, cfg.lin_heads, false);
+      s.linear(p + "ff1.", d, cfg.lin_ff);
+      s.linear(p + "ff2.", cfg.lin_ff, d);
+      for (const char* ln : {"ln1.", "ln2.", "ln3."}) s.layer_norm(p + ln, d);
+    } else {
+      s.structured(p + "self.", cfg, f, true);
+      s.structured(p + "cross.", cfg, d, false);
+      if (cfg.variant == Variant::kKpm)
+        s.kpm(p + "kpm.", f, cfg.kpm_blocks);
+      else
+        s.gcn(p + "gcn.", f);
+      for (const char* ln : {"ln1.", "ln2.", "ln3."}) s.joint_layer_norm(p + ln, f);
+    }
+  }
+  if (cfg.variant == Variant::kLinear) {
+    s.linear(prefix + "lin_head.", d, cfg.output_dim());
+  } else if (cfg.task == Task::kCurves) {
+    s.joint_linear(prefix + "head.", f, kCurveParamsPerJoint);
+    s.linear(prefix + "root_head.", f, kRootExtraParams);
+  } else {
+    s.joint_linear(prefix + "head.", f, kKeyPosePerJoint);
+  }
   return out;
 }
 
-void Model::eval() {
-  if (stage1) stage1->eval();
-  if (stage2) stage2->eval();
-  if (disc1) disc1->eval();
-  if (disc2) disc2->eval();
+std::vector<TensorSpec> discriminator_tensor_specs(const NetConfig& cfg, const std::string& prefix) {
+  std::vector<TensorSpec> out;
+  SpecList s(out);
+  const std::int64_t h = cfg.disc_hidden;
+  s.linear(prefix + "m1.", cfg.input_dim, h);
+  s.linear(prefix + "m2.", h, h);
+  s.linear(prefix + "m3.", h, h);
+  s.linear(prefix + "p1.", cfg.output_dim(), h);
+  s.linear(prefix + "p2.", h, h);
+  s.linear(prefix + "p3.", h, h);
+  s.linear(prefix + "cls.", 2 * h, 1);
+  return out;
 }
 
-std::vector<std::uint8_t> model_to_bytes(const Model& m) {
-  return torch_guard("model file", [&] {
-    nlohmann::json tensors = nlohmann::json::array();
-    const auto named = m.named_tensors();
-    for (const auto& [name, t] : named) tensors.push_back({{"name", name}, {"shape", t.sizes().vec()}});
-    nlohmann::json header{{"config", nlohmann::json::parse(to_json_text(m.config))},
-                          {"tensors", tensors}};
-    const std::string h = header.dump();
-    std::vector<std::uint8_t> out(kMagic, kMagic + 8);
-    put<std::uint32_t>(out, kModelFileVersion);
-    put<std::uint32_t>(out, m.has_discriminators() ? 1u : 0u);
-    put<std::uint64_t>(out, h.size());
-    out.insert(out.end(), h.begin(), h.end());
-    for (const auto& [name, t] : named) {
-      Tensor c = t.detach().to(at::kFloat).contiguous();
-      const auto* p = reinterpret_cast<const std::uint8_t*>(c.data_ptr<float>());
-      out.insert(out.end(), p, p + c.numel() * sizeof(float));
-    }
-    put<std::uint32_t>(out, crc32(out.data(), out.size()));
-    return out;
-  });
+std::vector<TensorSpec> model_tensor_specs(const ModelConfig& cfg, bool with_discriminators) {
+  std::vector<TensorSpec> out = net_tensor_specs(cfg.stage1, "stage1.");
+  auto append = [&](std::vector<TensorSpec> v) { out.insert(out.end(), v.begin(), v.end()); };
+  if (cfg.has_stage2()) append(net_tensor_specs(cfg.stage2, "stage2."));
+  if (with_discriminators) {
+    append(discriminator_tensor_specs(cfg.stage1, "disc1."));
+    if (cfg.has_stage2()) append(discriminator_tensor_specs(cfg.stage2, "disc2."));
+  }
+  return out;
 }
 
-Model model_from_bytes(const std::vector<std::uint8_t>& in, const std::string& source) {
+std::int64_t parameter_count(const std::vector<TensorSpec>& specs) {
+  std::int64_t n = 0;
+  for (const auto& s : specs)
+    if (!s.buffer) n += s.numel();
+  return n;
+}
+
+const NamedTensor* ModelFile::find(const std::string& name) const {
+  for (const auto& t : tensors)
+    if (t.name == name) return &t;
+  return nullptr;
+}
+
+void ModelFile::validate(const std::string& what) const {
+  config.validate(what);
+  const std::vector<TensorSpec> specs = model_tensor_specs(config, discriminators);
+  std::map<std::string, const NamedTensor*> by_name;
+  for (const auto& t : tensors) {
+    if (!by_name.emplace(t.name, &t).second)
+      throw model_error(what, ": corrupted header (tensor ", t.name, " twice)");
+  }
+  for (const auto& s : specs) {
+    auto it = by_name.find(s.name);
+    if (it == by_name.end())
+      throw model_error(what, ": mismatched weights: tensor ", s.name, " of the config's network is missing");
+    if (it->second->shape != s.shape)
+      throw model_error(what, ": mismatched weights: tensor ", s.name, " has shape ", shape_text(it->second->shape),
+                        ", the config's network needs ", shape_text(s.shape));
+    if (static_cast<std::int64_t>(it->second->values.size()) != s.numel())
+      throw internal_error(what, ": tensor ", s.name, " holds ", it->second->values.size(), " values for shape ",
+                           shape_text(s.shape));
+    for (float v : it->second->values)
+      if (!std::isfinite(v)) throw model_error(what, ": tensor ", s.name, " holds a non-finite value");
+  }
+  if (by_name.size() != specs.size()) {
+    std::map<std::string, bool> known;
+    for (const auto& s : specs) known[s.name] = true;
+    for (const auto& t : tensors)
+      if (!known.count(t.name))
+        throw model_error(what, ": mismatched weights: tensor ", t.name, " is not in the config's network");
+  }
+}
+
+std::vector<std::uint8_t> model_file_to_bytes(const ModelFile& m) {
+  nlohmann::json tensors = nlohmann::json::array();
+  for (const auto& t : m.tensors) tensors.push_back({{"name", t.name}, {"shape", t.shape}});
+  nlohmann::json header{{"config", nlohmann::json::parse(to_json_text(m.config))}, {"tensors", tensors}};
+  const std::string h = header.dump();
+  std::vector<std::uint8_t> out(kMagic, kMagic + 8);
+  put<std::uint32_t>(out, kModelFileVersion);
+  put<std::uint32_t>(out, m.discriminators ? 1u : 0u);
+  put<std::uint64_t>(out, h.size());
+  out.insert(out.end(), h.begin(), h.end());
+  for (const auto& t : m.tensors) {
+    const auto* p = reinterpret_cast<const std::uint8_t*>(t.values.data());
+    out.insert(out.end(), p, p + t.values.size() * sizeof(float));
+  }
+  put<std::uint32_t>(out, crc32(out.data(), out.size()));
+  return out;
+}
+
+ModelFile model_file_from_bytes(const std::vector<std::uint8_t>& in, const std::string& source) {
   const std::size_t size = in.size();
   if (size < kFixedHeader + 4)
     throw model_error(source, ": truncated or not a model file (", size, " bytes; a model file has at least ",
@@ -141,12 +289,14 @@ Model model_from_bytes(const std::vector<std::uint8_t>& in, const std::string& s
     throw model_error(source, ": model file version ", version, " is not supported (this build reads version ",
                       kModelFileVersion, ")");
   const auto flags = get<std::uint32_t>(in, 12);
+  if (flags > 1u) throw model_error(source, ": unknown flags ", flags, " (this build knows bit 0 only)");
   const auto hlen = get<std::uint64_t>(in, 16);
   if (hlen > size - kFixedHeader - 4)
     throw model_error(source, ": truncated (header of ", hlen, " bytes in a file of ", size, ")");
   nlohmann::json header;
   try {
-    header = nlohmann::json::parse(in.begin() + kFixedHeader, in.begin() + kFixedHeader + static_cast<std::ptrdiff_t>(hlen));
+    header = nlohmann::json::parse(in.begin() + kFixedHeader,
+                                   in.begin() + kFixedHeader + static_cast<std::ptrdiff_t>(hlen));
   } catch (const nlohmann::json::exception& e) {
     throw model_error(source, ": corrupted header (", e.what(), ")");
   }
@@ -154,23 +304,24 @@ Model model_from_bytes(const std::vector<std::uint8_t>& in, const std::string& s
       !header["tensors"].is_array())
     throw model_error(source, ": corrupted header (no config or tensor list)");
   struct Entry {
-    std::vector<int64_t> shape;
+    std::string name;
+    std::vector<std::int64_t> shape;
     std::size_t offset;
-    int64_t count;
+    std::int64_t count;
   };
-  std::map<std::string, Entry> entries;
+  std::vector<Entry> entries;
   std::size_t offset = kFixedHeader + hlen;
   try {
     for (const auto& t : header["tensors"]) {
-      Entry e{t.at("shape").get<std::vector<int64_t>>(), offset, 1};
-      for (int64_t s : e.shape) {
-        if (s < 0 || s > (int64_t{1} << 32)) throw model_error(source, ": corrupted header (bad tensor shape)");
+      Entry e{t.at("name").get<std::string>(), t.at("shape").get<std::vector<std::int64_t>>(), offset, 1};
+      for (std::int64_t s : e.shape) {
+        if (s < 0 || s > static_cast<std::int64_t>(size)) throw model_error(source, ": corrupted header (bad tensor shape)");
         e.count *= s;
+        if (e.count > static_cast<std::int64_t>(size)) throw model_error(source, ": truncated (tensor larger than the file)");
       }
-      if (e.count > static_cast<int64_t>(size)) throw model_error(source, ": truncated (tensor larger than the file)");
       offset += static_cast<std::size_t>(e.count) * sizeof(float);
-      if (!entries.emplace(t.at("name").get<std::string>(), e).second)
-        throw model_error(source, ": corrupted header (tensor ", t.at("name").get<std::string>(), " twice)");
+      if (offset > size) throw model_error(source, ": truncated (the header describes more weights than the file holds)");
+      entries.push_back(std::move(e));
     }
   } catch (const nlohmann::json::exception& e) {
     throw model_error(source, ": corrupted header (", e.what(), ")");
@@ -183,187 +334,80 @@ Model model_from_bytes(const std::vector<std::uint8_t>& in, const std::string& s
   const auto stored_crc = get<std::uint32_t>(in, size - 4);
   if (crc32(in.data(), size - 4) != stored_crc)
     throw model_error(source, ": checksum mismatch (the file is corrupted)");
-  const ModelConfig cfg = model_config_from_json_text(header["config"].dump(), source);
-  cfg.validate(source);
-  // Before any allocation: a config whose networks cannot fit in the weights the file holds is
-  // refused here, so that a small file with a huge config cannot make Model::create allocate
-  // gigabytes (found by review, docs/HARDENING.md F3). The bound counts only the encoder
-  // (in_proj + per layer Q, K, V, O and the feed-forward): a lower bound of every network.
+  ModelFile m;
+  m.config = model_config_from_json_text(header["config"].dump(), source);
+  m.config.validate(source);
+  m.discriminators = (flags & 1u) != 0;
+  // The config alone fixes every tensor's shape (model_tensor_specs). A file whose weights are
+  // not exactly those is refused here, so the sizes a config names are never allocated beyond
+  // what the file itself holds (docs/HARDENING.md F3).
   {
-    const auto held = static_cast<double>(offset - (kFixedHeader + hlen)) / 4.0;
-    auto encoder_floor = [](const NetConfig& n) {
-      const double d = n.d_model;
-      return static_cast<double>(n.input_dim) * d + n.n_enc * (4.0 * d * d + 2.0 * d * n.enc_ff);
-    };
-    double need = encoder_floor(cfg.stage1);
-    if (cfg.kind != "curve_to_frames") need += encoder_floor(cfg.stage2);
-    if (need > held)
-      throw model_error(source, ": mismatched weights: the config's networks need at least ",
-                        static_cast<long long>(need), " weights, the file holds ", static_cast<long long>(held));
+    const auto specs = model_tensor_specs(m.config, m.discriminators);
+    std::int64_t need = 0;
+    for (const auto& s : specs) need += s.numel();
+    const auto held = static_cast<std::int64_t>((offset - (kFixedHeader + hlen)) / sizeof(float));
+    if (need != held)
+      throw model_error(source, ": mismatched weights: the config's networks have ", need,
+                        " weights, the file holds ", held);
   }
-  return torch_guard(source, [&] {
-    Model m = Model::create(cfg, (flags & 1u) != 0, 0);
-    at::NoGradGuard no_grad;
-    const auto named = m.named_tensors();
-    for (const auto& [name, t] : named) {
-      auto it = entries.find(name);
-      if (it == entries.end())
-        throw model_error(source, ": mismatched weights: tensor ", name, " of the config's network is missing");
-      if (it->second.shape != t.sizes().vec())
-        throw model_error(source, ": mismatched weights: tensor ", name, " has shape ", shape_text(it->second.shape),
-                          ", the config's network needs ", shape_text(t.sizes()));
-      Tensor dst = t;
-      if (!dst.is_contiguous() || dst.scalar_type() != at::kFloat)
-        throw internal_error(source, ": tensor ", name, " is not contiguous float");
-      std::memcpy(dst.data_ptr<float>(), in.data() + it->second.offset,
-                  static_cast<std::size_t>(it->second.count) * sizeof(float));
-    }
-    if (entries.size() != named.size()) {
-      for (const auto& [name, e] : entries) {
-        bool used = false;
-        for (const auto& n : named) used = used || n.first == name;
-        if (!used) throw model_error(source, ": mismatched weights: tensor ", name, " is not in the config's network");
-      }
-    }
-    m.eval();
-    return m;
-  });
+  m.tensors.reserve(entries.size());
+  for (const auto& e : entries) {
+    NamedTensor t{e.name, e.shape, std::vector<float>(static_cast<std::size_t>(e.count))};
+    std::memcpy(t.values.data(), in.data() + e.offset, static_cast<std::size_t>(e.count) * sizeof(float));
+    m.tensors.push_back(std::move(t));
+  }
+  m.validate(source);
+  return m;
 }
 
-void save_model_file(const std::filesystem::path& path, const Model& m) {
-  const auto bytes = model_to_bytes(m);
-  write_file_atomic(path, std::string(bytes.begin(), bytes.end()));
-}
-
-Model load_model_file(const std::filesystem::path& path) {
+ModelFile read_model_file(const std::filesystem::path& path) {
   std::vector<std::uint8_t> bytes;
   try {
     bytes = read_file_bytes(path);
   } catch (const Error& e) {
     throw model_error(e.what());  // a missing model is a model error (exit code 3)
   }
-  return model_from_bytes(bytes, path.string());
+  return model_file_from_bytes(bytes, path.string());
 }
 
-// ---------------------------------------------------------------- generator
+void write_model_file(const std::filesystem::path& path, const ModelFile& m) {
+  const auto bytes = model_file_to_bytes(m);
+  write_file_atomic(path, std::string(bytes.begin(), bytes.end()));
+}
 
-struct Generator::Impl {
-  std::shared_ptr<Model> model;
-  std::string source;
-
-  Tensor features(const float* data, int64_t n, int dim, const FeatureStats& st) const {
-    for (int64_t i = 0; i < n * dim; ++i) {
-      if (!std::isfinite(data[i]))
-        throw input_error(source, ": input feature ", i % dim, " of step ", i / dim, " is not finite");
+ModelFile random_model_file(const ModelConfig& config, bool with_discriminators, std::uint64_t seed) {
+  config.validate();
+  ModelFile m;
+  m.config = config;
+  m.discriminators = with_discriminators;
+  // ref: splitmix64 (Steele, Lea, Flood 2014) for uniform draws.
+  std::uint64_t state = seed;
+  auto uniform01 = [&state]() {
+    std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    z ^= z >> 31;
+    return static_cast<double>(z >> 11) * (1.0 / 9007199254740992.0);
+  };
+  const std::vector<float> adjacency = skeleton_adjacency();
+  for (const auto& s : model_tensor_specs(config, with_discriminators)) {
+    NamedTensor t{s.name, s.shape, std::vector<float>(static_cast<std::size_t>(s.numel()))};
+    switch (s.init) {
+      case TensorSpec::Init::kUniform:
+        for (auto& v : t.values) v = static_cast<float>((2 * uniform01() - 1) * s.bound);
+        break;
+      case TensorSpec::Init::kOnes:
+        std::fill(t.values.begin(), t.values.end(), 1.0f);
+        break;
+      case TensorSpec::Init::kZeros:
+        break;
+      case TensorSpec::Init::kAdjacency:
+        t.values = adjacency;
+        break;
     }
-    Tensor x = at::empty({1, n, dim});
-    std::memcpy(x.data_ptr<float>(), data, static_cast<std::size_t>(n * dim) * sizeof(float));
-    if (!st.mean.empty()) {
-      // ref: DESIGN.md §3 "Feature normalisation": (x - mean) / std per dimension.
-      Tensor mean = at::tensor(st.mean), sd = at::tensor(st.std);
-      x = (x - mean) / sd;
-    }
-    return x;
+    m.tensors.push_back(std::move(t));
   }
-};
-
-Generator::Generator(const std::filesystem::path& model_file) : impl_(std::make_unique<Impl>()) {
-  impl_->model = std::make_shared<Model>(load_model_file(model_file));
-  impl_->source = model_file.string();
-}
-
-Generator::Generator(std::shared_ptr<Model> model, std::string source) : impl_(std::make_unique<Impl>()) {
-  if (!model || !model->stage1) throw internal_error("Generator: no model");
-  model->eval();
-  impl_->model = std::move(model);
-  impl_->source = std::move(source);
-}
-
-Generator::~Generator() = default;
-Generator::Generator(Generator&&) noexcept = default;
-Generator& Generator::operator=(Generator&&) noexcept = default;
-
-const ModelConfig& Generator::config() const { return impl_->model->config; }
-
-std::int64_t Generator::parameter_count(int stage) const {
-  Model& m = *impl_->model;
-  if (stage == 1) return m.stage1->parameter_count();
-  if (stage == 2 && m.stage2) return m.stage2->parameter_count();
-  return 0;
-}
-
-KeyPoseResult Generator::generate_key_poses(const std::vector<audio::StepFeatures>& per_beat,
-                                            std::uint64_t seed) const {
-  Model& m = *impl_->model;
-  if (m.config.kind != "danceformer")
-    throw usage_error(impl_->source, ": a ", m.config.kind, " model has no key-pose stage");
-  KeyPoseResult r;
-  if (per_beat.empty()) return r;
-  return torch_guard(impl_->source, [&] {
-    const int64_t n = static_cast<int64_t>(per_beat.size());
-    Tensor x = impl_->features(per_beat.front().data(), n, audio::kStepFeatureDim, m.config.stats1);
-    Tensor y = m.stage1->generate(x, noise_for_seed(seed, m.config.stage1.noise_dim)).contiguous();
-    const float* p = y.data_ptr<float>();
-    r.raw.resize(per_beat.size());
-    r.poses.reserve(per_beat.size());
-    for (int64_t i = 0; i < n; ++i) {
-      std::memcpy(r.raw[i].data(), p + i * kKeyPoseDim, kKeyPoseDim * sizeof(float));
-      r.poses.push_back(decode_key_pose(r.raw[i]));
-    }
-    return r;
-  });
-}
-
-std::vector<CurveParamVector> Generator::generate_curve_params(
-    const std::vector<audio::StepFeatures>& per_segment, const std::vector<motion::Pose>& key_poses,
-    std::uint64_t seed, bool sanitize) const {
-  Model& m = *impl_->model;
-  if (!m.stage2) throw usage_error(impl_->source, ": a ", m.config.kind, " model has no curve stage");
-  if (key_poses.size() != per_segment.size() + 1)
-    throw input_error(impl_->source, ": stage 2 needs one key pose more than segments (", key_poses.size(),
-                      " key poses for ", per_segment.size(), " segments)");
-  std::vector<CurveParamVector> out;
-  if (per_segment.empty()) return out;
-  return torch_guard(impl_->source, [&] {
-    const int64_t n = static_cast<int64_t>(per_segment.size());
-    Tensor x = impl_->features(per_segment.front().data(), n, audio::kStepFeatureDim, m.config.stats2);
-    Tensor kp = at::empty({1, n + 1, kKeyPoseDim});
-    for (int64_t i = 0; i <= n; ++i) {
-      const KeyPoseVector v = encode_key_pose(key_poses[i]);
-      std::memcpy(kp.data_ptr<float>() + i * kKeyPoseDim, v.data(), sizeof(v));
-    }
-    const std::uint64_t seed2 = seed ^ 0xD1B54A32D192ED03ull;
-    Tensor y = m.stage2->generate(x, noise_for_seed(seed2, m.config.stage2.noise_dim), kp).contiguous();
-    const float* p = y.data_ptr<float>();
-    out.resize(per_segment.size());
-    for (int64_t i = 0; i < n; ++i) {
-      std::memcpy(out[i].data(), p + i * kCurveParamDim, kCurveParamDim * sizeof(float));
-      if (sanitize) sanitize_curve_params(out[i]);
-    }
-    return out;
-  });
-}
-
-std::vector<motion::Pose> Generator::generate_frames(const std::vector<FrameFeatures>& per_frame,
-                                                     std::uint64_t seed) const {
-  Model& m = *impl_->model;
-  if (m.config.kind != "curve_to_frames")
-    throw usage_error(impl_->source, ": a ", m.config.kind, " model does not predict frames");
-  std::vector<motion::Pose> out;
-  if (per_frame.empty()) return out;
-  return torch_guard(impl_->source, [&] {
-    const int64_t n = static_cast<int64_t>(per_frame.size());
-    Tensor x = impl_->features(per_frame.front().data(), n, audio::kFrameFeatureDim, m.config.stats1);
-    Tensor y = m.stage1->generate(x, noise_for_seed(seed, m.config.stage1.noise_dim)).contiguous();
-    const float* p = y.data_ptr<float>();
-    out.reserve(per_frame.size());
-    for (int64_t i = 0; i < n; ++i) {
-      KeyPoseVector v;
-      std::memcpy(v.data(), p + i * kKeyPoseDim, sizeof(v));
-      out.push_back(decode_key_pose(v));
-    }
-    return out;
-  });
+  return m;
 }
 
 }  // namespace df::model

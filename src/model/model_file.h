@@ -1,5 +1,6 @@
-// The model file (Torch side): the networks of both stages with their config and feature
-// statistics, versioned and checksummed.
+// The model file, Torch-free: the networks of both stages as named float32 tensors with their
+// config and feature statistics, versioned and checksummed. The CLI's generator (generator.h)
+// and the trainer (nn/torch_model.h, LibTorch) both read and write it through this header.
 //
 // Layout, version 1 (all integers little-endian):
 //   [0, 8)      magic "DFMODEL\x1a"
@@ -12,7 +13,11 @@
 //   last 4      u32 CRC-32 (IEEE 802.3, zlib's crc32) of every byte before it
 // A file that is missing, has the wrong magic, another version, a bad header, a wrong size,
 // a bad checksum, a bad config, or tensors that do not match the config's networks (name or
-// shape, either way) is refused with df::model_error("<file>: <problem>").
+// shape, either way: the exact list is model_tensor_specs) is refused with
+// df::model_error("<file>: <problem>"), before anything the config sizes is allocated.
+//
+//   df::model::ModelFile f = df::model::read_model_file("models/danceformer-default.dfm");
+//   const df::model::NamedTensor* w = f.find("stage1.in_proj.weight");  // shape [128, 53]
 #pragma once
 
 #include <cstdint>
@@ -20,38 +25,64 @@
 #include <string>
 #include <vector>
 
+#include "base/crc32.h"
 #include "model/config.h"
-#include "model/dantrans.h"
 
 namespace df::model {
 
 inline constexpr std::uint32_t kModelFileVersion = 1;
 
-struct Model {
-  ModelConfig config;
-  DanTrans stage1{nullptr};
-  DanTrans stage2{nullptr};         // null for kind "curve_to_frames"
-  Discriminator disc1{nullptr};     // optional
-  Discriminator disc2{nullptr};     // optional
-
-  // Random-initialised networks for `config` (validated), seeded with torch::manual_seed(seed).
-  static Model create(const ModelConfig& config, bool with_discriminators, std::uint64_t seed);
-  bool has_discriminators() const { return static_cast<bool>(disc1); }
-  // Every parameter and buffer, named "stage1.<path>", "stage2.", "disc1.", "disc2.".
-  std::vector<std::pair<std::string, Tensor>> named_tensors() const;
-  void eval();
+// One tensor a network needs: its name ("stage1.dec0.self.wk"), shape, and how a fresh network
+// initialises it (ref: torch.nn.Linear's default, uniform in +-1/sqrt(fan_in); norms 1 / 0).
+struct TensorSpec {
+  enum class Init { kUniform, kOnes, kZeros, kAdjacency };
+  std::string name;
+  std::vector<std::int64_t> shape;
+  Init init = Init::kUniform;
+  double bound = 0;     // kUniform: +-bound
+  bool buffer = false;  // running statistics / constants (not counted as parameters)
+  std::int64_t numel() const;
 };
 
-std::vector<std::uint8_t> model_to_bytes(const Model& m);
-// `source` names the file in error messages.
-Model model_from_bytes(const std::vector<std::uint8_t>& bytes, const std::string& source);
+// Every tensor of one DanTrans network of `cfg` (prefix e.g. "stage1."), exactly the set that
+// nn/dantrans.h registers (named_parameters + named_buffers); the tests check both ways.
+std::vector<TensorSpec> net_tensor_specs(const NetConfig& cfg, const std::string& prefix);
+// The discriminator of `cfg` (prefix "disc1." / "disc2.").
+std::vector<TensorSpec> discriminator_tensor_specs(const NetConfig& cfg, const std::string& prefix);
+// The whole file: stage 1, stage 2 (kind "danceformer"), and the discriminators when asked.
+std::vector<TensorSpec> model_tensor_specs(const ModelConfig& cfg, bool with_discriminators);
+// Parameters (not buffers) of a list of specs.
+std::int64_t parameter_count(const std::vector<TensorSpec>& specs);
 
+struct NamedTensor {
+  std::string name;
+  std::vector<std::int64_t> shape;
+  std::vector<float> values;  // row-major, product of shape entries
+};
+
+struct ModelFile {
+  ModelConfig config;
+  bool discriminators = false;
+  std::vector<NamedTensor> tensors;
+  // nullptr when absent.
+  const NamedTensor* find(const std::string& name) const;
+  // Throws model_error("<what>: ...") unless config is valid and tensors are exactly
+  // model_tensor_specs(config, discriminators) (names and shapes, any order) with finite values.
+  void validate(const std::string& what) const;
+};
+
+std::vector<std::uint8_t> model_file_to_bytes(const ModelFile& m);
+// `source` names the file in error messages. Validates (ModelFile::validate) before returning.
+ModelFile model_file_from_bytes(const std::vector<std::uint8_t>& bytes, const std::string& source);
+ModelFile read_model_file(const std::filesystem::path& path);
 // Atomic write (temp file + rename); output_error when the file cannot be written.
-void save_model_file(const std::filesystem::path& path, const Model& m);
-// The networks come back in eval mode.
-Model load_model_file(const std::filesystem::path& path);
+void write_model_file(const std::filesystem::path& path, const ModelFile& m);
 
-// CRC-32 (IEEE, reflected, polynomial 0xEDB88320). ref: zlib crc32().
-std::uint32_t crc32(const std::uint8_t* data, std::size_t n, std::uint32_t crc = 0);
+// A random-initialised model of `config` (validated), by the specs' Init rules, drawn from a
+// portable generator on `seed` (not LibTorch's: the values differ from nn's Model::create).
+ModelFile random_model_file(const ModelConfig& config, bool with_discriminators, std::uint64_t seed);
+
+// The files' checksum (base/crc32.h).
+using df::crc32;
 
 }  // namespace df::model

@@ -1,5 +1,7 @@
 #include "render/render.h"
 
+#include "base/crc32.h"
+
 #include <fcntl.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -331,20 +333,7 @@ void render_pose(const Camera& cam, const Pose& pose, Image& img) {
   }
 }
 
-std::uint32_t png_crc32(const std::uint8_t* data, size_t n, std::uint32_t crc) {
-  static const auto table = [] {
-    std::array<std::uint32_t, 256> t{};
-    for (std::uint32_t i = 0; i < 256; ++i) {
-      std::uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      t[i] = c;
-    }
-    return t;
-  }();
-  crc = ~crc;
-  for (size_t i = 0; i < n; ++i) crc = table[(crc ^ data[i]) & 0xFF] ^ (crc >> 8);
-  return ~crc;
-}
+std::uint32_t png_crc32(const std::uint8_t* data, size_t n, std::uint32_t crc) { return df::crc32(data, n, crc); }
 
 std::string encode_png_string(const Image& img) {
   if (img.width <= 0 || img.height <= 0 || img.rgb.size() != static_cast<size_t>(img.width) * img.height * 3)

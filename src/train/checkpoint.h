@@ -24,7 +24,7 @@
 #include <string>
 #include <vector>
 
-#include "model/model_file.h"
+#include "nn/torch_model.h"
 
 namespace df::train {
 

@@ -17,16 +17,18 @@
 #include "base/error.h"
 #include "base/file.h"
 #include "base/log.h"
-#include "model/dantrans.h"
+#include "nn/dantrans.h"
 #include "model/formats.h"
-#include "model/model_file.h"
+#include "nn/torch_model.h"
 #include "train/checkpoint.h"
 #include "train/distributed.h"
-#include "train/frame_data.h"
+#include "data/frame_data.h"
 
 namespace df::train {
 
 using at::Tensor;
+using data::PairFrames;
+using data::pair_frame_data;
 
 namespace {
 

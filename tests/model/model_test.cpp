@@ -1,278 +1,76 @@
-// Tests of the DanTrans networks, the model file and the generator (tiny configs: seconds).
+// Tests of the Torch-free model stage: config, value formats, the model file and its checks,
+// the inference runtime and the generator (tiny configs: milliseconds). The runtime's equality
+// with the LibTorch networks is tested in tests/nn (LibTorch builds).
 #include <gtest/gtest.h>
-#include <torch/optim/adam.h>
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
+#include <cstring>
 #include <nlohmann/json.hpp>
-#include <set>
 
 #include "base/error.h"
 #include "base/file.h"
-#include "model/bench.h"
 #include "model/config.h"
-#include "model/dantrans.h"
 #include "model/formats.h"
 #include "model/generator.h"
 #include "model/model_file.h"
+#include "model/runtime.h"
 #include "motion/skeleton.h"
+#include "model_fixtures.h"
 #include "test_util.h"
 
 namespace df::model {
 namespace {
 
 NetConfig tiny(Task task, Variant v = Variant::kKpm, Attention a = Attention::kLearned) {
-  NetConfig c = default_net_config(task, "tiny");
-  c.variant = v;
-  c.attention = a;
-  c.dropout = 0;
-  return c;
+  return test::tiny_net(task, v, a);
 }
 
-// Random learned biases and BatchNorm running statistics, so that tests see non-trivial values.
-void randomize_state(torch::nn::Module& m, std::uint64_t seed) {
-  at::manual_seed(seed);
-  at::NoGradGuard g;
-  for (auto& p : m.named_parameters(true)) {
-    if (p.key().find("learned") != std::string::npos) p.value().normal_(0, 0.5);
-  }
-  for (auto& b : m.named_buffers(true)) {
-    if (b.key().find("running_mean") != std::string::npos) b.value().normal_(0, 0.3);
-    if (b.key().find("running_var") != std::string::npos) b.value().uniform_(0.5, 1.5);
-  }
-}
+ModelConfig tiny_model() { return test::tiny_model_config(); }
 
-struct Inputs {
-  Tensor x, kp, z, targets;
-};
-
-Inputs random_inputs(const NetConfig& c, int64_t b, int64_t t, std::uint64_t seed) {
-  at::manual_seed(seed);
-  Inputs in;
-  in.x = at::randn({b, t, c.input_dim});
-  in.kp = c.task == Task::kCurves ? at::randn({b, t + 1, kKeyPoseDim}) * 0.5 : Tensor();
-  in.z = at::randn({b, c.noise_dim});
-  in.targets = at::randn({b, t, c.output_dim()}) * 0.5;
-  return in;
-}
-
-double max_abs_diff(const Tensor& a, const Tensor& b) { return (a - b).abs().max().item<double>(); }
-
-std::vector<NetConfig> all_variants() {
-  std::vector<NetConfig> v;
-  for (Task t : {Task::kKeyPoses, Task::kCurves})
-    for (Variant var : {Variant::kKpm, Variant::kLinear, Variant::kGnn}) v.push_back(tiny(t, var));
-  v.push_back(tiny(Task::kCurveToFrames, Variant::kLinear));
-  v.back().input_dim = audio::kFrameFeatureDim;
-  return v;
-}
-
-std::string name_of(const NetConfig& c) {
-  return to_string(c.task) + "/" + to_string(c.variant) + "/" + to_string(c.attention);
-}
-
-TEST(dantrans_test, output_shapes_for_any_number_of_steps) {
-  for (const NetConfig& c : all_variants()) {
-    at::manual_seed(1);
-    DanTrans net(c);
-    net->eval();
-    for (int64_t t : {1, 2, 7, 19}) {
-      Inputs in = random_inputs(c, 2, t, 3);
-      Tensor out = net->forward(in.x, net->decoder_input(shift_right(in.targets), in.kp), in.z);
-      EXPECT_EQ(out.sizes().vec(), (std::vector<int64_t>{2, t, c.output_dim()})) << name_of(c);
-      Tensor gen = net->generate(in.x, in.z, in.kp, 4);
-      EXPECT_EQ(gen.sizes().vec(), (std::vector<int64_t>{2, t, c.output_dim()})) << name_of(c);
-      EXPECT_TRUE(at::isfinite(gen).all().item<bool>()) << name_of(c);
-    }
-  }
-  EXPECT_EQ(tiny(Task::kKeyPoses).output_dim(), 168);
-  EXPECT_EQ(tiny(Task::kCurves).output_dim(), 693);
-}
-
-TEST(dantrans_test, decoder_is_causal_and_music_lookahead_is_bounded) {
-  for (Attention a : {Attention::kGlobal, Attention::kLocal, Attention::kGaussian, Attention::kLearned}) {
-    for (Variant v : {Variant::kKpm, Variant::kLinear}) {
-      const NetConfig c = tiny(Task::kCurves, v, a);
-      at::manual_seed(2);
-      DanTrans net(c);
-      randomize_state(*net, 5);
-      net->eval();
-      const int64_t t_len = 20, t = 9;
-      Inputs in = random_inputs(c, 1, t_len, 4);
-      Tensor prev = shift_right(in.targets);
-      Tensor base = net->forward(in.x, net->decoder_input(prev, in.kp), in.z);
-      // Decoder inputs (previous outputs and key poses) after step t.
-      Tensor prev2 = prev.clone();
-      prev2.narrow(1, t + 1, t_len - t - 1).normal_();
-      Tensor kp2 = in.kp.clone();
-      kp2.narrow(1, t + 2, t_len - t - 1).normal_();
-      Tensor out = net->forward(in.x, net->decoder_input(prev2, kp2), in.z);
-      EXPECT_EQ(max_abs_diff(out.narrow(1, 0, t + 1), base.narrow(1, 0, t + 1)), 0.0) << to_string(a);
-      EXPECT_GT(max_abs_diff(out.narrow(1, t + 1, t_len - t - 1), base.narrow(1, t + 1, t_len - t - 1)), 1e-4)
-          << to_string(a) << ": later steps must see their inputs";
-      // Music after t + lookahead: the encoder and the cross-attention are local (centred).
-      if (a != Attention::kGlobal) {
-        const int64_t look = (c.n_enc + 1) * c.half_window();
-        Tensor x2 = in.x.clone();
-        x2.narrow(1, t + look + 1, t_len - t - look - 1).normal_();
-        Tensor out2 = net->forward(x2, net->decoder_input(prev, in.kp), in.z);
-        EXPECT_EQ(max_abs_diff(out2.narrow(1, 0, t + 1), base.narrow(1, 0, t + 1)), 0.0) << to_string(a);
-      }
-    }
-  }
-}
-
-TEST(dantrans_test, incremental_generation_equals_teacher_forced_forward) {
-  std::vector<NetConfig> configs = all_variants();
-  for (Attention a : {Attention::kGlobal, Attention::kLocal, Attention::kGaussian})
-    configs.push_back(tiny(Task::kKeyPoses, Variant::kKpm, a));
-  NetConfig deeper = tiny(Task::kCurves);
-  deeper.n_enc = 2;
-  deeper.n_dec = 2;
-  configs.push_back(deeper);
-  for (const NetConfig& c : configs) {
-    at::manual_seed(3);
-    DanTrans net(c);
-    randomize_state(*net, 6);
-    net->eval();
-    Inputs in = random_inputs(c, 2, 29, 7);
-    for (int64_t chunk : {1, 5, 64}) {
-      Tensor gen = net->generate(in.x, in.z, in.kp, chunk);
-      Tensor tf = net->forward(in.x, net->decoder_input(shift_right(gen), in.kp), in.z);
-      EXPECT_LT(max_abs_diff(gen, tf), 1e-5) << name_of(c) << " chunk " << chunk;
-    }
-  }
-}
-
-TEST(dantrans_test, incremental_equals_forward_at_the_default_size) {
-  for (Task task : {Task::kKeyPoses, Task::kCurves}) {
-    NetConfig c = default_net_config(task, "default");
-    at::manual_seed(21);
-    DanTrans net(c);
-    randomize_state(*net, 22);
-    net->eval();
-    Inputs in = random_inputs(c, 1, 40, 23);
-    Tensor gen = net->generate(in.x, in.z, in.kp, 16);
-    Tensor tf = net->forward(in.x, net->decoder_input(shift_right(gen), in.kp), in.z);
-    EXPECT_LT(max_abs_diff(gen, tf), 1e-5) << to_string(task);
-  }
-}
-
-TEST(dantrans_test, encode_range_equals_full_encoding) {
-  NetConfig c = tiny(Task::kKeyPoses);
-  c.n_enc = 3;
-  at::manual_seed(4);
-  DanTrans net(c);
-  randomize_state(*net, 8);
-  net->eval();
-  Tensor x = at::randn({1, 40, c.input_dim});
-  Tensor full = net->encode(x);
-  for (auto [lo, hi] : std::vector<std::pair<int64_t, int64_t>>{{0, 5}, {10, 17}, {33, 40}})
-    EXPECT_LT(max_abs_diff(net->encode_range(x, lo, hi), full.narrow(1, lo, hi - lo)), 1e-5);
-}
-
-// Joints reached from `j`: its subtree (FK), plus its ancestors (IK).
-std::set<int> subtree(int j) {
-  const auto& sk = motion::smpl_skeleton();
-  std::set<int> s{j};
-  for (int k = 0; k < kNumJoints; ++k)  // parents come before children
-    if (sk.parents[k] != motion::kNoParent && s.count(sk.parents[k])) s.insert(k);
-  return s;
-}
-
-TEST(fkik_test, a_change_reaches_exactly_the_joints_the_tree_says) {
-  const auto& sk = motion::smpl_skeleton();
-  at::manual_seed(5);
-  FkIkBlock block(6);
-  randomize_state(*block, 9);
-  block->eval();
-  Tensor x = at::randn({3, kNumJoints, 6});
-  auto [fk0, ik0] = block->forward_both(x);
-  for (int j = 0; j < kNumJoints; ++j) {
-    Tensor x2 = x.clone();
-    x2.select(1, j).add_(at::randn({3, 6}) * 3 + 2);
-    auto [fk1, ik1] = block->forward_both(x2);
-    const std::set<int> fk_expect = subtree(j);
-    std::set<int> ik_expect = fk_expect;
-    for (int p = sk.parents[j]; p != motion::kNoParent; p = sk.parents[p]) ik_expect.insert(p);
-    for (int k = 0; k < kNumJoints; ++k) {
-      const double dfk = max_abs_diff(fk1.select(1, k), fk0.select(1, k));
-      const double dik = max_abs_diff(ik1.select(1, k), ik0.select(1, k));
-      EXPECT_EQ(dfk > 0, fk_expect.count(k) > 0) << "FK: change at " << sk.names[j] << ", joint " << sk.names[k];
-      EXPECT_EQ(dik > 0, ik_expect.count(k) > 0) << "IK: change at " << sk.names[j] << ", joint " << sk.names[k];
-    }
-  }
-}
-
-TEST(fkik_test, levels_cover_the_skeleton_in_topological_order) {
-  const TreeLevels& t = TreeLevels::smpl();
-  int64_t n = 0;
-  for (const auto& l : t.joints) n += l.numel();
-  EXPECT_EQ(n, kNumJoints);
-  EXPECT_EQ(t.joints.front().numel(), 1);
-  EXPECT_EQ(t.joints.front()[0].item<int64_t>(), 0);
-}
-
-ModelConfig tiny_model() {
-  ModelConfig m;
-  m.stage1 = tiny(Task::kKeyPoses);
-  m.stage2 = tiny(Task::kCurves);
-  m.stats1.mean.assign(53, 0.1f);
-  m.stats1.std.assign(53, 2.0f);
-  m.stats2.mean.assign(53, -0.2f);
-  m.stats2.std.assign(53, 0.5f);
-  m.notes = "unit test";
-  return m;
-}
-
+// Deterministic pseudo-random features in [-2, 2].
 std::vector<audio::StepFeatures> random_features(int n, std::uint64_t seed) {
-  at::manual_seed(seed);
-  Tensor r = at::randn({n, audio::kStepFeatureDim});
   std::vector<audio::StepFeatures> v(n);
-  for (int i = 0; i < n; ++i)
-    for (int d = 0; d < audio::kStepFeatureDim; ++d) v[i][d] = r[i][d].item<float>();
+  std::uint64_t s = seed * 0x9E3779B97F4A7C15ull + 1;
+  for (auto& f : v)
+    for (auto& x : f) {
+      s = s * 6364136223846793005ull + 1442695040888963407ull;
+      x = static_cast<float>(static_cast<double>(s >> 11) / 9007199254740992.0 * 4 - 2);
+    }
   return v;
 }
 
-TEST(model_test, same_seed_same_networks_and_same_dance) {
-  Model a = Model::create(tiny_model(), true, 11), b = Model::create(tiny_model(), true, 11);
-  auto ta = a.named_tensors(), tb = b.named_tensors();
-  ASSERT_EQ(ta.size(), tb.size());
-  for (size_t i = 0; i < ta.size(); ++i) EXPECT_TRUE(ta[i].second.equal(tb[i].second)) << ta[i].first;
-  Generator g(std::make_shared<Model>(a));
-  const auto feats = random_features(12, 1);
-  const auto k1 = g.generate_key_poses(feats, 42), k2 = g.generate_key_poses(feats, 42);
-  const auto k3 = g.generate_key_poses(feats, 43);
-  ASSERT_EQ(k1.raw.size(), 12u);
-  EXPECT_EQ(k1.raw, k2.raw);
-  EXPECT_NE(k1.raw, k3.raw) << "another seed must give another dance";
-  EXPECT_TRUE(noise_for_seed(9, 6).equal(noise_for_seed(9, 6)));
+TEST(model_file_test, round_trip_keeps_every_value_and_the_config) {
+  test::TempDir dir;
+  const ModelFile m = random_model_file(tiny_model(), true, 3);
+  write_model_file(dir / "m.dfm", m);
+  const ModelFile back = read_model_file(dir / "m.dfm");
+  EXPECT_EQ(to_json_text(back.config), to_json_text(m.config));
+  EXPECT_TRUE(back.discriminators);
+  ASSERT_EQ(back.tensors.size(), m.tensors.size());
+  for (size_t i = 0; i < m.tensors.size(); ++i) {
+    EXPECT_EQ(back.tensors[i].name, m.tensors[i].name);
+    EXPECT_EQ(back.tensors[i].shape, m.tensors[i].shape);
+    EXPECT_EQ(back.tensors[i].values, m.tensors[i].values) << m.tensors[i].name;
+  }
+  // Another seed, other weights; the same seed, the same file.
+  EXPECT_EQ(model_file_to_bytes(random_model_file(tiny_model(), true, 3)), model_file_to_bytes(m));
+  EXPECT_NE(model_file_to_bytes(random_model_file(tiny_model(), true, 4)), model_file_to_bytes(m));
 }
 
-TEST(model_test, save_load_gives_identical_outputs) {
-  test::TempDir dir;
-  Model m = Model::create(tiny_model(), true, 12);
-  randomize_state(*m.stage1, 1);
-  randomize_state(*m.stage2, 2);
-  save_model_file(dir / "m.dfm", m);
-  Model back = load_model_file(dir / "m.dfm");
-  EXPECT_EQ(to_json_text(back.config), to_json_text(m.config));
-  ASSERT_TRUE(back.has_discriminators());
-  auto ta = m.named_tensors(), tb = back.named_tensors();
-  ASSERT_EQ(ta.size(), tb.size());
-  for (size_t i = 0; i < ta.size(); ++i) EXPECT_TRUE(ta[i].second.equal(tb[i].second)) << ta[i].first;
-  Generator g1(std::make_shared<Model>(m)), g2(dir / "m.dfm");
-  const auto beats = random_features(9, 2), segs = random_features(8, 3);
-  const auto k1 = g1.generate_key_poses(beats, 5), k2 = g2.generate_key_poses(beats, 5);
-  EXPECT_EQ(k1.raw, k2.raw);
-  EXPECT_EQ(g1.generate_curve_params(segs, k1.poses, 5), g2.generate_curve_params(segs, k2.poses, 5));
+TEST(model_file_test, shipped_model_loads_with_its_exact_tensor_list) {
+  const auto path = test::source_dir() / "models" / "danceformer-default.dfm";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " is absent";
+  const ModelFile f = read_model_file(path);
+  EXPECT_EQ(f.tensors.size(), model_tensor_specs(f.config, f.discriminators).size());
+  const Generator g(path);
+  EXPECT_GT(g.parameter_count(1), 100000);
+  EXPECT_GT(g.parameter_count(2), 100000);
 }
 
 void expect_model_error(const std::filesystem::path& p, const std::string& needle) {
   try {
-    load_model_file(p);
+    read_model_file(p);
     ADD_FAILURE() << p << " was accepted";
   } catch (const Error& e) {
     EXPECT_EQ(e.kind(), ErrorKind::kModel) << e.what();
@@ -305,9 +103,9 @@ std::vector<std::uint8_t> with_config(const std::vector<std::uint8_t>& in, const
 
 TEST(model_test, refuses_wrong_truncated_and_mismatched_files) {
   test::TempDir dir;
-  const auto good = model_to_bytes(Model::create(tiny_model(), false, 13));
+  const auto good = model_file_to_bytes(random_model_file(tiny_model(), false, 13));
   write_bytes(dir / "good.dfm", good);
-  EXPECT_NO_THROW(load_model_file(dir / "good.dfm"));
+  EXPECT_NO_THROW(read_model_file(dir / "good.dfm"));
 
   expect_model_error(dir / "missing.dfm", "missing.dfm");
   write_bytes(dir / "short.dfm", {good.begin(), good.begin() + 10});
@@ -339,59 +137,35 @@ TEST(model_test, refuses_wrong_truncated_and_mismatched_files) {
   write_bytes(dir / "badcfg.dfm", with_config(good, bad));
   expect_model_error(dir / "badcfg.dfm", "window");
   // A small file whose config asks for huge networks is refused before anything is allocated
-  // (d 8192, 64 encoder layers, feed-forward 65536: tens of GB if Model::create ran).
+  // (d 8192, 64 encoder layers, feed-forward 65536: tens of GB if the networks were built; the
+  // exact tensor list of the config is compared with the file's, docs/HARDENING.md F3). The same
+  // for a huge decoder, which the earlier encoder-only bound missed.
   ModelConfig huge = tiny_model();
   huge.stage1.d_model = 8192;
   huge.stage1.n_enc = 64;
   huge.stage1.enc_ff = 65536;
   write_bytes(dir / "huge.dfm", with_config(good, huge));
-  expect_model_error(dir / "huge.dfm", "need at least");
+  expect_model_error(dir / "huge.dfm", "the file holds");
+  ModelConfig huge_dec = tiny_model();
+  huge_dec.stage2.joint_features = 4096;
+  huge_dec.stage2.n_dec = 64;
+  write_bytes(dir / "huge_dec.dfm", with_config(good, huge_dec));
+  expect_model_error(dir / "huge_dec.dfm", "the file holds");
+  // Right size, wrong names or shapes; a non-finite weight.
+  ModelFile renamed = random_model_file(tiny_model(), false, 13);
+  renamed.tensors[3].name += "x";
+  write_bytes(dir / "renamed.dfm", model_file_to_bytes(renamed));
+  expect_model_error(dir / "renamed.dfm", "mismatched weights");
+  ModelFile nan = random_model_file(tiny_model(), false, 13);
+  nan.tensors[5].values[0] = std::nanf("");
+  write_bytes(dir / "nan.dfm", model_file_to_bytes(nan));
+  expect_model_error(dir / "nan.dfm", "non-finite");
   write_bytes(dir / "sane.dfm", with_config(good, tiny_model()));
-  EXPECT_NO_THROW(load_model_file(dir / "sane.dfm")) << "the re-packer itself keeps good files good";
-}
-
-TEST(model_test, one_batch_overfit_drives_the_loss_down_100x) {
-  for (Task task : {Task::kKeyPoses, Task::kCurves}) {
-    // The per-joint heads must be able to fit the batch: F + 1 >= the number of steps.
-    NetConfig c = tiny(task);
-    c.joint_features = 16;
-    at::manual_seed(14);
-    DanTrans net(c);
-    net->train();
-    Inputs in = random_inputs(c, 2, 6, 15);
-    Tensor dec_in = net->decoder_input(shift_right(in.targets), in.kp);
-    torch::optim::Adam opt(net->parameters(), torch::optim::AdamOptions(3e-3));
-    double first = 0, last = 0;
-    int step = 0;
-    for (; step < 400; ++step) {
-      opt.zero_grad();
-      Tensor loss = (net->forward(in.x, dec_in, in.z) - in.targets).pow(2).mean();
-      loss.backward();
-      opt.step();
-      if (step == 0) first = loss.item<double>();
-      last = loss.item<double>();
-      if (last < first / 150) break;
-    }
-    EXPECT_LT(last, first / 100) << to_string(task) << ": first " << first << ", last " << last;
-    RecordProperty(to_string(task) + "_steps", step);
-    std::printf("overfit %s: loss %.4g -> %.4g in %d Adam steps\n", to_string(task).c_str(), first, last, step);
-  }
-}
-
-TEST(model_test, discriminator_gives_one_logit_per_sequence) {
-  const NetConfig c = tiny(Task::kCurves);
-  at::manual_seed(16);
-  Discriminator d(c);
-  Inputs in = random_inputs(c, 3, 6, 17);
-  Tensor logits = d->forward(in.x, in.targets);
-  EXPECT_EQ(logits.sizes().vec(), (std::vector<int64_t>{3}));
-  logits.sum().backward();
-  EXPECT_GT(d->p1->weight.grad().abs().sum().item<double>(), 0);
-  EXPECT_GT(d->m1->weight.grad().abs().sum().item<double>(), 0);
+  EXPECT_NO_THROW(read_model_file(dir / "sane.dfm")) << "the re-packer itself keeps good files good";
 }
 
 TEST(generator_test, plain_outputs_are_valid_poses_and_curve_parameters) {
-  Generator g(std::make_shared<Model>(Model::create(tiny_model(), false, 18)));
+  Generator g(random_model_file(tiny_model(), false, 18));
   const auto beats = random_features(6, 4), segs = random_features(5, 5);
   const auto keys = g.generate_key_poses(beats, 1);
   ASSERT_EQ(keys.poses.size(), 6u);
@@ -427,7 +201,7 @@ TEST(generator_test, curve_to_frames_baseline_predicts_one_pose_per_frame) {
   m.kind = "curve_to_frames";
   m.stage1 = tiny(Task::kCurveToFrames, Variant::kLinear);
   m.stage1.input_dim = audio::kFrameFeatureDim;
-  Generator g(std::make_shared<Model>(Model::create(m, false, 19)));
+  Generator g(random_model_file(m, false, 19));
   std::vector<FrameFeatures> framewise(87);
   for (size_t i = 0; i < framewise.size(); ++i) framewise[i].fill(static_cast<float>(i % 5));
   const auto win = curve_to_frames_features(framewise, 22050.0 / 512, 2.0);
@@ -472,28 +246,38 @@ TEST(config_test, json_round_trip_and_validation) {
   EXPECT_THROW(default_net_config(Task::kKeyPoses, "huge"), Error);
 }
 
-TEST(bench_test, tiny_bench_reports_positive_figures) {
-  BenchOptions o;
-  o.size = "tiny";
-  o.beats = 12;
-  o.repeats = 1;
-  o.matmul_n = 256;
-  const BenchReport r = run_model_bench(o);
-  EXPECT_GT(r.matmul_gflops, 0);
-  EXPECT_GT(r.stage1.ms_per_step, 0);
-  EXPECT_GT(r.stage2.flops_per_step, r.stage1.flops_per_step);
-  EXPECT_GT(r.stage1.parameters, 0);
-  EXPECT_NE(r.to_text().find("matmul rate"), std::string::npos);
+
+TEST(runtime_test, generation_is_deterministic_causal_and_seed_dependent) {
+  const Generator g(random_model_file(tiny_model(), false, 30));
+  const auto beats = random_features(80, 1);
+  const auto a = g.generate_key_poses(beats, 5), b = g.generate_key_poses(beats, 5), c = g.generate_key_poses(beats, 6);
+  EXPECT_EQ(a.raw, b.raw);
+  EXPECT_NE(a.raw, c.raw) << "another seed must give another dance";
+  // Causal decoder, bounded look-ahead: changing beat 60's music leaves beats before
+  // 60 - (n_enc + 1) * half window unchanged, and changes beat 60 itself.
+  auto changed = beats;
+  for (auto& x : changed[60]) x += 1.5f;
+  const auto d = g.generate_key_poses(changed, 5);
+  const int half = (tiny_model().stage1.window - 1) / 2;
+  const int safe = 60 - (tiny_model().stage1.n_enc + 1) * half;
+  ASSERT_GT(safe, 0);
+  for (int i = 0; i < safe; ++i) EXPECT_EQ(d.raw[i], a.raw[i]) << "beat " << i;
+  EXPECT_NE(d.raw[60], a.raw[60]);
+  for (const auto& v : a.raw)
+    for (float x : v) ASSERT_TRUE(std::isfinite(x));
 }
 
-TEST(bench_test, cli_bench_model_runs_and_rejects_a_bad_size) {
-  if (std::getenv("DANCEFORMER_BIN") == nullptr) GTEST_SKIP() << "DANCEFORMER_BIN is not set (run through ctest)";
-  const auto ok = test::run_cli({"bench", "model", "--size", "tiny", "--beats", "4", "--repeats", "1"});
-  EXPECT_EQ(ok.exit_code, 0) << ok.err;
-  EXPECT_NE(ok.out.find("1 beat"), std::string::npos) << ok.out;
-  EXPECT_NE(ok.out.find("share_of_matmul"), std::string::npos) << ok.out;
-  const auto bad = test::run_cli({"bench", "model", "--size", "huge"});
-  EXPECT_EQ(bad.exit_code, 1) << bad.err;
+TEST(runtime_test, every_variant_and_mask_runs_on_a_random_file) {
+  for (Variant v : {Variant::kKpm, Variant::kLinear, Variant::kGnn})
+    for (Attention a : {Attention::kLearned, Attention::kGlobal, Attention::kGaussian, Attention::kLocal}) {
+      ModelConfig m = tiny_model();
+      m.stage1 = tiny(Task::kKeyPoses, v, a);
+      m.stage2 = tiny(Task::kCurves, v, a);
+      const Generator g(random_model_file(m, false, 2));
+      const auto keys = g.generate_key_poses(random_features(20, 3), 1);
+      ASSERT_EQ(keys.poses.size(), 20u) << to_string(v) << "/" << to_string(a);
+      EXPECT_EQ(g.generate_curve_params(random_features(19, 4), keys.poses, 1).size(), 19u);
+    }
 }
 
 }  // namespace

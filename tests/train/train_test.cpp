@@ -26,10 +26,10 @@
 #include "data/dataset.h"
 #include "model/formats.h"
 #include "model/generator.h"
-#include "model/model_file.h"
+#include "nn/torch_model.h"
 #include "test_util.h"
 #include "train/checkpoint.h"
-#include "train/frame_data.h"
+#include "data/frame_data.h"
 #include "train/trainer.h"
 
 extern char** environ;
@@ -38,6 +38,10 @@ namespace df::train {
 namespace {
 
 namespace fs = std::filesystem;
+using data::PairFrames;
+using data::pair_frame_count;
+using data::pair_frame_data;
+using data::shifted_frame_features;
 
 // A small synthetic dataset: smooth motion driven by the "music" so there is something to learn.
 data::Dataset synthetic_dataset(int train_pairs = 4, int val_pairs = 1, int beats = 24) {

@@ -1,4 +1,4 @@
-#include "train/frame_data.h"
+#include "data/frame_data.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 #include "audio/features.h"
 #include "base/error.h"
 
-namespace df::train {
+namespace df::data {
 
 std::vector<model::FrameFeatures> shifted_frame_features(const std::vector<model::FrameFeatures>& framewise,
                                                          double frame_rate_hz, double start_s,
@@ -41,4 +41,4 @@ PairFrames pair_frame_data(const data::PairRecord& pair, double fps) {
   return out;
 }
 
-}  // namespace df::train
+}  // namespace df::data

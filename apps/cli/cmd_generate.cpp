@@ -188,8 +188,7 @@ void make_model(const GenerateOptions& o) {
     throw df::usage_error("--make-kind must be danceformer or curve_to_frames");
   }
   cfg.notes = "random initialisation (danceformer generate --make-model), untrained";
-  const df::model::Model m = df::model::Model::create(cfg, false, o.seed);
-  df::model::save_model_file(o.make_model, m);
+  df::model::write_model_file(o.make_model, df::model::random_model_file(cfg, false, o.seed));
   std::fprintf(stderr, "wrote untrained %s model (%s) to %s\n", o.make_kind.c_str(), o.make_size.c_str(),
                o.make_model.c_str());
 }

@@ -1,5 +1,5 @@
-// The held-out-split mode of `danceformer evaluate` (LibTorch builds only; implemented in
-// cmd_torch_evaluate_data.cpp, called by cmd_evaluate.cpp under DANCEFORMER_WITH_TORCH).
+// The held-out-split mode of `danceformer evaluate` (implemented in evaluate_data.cpp, called
+// by cmd_evaluate.cpp; the models run on the Torch-free runtime, model/generator.h).
 //
 // For every pair of the prepared dataset's `split`, every model generates a dance from the
 // pair's music with the same seed, exactly as `generate` makes one, but from the prepared inputs:
@@ -7,7 +7,7 @@
 //     `generate` grounds them), stage 2 on its per-segment features, the TCB curves through the
 //     pair's beats (df::curves::Curves);
 //   kind "curve_to_frames": the 0.5 s per-frame music windows recomputed from the pair's song
-//     (train/frame_data.h), 60 fps poses (grounded the same way).
+//     (data/frame_data.h), 60 fps poses (grounded the same way).
 // Every clip, the ground truth's included, is then sampled at the pair's own frame rate (the
 // dataset's fps) at the times first beat + k / fps up to the last beat: the span the curves
 // cover. The music beats are the pair's beats, in seconds from that first beat.

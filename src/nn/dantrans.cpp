@@ -1,4 +1,4 @@
-#include "model/dantrans.h"
+#include "nn/dantrans.h"
 
 #include <ATen/Parallel.h>
 #include <ATen/core/grad_mode.h>
@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "base/error.h"
+#include "model/formats.h"
 #include "motion/skeleton.h"
 
 namespace df::model {
@@ -626,22 +627,7 @@ Tensor DiscriminatorImpl::forward(const Tensor& features, const Tensor& outputs)
 }
 
 Tensor noise_for_seed(std::uint64_t seed, int dim) {
-  // ref: splitmix64 (Steele, Lea, Flood 2014); Box-Muller transform (1958).
-  std::uint64_t s = seed;
-  auto next = [&s]() {
-    std::uint64_t z = (s += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  };
-  auto uniform = [&]() { return (static_cast<double>(next() >> 11) + 0.5) * (1.0 / 9007199254740992.0); };
-  std::vector<float> v(dim);
-  for (int i = 0; i < dim; i += 2) {
-    const double r = std::sqrt(-2.0 * std::log(uniform())), th = 2.0 * M_PI * uniform();
-    v[i] = static_cast<float>(r * std::cos(th));
-    if (i + 1 < dim) v[i + 1] = static_cast<float>(r * std::sin(th));
-  }
-  return at::tensor(v).reshape({1, dim});
+  return at::tensor(noise_values(seed, dim)).reshape({1, dim});
 }
 
 }  // namespace df::model

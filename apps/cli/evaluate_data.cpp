@@ -1,6 +1,6 @@
 // `danceformer evaluate --data FILE --split val [--model FILE] [--baselines LIST]`: generation for
-// the held-out split (torch_evaluate_data.h). No subcommand of its own: cmd_evaluate.cpp calls
-// generate_for_split() in LibTorch builds.
+// the held-out split (evaluate_data.h). No subcommand of its own: cmd_evaluate.cpp calls
+// generate_for_split().
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -18,8 +18,8 @@
 #include "model/generator.h"
 #include "motion/skeleton.h"
 #include "bundled.h"
-#include "torch_evaluate_data.h"
-#include "train/frame_data.h"
+#include "evaluate_data.h"
+#include "data/frame_data.h"
 
 namespace df::cli {
 namespace {
@@ -110,8 +110,8 @@ DataEvaluation generate_for_split(const DataEvaluationInput& in) {
     std::vector<double> beats;
     for (double b : p->beat_times_s) beats.push_back(b - w.start_s);
     out.reference.push_back({p->name, sample_window(w, [&](double t) { return p->motion.sample(t); }), beats});
-    std::optional<train::PairFrames> frames;
-    if (any_frames) frames = train::pair_frame_data(*p, 60.0);
+    std::optional<data::PairFrames> frames;
+    if (any_frames) frames = data::pair_frame_data(*p, 60.0);
     for (size_t i = 0; i < gens.size(); ++i) {
       const bool c2f = gens[i].config().kind == "curve_to_frames";
       motion::MotionClip clip =

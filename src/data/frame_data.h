@@ -5,7 +5,7 @@
 // framewise features are recomputed from the pair's song (PairRecord::audio_path, decoded and
 // analysed as `generate` does: audio::load_audio + audio::analyze_frames). Torch-free.
 //
-//   auto frames = df::train::pair_frame_data(pair, 60.0);   // frames.features[k] at pair time k / 60
+//   auto frames = df::data::pair_frame_data(pair, 60.0);   // frames.features[k] at pair time k / 60
 //
 // Times are pair time (0 = the motion's first frame; song time = motion_start_s + pair time).
 #pragma once
@@ -17,7 +17,7 @@
 #include "model/formats.h"
 #include "motion/clip.h"
 
-namespace df::train {
+namespace df::data {
 
 // model::curve_to_frames_features with the output frames shifted: frame k is centred on song
 // time start_s + k / out_fps (k = 0 .. num_frames - 1). With start_s = 0 and num_frames =
@@ -40,4 +40,4 @@ struct PairFrames {
 // missing or unreadable, or when the motion is empty.
 PairFrames pair_frame_data(const data::PairRecord& pair, double fps = 60.0);
 
-}  // namespace df::train
+}  // namespace df::data

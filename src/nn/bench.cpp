@@ -1,4 +1,4 @@
-#include "model/bench.h"
+#include "nn/bench.h"
 
 #include <ATen/Parallel.h>
 #include <c10/util/Exception.h>
@@ -8,7 +8,7 @@
 #include <thread>
 
 #include "base/error.h"
-#include "model/dantrans.h"
+#include "nn/dantrans.h"
 
 namespace df::model {
 

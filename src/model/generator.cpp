@@ -1,0 +1,132 @@
+// The generator on the Torch-free runtime (generator.h, runtime.h).
+#include "model/generator.h"
+
+#include <cmath>
+#include <cstring>
+
+#include "base/error.h"
+#include "model/model_file.h"
+#include "model/runtime.h"
+
+namespace df::model {
+
+struct Generator::Impl {
+  ModelConfig config;
+  std::string source;
+  std::int64_t params1 = 0, params2 = 0;
+  std::unique_ptr<NetRuntime> stage1, stage2;
+
+  void init(const ModelFile& f) {
+    config = f.config;
+    params1 = df::model::parameter_count(net_tensor_specs(config.stage1, "stage1."));
+    stage1 = std::make_unique<NetRuntime>(config.stage1, f, "stage1.");
+    if (config.has_stage2()) {
+      params2 = df::model::parameter_count(net_tensor_specs(config.stage2, "stage2."));
+      stage2 = std::make_unique<NetRuntime>(config.stage2, f, "stage2.");
+    }
+  }
+
+  // Raw features -> normalised copies, (x - mean) / std per dimension (DESIGN.md §3).
+  std::vector<float> features(const float* data, std::int64_t n, int dim, const FeatureStats& st) const {
+    std::vector<float> x(data, data + n * dim);
+    for (std::int64_t i = 0; i < n * dim; ++i) {
+      if (!std::isfinite(x[i]))
+        throw input_error(source, ": input feature ", i % dim, " of step ", i / dim, " is not finite");
+    }
+    if (!st.mean.empty()) {
+      for (std::int64_t i = 0; i < n * dim; ++i) x[i] = (x[i] - st.mean[i % dim]) / st.std[i % dim];
+    }
+    return x;
+  }
+};
+
+Generator::Generator(const std::filesystem::path& model_file) : impl_(std::make_unique<Impl>()) {
+  impl_->source = model_file.string();
+  impl_->init(read_model_file(model_file));
+}
+
+Generator::Generator(const ModelFile& model, std::string source) : impl_(std::make_unique<Impl>()) {
+  impl_->source = std::move(source);
+  model.validate(impl_->source);
+  impl_->init(model);
+}
+
+Generator::~Generator() = default;
+Generator::Generator(Generator&&) noexcept = default;
+Generator& Generator::operator=(Generator&&) noexcept = default;
+
+const ModelConfig& Generator::config() const { return impl_->config; }
+
+std::int64_t Generator::parameter_count(int stage) const {
+  return stage == 1 ? impl_->params1 : stage == 2 ? impl_->params2 : 0;
+}
+
+KeyPoseResult Generator::generate_key_poses(const std::vector<audio::StepFeatures>& per_beat,
+                                            std::uint64_t seed) const {
+  const Impl& m = *impl_;
+  if (m.config.kind != "danceformer")
+    throw usage_error(m.source, ": a ", m.config.kind, " model has no key-pose stage");
+  KeyPoseResult r;
+  if (per_beat.empty()) return r;
+  const auto n = static_cast<std::int64_t>(per_beat.size());
+  const auto x = m.features(per_beat.front().data(), n, audio::kStepFeatureDim, m.config.stats1);
+  const auto z = noise_values(seed, m.config.stage1.noise_dim);
+  const auto y = m.stage1->generate(x.data(), n, z.data(), nullptr);
+  r.raw.resize(per_beat.size());
+  r.poses.reserve(per_beat.size());
+  for (std::int64_t i = 0; i < n; ++i) {
+    std::memcpy(r.raw[i].data(), y.data() + i * kKeyPoseDim, kKeyPoseDim * sizeof(float));
+    r.poses.push_back(decode_key_pose(r.raw[i]));
+  }
+  return r;
+}
+
+std::vector<CurveParamVector> Generator::generate_curve_params(
+    const std::vector<audio::StepFeatures>& per_segment, const std::vector<motion::Pose>& key_poses,
+    std::uint64_t seed, bool sanitize) const {
+  const Impl& m = *impl_;
+  if (!m.stage2) throw usage_error(m.source, ": a ", m.config.kind, " model has no curve stage");
+  if (key_poses.size() != per_segment.size() + 1)
+    throw input_error(m.source, ": stage 2 needs one key pose more than segments (", key_poses.size(),
+                      " key poses for ", per_segment.size(), " segments)");
+  std::vector<CurveParamVector> out;
+  if (per_segment.empty()) return out;
+  const auto n = static_cast<std::int64_t>(per_segment.size());
+  const auto x = m.features(per_segment.front().data(), n, audio::kStepFeatureDim, m.config.stats2);
+  std::vector<float> kp(static_cast<size_t>((n + 1) * kKeyPoseDim));
+  for (std::int64_t i = 0; i <= n; ++i) {
+    const KeyPoseVector v = encode_key_pose(key_poses[i]);
+    std::memcpy(kp.data() + i * kKeyPoseDim, v.data(), sizeof(v));
+  }
+  const std::uint64_t seed2 = seed ^ 0xD1B54A32D192ED03ull;
+  const auto z = noise_values(seed2, m.config.stage2.noise_dim);
+  const auto y = m.stage2->generate(x.data(), n, z.data(), kp.data());
+  out.resize(per_segment.size());
+  for (std::int64_t i = 0; i < n; ++i) {
+    std::memcpy(out[i].data(), y.data() + i * kCurveParamDim, kCurveParamDim * sizeof(float));
+    if (sanitize) sanitize_curve_params(out[i]);
+  }
+  return out;
+}
+
+std::vector<motion::Pose> Generator::generate_frames(const std::vector<FrameFeatures>& per_frame,
+                                                     std::uint64_t seed) const {
+  const Impl& m = *impl_;
+  if (m.config.kind != "curve_to_frames")
+    throw usage_error(m.source, ": a ", m.config.kind, " model does not predict frames");
+  std::vector<motion::Pose> out;
+  if (per_frame.empty()) return out;
+  const auto n = static_cast<std::int64_t>(per_frame.size());
+  const auto x = m.features(per_frame.front().data(), n, audio::kFrameFeatureDim, m.config.stats1);
+  const auto z = noise_values(seed, m.config.stage1.noise_dim);
+  const auto y = m.stage1->generate(x.data(), n, z.data(), nullptr);
+  out.reserve(per_frame.size());
+  for (std::int64_t i = 0; i < n; ++i) {
+    KeyPoseVector v;
+    std::memcpy(v.data(), y.data() + i * kKeyPoseDim, sizeof(v));
+    out.push_back(decode_key_pose(v));
+  }
+  return out;
+}
+
+}  // namespace df::model

@@ -1,0 +1,662 @@
+// Torch-free DanTrans inference (runtime.h). Every block below names the nn/dantrans.cpp module
+// whose eval-mode forward it reproduces; the references are the ones given there.
+#include "model/runtime.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "base/error.h"
+#include "motion/skeleton.h"
+
+namespace df::model {
+
+namespace {
+
+constexpr int J = kNumJoints;
+
+// y[0..n) += a * w[0..n)
+inline void axpy(float a, const float* __restrict w, float* __restrict y, int n) {
+  for (int k = 0; k < n; ++k) y[k] += a * w[k];
+}
+
+inline float dot(const float* __restrict a, const float* __restrict b, int n) {
+  float s = 0;
+  for (int k = 0; k < n; ++k) s += a[k] * b[k];
+  return s;
+}
+
+const NamedTensor& tensor(const ModelFile& f, const std::string& name) {
+  const NamedTensor* t = f.find(name);
+  if (!t) throw internal_error("runtime: model file has no tensor ", name, " (not validated?)");
+  return *t;
+}
+
+// torch::nn::Linear(in, out): y = x W^T + b. Stored transposed, [in][out], so that a row is
+// accumulated with contiguous axpy loops.
+struct Dense {
+  int in = 0, out = 0;
+  std::vector<float> wt, b;
+  void load(const ModelFile& f, const std::string& p) {
+    const NamedTensor& w = tensor(f, p + "weight");
+    out = static_cast<int>(w.shape[0]);
+    in = static_cast<int>(w.shape[1]);
+    wt.assign(static_cast<size_t>(in) * out, 0.f);
+    for (int o = 0; o < out; ++o)
+      for (int i = 0; i < in; ++i) wt[static_cast<size_t>(i) * out + o] = w.values[static_cast<size_t>(o) * in + i];
+    b = tensor(f, p + "bias").values;
+  }
+  void apply(const float* x, float* y) const {
+    std::copy(b.begin(), b.end(), y);
+    for (int i = 0; i < in; ++i) axpy(x[i], wt.data() + static_cast<size_t>(i) * out, y, out);
+  }
+  void apply_rows(const float* x, std::int64_t n, float* y) const {
+    for (std::int64_t r = 0; r < n; ++r) apply(x + r * in, y + r * out);
+  }
+};
+
+// JointLinear / a per-joint [J, in, out] weight with a [J, out] bias: y_j = x_j W_j + b_j.
+struct JointDense {
+  int in = 0, out = 0;
+  std::vector<float> w, b;
+  void load(const std::vector<float>& weight, const std::vector<float>& bias, int in_, int out_) {
+    in = in_;
+    out = out_;
+    w = weight;
+    b = bias;
+  }
+  void load(const ModelFile& f, const std::string& wname, const std::string& bname) {
+    const NamedTensor& t = tensor(f, wname);
+    load(t.values, tensor(f, bname).values, static_cast<int>(t.shape[1]), static_cast<int>(t.shape[2]));
+  }
+  void apply(int j, const float* x, float* y) const {
+    const float* bj = b.data() + static_cast<size_t>(j) * out;
+    std::copy(bj, bj + out, y);
+    const float* wj = w.data() + static_cast<size_t>(j) * in * out;
+    for (int i = 0; i < in; ++i) axpy(x[i], wj + static_cast<size_t>(i) * out, y, out);
+  }
+  void apply_all(const float* x, float* y) const {
+    for (int j = 0; j < J; ++j) apply(j, x + static_cast<size_t>(j) * in, y + static_cast<size_t>(j) * out);
+  }
+};
+
+// ref: torch.nn.LayerNorm (biased variance, eps 1e-5), then per-channel affine.
+void layer_norm(float* x, int n, const float* gamma, const float* beta) {
+  double m = 0;
+  for (int k = 0; k < n; ++k) m += x[k];
+  m /= n;
+  double v = 0;
+  for (int k = 0; k < n; ++k) v += (x[k] - m) * (x[k] - m);
+  v /= n;
+  const double inv = 1.0 / std::sqrt(v + 1e-5);
+  for (int k = 0; k < n; ++k) x[k] = static_cast<float>((x[k] - m) * inv) * gamma[k] + beta[k];
+}
+
+struct LayerNormW {
+  std::vector<float> g, b;
+  void load(const ModelFile& f, const std::string& p, const char* gn, const char* bn) {
+    g = tensor(f, p + gn).values;
+    b = tensor(f, p + bn).values;
+  }
+  // One vector of n (= g.size()) values, or J blocks of n / J (JointLayerNorm).
+  void apply(float* x) const { layer_norm(x, static_cast<int>(g.size()), g.data(), b.data()); }
+  void apply_joints(float* x, int f) const {
+    for (int j = 0; j < J; ++j) layer_norm(x + j * f, f, g.data() + j * f, b.data() + j * f);
+  }
+};
+
+// RelativeBias (Table 3's masks): the valid offsets r = key - query and the additive bias per
+// head and offset; `global` = every offset valid, bias 0.
+struct RelBias {
+  bool global = false;
+  std::int64_t rmin = 0, rmax = 0;
+  int heads = 1;
+  std::vector<float> table;  // [heads][rmax - rmin + 1]
+  void init(const NetConfig& cfg, const ModelFile& f, const std::string& p, int h, bool causal) {
+    heads = h;
+    const std::int64_t w = cfg.window, half = (w - 1) / 2;
+    if (cfg.attention == Attention::kGlobal) {
+      global = true;
+      rmin = std::numeric_limits<std::int64_t>::min() / 4;
+      rmax = causal ? 0 : std::numeric_limits<std::int64_t>::max() / 4;
+      return;
+    }
+    rmin = causal ? -(w - 1) : -half;
+    rmax = causal ? 0 : half;
+    const std::int64_t span = rmax - rmin + 1;
+    table.assign(static_cast<size_t>(heads * span), 0.f);
+    if (cfg.attention == Attention::kGaussian) {
+      // ref: paper "Variants of Attention": -r^2 / (2 sigma^2) before the softmax.
+      const auto c = static_cast<float>(-0.5 / (cfg.gaussian_sigma * cfg.gaussian_sigma));
+      for (int hh = 0; hh < heads; ++hh)
+        for (std::int64_t r = rmin; r <= rmax; ++r)
+          table[static_cast<size_t>(hh * span + (r - rmin))] = static_cast<float>(r * r) * c;
+    } else if (cfg.attention == Attention::kLearned) {
+      table = tensor(f, p + "learned").values;
+    }
+  }
+  float at(int h, std::int64_t r) const {
+    return global ? 0.f : table[static_cast<size_t>(h * (rmax - rmin + 1) + (r - rmin))];
+  }
+  // Keys [lo, hi) that query position t sees among positions [a, b).
+  void range(std::int64_t t, std::int64_t a, std::int64_t b, std::int64_t* lo, std::int64_t* hi) const {
+    *lo = global ? a : std::max(a, t + rmin);
+    *hi = global ? std::min(b, rmax == 0 ? t + 1 : b) : std::min(b, t + rmax + 1);
+  }
+};
+
+// softmax(q . k_p / sqrt(dh) + bias(p - t)) over positions p in [lo, hi); keys / values of
+// position p at key(p), val(p). ref: Vaswani et al. 2017 eq. 1 plus the relative bias.
+template <typename KeyAt, typename ValAt>
+void attend(const float* q, int dh, std::int64_t t, std::int64_t lo, std::int64_t hi, const RelBias& rel, int head,
+            KeyAt key, ValAt val, std::vector<float>& scores, float* out) {
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
+  const std::int64_t n = hi - lo;
+  scores.resize(static_cast<size_t>(n));
+  float mx = -std::numeric_limits<float>::infinity();
+  for (std::int64_t i = 0; i < n; ++i) {
+    const std::int64_t p = lo + i;
+    scores[i] = dot(q, key(p), dh) * scale + rel.at(head, p - t);
+    mx = std::max(mx, scores[i]);
+  }
+  double sum = 0;
+  for (std::int64_t i = 0; i < n; ++i) {
+    scores[i] = std::exp(scores[i] - mx);
+    sum += scores[i];
+  }
+  std::fill(out, out + dh, 0.f);
+  const auto inv = static_cast<float>(1.0 / sum);
+  for (std::int64_t i = 0; i < n; ++i) axpy(scores[i] * inv, val(lo + i), out, dh);
+}
+
+// JointFc with its BatchNorm folded in (JointFcImpl::fold): relu(x W'_j + b'_j).
+JointDense folded_fc(const ModelFile& f, const std::string& p) {
+  const NamedTensor& w = tensor(f, p + "lin.weight");
+  const int in = static_cast<int>(w.shape[1]), out = static_cast<int>(w.shape[2]);
+  const auto& b = tensor(f, p + "lin.bias").values;
+  const auto& gamma = tensor(f, p + "bn.gamma").values;
+  const auto& beta = tensor(f, p + "bn.beta").values;
+  const auto& mean = tensor(f, p + "bn.running_mean").values;
+  const auto& var = tensor(f, p + "bn.running_var").values;
+  std::vector<float> wf(w.values.size()), bf(b);
+  for (int j = 0; j < J; ++j)
+    for (int i = 0; i < in; ++i) {
+      const size_t c = static_cast<size_t>(j) * in + i;
+      // ref: torch.nn.BatchNorm1d eval: (x - mean) / sqrt(var + 1e-5) * gamma + beta.
+      const float scale = gamma[c] / std::sqrt(var[c] + 1e-5f);
+      const float shift = beta[c] - mean[c] * scale;
+      const float* wr = w.values.data() + c * out;
+      float* wo = wf.data() + c * out;
+      for (int o = 0; o < out; ++o) {
+        wo[o] = scale * wr[o];
+        bf[static_cast<size_t>(j) * out + o] += shift * wr[o];
+      }
+    }
+  JointDense d;
+  d.load(wf, bf, in, out);
+  return d;
+}
+
+// The skeleton in an order where every parent precedes its children (levels of the tree).
+const std::vector<int>& topo_order() {
+  static const std::vector<int> order = [] {
+    std::vector<int> o;
+    for (const auto& lvl : motion::smpl_skeleton().levels()) o.insert(o.end(), lvl.begin(), lvl.end());
+    return o;
+  }();
+  return order;
+}
+
+// Kpm: FK-IK blocks (paper Fig. 3): FK root first, child = FC(x_child + FK_parent); IK leaves
+// first, node = FC(FK_node + sum of the children's IK).
+struct KpmRt {
+  struct Block {
+    JointDense fk, ik;
+  };
+  std::vector<Block> blocks;
+  int f = 0;
+  void load(const ModelFile& file, const std::string& p, int features, int n) {
+    f = features;
+    for (int b = 0; b < n; ++b) {
+      const std::string q = p + "block" + std::to_string(b) + ".";
+      blocks.push_back({folded_fc(file, q + "fk."), folded_fc(file, q + "ik.")});
+    }
+  }
+  void apply(float* x, std::vector<float>& fk, std::vector<float>& in) const {
+    const auto& sk = motion::smpl_skeleton();
+    const auto& order = topo_order();
+    fk.resize(static_cast<size_t>(J) * f);
+    in.resize(static_cast<size_t>(f));
+    for (const Block& blk : blocks) {
+      for (int j : order) {
+        const float* xj = x + j * f;
+        std::copy(xj, xj + f, in.begin());
+        if (sk.parents[j] != motion::kNoParent) axpy(1.f, fk.data() + sk.parents[j] * f, in.data(), f);
+        blk.fk.apply(j, in.data(), fk.data() + j * f);
+        for (int k = 0; k < f; ++k) fk[j * f + k] = std::max(fk[j * f + k], 0.f);
+      }
+      // IK writes into x (the block's output); children are done before their parent.
+      for (auto it = order.rbegin(); it != order.rend(); ++it) {
+        const int j = *it;
+        std::copy(fk.begin() + j * f, fk.begin() + (j + 1) * f, in.begin());
+        for (int c = 0; c < J; ++c)
+          if (sk.parents[c] == j) axpy(1.f, x + c * f, in.data(), f);
+        blk.ik.apply(j, in.data(), x + j * f);
+        for (int k = 0; k < f; ++k) x[j * f + k] = std::max(x[j * f + k], 0.f);
+      }
+    }
+  }
+};
+
+// SkeletonGcn: H' = ReLU(A_hat H W + b) per layer. ref: Kipf & Welling 2017 eq. 2.
+struct GcnRt {
+  std::vector<float> adj;
+  std::vector<Dense> layers;
+  int f = 0;
+  void load(const ModelFile& file, const std::string& p, int features) {
+    f = features;
+    adj = tensor(file, p + "adjacency").values;
+    for (int l = 0; l < 2; ++l) {
+      layers.emplace_back();
+      layers.back().load(file, p + "layer" + std::to_string(l) + ".");
+    }
+  }
+  void apply(float* x, std::vector<float>& m) const {
+    m.resize(static_cast<size_t>(J) * f);
+    for (const Dense& l : layers) {
+      std::fill(m.begin(), m.end(), 0.f);
+      for (int i = 0; i < J; ++i)
+        for (int k = 0; k < J; ++k)
+          if (adj[i * J + k] != 0.f) axpy(adj[i * J + k], x + k * f, m.data() + i * f, f);
+      for (int i = 0; i < J; ++i) {
+        l.apply(m.data() + i * f, x + i * f);
+        for (int k = 0; k < f; ++k) x[i * f + k] = std::max(x[i * f + k], 0.f);
+      }
+    }
+  }
+};
+
+// MultiHeadAttention's weights (encoder, kLinear decoder).
+struct MhaRt {
+  Dense wq, wk, wv, wo;
+  RelBias rel;
+  int heads = 1, dh = 1;
+  void load(const NetConfig& cfg, const ModelFile& f, const std::string& p, int d, int h, bool causal) {
+    wq.load(f, p + "wq.");
+    wk.load(f, p + "wk.");
+    wv.load(f, p + "wv.");
+    wo.load(f, p + "wo.");
+    rel.init(cfg, f, p + "rel.", h, causal);
+    heads = h;
+    dh = d / h;
+  }
+};
+
+// StructuredAttention's weights: per-joint query linear, per-joint [J, kv_dim, F] key / value.
+struct StructRt {
+  JointDense wq;
+  JointDense wk, wv;               // self-attention: [J, F, F]
+  std::vector<float> wk_flat, wv_flat, bk, bv;  // SMAM: [kv_dim][J * F] for one row matmul
+  RelBias rel;
+  int kv_dim = 0, f = 0;
+  void load(const NetConfig& cfg, const ModelFile& file, const std::string& p, int kv, bool self, bool causal) {
+    f = cfg.joint_features;
+    kv_dim = kv;
+    wq.load(file, p + "wq.weight", p + "wq.bias");
+    const auto& k = tensor(file, p + "wk").values;
+    const auto& v = tensor(file, p + "wv").values;
+    bk = tensor(file, p + "bk").values;
+    bv = tensor(file, p + "bv").values;
+    if (self) {
+      wk.load(k, bk, kv, f);
+      wv.load(v, bv, kv, f);
+    } else {
+      wk_flat.resize(k.size());
+      wv_flat.resize(v.size());
+      for (int j = 0; j < J; ++j)
+        for (int i = 0; i < kv; ++i)
+          for (int c = 0; c < f; ++c) {
+            const size_t src = (static_cast<size_t>(j) * kv + i) * f + c;
+            const size_t dst = static_cast<size_t>(i) * J * f + static_cast<size_t>(j) * f + c;
+            wk_flat[dst] = k[src];
+            wv_flat[dst] = v[src];
+          }
+    }
+    rel.init(cfg, file, p + "rel.", J, causal);
+  }
+  // SMAM keys / values of one encoder output row m [kv_dim] -> [J * F] each.
+  void project_memory(const float* m, float* k, float* v) const {
+    const int n = J * f;
+    std::copy(bk.begin(), bk.end(), k);
+    std::copy(bv.begin(), bv.end(), v);
+    for (int i = 0; i < kv_dim; ++i) {
+      axpy(m[i], wk_flat.data() + static_cast<size_t>(i) * n, k, n);
+      axpy(m[i], wv_flat.data() + static_cast<size_t>(i) * n, v, n);
+    }
+  }
+};
+
+struct DecoderLayerRt {
+  bool structured = true;
+  // structured (kKpm, kGnn)
+  StructRt s_self, s_cross;
+  KpmRt kpm;
+  GcnRt gcn;
+  bool has_kpm = false;
+  LayerNormW ln1, ln2, ln3;
+  // kLinear
+  MhaRt m_self, m_cross;
+  Dense ff1, ff2;
+  const RelBias& self_rel() const { return structured ? s_self.rel : m_self.rel; }
+  const RelBias& cross_rel() const { return structured ? s_cross.rel : m_cross.rel; }
+};
+
+}  // namespace
+
+struct NetRuntime::Impl {
+  NetConfig cfg;
+  int d = 0, f = 0, out_dim = 0, c_in = 0;
+  Dense in_proj;
+  struct EncLayer {
+    MhaRt attn;
+    Dense ff1, ff2;
+    LayerNormW ln1, ln2;
+  };
+  std::vector<EncLayer> enc;
+  JointDense lift;
+  KpmRt embed_kpm;
+  GcnRt embed_gcn;
+  Dense embed_lin;
+  std::vector<DecoderLayerRt> dec;
+  JointDense head;
+  Dense root_head, lin_head;
+
+  bool structured() const { return cfg.variant != Variant::kLinear; }
+
+  // DanTransImpl::encode: in_proj, then post-norm encoder layers with the relative mask.
+  std::vector<float> encode(const float* features, std::int64_t t) const {
+    std::vector<float> x(static_cast<size_t>(t * d));
+    in_proj.apply_rows(features, t, x.data());
+    std::vector<float> q(x.size()), k(x.size()), v(x.size()), att(x.size()), o(x.size()), scores;
+    std::vector<float> hid(static_cast<size_t>(cfg.enc_ff)), ffo(static_cast<size_t>(d));
+    for (const EncLayer& l : enc) {
+      l.attn.wq.apply_rows(x.data(), t, q.data());
+      l.attn.wk.apply_rows(x.data(), t, k.data());
+      l.attn.wv.apply_rows(x.data(), t, v.data());
+      const int dh = l.attn.dh;
+      for (std::int64_t s = 0; s < t; ++s) {
+        std::int64_t lo, hi;
+        l.attn.rel.range(s, 0, t, &lo, &hi);
+        for (int h = 0; h < l.attn.heads; ++h) {
+          attend(q.data() + s * d + h * dh, dh, s, lo, hi, l.attn.rel, h,
+                 [&](std::int64_t p) { return k.data() + p * d + h * dh; },
+                 [&](std::int64_t p) { return v.data() + p * d + h * dh; }, scores, att.data() + s * d + h * dh);
+        }
+      }
+      l.attn.wo.apply_rows(att.data(), t, o.data());
+      for (std::int64_t s = 0; s < t; ++s) {
+        float* xs = x.data() + s * d;
+        for (int c = 0; c < d; ++c) xs[c] += o[s * d + c];
+        l.ln1.apply(xs);
+        l.ff1.apply(xs, hid.data());
+        for (auto& h : hid) h = std::max(h, 0.f);
+        l.ff2.apply(hid.data(), ffo.data());
+        for (int c = 0; c < d; ++c) xs[c] += ffo[c];
+        l.ln2.apply(xs);
+      }
+    }
+    return x;
+  }
+
+  // DanTransImpl::decoder_input + embed for one step: -> [J][F] (structured) or [d].
+  void embed(const float* prev, const float* kp0, const float* kp1, const float* z, std::vector<float>& din,
+             std::vector<float>& h, std::vector<float>& s1, std::vector<float>& s2) const {
+    const int c = cfg.decoder_input_per_joint(), nz = cfg.noise_dim, cz = c + nz;
+    din.assign(static_cast<size_t>(J) * cz, 0.f);
+    for (int j = 0; j < J; ++j) {
+      float* o = din.data() + j * cz;
+      if (cfg.task != Task::kCurves) {
+        std::copy(prev + j * kKeyPosePerJoint, prev + (j + 1) * kKeyPosePerJoint, o);
+      } else {
+        const float* pj = prev + kRootExtraParams + j * kCurveParamsPerJoint;
+        std::copy(pj, pj + kCurveParamsPerJoint, o);
+        if (j == 0) std::copy(prev, prev + kRootExtraParams, o + kCurveParamsPerJoint);
+        std::copy(kp0 + j * kKeyPosePerJoint, kp0 + (j + 1) * kKeyPosePerJoint, o + kCurveParamsPerJoint + kRootExtraParams);
+        std::copy(kp1 + j * kKeyPosePerJoint, kp1 + (j + 1) * kKeyPosePerJoint,
+                  o + kCurveParamsPerJoint + kRootExtraParams + kKeyPosePerJoint);
+      }
+      std::copy(z, z + nz, o + c);
+    }
+    if (!structured()) {
+      h.resize(static_cast<size_t>(d));
+      embed_lin.apply(din.data(), h.data());
+      for (auto& v : h) v = std::max(v, 0.f);
+      return;
+    }
+    h.resize(static_cast<size_t>(J) * f);
+    lift.apply_all(din.data(), h.data());
+    if (cfg.variant == Variant::kKpm)
+      embed_kpm.apply(h.data(), s1, s2);
+    else
+      embed_gcn.apply(h.data(), s1);
+  }
+
+  void output_head(const float* h, float* y) const {
+    if (!structured()) return lin_head.apply(h, y);
+    const int per = cfg.task == Task::kCurves ? kCurveParamsPerJoint : kKeyPosePerJoint;
+    float* joints = y;
+    if (cfg.task == Task::kCurves) {
+      root_head.apply(h, y);  // the root joint's features -> the 21 root-translation parameters
+      joints = y + kRootExtraParams;
+    }
+    for (int j = 0; j < J; ++j) head.apply(j, h + j * f, joints + j * per);
+  }
+};
+
+NetRuntime::NetRuntime(const NetConfig& cfg, const ModelFile& file, const std::string& prefix)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  m.cfg = cfg;
+  m.d = cfg.d_model;
+  m.f = cfg.joint_features;
+  m.out_dim = cfg.output_dim();
+  m.in_proj.load(file, prefix + "in_proj.");
+  for (int i = 0; i < cfg.n_enc; ++i) {
+    const std::string p = prefix + "enc" + std::to_string(i) + ".";
+    Impl::EncLayer l;
+    l.attn.load(cfg, file, p + "attn.", m.d, cfg.enc_heads, false);
+    l.ff1.load(file, p + "ff1.");
+    l.ff2.load(file, p + "ff2.");
+    l.ln1.load(file, p + "ln1.", "weight", "bias");
+    l.ln2.load(file, p + "ln2.", "weight", "bias");
+    m.enc.push_back(std::move(l));
+  }
+  if (cfg.variant == Variant::kLinear) {
+    m.embed_lin.load(file, prefix + "embed_lin.");
+  } else {
+    m.lift.load(file, prefix + "lift.weight", prefix + "lift.bias");
+    if (cfg.variant == Variant::kKpm)
+      m.embed_kpm.load(file, prefix + "embed_kpm.", m.f, 1);
+    else
+      m.embed_gcn.load(file, prefix + "embed_gcn.", m.f);
+  }
+  for (int i = 0; i < cfg.n_dec; ++i) {
+    const std::string p = prefix + "dec" + std::to_string(i) + ".";
+    DecoderLayerRt l;
+    l.structured = cfg.variant != Variant::kLinear;
+    if (l.structured) {
+      l.s_self.load(cfg, file, p + "self.", m.f, true, true);
+      l.s_cross.load(cfg, file, p + "cross.", m.d, false, false);
+      l.has_kpm = cfg.variant == Variant::kKpm;
+      if (l.has_kpm)
+        l.kpm.load(file, p + "kpm.", m.f, cfg.kpm_blocks);
+      else
+        l.gcn.load(file, p + "gcn.", m.f);
+      l.ln1.load(file, p + "ln1.", "gamma", "beta");
+      l.ln2.load(file, p + "ln2.", "gamma", "beta");
+      l.ln3.load(file, p + "ln3.", "gamma", "beta");
+    } else {
+      l.m_self.load(cfg, file, p + "self.", m.d, cfg.lin_heads, true);
+      l.m_cross.load(cfg, file, p + "cross.", m.d, cfg.lin_heads, false);
+      l.ff1.load(file, p + "ff1.");
+      l.ff2.load(file, p + "ff2.");
+      l.ln1.load(file, p + "ln1.", "weight", "bias");
+      l.ln2.load(file, p + "ln2.", "weight", "bias");
+      l.ln3.load(file, p + "ln3.", "weight", "bias");
+    }
+    m.dec.push_back(std::move(l));
+  }
+  if (cfg.variant == Variant::kLinear) {
+    m.lin_head.load(file, prefix + "lin_head.");
+  } else {
+    m.head.load(file, prefix + "head.weight", prefix + "head.bias");
+    if (cfg.task == Task::kCurves) m.root_head.load(file, prefix + "root_head.");
+  }
+}
+
+NetRuntime::~NetRuntime() = default;
+NetRuntime::NetRuntime(NetRuntime&&) noexcept = default;
+NetRuntime& NetRuntime::operator=(NetRuntime&&) noexcept = default;
+
+const NetConfig& NetRuntime::config() const { return impl_->cfg; }
+
+std::vector<float> NetRuntime::generate(const float* features, std::int64_t t, const float* z,
+                                        const float* key_poses) const {
+  // DanTransImpl::generate_impl: chunks of 64 steps; per chunk the cross-attention K, V of the
+  // encoder outputs the chunk's windows cover; per step the decoder layers with a self cache.
+  const Impl& m = *impl_;
+  const int od = m.out_dim;
+  std::vector<float> out(static_cast<size_t>(t * od));
+  if (t <= 0) return out;
+  if (m.cfg.task == Task::kCurves && !key_poses) throw internal_error("runtime: stage 2 needs key poses");
+  const std::vector<float> zero_z;
+  const float* zz = m.cfg.noise_dim > 0 ? z : nullptr;
+  if (m.cfg.noise_dim > 0 && !z) throw internal_error("runtime: the network needs noise z");
+  const std::vector<float> mem = m.encode(features, t);
+  const bool st = m.structured();
+  const int width = st ? J * m.f : m.d;  // values per step of a decoder state / key / value
+  const size_t L = m.dec.size();
+  // Self-attention caches: a ring of the last `cap` steps (all steps for global attention).
+  struct Cache {
+    std::int64_t cap = 0;
+    std::vector<float> k, v;
+    std::vector<float> ck, cv;  // cross K, V for positions [mlo, mhi)
+    std::int64_t mlo = 0, mhi = 0;
+  };
+  std::vector<Cache> caches(L);
+  for (size_t l = 0; l < L; ++l) {
+    const RelBias& r = m.dec[l].self_rel();
+    caches[l].cap = r.global ? t : std::min<std::int64_t>(t, -r.rmin + 1);
+    caches[l].k.resize(static_cast<size_t>(caches[l].cap * width));
+    caches[l].v.resize(caches[l].k.size());
+  }
+  const RelBias& cross0 = m.dec.front().cross_rel();
+  const std::int64_t reach = cross0.global ? -1 : cross0.rmax;
+  std::vector<float> prev(static_cast<size_t>(od), 0.f), din, h, x, att(static_cast<size_t>(width)), tmp,
+      s1, s2, scores, q(static_cast<size_t>(width)), kv_k(static_cast<size_t>(width)),
+      kv_v(static_cast<size_t>(width)), hid;
+  const std::int64_t chunk = 64;
+  for (std::int64_t a = 0; a < t; a += chunk) {
+    const std::int64_t e = std::min(t, a + chunk);
+    const std::int64_t mlo = reach < 0 ? 0 : std::max<std::int64_t>(0, a - reach);
+    const std::int64_t mhi = reach < 0 ? t : std::min<std::int64_t>(t, e + reach);
+    for (size_t l = 0; l < L; ++l) {
+      Cache& c = caches[l];
+      if (c.mlo == mlo && c.mhi == mhi && !c.ck.empty()) continue;  // global: computed once
+      c.mlo = mlo;
+      c.mhi = mhi;
+      c.ck.resize(static_cast<size_t>((mhi - mlo) * width));
+      c.cv.resize(c.ck.size());
+      for (std::int64_t p = mlo; p < mhi; ++p) {
+        float* ko = c.ck.data() + (p - mlo) * width;
+        float* vo = c.cv.data() + (p - mlo) * width;
+        if (st) {
+          m.dec[l].s_cross.project_memory(mem.data() + p * m.d, ko, vo);
+        } else {
+          m.dec[l].m_cross.wk.apply(mem.data() + p * m.d, ko);
+          m.dec[l].m_cross.wv.apply(mem.data() + p * m.d, vo);
+        }
+      }
+    }
+    for (std::int64_t s = a; s < e; ++s) {
+      const float* kp0 = key_poses ? key_poses + s * kKeyPoseDim : nullptr;
+      const float* kp1 = key_poses ? key_poses + (s + 1) * kKeyPoseDim : nullptr;
+      m.embed(prev.data(), kp0, kp1, zz ? zz : zero_z.data(), din, h, s1, s2);
+      for (size_t l = 0; l < L; ++l) {
+        const DecoderLayerRt& dl = m.dec[l];
+        Cache& c = caches[l];
+        // Self-attention: this step's K, V into the ring; keys [s - cap + 1, s].
+        const std::int64_t slot = s % c.cap;
+        float* ks = c.k.data() + slot * width;
+        float* vs = c.v.data() + slot * width;
+        std::int64_t lo, hi;
+        dl.self_rel().range(s, std::max<std::int64_t>(0, s - c.cap + 1), s + 1, &lo, &hi);
+        auto self_key = [&](std::int64_t p, int off) { return c.k.data() + (p % c.cap) * width + off; };
+        auto self_val = [&](std::int64_t p, int off) { return c.v.data() + (p % c.cap) * width + off; };
+        std::int64_t clo, chi;
+        dl.cross_rel().range(s, c.mlo, c.mhi, &clo, &chi);
+        if (chi <= clo) throw internal_error("runtime: decoder step ", s, " has no encoder output in its window");
+        auto cross_key = [&](std::int64_t p, int off) { return c.ck.data() + (p - c.mlo) * width + off; };
+        auto cross_val = [&](std::int64_t p, int off) { return c.cv.data() + (p - c.mlo) * width + off; };
+        if (st) {
+          const int f = m.f;
+          dl.s_self.wk.apply_all(h.data(), ks);
+          dl.s_self.wv.apply_all(h.data(), vs);
+          dl.s_self.wq.apply_all(h.data(), q.data());
+          for (int j = 0; j < J; ++j)
+            attend(q.data() + j * f, f, s, lo, hi, dl.s_self.rel, j, [&](std::int64_t p) { return self_key(p, j * f); },
+                   [&](std::int64_t p) { return self_val(p, j * f); }, scores, att.data() + j * f);
+          for (int i = 0; i < width; ++i) h[i] += att[i];
+          dl.ln1.apply_joints(h.data(), f);
+          dl.s_cross.wq.apply_all(h.data(), q.data());
+          for (int j = 0; j < J; ++j)
+            attend(q.data() + j * f, f, s, clo, chi, dl.s_cross.rel, j,
+                   [&](std::int64_t p) { return cross_key(p, j * f); },
+                   [&](std::int64_t p) { return cross_val(p, j * f); }, scores, att.data() + j * f);
+          for (int i = 0; i < width; ++i) h[i] += att[i];
+          dl.ln2.apply_joints(h.data(), f);
+          x = h;
+          if (dl.has_kpm)
+            dl.kpm.apply(x.data(), s1, s2);
+          else
+            dl.gcn.apply(x.data(), s1);
+          for (int i = 0; i < width; ++i) h[i] += x[i];
+          dl.ln3.apply_joints(h.data(), f);
+        } else {
+          const MhaRt& ms = dl.m_self;
+          const MhaRt& mc = dl.m_cross;
+          const int dh = ms.dh;
+          ms.wk.apply(h.data(), ks);
+          ms.wv.apply(h.data(), vs);
+          ms.wq.apply(h.data(), q.data());
+          for (int hh = 0; hh < ms.heads; ++hh)
+            attend(q.data() + hh * dh, dh, s, lo, hi, ms.rel, hh, [&](std::int64_t p) { return self_key(p, hh * dh); },
+                   [&](std::int64_t p) { return self_val(p, hh * dh); }, scores, att.data() + hh * dh);
+          tmp.resize(static_cast<size_t>(width));
+          ms.wo.apply(att.data(), tmp.data());
+          for (int i = 0; i < width; ++i) h[i] += tmp[i];
+          dl.ln1.apply(h.data());
+          mc.wq.apply(h.data(), q.data());
+          for (int hh = 0; hh < mc.heads; ++hh)
+            attend(q.data() + hh * dh, dh, s, clo, chi, mc.rel, hh,
+                   [&](std::int64_t p) { return cross_key(p, hh * dh); },
+                   [&](std::int64_t p) { return cross_val(p, hh * dh); }, scores, att.data() + hh * dh);
+          mc.wo.apply(att.data(), tmp.data());
+          for (int i = 0; i < width; ++i) h[i] += tmp[i];
+          dl.ln2.apply(h.data());
+          hid.resize(static_cast<size_t>(dl.ff1.out));
+          dl.ff1.apply(h.data(), hid.data());
+          for (auto& v : hid) v = std::max(v, 0.f);
+          dl.ff2.apply(hid.data(), tmp.data());
+          for (int i = 0; i < width; ++i) h[i] += tmp[i];
+          dl.ln3.apply(h.data());
+        }
+      }
+      m.output_head(h.data(), prev.data());
+      std::copy(prev.begin(), prev.end(), out.begin() + s * od);
+    }
+  }
+  return out;
+}
+
+}  // namespace df::model

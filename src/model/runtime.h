@@ -1,0 +1,47 @@
+// The DanTrans networks' inference, Torch-free (DESIGN.md §5; the same arithmetic as
+// nn/dantrans.h in eval mode, checked against it by tests/train/runtime_equivalence_test.cpp).
+// This is what `danceformer generate` runs: plain float loops over the weights of a model file,
+// no LibTorch, so the CLI starts in milliseconds and one incremental step costs microseconds
+// instead of LibTorch's per-operator overhead (docs/MODEL.md "Inference runtime").
+//
+//   df::model::ModelFile file = df::model::read_model_file(path);
+//   df::model::NetRuntime net(file.config.stage1, file, "stage1.");
+//   std::vector<float> y = net.generate(x, steps, z.data(), nullptr);  // steps x output_dim
+//
+// Generation is autoregressive exactly as DanTrans::generate: the encoder runs over the whole
+// input (local masks make that O(T x window)), the decoder keeps a self-attention cache of the
+// last `window` steps, the cross-attention keys / values are computed per chunk of 64 steps,
+// BatchNorm is folded into the FK-IK linears. Memory: O(T x d) for the encoder output.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "model/config.h"
+#include "model/model_file.h"
+
+namespace df::model {
+
+class NetRuntime {
+ public:
+  // Copies (and folds) the tensors "<prefix>..." of `file` for the network `cfg`. The file must
+  // have been validated (ModelFile::validate); a missing tensor throws internal_error.
+  NetRuntime(const NetConfig& cfg, const ModelFile& file, const std::string& prefix);
+  ~NetRuntime();
+  NetRuntime(NetRuntime&&) noexcept;
+  NetRuntime& operator=(NetRuntime&&) noexcept;
+
+  const NetConfig& config() const;
+  // features: steps x input_dim, already normalised; z: noise_dim values; key_poses:
+  // (steps + 1) x 168 for Task::kCurves (else ignored). Returns steps x output_dim values.
+  std::vector<float> generate(const float* features, std::int64_t steps, const float* z,
+                              const float* key_poses) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace df::model

@@ -1,0 +1,440 @@
+// Tests of the DanTrans networks in LibTorch and their model file (tiny configs: seconds).
+#include <gtest/gtest.h>
+#include <torch/optim/adam.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "base/error.h"
+#include "base/file.h"
+#include "nn/bench.h"
+#include "model/config.h"
+#include "nn/dantrans.h"
+#include "model/formats.h"
+#include "model/generator.h"
+#include "model/model_file.h"
+#include "model/runtime.h"
+#include "nn/torch_model.h"
+#include "motion/skeleton.h"
+#include "model_fixtures.h"
+#include "test_util.h"
+
+namespace df::model {
+namespace {
+
+NetConfig tiny(Task task, Variant v = Variant::kKpm, Attention a = Attention::kLearned) {
+  return test::tiny_net(task, v, a);
+}
+
+// Random learned biases and BatchNorm running statistics, so that tests see non-trivial values.
+void randomize_state(torch::nn::Module& m, std::uint64_t seed) {
+  at::manual_seed(seed);
+  at::NoGradGuard g;
+  for (auto& p : m.named_parameters(true)) {
+    if (p.key().find("learned") != std::string::npos) p.value().normal_(0, 0.5);
+  }
+  for (auto& b : m.named_buffers(true)) {
+    if (b.key().find("running_mean") != std::string::npos) b.value().normal_(0, 0.3);
+    if (b.key().find("running_var") != std::string::npos) b.value().uniform_(0.5, 1.5);
+  }
+}
+
+struct Inputs {
+  Tensor x, kp, z, targets;
+};
+
+Inputs random_inputs(const NetConfig& c, int64_t b, int64_t t, std::uint64_t seed) {
+  at::manual_seed(seed);
+  Inputs in;
+  in.x = at::randn({b, t, c.input_dim});
+  in.kp = c.task == Task::kCurves ? at::randn({b, t + 1, kKeyPoseDim}) * 0.5 : Tensor();
+  in.z = at::randn({b, c.noise_dim});
+  in.targets = at::randn({b, t, c.output_dim()}) * 0.5;
+  return in;
+}
+
+double max_abs_diff(const Tensor& a, const Tensor& b) { return (a - b).abs().max().item<double>(); }
+
+std::vector<NetConfig> all_variants() {
+  std::vector<NetConfig> v;
+  for (Task t : {Task::kKeyPoses, Task::kCurves})
+    for (Variant var : {Variant::kKpm, Variant::kLinear, Variant::kGnn}) v.push_back(tiny(t, var));
+  v.push_back(tiny(Task::kCurveToFrames, Variant::kLinear));
+  v.back().input_dim = audio::kFrameFeatureDim;
+  return v;
+}
+
+std::string name_of(const NetConfig& c) {
+  return to_string(c.task) + "/" + to_string(c.variant) + "/" + to_string(c.attention);
+}
+
+TEST(dantrans_test, output_shapes_for_any_number_of_steps) {
+  for (const NetConfig& c : all_variants()) {
+    at::manual_seed(1);
+    DanTrans net(c);
+    net->eval();
+    for (int64_t t : {1, 2, 7, 19}) {
+      Inputs in = random_inputs(c, 2, t, 3);
+      Tensor out = net->forward(in.x, net->decoder_input(shift_right(in.targets), in.kp), in.z);
+      EXPECT_EQ(out.sizes().vec(), (std::vector<int64_t>{2, t, c.output_dim()})) << name_of(c);
+      Tensor gen = net->generate(in.x, in.z, in.kp, 4);
+      EXPECT_EQ(gen.sizes().vec(), (std::vector<int64_t>{2, t, c.output_dim()})) << name_of(c);
+      EXPECT_TRUE(at::isfinite(gen).all().item<bool>()) << name_of(c);
+    }
+  }
+  EXPECT_EQ(tiny(Task::kKeyPoses).output_dim(), 168);
+  EXPECT_EQ(tiny(Task::kCurves).output_dim(), 693);
+}
+
+TEST(dantrans_test, decoder_is_causal_and_music_lookahead_is_bounded) {
+  for (Attention a : {Attention::kGlobal, Attention::kLocal, Attention::kGaussian, Attention::kLearned}) {
+    for (Variant v : {Variant::kKpm, Variant::kLinear}) {
+      const NetConfig c = tiny(Task::kCurves, v, a);
+      at::manual_seed(2);
+      DanTrans net(c);
+      randomize_state(*net, 5);
+      net->eval();
+      const int64_t t_len = 20, t = 9;
+      Inputs in = random_inputs(c, 1, t_len, 4);
+      Tensor prev = shift_right(in.targets);
+      Tensor base = net->forward(in.x, net->decoder_input(prev, in.kp), in.z);
+      // Decoder inputs (previous outputs and key poses) after step t.
+      Tensor prev2 = prev.clone();
+      prev2.narrow(1, t + 1, t_len - t - 1).normal_();
+      Tensor kp2 = in.kp.clone();
+      kp2.narrow(1, t + 2, t_len - t - 1).normal_();
+      Tensor out = net->forward(in.x, net->decoder_input(prev2, kp2), in.z);
+      EXPECT_EQ(max_abs_diff(out.narrow(1, 0, t + 1), base.narrow(1, 0, t + 1)), 0.0) << to_string(a);
+      EXPECT_GT(max_abs_diff(out.narrow(1, t + 1, t_len - t - 1), base.narrow(1, t + 1, t_len - t - 1)), 1e-4)
+          << to_string(a) << ": later steps must see their inputs";
+      // Music after t + lookahead: the encoder and the cross-attention are local (centred).
+      if (a != Attention::kGlobal) {
+        const int64_t look = (c.n_enc + 1) * c.half_window();
+        Tensor x2 = in.x.clone();
+        x2.narrow(1, t + look + 1, t_len - t - look - 1).normal_();
+        Tensor out2 = net->forward(x2, net->decoder_input(prev, in.kp), in.z);
+        EXPECT_EQ(max_abs_diff(out2.narrow(1, 0, t + 1), base.narrow(1, 0, t + 1)), 0.0) << to_string(a);
+      }
+    }
+  }
+}
+
+TEST(dantrans_test, incremental_generation_equals_teacher_forced_forward) {
+  std::vector<NetConfig> configs = all_variants();
+  for (Attention a : {Attention::kGlobal, Attention::kLocal, Attention::kGaussian})
+    configs.push_back(tiny(Task::kKeyPoses, Variant::kKpm, a));
+  NetConfig deeper = tiny(Task::kCurves);
+  deeper.n_enc = 2;
+  deeper.n_dec = 2;
+  configs.push_back(deeper);
+  for (const NetConfig& c : configs) {
+    at::manual_seed(3);
+    DanTrans net(c);
+    randomize_state(*net, 6);
+    net->eval();
+    Inputs in = random_inputs(c, 2, 29, 7);
+    for (int64_t chunk : {1, 5, 64}) {
+      Tensor gen = net->generate(in.x, in.z, in.kp, chunk);
+      Tensor tf = net->forward(in.x, net->decoder_input(shift_right(gen), in.kp), in.z);
+      EXPECT_LT(max_abs_diff(gen, tf), 1e-5) << name_of(c) << " chunk " << chunk;
+    }
+  }
+}
+
+TEST(dantrans_test, incremental_equals_forward_at_the_default_size) {
+  for (Task task : {Task::kKeyPoses, Task::kCurves}) {
+    NetConfig c = default_net_config(task, "default");
+    at::manual_seed(21);
+    DanTrans net(c);
+    randomize_state(*net, 22);
+    net->eval();
+    Inputs in = random_inputs(c, 1, 40, 23);
+    Tensor gen = net->generate(in.x, in.z, in.kp, 16);
+    Tensor tf = net->forward(in.x, net->decoder_input(shift_right(gen), in.kp), in.z);
+    EXPECT_LT(max_abs_diff(gen, tf), 1e-5) << to_string(task);
+  }
+}
+
+TEST(dantrans_test, encode_range_equals_full_encoding) {
+  NetConfig c = tiny(Task::kKeyPoses);
+  c.n_enc = 3;
+  at::manual_seed(4);
+  DanTrans net(c);
+  randomize_state(*net, 8);
+  net->eval();
+  Tensor x = at::randn({1, 40, c.input_dim});
+  Tensor full = net->encode(x);
+  for (auto [lo, hi] : std::vector<std::pair<int64_t, int64_t>>{{0, 5}, {10, 17}, {33, 40}})
+    EXPECT_LT(max_abs_diff(net->encode_range(x, lo, hi), full.narrow(1, lo, hi - lo)), 1e-5);
+}
+
+// Joints reached from `j`: its subtree (FK), plus its ancestors (IK).
+std::set<int> subtree(int j) {
+  const auto& sk = motion::smpl_skeleton();
+  std::set<int> s{j};
+  for (int k = 0; k < kNumJoints; ++k)  // parents come before children
+    if (sk.parents[k] != motion::kNoParent && s.count(sk.parents[k])) s.insert(k);
+  return s;
+}
+
+TEST(fkik_test, a_change_reaches_exactly_the_joints_the_tree_says) {
+  const auto& sk = motion::smpl_skeleton();
+  at::manual_seed(5);
+  FkIkBlock block(6);
+  randomize_state(*block, 9);
+  block->eval();
+  Tensor x = at::randn({3, kNumJoints, 6});
+  auto [fk0, ik0] = block->forward_both(x);
+  for (int j = 0; j < kNumJoints; ++j) {
+    Tensor x2 = x.clone();
+    x2.select(1, j).add_(at::randn({3, 6}) * 3 + 2);
+    auto [fk1, ik1] = block->forward_both(x2);
+    const std::set<int> fk_expect = subtree(j);
+    std::set<int> ik_expect = fk_expect;
+    for (int p = sk.parents[j]; p != motion::kNoParent; p = sk.parents[p]) ik_expect.insert(p);
+    for (int k = 0; k < kNumJoints; ++k) {
+      const double dfk = max_abs_diff(fk1.select(1, k), fk0.select(1, k));
+      const double dik = max_abs_diff(ik1.select(1, k), ik0.select(1, k));
+      EXPECT_EQ(dfk > 0, fk_expect.count(k) > 0) << "FK: change at " << sk.names[j] << ", joint " << sk.names[k];
+      EXPECT_EQ(dik > 0, ik_expect.count(k) > 0) << "IK: change at " << sk.names[j] << ", joint " << sk.names[k];
+    }
+  }
+}
+
+TEST(fkik_test, levels_cover_the_skeleton_in_topological_order) {
+  const TreeLevels& t = TreeLevels::smpl();
+  int64_t n = 0;
+  for (const auto& l : t.joints) n += l.numel();
+  EXPECT_EQ(n, kNumJoints);
+  EXPECT_EQ(t.joints.front().numel(), 1);
+  EXPECT_EQ(t.joints.front()[0].item<int64_t>(), 0);
+}
+
+ModelConfig tiny_model() { return test::tiny_model_config(); }
+
+std::vector<audio::StepFeatures> random_features(int n, std::uint64_t seed) {
+  at::manual_seed(seed);
+  Tensor r = at::randn({n, audio::kStepFeatureDim});
+  std::vector<audio::StepFeatures> v(n);
+  for (int i = 0; i < n; ++i)
+    for (int d = 0; d < audio::kStepFeatureDim; ++d) v[i][d] = r[i][d].item<float>();
+  return v;
+}
+
+TEST(model_test, same_seed_same_networks_and_same_dance) {
+  Model a = Model::create(tiny_model(), true, 11), b = Model::create(tiny_model(), true, 11);
+  auto ta = a.named_tensors(), tb = b.named_tensors();
+  ASSERT_EQ(ta.size(), tb.size());
+  for (size_t i = 0; i < ta.size(); ++i) EXPECT_TRUE(ta[i].second.equal(tb[i].second)) << ta[i].first;
+  Generator g(to_model_file(a));
+  const auto feats = random_features(12, 1);
+  const auto k1 = g.generate_key_poses(feats, 42), k2 = g.generate_key_poses(feats, 42);
+  const auto k3 = g.generate_key_poses(feats, 43);
+  ASSERT_EQ(k1.raw.size(), 12u);
+  EXPECT_EQ(k1.raw, k2.raw);
+  EXPECT_NE(k1.raw, k3.raw) << "another seed must give another dance";
+  EXPECT_TRUE(noise_for_seed(9, 6).equal(noise_for_seed(9, 6)));
+}
+
+TEST(model_test, save_load_gives_identical_outputs) {
+  test::TempDir dir;
+  Model m = Model::create(tiny_model(), true, 12);
+  randomize_state(*m.stage1, 1);
+  randomize_state(*m.stage2, 2);
+  save_model_file(dir / "m.dfm", m);
+  Model back = load_model_file(dir / "m.dfm");
+  EXPECT_EQ(to_json_text(back.config), to_json_text(m.config));
+  ASSERT_TRUE(back.has_discriminators());
+  auto ta = m.named_tensors(), tb = back.named_tensors();
+  ASSERT_EQ(ta.size(), tb.size());
+  for (size_t i = 0; i < ta.size(); ++i) EXPECT_TRUE(ta[i].second.equal(tb[i].second)) << ta[i].first;
+  Generator g1(to_model_file(m)), g2(dir / "m.dfm");
+  const auto beats = random_features(9, 2), segs = random_features(8, 3);
+  const auto k1 = g1.generate_key_poses(beats, 5), k2 = g2.generate_key_poses(beats, 5);
+  EXPECT_EQ(k1.raw, k2.raw);
+  EXPECT_EQ(g1.generate_curve_params(segs, k1.poses, 5), g2.generate_curve_params(segs, k2.poses, 5));
+}
+
+TEST(model_test, one_batch_overfit_drives_the_loss_down_100x) {
+  for (Task task : {Task::kKeyPoses, Task::kCurves}) {
+    // The per-joint heads must be able to fit the batch: F + 1 >= the number of steps.
+    NetConfig c = tiny(task);
+    c.joint_features = 16;
+    at::manual_seed(14);
+    DanTrans net(c);
+    net->train();
+    Inputs in = random_inputs(c, 2, 6, 15);
+    Tensor dec_in = net->decoder_input(shift_right(in.targets), in.kp);
+    torch::optim::Adam opt(net->parameters(), torch::optim::AdamOptions(3e-3));
+    double first = 0, last = 0;
+    int step = 0;
+    for (; step < 400; ++step) {
+      opt.zero_grad();
+      Tensor loss = (net->forward(in.x, dec_in, in.z) - in.targets).pow(2).mean();
+      loss.backward();
+      opt.step();
+      if (step == 0) first = loss.item<double>();
+      last = loss.item<double>();
+      if (last < first / 150) break;
+    }
+    EXPECT_LT(last, first / 100) << to_string(task) << ": first " << first << ", last " << last;
+    RecordProperty(to_string(task) + "_steps", step);
+    std::printf("overfit %s: loss %.4g -> %.4g in %d Adam steps\n", to_string(task).c_str(), first, last, step);
+  }
+}
+
+TEST(model_test, discriminator_gives_one_logit_per_sequence) {
+  const NetConfig c = tiny(Task::kCurves);
+  at::manual_seed(16);
+  Discriminator d(c);
+  Inputs in = random_inputs(c, 3, 6, 17);
+  Tensor logits = d->forward(in.x, in.targets);
+  EXPECT_EQ(logits.sizes().vec(), (std::vector<int64_t>{3}));
+  logits.sum().backward();
+  EXPECT_GT(d->p1->weight.grad().abs().sum().item<double>(), 0);
+  EXPECT_GT(d->m1->weight.grad().abs().sum().item<double>(), 0);
+}
+
+TEST(bench_test, tiny_bench_reports_positive_figures) {
+  BenchOptions o;
+  o.size = "tiny";
+  o.beats = 12;
+  o.repeats = 1;
+  o.matmul_n = 256;
+  const BenchReport r = run_model_bench(o);
+  EXPECT_GT(r.matmul_gflops, 0);
+  EXPECT_GT(r.stage1.ms_per_step, 0);
+  EXPECT_GT(r.stage2.flops_per_step, r.stage1.flops_per_step);
+  EXPECT_GT(r.stage1.parameters, 0);
+  EXPECT_NE(r.to_text().find("matmul rate"), std::string::npos);
+}
+
+TEST(bench_test, cli_bench_model_runs_and_rejects_a_bad_size) {
+  if (std::getenv("DANCEFORMER_BIN") == nullptr) GTEST_SKIP() << "DANCEFORMER_BIN is not set (run through ctest)";
+  const auto ok = test::run_cli({"bench", "model", "--size", "tiny", "--beats", "4", "--repeats", "1"});
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+  EXPECT_NE(ok.out.find("1 beat"), std::string::npos) << ok.out;
+  EXPECT_NE(ok.out.find("share_of_matmul"), std::string::npos) << ok.out;
+  const auto bad = test::run_cli({"bench", "model", "--size", "huge"});
+  EXPECT_EQ(bad.exit_code, 1) << bad.err;
+}
+
+
+// ---------------------------------------------------------------- Torch-free runtime = LibTorch
+
+// The networks' tensors are exactly model_tensor_specs, both ways (a spec the modules lack, or a
+// module tensor without a spec, fails to_model_file(...).validate or model_from_file).
+TEST(runtime_equivalence_test, specs_match_the_libtorch_modules_for_every_variant) {
+  for (const NetConfig& c : all_variants()) {
+    for (Attention a : {Attention::kLearned, Attention::kGlobal, Attention::kGaussian, Attention::kLocal}) {
+      ModelConfig m;
+      m.kind = c.task == Task::kCurveToFrames ? "curve_to_frames" : "danceformer";
+      m.stage1 = c.task == Task::kCurves ? tiny(Task::kKeyPoses, c.variant, a) : c;
+      m.stage1.attention = a;
+      m.stage2 = c.task == Task::kCurves ? c : tiny(Task::kCurves, c.variant, a);
+      m.stage2.attention = a;
+      const Model torch_model = Model::create(m, true, 3);
+      const ModelFile f = to_model_file(torch_model);
+      EXPECT_NO_THROW(f.validate("specs")) << name_of(c) << " " << to_string(a);
+      EXPECT_EQ(static_cast<std::int64_t>(f.tensors.size()), static_cast<std::int64_t>(model_tensor_specs(m, true).size()));
+      EXPECT_EQ(parameter_count(net_tensor_specs(m.stage1, "stage1.")), torch_model.stage1->parameter_count());
+      // And back: a Torch-free random file loads into the modules.
+      EXPECT_NO_THROW(model_from_file(random_model_file(m, true, 4), "random")) << name_of(c);
+    }
+  }
+}
+
+// The Torch-free runtime generates what DanTrans::generate generates (eval mode, the same
+// weights, random learned biases and BatchNorm statistics), for every variant and mask, over
+// more steps than one 64-step chunk and the window.
+TEST(runtime_equivalence_test, runtime_generation_equals_libtorch_generation) {
+  for (const NetConfig& base : all_variants()) {
+    for (Attention a : {Attention::kLearned, Attention::kGlobal, Attention::kGaussian, Attention::kLocal}) {
+      NetConfig c = base;
+      c.attention = a;
+      DanTrans net(c);
+      randomize_state(*net, 7);
+      net->eval();
+      const int64_t t = 70;
+      Inputs in = random_inputs(c, 1, t, 8);
+      const Tensor ref = net->generate(in.x, in.z, in.kp).contiguous();
+      ModelConfig mc;
+      mc.kind = "curve_to_frames";  // one network, named stage1.
+      mc.stage1 = c;
+      Model holder;
+      holder.config = mc;
+      holder.stage1 = net;
+      const ModelFile f = to_model_file(holder);
+      const NetRuntime rt(c, f, "stage1.");
+      const Tensor x = in.x.contiguous(), z = in.z.contiguous();
+      const Tensor kp = in.kp.defined() ? in.kp.contiguous() : Tensor();
+      const std::vector<float> y = rt.generate(x.data_ptr<float>(), t, z.data_ptr<float>(),
+                                               kp.defined() ? kp.data_ptr<float>() : nullptr);
+      ASSERT_EQ(static_cast<int64_t>(y.size()), ref.numel());
+      const float* r = ref.data_ptr<float>();
+      double worst = 0, scale = 0;
+      for (size_t i = 0; i < y.size(); ++i) {
+        worst = std::max(worst, static_cast<double>(std::abs(y[i] - r[i])));
+        scale = std::max(scale, static_cast<double>(std::abs(r[i])));
+      }
+      EXPECT_GT(scale, 1e-3) << name_of(c) << ": outputs are all near zero, the comparison would be empty";
+      EXPECT_LT(worst, 2e-4 * std::max(1.0, scale)) << name_of(c) << " max |runtime - libtorch| = " << worst;
+    }
+  }
+}
+
+// The shipped model: both engines give the same key poses and curve parameters for the same
+// song features and seed (Generator on the runtime vs the LibTorch modules).
+TEST(runtime_equivalence_test, shipped_model_gives_the_same_dance_on_both_engines) {
+  const auto path = std::filesystem::path(test::source_dir()) / "models" / "danceformer-default.dfm";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " is absent";
+  const Generator gen(path);
+  Model m = load_model_file(path);
+  const auto beats = random_features(40, 21), segs = random_features(39, 22);
+  const auto keys = gen.generate_key_poses(beats, 3);
+  // LibTorch: normalise as the generator does, then DanTrans::generate.
+  auto normalised = [](const std::vector<audio::StepFeatures>& v, const FeatureStats& st) {
+    Tensor x = at::empty({1, static_cast<int64_t>(v.size()), audio::kStepFeatureDim});
+    for (size_t i = 0; i < v.size(); ++i)
+      for (int d = 0; d < audio::kStepFeatureDim; ++d)
+        x[0][static_cast<int64_t>(i)][d] = (v[i][d] - st.mean[d]) / st.std[d];
+    return x;
+  };
+  const Tensor y1 = m.stage1->generate(normalised(beats, m.config.stats1), noise_for_seed(3, m.config.stage1.noise_dim)).contiguous();
+  double worst = 0;
+  for (size_t i = 0; i < keys.raw.size(); ++i)
+    for (int k = 0; k < kKeyPoseDim; ++k)
+      worst = std::max(worst, static_cast<double>(std::abs(keys.raw[i][k] - y1[0][static_cast<int64_t>(i)][k].item<float>())));
+  EXPECT_LT(worst, 1e-4) << "stage 1 max difference";
+  const auto params = gen.generate_curve_params(segs, keys.poses, 3, false);
+  Tensor kp = at::empty({1, 40, kKeyPoseDim});
+  for (int i = 0; i < 40; ++i) {
+    const KeyPoseVector v = encode_key_pose(keys.poses[i]);
+    for (int k = 0; k < kKeyPoseDim; ++k) kp[0][i][k] = v[k];
+  }
+  // Stage 2 is autoregressive over 39 segments with 693 fed-back values each: float rounding
+  // differences grow along the sequence in either engine. The reference is therefore LibTorch in
+  // double precision; the runtime (float) must be as close to it as LibTorch in float is.
+  const Tensor seg_x = normalised(segs, m.config.stats2);
+  const Tensor z2 = noise_for_seed(3 ^ 0xD1B54A32D192ED03ull, m.config.stage2.noise_dim);
+  const Tensor y2 = m.stage2->generate(seg_x, z2, kp).contiguous();
+  m.stage2->to(at::kDouble);
+  const Tensor y2d = m.stage2->generate(seg_x.to(at::kDouble), z2.to(at::kDouble), kp.to(at::kDouble)).contiguous();
+  double err_torch = 0, err_runtime = 0;
+  for (size_t i = 0; i < params.size(); ++i)
+    for (int k = 0; k < kCurveParamDim; ++k) {
+      const double ref = y2d[0][static_cast<int64_t>(i)][k].item<double>();
+      err_torch = std::max(err_torch, std::abs(y2[0][static_cast<int64_t>(i)][k].item<float>() - ref));
+      err_runtime = std::max(err_runtime, std::abs(params[i][k] - ref));
+    }
+  std::printf("stage 2 max |error| against LibTorch in double: runtime %g, LibTorch float %g\n", err_runtime,
+              err_torch);
+  EXPECT_LT(err_runtime, std::max(1e-4, 3 * err_torch)) << "stage 2: the runtime drifts more than LibTorch float";
+}
+
+}  // namespace
+}  // namespace df::model
