@@ -20,9 +20,7 @@ danceformer_add_fuzzer(bvh danceformer::io)
 danceformer_add_fuzzer(aist danceformer::io)
 danceformer_add_fuzzer(dwm danceformer::data)
 danceformer_add_fuzzer(dataset danceformer::data)
-# No model_file target here: clang 14 (Debian's) cannot compile LibTorch 1.13's headers in C++20
-# mode against libstdc++ 12 (std::vector<c10::IValue> of an incomplete type in a constexpr
-# context), so the preset builds without LibTorch; docs/HARDENING.md says how the model loader
-# is fuzzed instead.
+# The model file loader is Torch-free (src/model), so clang builds it without LibTorch.
+danceformer_add_fuzzer(model_file danceformer::model)
 # `cmake --build build-fuzz --target fuzzers` builds the targets without the CLI.
 add_custom_target(fuzzers DEPENDS ${DANCEFORMER_FUZZERS})

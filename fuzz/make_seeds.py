@@ -20,12 +20,12 @@ CORPUS = os.path.join(ROOT, "fuzz", "corpus")
 CLI = sys.argv[1]
 
 
-def out(name, file, data):
+def out(name, file, data, limit=12288):
     d = os.path.join(CORPUS, name)
     os.makedirs(d, exist_ok=True)
     if isinstance(data, str):
         data = data.encode()
-    assert len(data) <= 12288, (name, file, len(data))
+    assert len(data) <= limit, (name, file, len(data))
     with open(os.path.join(d, file), "wb") as f:
         f.write(data)
 
@@ -169,5 +169,16 @@ for fname, args in (("mono_8k_s16.wav", ["-ac", "1", "-ar", "8000", "-c:a", "pcm
         argv += ["-t", "0.15"]
     run(*(argv + args + [dst]))
     out("audio_decode", fname, open(dst, "rb").read())
+
+# ---- model files: random-initialised "micro" networks (d 4, F 2) written by the CLI, the
+# Curve-to-Frames kind (one network, ~9 KB) and the two-stage kind (24 joints x two stages: the
+# one seed allowed up to 64 KB), plus the C2F file cut short (the harness fixes the CRC).
+for kind in ("curve_to_frames", "danceformer"):
+    dst = os.path.join(tmp, kind + ".dfm")
+    run(CLI, "generate", "--make-model", dst, "--make-kind", kind, "--make-size", "micro", "--seed", "3")
+    data = open(dst, "rb").read()
+    out("model_file", "micro_" + kind + ".dfm", data, limit=65536)
+    if kind == "curve_to_frames":
+        out("model_file", "micro_cut.dfm", data[: len(data) // 2])
 
 print("seeds written under", CORPUS)

@@ -30,6 +30,7 @@
 #include "base/file.h"
 #include "command.h"
 #include "curves/tcb.h"
+#include "eval/motion_metrics.h"
 #include "io/curves_json.h"
 #include "io/motion_io.h"
 #include "model/config.h"
@@ -342,6 +343,23 @@ void run_generate(const GenerateOptions& o) {
     t_curves = seconds_since(t0);
   }
 
+  // BC (paper Eq. 1; eval/motion_metrics.h) of the dance against the music's beats, at 60 fps:
+  // how well its kinematic beats (minima of the mean joint speed) fall on the music's beats.
+  t0 = Clock::now();
+  double bc = std::nan("");
+  size_t bc_beats = 0;
+  {
+    std::vector<double> inside;
+    for (double b : music_beats)
+      if (b >= 0 && b <= audio.duration_s) inside.push_back(b);
+    const df::motion::MotionClip at60 = c2f ? c2f_clip : curves->sample(60);
+    const auto joints = df::eval::clip_joints(at60, 60, "generated dance");
+    bc = df::eval::beat_consistency(df::eval::kinematic_beats_s(joints), inside, df::eval::MetricsOptions{}.bc_sigma_s,
+                                    at60.duration_s());
+    bc_beats = inside.size();
+  }
+  const double t_bc = seconds_since(t0);
+
   // The dense motion at --fps, when a format needs it (sampled once).
   std::optional<df::motion::MotionClip> baked;
   auto dense = [&]() -> const df::motion::MotionClip& {
@@ -411,10 +429,12 @@ void run_generate(const GenerateOptions& o) {
                  tempo > 0 ? (", " + std::to_string(static_cast<int>(std::lround(tempo))) + " BPM").c_str() : "",
                  n_keys, music_beats.size(), padded, edit_note.c_str(),
                  model_path.string().c_str());
+  std::fprintf(stderr, "dance: BC %.3f against %zu music beats (paper Eq. 1, 60 fps; docs/METRICS.md)\n", bc,
+               bc_beats);
   std::fprintf(stderr,
                "timing: model %.3f s | decode %.3f s | beats %.3f s | features %.3f s | stage 1 %.3f s | "
-               "stage 2 %.3f s | curves %.3f s | export %.3f s%s | total %.3f s\n",
-               t_model, t_decode, t_beats, t_features, t_stage1, t_stage2, t_curves, t_export + t_commit,
+               "stage 2 %.3f s | curves %.3f s | BC %.3f s | export %.3f s%s | total %.3f s\n",
+               t_model, t_decode, t_beats, t_features, t_stage1, t_stage2, t_curves, t_bc, t_export + t_commit,
                o.preview.empty() ? "" : (" | preview " + std::to_string(t_preview).substr(0, 5) + " s").c_str(),
                seconds_since(t_start));
   for (const auto& w : written) std::printf("wrote %s\n", w.string().c_str());
@@ -444,7 +464,7 @@ void setup_generate(CLI::App& app) {
   cmd->add_option("--preview-fps", o->preview_fps, "Preview frame rate")->group("");
   cmd->add_option("--make-model", o->make_model, "Test aid: write a random-initialised model file and exit")->group("");
   cmd->add_option("--make-kind", o->make_kind, "Test aid: danceformer or curve_to_frames")->group("");
-  cmd->add_option("--make-size", o->make_size, "Test aid: tiny, default or paper")->group("");
+  cmd->add_option("--make-size", o->make_size, "Test aid: tiny, default, paper or micro")->group("");
   cmd->callback([o] { run_generate(*o); });
 }
 

@@ -20,7 +20,7 @@ void setup_bench(CLI::App& app) {
       "Stage 1 ms per beat and stage 2 ms per segment (incremental generation, random weights), "
       "parameters, FLOPs per step and the share of this machine's measured torch::mm rate");
   model->add_option("--size", opts->size, "Network size: default, paper or tiny")
-      ->check(CLI::IsMember({"default", "paper", "tiny"}))
+      ->check(CLI::IsMember({"default", "paper", "tiny", "micro"}))
       ->capture_default_str();
   model->add_option("--beats", opts->beats, "Beats generated per timed run (stage 2: beats - 1 segments)")
       ->check(CLI::Range(2, 1000000))

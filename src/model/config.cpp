@@ -145,8 +145,22 @@ NetConfig default_net_config(Task task, const std::string& size) {
     c.noise_dim = 4;
     c.window = 5;
     c.disc_hidden = 16;
+  } else if (size == "micro") {
+    // The smallest networks (fuzz seeds, docs/HARDENING.md): a few thousand weights.
+    c.d_model = 4;
+    c.enc_heads = 1;
+    c.enc_ff = 4;
+    c.n_enc = 1;
+    c.joint_features = 2;
+    c.n_dec = 1;
+    c.kpm_blocks = 1;
+    c.lin_heads = 1;
+    c.lin_ff = 4;
+    c.noise_dim = 2;
+    c.window = 3;
+    c.disc_hidden = 4;
   } else {
-    throw usage_error("unknown model size '", size, "' (default, paper, tiny)");
+    throw usage_error("unknown model size '", size, "' (default, paper, tiny, micro)");
   }
   return c;
 }

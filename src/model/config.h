@@ -117,7 +117,8 @@ struct ModelConfig {
 };
 
 // Sizes: "default" (d 128, F 32, N_enc 2, N_dec 2: trainable in hours on 2 CPU cores),
-// "paper" (d 256, F 64, N_enc 2, N_dec 6), "tiny" (tests). Throws usage_error otherwise.
+// "paper" (d 256, F 64, N_enc 2, N_dec 6), "tiny" (tests), "micro" (d 4, F 2: fuzz seeds).
+// Throws usage_error otherwise.
 NetConfig default_net_config(Task task, const std::string& size = "default");
 ModelConfig default_model_config(const std::string& size = "default");
 

@@ -8,7 +8,9 @@
 #include <thread>
 
 #include "base/error.h"
+#include "model/runtime.h"
 #include "nn/dantrans.h"
+#include "nn/torch_model.h"
 
 namespace df::model {
 
@@ -100,6 +102,22 @@ BenchReport run_model_bench_impl(const BenchOptions& o) {
       best = std::min(best, seconds_since(t0));
       if (y.size(1) != steps) throw internal_error("bench: generate returned ", y.size(1), " steps");
     }
+    // The same weights on the Torch-free runtime (model/runtime.h), which `generate` runs.
+    Model holder;
+    holder.stage1 = net;
+    const ModelFile file = to_model_file(holder);
+    const NetRuntime rt(cfg, file, "stage1.");
+    const Tensor xc = x.contiguous(), zc = z.contiguous(), kpc = kp.defined() ? kp.contiguous() : Tensor();
+    double best_rt = 1e30;
+    for (int i = 0; i < o.repeats; ++i) {
+      auto t0 = std::chrono::steady_clock::now();
+      const auto y = rt.generate(xc.data_ptr<float>(), steps, zc.data_ptr<float>(),
+                                 kpc.defined() ? kpc.data_ptr<float>() : nullptr);
+      best_rt = std::min(best_rt, seconds_since(t0));
+      if (static_cast<int64_t>(y.size()) != steps * cfg.output_dim()) throw internal_error("bench: runtime output size");
+    }
+    sb.runtime_total_s = best_rt;
+    sb.runtime_ms_per_step = best_rt * 1e3 / static_cast<double>(steps);
     sb.parameters = net->parameter_count();
     sb.total_s = best;
     sb.ms_per_step = best * 1e3 / static_cast<double>(steps);
@@ -122,14 +140,20 @@ std::string BenchReport::to_text() const {
       "matmul rate: %.1f GFLOP/s (torch::mm %d x %d x %d, float32)\n"
       "stage   parameters  steps  total_s  ms/step  MFLOP/step  GFLOP/s  share_of_matmul\n"
       "1 beat  %10lld  %5d  %7.3f  %7.3f  %10.2f  %7.2f  %6.2f%%\n"
-      "2 seg   %10lld  %5d  %7.3f  %7.3f  %10.2f  %7.2f  %6.2f%%\n",
+      "2 seg   %10lld  %5d  %7.3f  %7.3f  %10.2f  %7.2f  %6.2f%%\n"
+      "Torch-free runtime (what generate runs), same weights, one thread:\n"
+      "1 beat  ms/step %7.3f  GFLOP/s %7.2f  %.1fx LibTorch's speed\n"
+      "2 seg   ms/step %7.3f  GFLOP/s %7.2f  %.1fx LibTorch's speed\n",
       options.size.c_str(), c1.d_model, c1.joint_features, c1.n_enc, c1.n_dec, c1.window,
       to_string(c1.attention).c_str(), to_string(c1.variant).c_str(), threads, options.repeats,
       matmul_gflops, options.matmul_n, options.matmul_n, options.matmul_n,
       static_cast<long long>(stage1.parameters), options.beats, stage1.total_s, stage1.ms_per_step,
       stage1.flops_per_step / 1e6, stage1.gflops, 100 * stage1.share_of_matmul,
       static_cast<long long>(stage2.parameters), options.beats - 1, stage2.total_s, stage2.ms_per_step,
-      stage2.flops_per_step / 1e6, stage2.gflops, 100 * stage2.share_of_matmul);
+      stage2.flops_per_step / 1e6, stage2.gflops, 100 * stage2.share_of_matmul,
+      stage1.runtime_ms_per_step, stage1.flops_per_step / (stage1.runtime_ms_per_step * 1e6),
+      stage1.ms_per_step / stage1.runtime_ms_per_step, stage2.runtime_ms_per_step,
+      stage2.flops_per_step / (stage2.runtime_ms_per_step * 1e6), stage2.ms_per_step / stage2.runtime_ms_per_step);
   return buf;
 }
 

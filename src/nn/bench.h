@@ -4,8 +4,9 @@
 //   df::model::BenchReport r = df::model::run_model_bench(o);
 //   std::puts(r.to_text().c_str());
 //
-// Times incremental generation (the way `generate` runs) of random-initialised networks on
-// random inputs, in eval mode, best of `repeats` runs, and puts it beside the machine's measured
+// Times incremental generation of random-initialised networks on random inputs, in eval mode,
+// best of `repeats` runs, with LibTorch (DanTrans::generate) and with the Torch-free runtime
+// that `generate` runs (same weights, same inputs, same run), and puts it beside the machine's measured
 // matrix-multiply rate. FLOPs are counted analytically from the config (model_flops_per_step):
 // 2 per multiply-add of every linear layer and attention product of one incremental step; the
 // encoder's chunk-overlap recomputation is not counted.
@@ -33,6 +34,9 @@ struct StageBench {
   double gflops = 0;            // flops_per_step / time per step
   double share_of_matmul = 0;   // gflops / the machine's matmul rate
   double total_s = 0;           // best run, seconds
+  // The same network on the Torch-free runtime (model/runtime.h), best of `repeats`.
+  double runtime_ms_per_step = 0;
+  double runtime_total_s = 0;
 };
 
 struct BenchReport {

@@ -156,7 +156,8 @@ class BadInputTable : public ::testing::Test {
 
 TEST_F(BadInputTable, every_command_refuses_bad_input_clearly_and_leaves_no_output) {
   const std::uint64_t kMotionLimit = 1ull << 31, kBinaryLimit = 4ull << 30;
-  const bool torch = have("generate") && have("train") && have("bench");
+  // generate is in every build (Torch-free runtime); train and bench need danceformer-torch.
+  const bool torch = have("train") && have("bench");
   int n = 0;
 
   // The bad audio files, shared by beats, features and generate.
@@ -278,7 +279,7 @@ TEST_F(BadInputTable, every_command_refuses_bad_input_clearly_and_leaves_no_outp
          {"evaluate", "--generated", "gen_good", "--reference", "ref", "--json", "notdir/e.json"}, 4, "notdir/e.json");
   }
 
-  if (torch) {
+  {
     // A random-initialised tiny model and a prepared one-pair dataset (the valid inputs).
     auto made = run_cli({"generate", "--make-model", "in/tiny.dfm", "--make-size", "tiny"}, work);
     ASSERT_EQ(made.exit_code, 0) << made.err;
@@ -310,6 +311,8 @@ TEST_F(BadInputTable, every_command_refuses_bad_input_clearly_and_leaves_no_outp
     add("generate", "-o", "unwritable output", {"generate", "in/song.wav", "--model", "in/tiny.dfm", "-o", "notdir/d.glb"},
          4, "notdir/d.glb");
 
+  }
+  if (torch) {
     // train: the dataset (refused before the output folder is made: nothing may be left).
     const std::pair<const char*, const char*> sets[] = {{"missing", "in/missing.dfdata"}, {"empty", "in/empty.dfdata"},
                                                         {"truncated", "in/truncated.dfdata"},
@@ -364,7 +367,7 @@ TEST_F(BadInputTable, every_command_refuses_bad_input_clearly_and_leaves_no_outp
        << md_escape(r.message) << "` | " << (r.out_dir.empty() ? "-" : r.left.empty() ? "nothing" : md_escape(r.left))
        << " |\n";
   }
-  if (!torch) md << "\nThis build has no LibTorch: generate, train and bench are not in the table.\n";
+  if (!torch) md << "\nThis build has no LibTorch: train and bench are not in the table.\n";
   const char* build = std::getenv("DANCEFORMER_BUILD_DIR");
   ASSERT_NE(build, nullptr);
   df::write_file_atomic(fs::path(build) / "bad_input_table.md", md.str());

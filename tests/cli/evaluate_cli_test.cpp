@@ -161,7 +161,7 @@ TEST(evaluate_cli_test, bad_command_lines_are_usage_errors) {
   EXPECT_NE(a.err.find("two files with the stem 'a'"), std::string::npos) << a.err;
 }
 
-// ---- The held-out-split mode: --data (LibTorch builds) ----
+// ---- The held-out-split mode: --data ----
 
 namespace {
 
@@ -193,7 +193,7 @@ void write_click_wav(const std::filesystem::path& path, double seconds, double p
 struct PreparedFixture {
   TempDir dir;
   std::filesystem::path data, dm, c2f;
-  bool have_torch = false;
+  bool models_made = false;  // generate --make-model (Torch-free) wrote both files
   std::string error;
   PreparedFixture() {
     namespace fs = std::filesystem;
@@ -219,8 +219,8 @@ struct PreparedFixture {
     const auto a = run_cli({"generate", "--make-model", dm.string(), "--make-size", "tiny"});
     const auto b = run_cli({"generate", "--make-model", c2f.string(), "--make-size", "tiny", "--make-kind",
                             "curve_to_frames"});
-    have_torch = a.exit_code == 0 && b.exit_code == 0;
-    if (!have_torch) error = run_cli({"evaluate", "--data", data.string()}).err;  // the no-torch message
+    models_made = a.exit_code == 0 && b.exit_code == 0;
+    if (!models_made) error = a.err + b.err;
   }
 };
 
@@ -242,10 +242,7 @@ const char* const kMetricKeys[] = {"npss", "pfd", "vfd", "pvar", "bc", "fid_k", 
 
 TEST(evaluate_cli_test, data_mode_generates_for_the_val_split_and_writes_the_table) {
   PreparedFixture fx;
-  if (!fx.have_torch) {
-    ASSERT_NE(fx.error.find("no LibTorch"), std::string::npos) << fx.error;
-    GTEST_SKIP() << fx.error;
-  }
+  ASSERT_TRUE(fx.models_made) << fx.error;
   const auto out = fx.dir / "table.json";
   const auto dump = fx.dir / "dump";
   const auto r = run_cli({"evaluate", "--data", fx.data.string(), "--split", "val", "--model", fx.dm.string(),
@@ -315,7 +312,7 @@ TEST(evaluate_cli_test, data_mode_generates_for_the_val_split_and_writes_the_tab
 
 TEST(evaluate_cli_test, data_mode_refuses_bad_input_with_no_output) {
   PreparedFixture fx;
-  if (!fx.have_torch) GTEST_SKIP() << fx.error;
+  ASSERT_TRUE(fx.models_made) << fx.error;
   const auto out = fx.dir / "t.json";
   auto run = [&](std::vector<std::string> extra) {
     std::vector<std::string> a = {"evaluate", "--data", fx.data.string(), "--model", fx.dm.string(), "--json",

@@ -45,7 +45,7 @@ Shared& shared() {
     auto* s = new Shared;
     const auto help = run_cli({"generate", "--help"});
     if (help.exit_code != 0) {
-      s->why = "this build has no generate command (built without LibTorch)";
+      s->why = "danceformer generate --help failed: " + help.err;
       return s;
     }
     auto r = run_cli({"generate", "--make-model", s->c2f_model.string(), "--make-kind", "curve_to_frames", "--make-size",

@@ -308,6 +308,8 @@ TEST(bench_test, tiny_bench_reports_positive_figures) {
   const BenchReport r = run_model_bench(o);
   EXPECT_GT(r.matmul_gflops, 0);
   EXPECT_GT(r.stage1.ms_per_step, 0);
+  EXPECT_GT(r.stage1.runtime_ms_per_step, 0);
+  EXPECT_GT(r.stage2.runtime_ms_per_step, 0);
   EXPECT_GT(r.stage2.flops_per_step, r.stage1.flops_per_step);
   EXPECT_GT(r.stage1.parameters, 0);
   EXPECT_NE(r.to_text().find("matmul rate"), std::string::npos);
