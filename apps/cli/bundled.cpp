@@ -55,4 +55,27 @@ void ground(std::vector<motion::Pose>& poses) {
   for (auto& k : poses) k.root_translation_m.y -= off;
 }
 
+curves::RawCurves raw_curves(const std::vector<double>& beat_times_s, const std::vector<motion::Pose>& key_poses,
+                             const std::vector<model::CurveParamVector>& params, const std::string& what) {
+  curves::RawCurves raw;
+  raw.beat_times_s = beat_times_s;
+  raw.key_poses = key_poses;
+  raw.segments.resize(params.size());
+  for (size_t s = 0; s < params.size(); ++s)
+    for (int c = 0; c < curves::kNumCurves; ++c) {
+      const float* p = params[s].data() + c * model::kParamsPerCurve;
+      raw.segments[s][static_cast<size_t>(c)] = {p[0], p[1], p[2], p[3], p[4], p[5], p[6]};
+    }
+  raw.validate(what);
+  return raw;
+}
+
+curves::Curves grounded_curves(curves::RawCurves raw) {
+  curves::Curves c(raw);
+  const double off = median_lowest_joint_m(c.sample(30).frames);
+  if (!std::isfinite(off) || std::abs(off) <= 1e-4) return c;
+  for (auto& k : raw.key_poses) k.root_translation_m.y -= off;
+  return curves::Curves(raw);
+}
+
 }  // namespace df::cli

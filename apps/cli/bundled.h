@@ -5,6 +5,8 @@
 #include <string>
 #include <vector>
 
+#include "curves/tcb.h"
+#include "model/formats.h"
 #include "motion/clip.h"
 
 namespace df::cli {
@@ -27,5 +29,16 @@ double median_lowest_joint_m(const std::vector<motion::Pose>& poses);
 // Shifts every pose's root height by one constant so that the median (over the poses) of the
 // lowest joint height is at the floor (y = 0). The relative motion is untouched.
 void ground(std::vector<motion::Pose>& poses);
+
+// A two-stage dance's curves from its beats, key poses and stage 2's parameters (formats.h
+// layout), validated (`what` names it in errors).
+curves::RawCurves raw_curves(const std::vector<double>& beat_times_s, const std::vector<motion::Pose>& key_poses,
+                             const std::vector<model::CurveParamVector>& params, const std::string& what);
+
+// generate's grounding of the continuous motion: between the keys the curves may rise or dip, so
+// the median over the dense motion (30 fps) of the lowest joint is put at y = 0 by one constant
+// shift of the root keys (the curves are translation-equivariant: DESIGN.md §4, inner knots
+// relative to the keys). `evaluate --data` grounds the same way, so it scores what generate writes.
+curves::Curves grounded_curves(curves::RawCurves raw);
 
 }  // namespace df::cli

@@ -70,7 +70,6 @@ double seconds_since(Clock::time_point t0) {
 }
 
 using df::cli::ground;
-using df::cli::median_lowest_joint_m;
 using df::cli::resolve_model;
 
 // SONG, else the project's example song, samples/sectoid_metal_madness_excerpt.ogg (bundled.h).
@@ -318,28 +317,12 @@ void run_generate(const GenerateOptions& o) {
     const auto params = gen.generate_curve_params(feats.per_segment, keys, o.seed);
     t_stage2 = seconds_since(t0);
     t0 = Clock::now();
-    df::curves::RawCurves raw;
-    raw.beat_times_s = beats;
-    raw.key_poses = keys;
-    raw.segments.resize(params.size());
-    for (size_t s = 0; s < params.size(); ++s)
-      for (int c = 0; c < df::curves::kNumCurves; ++c) {
-        const float* p = params[s].data() + c * df::model::kParamsPerCurve;
-        raw.segments[s][static_cast<size_t>(c)] = {p[0], p[1], p[2], p[3], p[4], p[5], p[6]};
-      }
-    raw.validate("generated curves");
-    curves.emplace(raw);
-    if (!edited) {
-      // Ground the continuous motion, not only the keys: between the keys the curves may rise or
-      // dip, so the median over the dense motion (30 fps) of the lowest joint is put at y = 0 by
-      // one constant shift of the root keys (the curves are translation-equivariant: DESIGN.md §4,
-      // inner knots relative to the keys). The edited keys of --keyposes are kept as given.
-      const double off = median_lowest_joint_m(curves->sample(30).frames);
-      if (std::isfinite(off) && std::abs(off) > 1e-4) {
-        for (auto& k : raw.key_poses) k.root_translation_m.y -= off;
-        curves.emplace(raw);
-      }
-    }
+    // The edited keys of --keyposes are kept as given; a generated dance is grounded.
+    df::curves::RawCurves raw = df::cli::raw_curves(beats, keys, params, "generated curves");
+    if (edited)
+      curves.emplace(raw);
+    else
+      curves.emplace(df::cli::grounded_curves(std::move(raw)));
     t_curves = seconds_since(t0);
   }
 

@@ -24,8 +24,8 @@
 namespace df::cli {
 namespace {
 
-// `generate`'s grounding of the key poses (bundled.h), so that the evaluated dances are the ones
-// `generate` makes from the same key poses.
+// `generate`'s grounding of the key poses and of the dense motion (bundled.h), so that the
+// evaluated dances are the ones `generate` makes from the same inputs.
 using df::cli::ground;
 
 // The evaluation window of a pair: times first beat + k / fps up to the last beat.
@@ -55,17 +55,7 @@ motion::MotionClip danceformer_clip(const model::Generator& gen, const data::Pai
   std::vector<motion::Pose> keys = gen.generate_key_poses(p.per_beat, seed).poses;
   ground(keys);
   const auto params = gen.generate_curve_params(p.per_segment, keys, seed);
-  curves::RawCurves raw;
-  raw.beat_times_s = p.beat_times_s;
-  raw.key_poses = keys;
-  raw.segments.resize(params.size());
-  for (size_t s = 0; s < params.size(); ++s)
-    for (int c = 0; c < curves::kNumCurves; ++c) {
-      const float* q = params[s].data() + c * model::kParamsPerCurve;
-      raw.segments[s][static_cast<size_t>(c)] = {q[0], q[1], q[2], q[3], q[4], q[5], q[6]};
-    }
-  raw.validate("generated curves for " + p.name);
-  const curves::Curves curves(raw);
+  const curves::Curves curves = grounded_curves(raw_curves(p.beat_times_s, keys, params, "generated curves for " + p.name));
   return sample_window(w, [&](double t) { return curves.pose_at(t); });
 }
 

@@ -5,7 +5,8 @@
 // pair's music with the same seed, exactly as `generate` makes one, but from the prepared inputs:
 //   kind "danceformer": stage 1 on the pair's per-beat features (key poses, grounded as
 //     `generate` grounds them), stage 2 on its per-segment features, the TCB curves through the
-//     pair's beats (df::curves::Curves);
+//     pair's beats, grounded on the dense motion as `generate` grounds them (bundled.h
+//     grounded_curves);
 //   kind "curve_to_frames": the 0.5 s per-frame music windows recomputed from the pair's song
 //     (data/frame_data.h), 60 fps poses (grounded the same way).
 // Every clip, the ground truth's included, is then sampled at the pair's own frame rate (the

@@ -43,11 +43,6 @@ std::string_view source_format_name(SourceFormat f) {
 
 namespace {
 
-std::string lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
-  return s;
-}
-
 bool is_audio_ext(const std::string& ext) {
   return ext == "wav" || ext == "mp3" || ext == "ogg" || ext == "flac" || ext == "opus";
 }

@@ -427,8 +427,9 @@ TEST(GenerateCli, UnseenSongsPassTheValidatorBlenderAndThreejs) {
         ASSERT_TRUE(p.is_array()) << sk.names[i];
         EXPECT_TRUE(df::test::near({p[0].get<double>(), p[1].get<double>(), p[2].get<double>()}, want[i], 0.02))
             << sk.names[i];
-        if (i == 0)  // the root joint: translation exact, rotation not used
+        if (i == 0) {  // the root joint: translation exact, rotation not used
           EXPECT_TRUE(df::test::near({p[0].get<double>(), p[1].get<double>(), p[2].get<double>()}, want[0], 1e-4));
+        }
       }
     }
   }

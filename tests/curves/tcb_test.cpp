@@ -251,7 +251,9 @@ TEST(tcb_test, cubicspline_keys_reproduce_the_curves_by_the_gltf_formula) {
       ASSERT_LT(err, 1e-5) << "joint " << j << " t = " << t;
     }
   }
-  if (!float_times) EXPECT_LT(worst, 1e-9);  // in double precision the keys are exact
+  if (!float_times) {
+    EXPECT_LT(worst, 1e-9);  // in double precision the keys are exact
+  }
   if (float_times) {
     for (double t : kf.root_translation_m.times_s) EXPECT_EQ(t, static_cast<double>(static_cast<float>(t)));
   }
