@@ -13,6 +13,7 @@
 
 using df::test::run_cli;
 using df::test::TempDir;
+using df::test::write_click_wav;
 
 namespace {
 
@@ -64,29 +65,6 @@ void expect_rejected(const Fixture& fx, const std::vector<std::string>& args, in
   for (const auto& f : fx.dir.files()) EXPECT_EQ(f.find(".tmp"), std::string::npos) << f;
 }
 
-// A click track (1 kHz bursts every period_s from 0.25 s), 16-bit mono WAV.
-void write_click_wav(const std::filesystem::path& path, double seconds, double period_s) {
-  const int rate = 22050, n = static_cast<int>(seconds * rate);
-  std::vector<std::int16_t> pcm(n, 0);
-  for (double t0 = 0.25; t0 < seconds; t0 += period_s) {
-    const int s0 = static_cast<int>(t0 * rate);
-    for (int i = 0; i < static_cast<int>(0.03 * rate) && s0 + i < n; ++i) {
-      const double t = static_cast<double>(i) / rate;
-      pcm[s0 + i] = static_cast<std::int16_t>(20000 * std::exp(-t / 0.008) * std::sin(2 * M_PI * 1000 * t));
-    }
-  }
-  std::string b;
-  auto u32 = [&](std::uint32_t v) { b.append(reinterpret_cast<const char*>(&v), 4); };
-  auto u16 = [&](std::uint16_t v) { b.append(reinterpret_cast<const char*>(&v), 2); };
-  b += "RIFF";
-  u32(36 + 2 * n);
-  b += "WAVEfmt ";
-  u32(16), u16(1), u16(1), u32(rate), u32(2 * rate), u16(2), u16(16);
-  b += "data";
-  u32(2 * n);
-  b.append(reinterpret_cast<const char*>(pcm.data()), 2 * n);
-  df::test::write_text(path, b);
-}
 
 }  // namespace
 

@@ -19,35 +19,10 @@
 using namespace df;
 using namespace df::motion;
 namespace fs = std::filesystem;
+using df::test::write_click_wav;
 
 namespace {
 
-// A 16-bit mono WAV: 1 kHz clicks (30 ms, decaying) every `period_s`, or silence.
-void write_click_wav(const fs::path& path, double seconds, double period_s, bool silent = false,
-                     int rate = 22050) {
-  const int n = static_cast<int>(seconds * rate);
-  std::vector<std::int16_t> pcm(n, 0);
-  if (!silent) {
-    for (double t0 = 0.25; t0 < seconds; t0 += period_s) {
-      const int s0 = static_cast<int>(t0 * rate);
-      for (int i = 0; i < static_cast<int>(0.03 * rate) && s0 + i < n; ++i) {
-        const double t = static_cast<double>(i) / rate;
-        pcm[s0 + i] = static_cast<std::int16_t>(20000 * std::exp(-t / 0.008) * std::sin(2 * M_PI * 1000 * t));
-      }
-    }
-  }
-  std::string b;
-  auto u32 = [&](std::uint32_t v) { b.append(reinterpret_cast<const char*>(&v), 4); };
-  auto u16 = [&](std::uint16_t v) { b.append(reinterpret_cast<const char*>(&v), 2); };
-  b += "RIFF";
-  u32(36 + 2 * n);
-  b += "WAVEfmt ";
-  u32(16), u16(1), u16(1), u32(rate), u32(2 * rate), u16(2), u16(16);
-  b += "data";
-  u32(2 * n);
-  b.append(reinterpret_cast<const char*>(pcm.data()), 2 * n);
-  write_file_atomic(path, b);
-}
 
 // A motion that steps in time with a beat: the root bobs and the knees bend twice per second.
 MotionClip stepping_clip(double fps, double seconds) {
@@ -149,7 +124,7 @@ TEST(prepare_test, phantomdance_and_aist_fixtures_prepare) {
   test::TempDir tmp;
   fs::create_directories(tmp / "pd");
   write_phantomdance(tmp / "pd" / "song1.json", 8);
-  write_click_wav(tmp / "pd" / "song1.wav", 8, 0.5, false, 16000);
+  write_click_wav(tmp / "pd" / "song1.wav", 8, 0.5, {.rate = 16000});
   data::PrepareOptions o;
   o.format = data::SourceFormat::kPhantomDance;
   o.source_dir = tmp / "pd";
@@ -193,7 +168,7 @@ TEST(prepare_test, bad_pairs_are_skipped_with_the_reason) {
   io::write_motion(src / "short.bvh", stepping_clip(30, 0.3));  // shorter than two beats
   write_click_wav(src / "short.wav", 7, 0.5);
   io::write_motion(src / "silent.bvh", stepping_clip(30, 6));
-  write_click_wav(src / "silent.wav", 7, 0.5, /*silent=*/true);  // no beats to find
+  write_click_wav(src / "silent.wav", 7, 0.5, {.silent = true});  // no beats to find
   test::write_text(src / "broken.bvh", "HIERARCHY\nnonsense");
   write_click_wav(src / "broken.wav", 7, 0.5);
   data::PrepareOptions o;
@@ -252,6 +227,12 @@ TEST(prepare_test, cache_is_reused_rebuilt_on_change_and_on_corruption) {
   // Options are part of the header too.
   o.fit.max_iterations = 11;
   EXPECT_EQ(data::prepare_dataset(o).cache_state, "inputs changed");
+  // ... the robust loss and the start points of the fit as well.
+  o.fit.huber_k = 3;
+  EXPECT_EQ(data::prepare_dataset(o).cache_state, "inputs changed");
+  o.fit.two_starts = false;
+  EXPECT_EQ(data::prepare_dataset(o).cache_state, "inputs changed");
+  EXPECT_EQ(data::prepare_dataset(o).cache_state, "up to date");
   // A flipped byte: detected by the checksum, rebuilt.
   auto bytes = read_file_bytes(o.output);
   bytes[bytes.size() / 2] ^= 1;

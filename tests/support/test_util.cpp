@@ -7,6 +7,8 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <fstream>
 #include <random>
@@ -148,6 +150,32 @@ std::string read_text(const fs::path& path) {
   return ::testing::AssertionFailure() << "(" << a.x << ", " << a.y << ", " << a.z << ", " << a.w
                                        << ") vs (" << b.x << ", " << b.y << ", " << b.z << ", "
                                        << b.w << "): distance " << d << " > " << tol;
+}
+
+void write_click_wav(const std::filesystem::path& path, double seconds, double period_s, const ClickWav& c) {
+  const int n = static_cast<int>(seconds * c.rate);
+  std::vector<std::int16_t> pcm(static_cast<std::size_t>(n), 0);
+  for (double t0 = c.first_s; !c.silent && t0 < seconds; t0 += period_s) {
+    const int s0 = static_cast<int>(t0 * c.rate);
+    for (int i = 0; i < static_cast<int>(c.click_s * c.rate) && s0 + i < n; ++i) {
+      const double t = static_cast<double>(i) / c.rate;
+      pcm[static_cast<std::size_t>(s0 + i)] =
+          static_cast<std::int16_t>(20000 * std::exp(-t / c.decay_s) * std::sin(2 * M_PI * 1000 * t));
+    }
+  }
+  // ref: the canonical RIFF/WAVE header (44 bytes), PCM format 1, mono, 16 bit.
+  std::string b;
+  auto u32 = [&](std::uint32_t v) { b.append(reinterpret_cast<const char*>(&v), 4); };
+  auto u16 = [&](std::uint16_t v) { b.append(reinterpret_cast<const char*>(&v), 2); };
+  b += "RIFF";
+  u32(static_cast<std::uint32_t>(36 + 2 * n));
+  b += "WAVEfmt ";
+  u32(16), u16(1), u16(1), u32(static_cast<std::uint32_t>(c.rate)), u32(static_cast<std::uint32_t>(2 * c.rate)), u16(2),
+      u16(16);
+  b += "data";
+  u32(static_cast<std::uint32_t>(2 * n));
+  b.append(reinterpret_cast<const char*>(pcm.data()), static_cast<std::size_t>(2 * n));
+  write_text(path, b);
 }
 
 }  // namespace df::test

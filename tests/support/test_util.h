@@ -14,6 +14,18 @@ namespace df::test {
 
 inline constexpr double kTolExact = 1e-9;
 
+// A 16-bit mono WAV of 1 kHz clicks (exponentially decaying bursts) every `period_s` from
+// `first_s`, or silence: the music of the small prepared datasets of the data, train and CLI
+// tests (beats the tracker finds, features that change with time).
+struct ClickWav {
+  double first_s = 0.25;
+  double click_s = 0.03;   // length of one burst
+  double decay_s = 0.008;  // its exponential decay
+  bool silent = false;
+  int rate = 22050;
+};
+void write_click_wav(const std::filesystem::path& path, double seconds, double period_s, const ClickWav& c = {});
+
 // ../shared/data, or empty when it is absent (a clone elsewhere).
 std::filesystem::path shared_data_dir();
 // The checkout's root folder.

@@ -39,6 +39,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using data::PairFrames;
+using test::write_click_wav;
 using data::pair_frame_count;
 using data::pair_frame_data;
 using data::shifted_frame_features;
@@ -83,31 +84,6 @@ data::Dataset synthetic_dataset(int train_pairs = 4, int val_pairs = 1, int beat
   return ds;
 }
 
-// A mono 16-bit WAV of clicks every `period_s` (a 1 kHz burst each), so that the framewise
-// features change with time.
-void write_click_wav(const fs::path& path, double seconds, double period_s) {
-  const int rate = 22050, n = static_cast<int>(seconds * rate);
-  std::vector<std::int16_t> pcm(static_cast<std::size_t>(n), 0);
-  for (double t0 = 0.1; t0 < seconds; t0 += period_s) {
-    const int s0 = static_cast<int>(t0 * rate);
-    for (int i = 0; i < static_cast<int>(0.05 * rate) && s0 + i < n; ++i) {
-      const double t = static_cast<double>(i) / rate;
-      pcm[static_cast<std::size_t>(s0 + i)] =
-          static_cast<std::int16_t>(20000 * std::exp(-t / 0.02) * std::sin(2 * M_PI * 1000 * t));
-    }
-  }
-  std::string b;
-  auto u32 = [&](std::uint32_t v) { b.append(reinterpret_cast<const char*>(&v), 4); };
-  auto u16 = [&](std::uint16_t v) { b.append(reinterpret_cast<const char*>(&v), 2); };
-  b += "RIFF";
-  u32(static_cast<std::uint32_t>(36 + 2 * n));
-  b += "WAVEfmt ";
-  u32(16), u16(1), u16(1), u32(rate), u32(2 * rate), u16(2), u16(16);
-  b += "data";
-  u32(static_cast<std::uint32_t>(2 * n));
-  b.append(reinterpret_cast<const char*>(pcm.data()), static_cast<std::size_t>(2 * n));
-  write_file_atomic(path, b);
-}
 
 // The synthetic dataset with songs (Curve-to-Frames reads the music from them) and a dense
 // 30 fps motion of 2 s per pair that follows the clicks: the arms swing with the click period.
@@ -117,7 +93,7 @@ data::Dataset synthetic_dataset_with_songs(const fs::path& dir) {
     auto& r = ds.pairs[p];
     const double period = 0.3 + 0.1 * static_cast<double>(p);
     r.audio_path = (dir / ("song" + std::to_string(p) + ".wav")).string();
-    write_click_wav(r.audio_path, 3.0, period);
+    write_click_wav(r.audio_path, 3.0, period, {.first_s = 0.1, .click_s = 0.05, .decay_s = 0.02});
     r.motion_start_s = 0.25;
     r.motion.fps = 30;
     r.motion.frames.clear();
