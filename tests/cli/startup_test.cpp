@@ -1,0 +1,56 @@
+// The user's binary starts without LibTorch (issue 2: convert of 3 minutes well under a second;
+// issue 8: generate a 30 s song in under a second, process start included): build/bin/danceformer
+// must not link LibTorch, and the LibTorch commands must reach danceformer-torch through it.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "test_util.h"
+
+namespace {
+
+std::string command_output(const std::string& cmd) {
+  std::string out;
+  std::unique_ptr<FILE, int (*)(FILE*)> p(::popen(cmd.c_str(), "r"), ::pclose);
+  if (!p) return out;
+  std::array<char, 4096> buf{};
+  size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), p.get())) > 0) out.append(buf.data(), n);
+  return out;
+}
+
+TEST(startup_test, danceformer_does_not_link_libtorch) {
+  const char* bin = std::getenv("DANCEFORMER_BIN");
+  ASSERT_NE(bin, nullptr);
+  if (!df::test::have_program("ldd")) GTEST_SKIP() << "needs ldd";
+  const std::string libs = command_output("ldd '" + std::string(bin) + "' 2>&1");
+  ASSERT_NE(libs.find("libc.so"), std::string::npos) << "ldd gave no library list:\n" << libs;
+  EXPECT_EQ(libs.find("libtorch"), std::string::npos) << bin << " links LibTorch:\n" << libs;
+  EXPECT_EQ(libs.find("libc10"), std::string::npos) << bin << " links LibTorch's c10:\n" << libs;
+}
+
+TEST(startup_test, torch_commands_are_forwarded_or_refused_clearly) {
+  const char* bin = std::getenv("DANCEFORMER_BIN");
+  ASSERT_NE(bin, nullptr);
+  const auto torch_bin = std::filesystem::path(bin).parent_path() / "danceformer-torch";
+  const auto r = df::test::run_cli({"train", "--help"});
+  if (std::filesystem::exists(torch_bin)) {
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.out.find("--data"), std::string::npos) << "train's own help, from danceformer-torch:\n" << r.out;
+  } else {
+    EXPECT_EQ(r.exit_code, 1) << r.err;
+    EXPECT_NE(r.err.find("needs LibTorch"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("danceformer-torch"), std::string::npos) << r.err;
+  }
+  // --help of danceformer lists them either way.
+  const auto h = df::test::run_cli({"--help"});
+  EXPECT_NE(h.out.find("train"), std::string::npos) << h.out;
+  EXPECT_NE(h.out.find("bench"), std::string::npos) << h.out;
+}
+
+}  // namespace
