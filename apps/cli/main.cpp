@@ -60,8 +60,15 @@ int forward_torch_command(int argc, char** argv) {
   if (!sub) return -1;
   for (const auto& c : kTorchCommands) {
     if (std::strcmp(sub, c.name) != 0) continue;
-    const std::filesystem::path torch_exe = df::cli::exe_dir() / "danceformer-torch";
-    if (!std::filesystem::exists(torch_exe)) {
+    const std::filesystem::path dir = df::cli::exe_dir();
+    if (dir.empty()) {
+      std::fprintf(stderr, "error: '%s' runs danceformer-torch beside this executable, and /proc/self/exe "
+                           "cannot be read to find it\n", sub);
+      return static_cast<int>(df::ErrorKind::kInternal);
+    }
+    const std::filesystem::path torch_exe = dir / "danceformer-torch";
+    std::error_code ec;
+    if (!std::filesystem::exists(torch_exe, ec)) {
       std::fprintf(stderr,
                    "error: '%s' needs LibTorch: %s is missing (this build was configured without LibTorch; "
                    "configure with -Ddanceformer_with_torch=ON)\n",

@@ -1,6 +1,9 @@
 #include "model/config.h"
 
 #include <cmath>
+#include <cstdint>
+#include <limits>
+#include <type_traits>
 #include <nlohmann/json.hpp>
 
 #include "base/error.h"
@@ -78,7 +81,8 @@ void NetConfig::validate(const std::string& what) const {
   need(lin_ff >= 1 && lin_ff <= 65536, "lin_ff", "must be in [1, 65536]");
   need(noise_dim >= 0 && noise_dim <= 4096, "noise_dim", "must be in [0, 4096]");
   need(window >= 1 && window % 2 == 1 && window <= 4097, "window", "must be odd and in [1, 4097]");
-  need(std::isfinite(gaussian_sigma) && gaussian_sigma > 0, "gaussian_sigma", "must be > 0");
+  need(std::isfinite(gaussian_sigma) && gaussian_sigma >= 1e-3 && gaussian_sigma <= 1e6, "gaussian_sigma",
+       "must be in [0.001, 1e6] steps");
   need(std::isfinite(dropout) && dropout >= 0 && dropout < 1, "dropout", "must be in [0, 1)");
   need(disc_hidden >= 1 && disc_hidden <= 65536, "disc_hidden", "must be in [1, 65536]");
   if (task == Task::kCurveToFrames)
@@ -103,11 +107,18 @@ void ModelConfig::validate(const std::string& what) const {
   if (stage1.task != t1)
     throw model_error(what, ": stage1.task is ", to_string(stage1.task), ", expected ", to_string(t1));
   stage1.validate(what + " stage1");
+  // The features the generator feeds are fixed by the task (audio/features.h).
+  const int dim1 = kind == "danceformer" ? audio::kStepFeatureDim : audio::kFrameFeatureDim;
+  if (stage1.input_dim != dim1)
+    throw model_error(what, ": stage1.input_dim is ", stage1.input_dim, ", the ", to_string(t1), " features have ", dim1);
   stats1.validate(stage1.input_dim, what + " stage1");
   if (has_stage2()) {
     if (stage2.task != Task::kCurves)
       throw model_error(what, ": stage2.task is ", to_string(stage2.task), ", expected curves");
     stage2.validate(what + " stage2");
+    if (stage2.input_dim != audio::kStepFeatureDim)
+      throw model_error(what, ": stage2.input_dim is ", stage2.input_dim, ", the segment features have ",
+                        audio::kStepFeatureDim);
     stats2.validate(stage2.input_dim, what + " stage2");
   }
 }
@@ -199,10 +210,21 @@ template <typename T>
 void get_field(const json& j, const char* key, T& out, const std::string& what) {
   auto it = j.find(key);
   if (it == j.end()) return;
-  try {
-    out = it->get<T>();
-  } catch (const json::exception& e) {
-    throw model_error(what, ": field '", key, "' has the wrong type (", e.what(), ")");
+  if constexpr (std::is_integral_v<T>) {
+    // An integer field takes a JSON integer in T's range only: converting 1e10 or 5.9 would be
+    // undefined or silently truncating (found by review of the fuzz target, docs/HARDENING.md).
+    if (!it->is_number_integer() || (it->is_number_unsigned() && it->get<std::uint64_t>() > (1ull << 62)))
+      throw model_error(what, ": field '", key, "' must be an integer, got ", it->dump());
+    const auto v = it->get<std::int64_t>();
+    if (v < std::numeric_limits<T>::min() || v > std::numeric_limits<T>::max())
+      throw model_error(what, ": field '", key, "' is out of range (", v, ")");
+    out = static_cast<T>(v);
+  } else {
+    try {
+      out = it->get<T>();
+    } catch (const json::exception& e) {
+      throw model_error(what, ": field '", key, "' has the wrong type (", e.what(), ")");
+    }
   }
 }
 
@@ -290,6 +312,12 @@ NetConfig net_config_from_json_text(const std::string& text, const std::string& 
 ModelConfig model_config_from_json_text(const std::string& text, const std::string& what) {
   json j = parse(text, what);
   if (!j.is_object()) throw model_error(what, ": model config must be a JSON object");
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    static const char* kKeys[] = {"kind", "notes", "stage1", "stats1", "stage2", "stats2"};
+    bool known = false;
+    for (const char* k : kKeys) known = known || it.key() == k;
+    if (!known) throw model_error(what, ": unknown config field '", it.key(), "'");
+  }
   ModelConfig m;
   get_field(j, "kind", m.kind, what);
   get_field(j, "notes", m.notes, what);
@@ -300,6 +328,8 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
     if (!j.contains("stage2")) throw model_error(what, ": config has no 'stage2'");
     m.stage2 = net_from_json(j["stage2"], what + " stage2");
     if (j.contains("stats2")) m.stats2 = stats_from_json(j["stats2"], what + " stats2");
+  } else if (j.contains("stage2") || j.contains("stats2")) {
+    throw model_error(what, ": a ", m.kind, " model has one network: 'stage2' / 'stats2' do not belong");
   }
   return m;
 }

@@ -295,8 +295,16 @@ ModelFile model_file_from_bytes(const std::vector<std::uint8_t>& in, const std::
     throw model_error(source, ": truncated (header of ", hlen, " bytes in a file of ", size, ")");
   nlohmann::json header;
   try {
+    // Nesting is limited: the config is serialised again (recursively) below, and a header of
+    // [[[[... 60 000 deep would overflow the stack there (found by review).
+    constexpr int kMaxDepth = 64;
+    const nlohmann::json::parser_callback_t depth_guard = [&](int depth, nlohmann::json::parse_event_t,
+                                                              nlohmann::json&) {
+      if (depth > kMaxDepth) throw model_error(source, ": corrupted header (nested deeper than ", kMaxDepth, ")");
+      return true;
+    };
     header = nlohmann::json::parse(in.begin() + kFixedHeader,
-                                   in.begin() + kFixedHeader + static_cast<std::ptrdiff_t>(hlen));
+                                   in.begin() + kFixedHeader + static_cast<std::ptrdiff_t>(hlen), depth_guard);
   } catch (const nlohmann::json::exception& e) {
     throw model_error(source, ": corrupted header (", e.what(), ")");
   }
@@ -313,7 +321,11 @@ ModelFile model_file_from_bytes(const std::vector<std::uint8_t>& in, const std::
   std::size_t offset = kFixedHeader + hlen;
   try {
     for (const auto& t : header["tensors"]) {
-      Entry e{t.at("name").get<std::string>(), t.at("shape").get<std::vector<std::int64_t>>(), offset, 1};
+      const auto& shape = t.at("shape");
+      if (!shape.is_array()) throw model_error(source, ": corrupted header (a tensor shape is not a list)");
+      for (const auto& v : shape)
+        if (!v.is_number_integer()) throw model_error(source, ": corrupted header (a tensor shape entry is not an integer)");
+      Entry e{t.at("name").get<std::string>(), shape.get<std::vector<std::int64_t>>(), offset, 1};
       for (std::int64_t s : e.shape) {
         if (s < 0 || s > static_cast<std::int64_t>(size)) throw model_error(source, ": corrupted header (bad tensor shape)");
         e.count *= s;

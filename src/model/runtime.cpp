@@ -526,8 +526,8 @@ std::vector<float> NetRuntime::generate(const float* features, std::int64_t t, c
   // encoder outputs the chunk's windows cover; per step the decoder layers with a self cache.
   const Impl& m = *impl_;
   const int od = m.out_dim;
+  if (t <= 0) return {};
   std::vector<float> out(static_cast<size_t>(t * od));
-  if (t <= 0) return out;
   if (m.cfg.task == Task::kCurves && !key_poses) throw internal_error("runtime: stage 2 needs key poses");
   const std::vector<float> zero_z;
   const float* zz = m.cfg.noise_dim > 0 ? z : nullptr;

@@ -164,6 +164,54 @@ TEST(model_test, refuses_wrong_truncated_and_mismatched_files) {
   EXPECT_NO_THROW(read_model_file(dir / "sane.dfm")) << "the re-packer itself keeps good files good";
 }
 
+// A file with this header text and payload and a correct checksum (any content).
+std::vector<std::uint8_t> pack(const std::string& header, const std::vector<std::uint8_t>& payload = {}) {
+  std::vector<std::uint8_t> out = {'D', 'F', 'M', 'O', 'D', 'E', 'L', 0x1a, 1, 0, 0, 0, 0, 0, 0, 0};
+  const std::uint64_t n = header.size();
+  out.insert(out.end(), reinterpret_cast<const std::uint8_t*>(&n), reinterpret_cast<const std::uint8_t*>(&n) + 8);
+  out.insert(out.end(), header.begin(), header.end());
+  out.insert(out.end(), payload.begin(), payload.end());
+  const std::uint32_t crc = crc32(out.data(), out.size());
+  out.insert(out.end(), reinterpret_cast<const std::uint8_t*>(&crc), reinterpret_cast<const std::uint8_t*>(&crc) + 4);
+  return out;
+}
+
+// Found by review of the loader (docs/HARDENING.md): inputs a fuzzer could build that must be
+// refused as model errors, not reach undefined behaviour or a crash.
+TEST(model_test, refuses_float_integers_deep_nesting_and_wrong_feature_widths) {
+  auto expect_refused = [](const std::vector<std::uint8_t>& bytes, const std::string& needle) {
+    try {
+      model_file_from_bytes(bytes, "t.dfm");
+      ADD_FAILURE() << "accepted; wanted '" << needle << "'";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::kModel) << e.what();
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  // A tensor shape of 1e30 (a double: converting it to int64 would be undefined behaviour).
+  expect_refused(pack(R"({"config": {}, "tensors": [{"name": "x", "shape": [1e30]}]})"), "not an integer");
+  // An integer config field given as a double beyond int, or with a fraction.
+  EXPECT_THROW(model_config_from_json_text(R"({"stage1": {"window": 1e10}})", "t"), Error);
+  EXPECT_THROW(model_config_from_json_text(R"({"stage1": {"d_model": 5.9}})", "t"), Error);
+  EXPECT_THROW(model_config_from_json_text(R"({"stage1": {}, "stage3": {}})", "t"), Error);
+  // 100 000 nested lists in the header (the config is serialised recursively afterwards).
+  std::string deep = R"({"config": )" + std::string(100000, '[') + std::string(100000, ']') + R"(, "tensors": []})";
+  expect_refused(pack(deep), "nested deeper");
+  // Feature widths other than the generator's (53 per beat / segment, 52 per frame).
+  ModelConfig wide = tiny_model();
+  wide.stage1.input_dim = 54;
+  wide.stats1 = {};
+  EXPECT_THROW(wide.validate(), Error);
+  ModelConfig narrow = tiny_model();
+  narrow.stage2.input_dim = 1;
+  narrow.stats2 = {{0.f}, {1.f}};
+  EXPECT_THROW(narrow.validate(), Error);
+  ModelConfig sharp = tiny_model();
+  sharp.stage1.attention = Attention::kGaussian;
+  sharp.stage1.gaussian_sigma = 1e-20;  // -1 / (2 sigma^2) overflows float: NaN biases
+  EXPECT_THROW(sharp.validate(), Error);
+}
+
 TEST(generator_test, plain_outputs_are_valid_poses_and_curve_parameters) {
   Generator g(random_model_file(tiny_model(), false, 18));
   const auto beats = random_features(6, 4), segs = random_features(5, 5);
