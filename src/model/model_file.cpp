@@ -365,7 +365,10 @@ ModelFile model_file_from_bytes(const std::vector<std::uint8_t>& in, const std::
   m.tensors.reserve(entries.size());
   for (const auto& e : entries) {
     NamedTensor t{e.name, e.shape, std::vector<float>(static_cast<std::size_t>(e.count))};
-    std::memcpy(t.values.data(), in.data() + e.offset, static_cast<std::size_t>(e.count) * sizeof(float));
+    // A shape with a 0 has no values (and data() may be null: memcpy's pointers must not be,
+    // even for 0 bytes; found by model_file_fuzz, docs/HARDENING.md F8).
+    if (e.count > 0)
+      std::memcpy(t.values.data(), in.data() + e.offset, static_cast<std::size_t>(e.count) * sizeof(float));
     m.tensors.push_back(std::move(t));
   }
   m.validate(source);

@@ -2,8 +2,8 @@
 // tests/fixtures/fuzz_regressions/ made a parser fail other than by df::Error (a crash, a
 // sanitizer report or another exception). The file name's prefix names the fuzz target
 // ("json_motion-...", "phantomdance-...", "bvh-...", "aist-...", "dwm-...", "dataset-...",
-// "audio_decode-..."); each input is fed to the parser as that target feeds it, and must now be
-// refused with a df::Error. (In test_data: it links every parser but the model's.)
+// "audio_decode-...", "model_file-..."); each input is fed to the parser as that target feeds
+// it, and must now be refused with a df::Error. (In test_data: it links every parser.)
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -12,11 +12,13 @@
 #include <span>
 
 #include "audio/audio.h"
+#include "base/crc32.h"
 #include "base/error.h"
 #include "base/file.h"
 #include "data/dataset.h"
 #include "data/dwm.h"
 #include "io/formats.h"
+#include "model/model_file.h"
 #include "test_util.h"
 
 namespace fs = std::filesystem;
@@ -69,6 +71,13 @@ void feed(const std::string& target, const std::vector<std::uint8_t>& b, const f
     }
     write_bytes(tmp / "input.dfdata", reinterpret_cast<const std::uint8_t*>(file.data()), file.size());
     df::data::load_dataset(tmp / "input.dfdata");
+  } else if (target == "model_file") {
+    std::vector<std::uint8_t> file = b;  // the harness's CRC fix-up (fuzz/model_file_fuzz.cpp)
+    if (file.size() >= 8) {
+      const std::uint32_t crc = df::crc32(file.data(), file.size() - 4);
+      std::memcpy(file.data() + file.size() - 4, &crc, 4);
+    }
+    df::model::model_file_from_bytes(file, "regression.dfm");
   } else {
     FAIL() << "unknown fuzz target prefix '" << target << "'";
   }
