@@ -326,6 +326,16 @@ void run_generate(const GenerateOptions& o) {
     t_curves = seconds_since(t0);
   }
 
+  // The dense motion at --fps, when a format or BC needs it (sampled once).
+  std::optional<df::motion::MotionClip> baked;
+  auto dense = [&]() -> const df::motion::MotionClip& {
+    if (!baked) baked = c2f ? (o.fps == 60 ? c2f_clip : c2f_clip.resampled(o.fps)) : curves->sample(o.fps);
+    return *baked;
+  };
+  auto pose_at = [&](double t) {
+    return c2f ? c2f_clip.sample(t) : curves->pose_at(t);
+  };
+
   // BC (paper Eq. 1; eval/motion_metrics.h) of the dance against the music's beats, at 60 fps:
   // how well its kinematic beats (minima of the mean joint speed) fall on the music's beats.
   t0 = Clock::now();
@@ -335,23 +345,14 @@ void run_generate(const GenerateOptions& o) {
     std::vector<double> inside;
     for (double b : music_beats)
       if (b >= 0 && b <= audio.duration_s) inside.push_back(b);
-    const df::motion::MotionClip at60 = c2f ? c2f_clip : curves->sample(60);
+    std::optional<df::motion::MotionClip> other60;  // when --fps is not 60
+    const df::motion::MotionClip& at60 = c2f ? c2f_clip : o.fps == 60 ? dense() : other60.emplace(curves->sample(60));
     const auto joints = df::eval::clip_joints(at60, 60, "generated dance");
     bc = df::eval::beat_consistency(df::eval::kinematic_beats_s(joints), inside, df::eval::MetricsOptions{}.bc_sigma_s,
                                     at60.duration_s());
     bc_beats = inside.size();
   }
   const double t_bc = seconds_since(t0);
-
-  // The dense motion at --fps, when a format needs it (sampled once).
-  std::optional<df::motion::MotionClip> baked;
-  auto dense = [&]() -> const df::motion::MotionClip& {
-    if (!baked) baked = c2f ? (o.fps == 60 ? c2f_clip : c2f_clip.resampled(o.fps)) : curves->sample(o.fps);
-    return *baked;
-  };
-  auto pose_at = [&](double t) {
-    return c2f ? c2f_clip.sample(t) : curves->pose_at(t);
-  };
 
   // Export into the staging folders, then rename everything into place.
   t0 = Clock::now();

@@ -81,7 +81,6 @@ int forward_torch_command(int argc, char** argv) {
     std::fprintf(stderr, "error: cannot run %s: %s\n", exe.c_str(), std::strerror(errno));
     return static_cast<int>(df::ErrorKind::kInternal);
   }
-  (void)argc;
   return -1;
 }
 #endif

@@ -112,4 +112,24 @@ std::vector<float> noise_values(std::uint64_t seed, int dim) {
   return v;
 }
 
+std::vector<float> skeleton_adjacency() {
+  const auto& sk = motion::smpl_skeleton();
+  std::vector<double> a(kNumJoints * kNumJoints, 0.0);
+  for (int j = 0; j < kNumJoints; ++j) {
+    a[j * kNumJoints + j] = 1;
+    if (sk.parents[j] != motion::kNoParent) {
+      a[j * kNumJoints + sk.parents[j]] = 1;
+      a[sk.parents[j] * kNumJoints + j] = 1;
+    }
+  }
+  std::vector<double> deg(kNumJoints, 0.0);
+  for (int i = 0; i < kNumJoints; ++i)
+    for (int j = 0; j < kNumJoints; ++j) deg[i] += a[i * kNumJoints + j];
+  std::vector<float> out(a.size());
+  for (int i = 0; i < kNumJoints; ++i)
+    for (int j = 0; j < kNumJoints; ++j)
+      out[i * kNumJoints + j] = static_cast<float>(a[i * kNumJoints + j] / std::sqrt(deg[i] * deg[j]));
+  return out;
+}
+
 }  // namespace df::model

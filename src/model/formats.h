@@ -35,6 +35,11 @@ void sanitize_curve_params(CurveParamVector& p);
 // (splitmix64 + Box-Muller on the seed). ref: Steele, Lea, Flood 2014; Box & Muller 1958.
 std::vector<float> noise_values(std::uint64_t seed, int dim);
 
+// The "KPM -> GNN" variant's graph: the symmetric-normalised skeleton adjacency with self
+// loops, D^-1/2 (A + I) D^-1/2, A = the undirected bones of smpl_skeleton(); [24 x 24] row-major.
+// ref: Kipf & Welling 2017 eq. 2.
+std::vector<float> skeleton_adjacency();
+
 // Input of the Curve-to-Frames baseline (paper "Effectiveness of Curve Prediction"): for each
 // output frame k at time k / out_fps, the Hamming-weighted mean of the framewise features
 // whose frame centres (i / frame_rate_hz) lie within the window_s window centred on it

@@ -529,8 +529,6 @@ std::vector<float> NetRuntime::generate(const float* features, std::int64_t t, c
   if (t <= 0) return {};
   std::vector<float> out(static_cast<size_t>(t * od));
   if (m.cfg.task == Task::kCurves && !key_poses) throw internal_error("runtime: stage 2 needs key poses");
-  const std::vector<float> zero_z;
-  const float* zz = m.cfg.noise_dim > 0 ? z : nullptr;
   if (m.cfg.noise_dim > 0 && !z) throw internal_error("runtime: the network needs noise z");
   const std::vector<float> mem = m.encode(features, t);
   const bool st = m.structured();
@@ -581,7 +579,7 @@ std::vector<float> NetRuntime::generate(const float* features, std::int64_t t, c
     for (std::int64_t s = a; s < e; ++s) {
       const float* kp0 = key_poses ? key_poses + s * kKeyPoseDim : nullptr;
       const float* kp1 = key_poses ? key_poses + (s + 1) * kKeyPoseDim : nullptr;
-      m.embed(prev.data(), kp0, kp1, zz ? zz : zero_z.data(), din, h, s1, s2);
+      m.embed(prev.data(), kp0, kp1, z, din, h, s1, s2);
       for (size_t l = 0; l < L; ++l) {
         const DecoderLayerRt& dl = m.dec[l];
         Cache& c = caches[l];
@@ -598,21 +596,24 @@ std::vector<float> NetRuntime::generate(const float* features, std::int64_t t, c
         if (chi <= clo) throw internal_error("runtime: decoder step ", s, " has no encoder output in its window");
         auto cross_key = [&](std::int64_t p, int off) { return c.ck.data() + (p - c.mlo) * width + off; };
         auto cross_val = [&](std::int64_t p, int off) { return c.cv.data() + (p - c.mlo) * width + off; };
+        // One attention per head over keys [a, b) (structured: the joints are the heads, dh = F):
+        // q -> att, head hh's values at offset hh * dh of each step's `width`.
+        auto attend_heads = [&](int heads, int dh, std::int64_t a, std::int64_t b, const RelBias& rel, auto key,
+                                auto val) {
+          for (int hh = 0; hh < heads; ++hh)
+            attend(q.data() + hh * dh, dh, s, a, b, rel, hh, [&](std::int64_t p) { return key(p, hh * dh); },
+                   [&](std::int64_t p) { return val(p, hh * dh); }, scores, att.data() + hh * dh);
+        };
         if (st) {
           const int f = m.f;
           dl.s_self.wk.apply_all(h.data(), ks);
           dl.s_self.wv.apply_all(h.data(), vs);
           dl.s_self.wq.apply_all(h.data(), q.data());
-          for (int j = 0; j < J; ++j)
-            attend(q.data() + j * f, f, s, lo, hi, dl.s_self.rel, j, [&](std::int64_t p) { return self_key(p, j * f); },
-                   [&](std::int64_t p) { return self_val(p, j * f); }, scores, att.data() + j * f);
+          attend_heads(J, f, lo, hi, dl.s_self.rel, self_key, self_val);
           for (int i = 0; i < width; ++i) h[i] += att[i];
           dl.ln1.apply_joints(h.data(), f);
           dl.s_cross.wq.apply_all(h.data(), q.data());
-          for (int j = 0; j < J; ++j)
-            attend(q.data() + j * f, f, s, clo, chi, dl.s_cross.rel, j,
-                   [&](std::int64_t p) { return cross_key(p, j * f); },
-                   [&](std::int64_t p) { return cross_val(p, j * f); }, scores, att.data() + j * f);
+          attend_heads(J, f, clo, chi, dl.s_cross.rel, cross_key, cross_val);
           for (int i = 0; i < width; ++i) h[i] += att[i];
           dl.ln2.apply_joints(h.data(), f);
           x = h;
@@ -629,18 +630,13 @@ std::vector<float> NetRuntime::generate(const float* features, std::int64_t t, c
           ms.wk.apply(h.data(), ks);
           ms.wv.apply(h.data(), vs);
           ms.wq.apply(h.data(), q.data());
-          for (int hh = 0; hh < ms.heads; ++hh)
-            attend(q.data() + hh * dh, dh, s, lo, hi, ms.rel, hh, [&](std::int64_t p) { return self_key(p, hh * dh); },
-                   [&](std::int64_t p) { return self_val(p, hh * dh); }, scores, att.data() + hh * dh);
+          attend_heads(ms.heads, dh, lo, hi, ms.rel, self_key, self_val);
           tmp.resize(static_cast<size_t>(width));
           ms.wo.apply(att.data(), tmp.data());
           for (int i = 0; i < width; ++i) h[i] += tmp[i];
           dl.ln1.apply(h.data());
           mc.wq.apply(h.data(), q.data());
-          for (int hh = 0; hh < mc.heads; ++hh)
-            attend(q.data() + hh * dh, dh, s, clo, chi, mc.rel, hh,
-                   [&](std::int64_t p) { return cross_key(p, hh * dh); },
-                   [&](std::int64_t p) { return cross_val(p, hh * dh); }, scores, att.data() + hh * dh);
+          attend_heads(mc.heads, dh, clo, chi, mc.rel, cross_key, cross_val);
           mc.wo.apply(att.data(), tmp.data());
           for (int i = 0; i < width; ++i) h[i] += tmp[i];
           dl.ln2.apply(h.data());

@@ -171,17 +171,7 @@ Tensor KpmImpl::forward(const Tensor& x) {
 }
 
 SkeletonGcnImpl::SkeletonGcnImpl(int features, int n) {
-  // ref: Kipf & Welling 2017 eq. 2: A_hat = D^-1/2 (A + I) D^-1/2, A = the undirected bones.
-  const auto& sk = motion::smpl_skeleton();
-  Tensor a = at::eye(kNumJoints);
-  for (int j = 0; j < kNumJoints; ++j) {
-    if (sk.parents[j] != motion::kNoParent) {
-      a[j][sk.parents[j]] = 1;
-      a[sk.parents[j]][j] = 1;
-    }
-  }
-  Tensor dinv = a.sum(1).rsqrt();
-  adjacency = register_buffer("adjacency", dinv.unsqueeze(1) * a * dinv.unsqueeze(0));
+  adjacency = register_buffer("adjacency", at::tensor(skeleton_adjacency()).reshape({kNumJoints, kNumJoints}));
   for (int i = 0; i < n; ++i)
     layers.push_back(register_module("layer" + std::to_string(i), torch::nn::Linear(features, features)));
 }

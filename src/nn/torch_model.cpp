@@ -73,8 +73,10 @@ ModelFile to_model_file(const Model& m) {
   });
 }
 
-Model model_from_file(const ModelFile& file, const std::string& source) {
-  file.validate(source);
+namespace {
+
+// The modules for a file that ModelFile::validate accepted (model_file_from_bytes validates).
+Model modules_from_validated(const ModelFile& file, const std::string& source) {
   return torch_guard(source, [&] {
     Model m = Model::create(file.config, file.discriminators, 0);
     at::NoGradGuard no_grad;
@@ -97,16 +99,23 @@ Model model_from_file(const ModelFile& file, const std::string& source) {
   });
 }
 
+}  // namespace
+
+Model model_from_file(const ModelFile& file, const std::string& source) {
+  file.validate(source);
+  return modules_from_validated(file, source);
+}
+
 std::vector<std::uint8_t> model_to_bytes(const Model& m) { return model_file_to_bytes(to_model_file(m)); }
 
 Model model_from_bytes(const std::vector<std::uint8_t>& bytes, const std::string& source) {
-  return model_from_file(model_file_from_bytes(bytes, source), source);
+  return modules_from_validated(model_file_from_bytes(bytes, source), source);
 }
 
 void save_model_file(const std::filesystem::path& path, const Model& m) { write_model_file(path, to_model_file(m)); }
 
 Model load_model_file(const std::filesystem::path& path) {
-  return model_from_file(read_model_file(path), path.string());
+  return modules_from_validated(read_model_file(path), path.string());
 }
 
 }  // namespace df::model
