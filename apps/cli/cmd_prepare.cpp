@@ -84,7 +84,8 @@ void run_retarget_only(const PrepareArgs& a) {
                     {"mean_position_error_mm", q.mean_position_error_mm},
                     {"p95_position_error_mm", q.p95_position_error_mm},
                     {"mean_position_error_frame_scaled_mm", q.mean_position_error_frame_scaled_mm},
-                    {"floor_shift_m", r.floor_shift_m}, {"bone_angle_deg", bones},
+                    {"floor_shift_m", r.floor_shift_m}, {"floor_drift_m", r.floor_drift_m},
+                    {"residual_floor_drift_m", r.residual_floor_drift_m}, {"bone_angle_deg", bones},
                     {"joint_error_mm", joints}});
     if (!a.preview_dir.empty()) {
       std::filesystem::create_directories(a.preview_dir);

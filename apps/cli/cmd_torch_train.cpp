@@ -61,6 +61,17 @@ void setup_train(CLI::App& app) {
       ->capture_default_str();
   c->add_flag("--no-free-running-val{false}", o->free_running_val,
               "Skip the autoregressive generation of the val songs at validation");
+  c->add_flag("--raw-targets{false}", o->normalize_targets,
+              "Train on the raw targets (default: normalised per dimension, docs/TRAINING.md \"Recipe\")");
+  c->add_flag("--no-mirror{false}", o->mirror, "Do not add the mirrored train dances");
+  c->add_option("--sampled-passes", o->sampled_passes,
+                "Scheduled-sampling passes of stage 1 before the trained pass (0: teacher forcing only)")
+      ->check(CLI::Range(0, 16))
+      ->capture_default_str();
+  c->add_option("--sampled-max", o->sampled_max,
+                "Scheduled sampling: share of steps fed the network's own prediction, reached at half the run")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   c->add_option("--throttle-ms", o->throttle_ms, "Test aid: sleep this long after every step")->group("");
   c->add_option("--dump-params", *dump, "Test aid: every rank writes FILE.rank<r> at the end")->group("");
   c->callback([=] {

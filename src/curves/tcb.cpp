@@ -341,4 +341,24 @@ motion::Keyframes Curves::to_keyframes(bool float_times) const {
   return kf;
 }
 
+std::array<TcbParams, kNumCurves> mirrored(const std::array<TcbParams, kNumCurves>& segment) {
+  std::array<TcbParams, kNumCurves> m{};
+  auto flip = [](TcbParams p) {
+    p.d1 = -p.d1;
+    p.d2 = -p.d2;
+    return p;
+  };
+  m[root_curve(0)] = flip(segment[root_curve(0)]);
+  m[root_curve(1)] = segment[root_curve(1)];
+  m[root_curve(2)] = segment[root_curve(2)];
+  for (int j = 0; j < motion::kNumJoints; ++j) {
+    const int from = motion::mirror_joint(j);
+    for (int c = 0; c < 4; ++c) {
+      const TcbParams& p = segment[rotation_curve(from, c)];
+      m[rotation_curve(j, c)] = (c == 1 || c == 2) ? flip(p) : p;  // (x, y, z, w) -> (x, -y, -z, w)
+    }
+  }
+  return m;
+}
+
 }  // namespace df::curves

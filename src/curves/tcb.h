@@ -254,6 +254,12 @@ std::array<double, kNumCurves> pose_to_values(const motion::Pose& pose);
 // The pose from 99 values; the rotations are normalised.
 motion::Pose values_to_pose(const std::array<double, kNumCurves>& values);
 
+// One segment's parameters for the mirrored dance (motion::mirrored of every key pose): joint j's
+// curves are those of motion::mirror_joint(j); the curves whose values change sign (root x,
+// rotation components y and z) have their offsets d1, d2 negated; tension, continuity, bias and
+// the knot times are unchanged (the knots move with the values).
+std::array<TcbParams, kNumCurves> mirrored(const std::array<TcbParams, kNumCurves>& segment);
+
 // Key values [curve][key] of key poses, quaternions sign-canonicalised along the keys.
 std::vector<double> canonical_key_values(const std::vector<motion::Pose>& key_poses);
 

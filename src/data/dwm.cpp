@@ -457,6 +457,40 @@ DwmSequence read_dwm_sequence(const fs::path& dir) {
   return seq;
 }
 
+namespace {
+// Centred moving average of half-width h samples, clamped at the ends.
+std::vector<double> box_smooth(const std::vector<double>& x, long h) {
+  const long n = static_cast<long>(x.size());
+  std::vector<double> prefix(x.size() + 1, 0.0), out(x.size());
+  for (long i = 0; i < n; ++i) prefix[i + 1] = prefix[i] + x[i];
+  for (long i = 0; i < n; ++i) {
+    const long a = std::max(0L, i - h), b = std::min(n - 1, i + h);
+    out[i] = (prefix[b + 1] - prefix[a]) / static_cast<double>(b - a + 1);
+  }
+  return out;
+}
+}  // namespace
+
+std::vector<double> per_frame_floor_m(const motion::MotionClip& clip, double window_s, double q,
+                                      double smooth_s) {
+  const motion::Skeleton& sk = motion::smpl_skeleton();
+  const long n = clip.num_frames();
+  std::vector<double> lowest(static_cast<size_t>(n));
+  for (long t = 0; t < n; ++t) {
+    const auto w = motion::forward_kinematics(sk, clip.frames[t]).positions_m;
+    lowest[t] = std::min({w[J::kLAnkle].y, w[J::kRAnkle].y, w[J::kLFoot].y, w[J::kRFoot].y});
+  }
+  const long half = std::max(1L, std::lround(0.5 * window_s * clip.fps));
+  std::vector<double> floor(lowest.size());
+  for (long t = 0; t < n; ++t) {
+    const long a = std::max(0L, t - half), b = std::min(n - 1, t + half);
+    floor[t] = percentile(std::vector<double>(lowest.begin() + a, lowest.begin() + b + 1), q);
+  }
+  const long h = std::lround(smooth_s * clip.fps);
+  if (h > 0) floor = box_smooth(box_smooth(floor, h), h);
+  return floor;
+}
+
 RetargetResult retarget_dwm(const DwmSequence& seq, const RetargetOptions& options) {
   const motion::Skeleton& sk = motion::smpl_skeleton();
   RetargetResult r;
@@ -471,15 +505,20 @@ RetargetResult retarget_dwm(const DwmSequence& seq, const RetargetOptions& optio
                                   : sk;
   for (const Targets& t : tg) r.clip.frames.push_back(solve_frame(ik, t, options.aim_at_positions, sk));
   r.clip.canonicalize_signs();
+  r.floor_shift_per_frame_m.assign(r.clip.frames.size(), 0.0);
   if (options.floor_to_zero) {
-    std::vector<double> lowest;
-    lowest.reserve(r.clip.frames.size());
-    for (const auto& pose : r.clip.frames) {
-      const auto w = motion::forward_kinematics(sk, pose);
-      lowest.push_back(std::min(w.positions_m[J::kLFoot].y, w.positions_m[J::kRFoot].y));
+    const auto floor = per_frame_floor_m(r.clip, options.floor_window_s, options.floor_percentile,
+                                         options.floor_smooth_s);
+    for (size_t t = 0; t < floor.size(); ++t) {
+      r.floor_shift_per_frame_m[t] = -floor[t];
+      r.clip.frames[t].root_translation_m.y -= floor[t];
     }
-    r.floor_shift_m = -percentile(lowest, 0.05);
-    for (auto& pose : r.clip.frames) pose.root_translation_m.y += r.floor_shift_m;
+    const auto [lo, hi] = std::minmax_element(floor.begin(), floor.end());
+    r.floor_drift_m = *hi - *lo;
+    r.floor_shift_m = percentile(r.floor_shift_per_frame_m, 0.5);
+    const auto after = per_frame_floor_m(r.clip, 4.0, 0.05, 0.0);
+    const auto [alo, ahi] = std::minmax_element(after.begin(), after.end());
+    r.residual_floor_drift_m = *ahi - *alo;
   }
   return r;
 }

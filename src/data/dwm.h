@@ -62,10 +62,17 @@ struct DwmSequence {
 DwmSequence read_dwm_sequence(const std::filesystem::path& dir);
 
 struct RetargetOptions {
-  // Shift the whole sequence vertically so the floor is at y = 0: the 5th percentile over
-  // frames of the lower SMPL toe (L_Foot / R_Foot joint) height is placed at y = 0. When false
-  // the data's own height is kept (its floor is near y = 5 cm).
+  // Put the floor at y = 0 frame by frame: the data's floor drifts upward within most sequences
+  // (one shift per sequence left 30 of 34 pairs more than 10 cm off by their end), so each
+  // frame's root height is shifted by the floor estimated where the dancer stands then (see
+  // per_frame_floor_m). When false the data's own height is kept (its floor is near y = 5 cm).
   bool floor_to_zero = true;
+  // The per-frame floor: the floor_percentile of the lowest SMPL foot point (L/R_Ankle,
+  // L/R_Foot) over a centred window of floor_window_s, then smoothed by a triangular kernel of
+  // half-width floor_smooth_s (so the correction adds no visible vertical motion).
+  double floor_window_s = 2.0;
+  double floor_percentile = 0.10;
+  double floor_smooth_s = 1.0;
   // Solve on the SMPL skeleton scaled to the dancer's mean bone lengths, aiming each limb bone
   // from its parent's solved position at the observed child (the data's bone lengths jitter by
   // several cm from frame to frame; aiming keeps that from accumulating down the chains: lower
@@ -76,8 +83,23 @@ struct RetargetOptions {
 
 struct RetargetResult {
   motion::MotionClip clip;           // SMPL skeleton, metres, fps = the sequence's fps
-  double floor_shift_m = 0;          // added to every root y (0 when floor_to_zero is off)
+  // Added to each frame's root y (all 0 when floor_to_zero is off); floor_shift_m is their median.
+  std::vector<double> floor_shift_per_frame_m;
+  double floor_shift_m = 0;
+  // The data's floor drift that the per-frame shift removed: max - min of the shifts, metres.
+  double floor_drift_m = 0;
+  // What is left after the shift: max - min over the sequence of the floor estimated again on
+  // the result with a 4 s window (5th percentile of the lowest foot point), metres.
+  double residual_floor_drift_m = 0;
 };
+
+// The floor height per frame (metres, in the clip's frame): the `percentile` of the lowest
+// SMPL foot point (L/R_Ankle, L/R_Foot) over a centred window of window_s (clamped at the ends),
+// smoothed by a centred moving average of half-width smooth_s applied twice (a triangular
+// kernel; 0 = no smoothing). A dancer has a foot on the floor in most frames of any window of a
+// few seconds, so a low percentile there is the floor under them.
+std::vector<double> per_frame_floor_m(const motion::MotionClip& clip, double window_s, double percentile,
+                                      double smooth_s);
 
 // Retargets the 23 positions to the unified SMPL skeleton (motion::smpl_skeleton()): analytic
 // IK, per joint the rotation that takes the rest bone direction to the observed one, with the

@@ -83,18 +83,20 @@ InputStamp stamp_of(const fs::path& p) {
 
 // Every setting that changes the prepared values is in this string, so that a cache made with
 // other settings is rebuilt. data_version 2 (session 3): the beat tracker of session 2 (latency
-// correction, fractional tempo; docs/AUDIO.md) and the fit's start points and robust loss.
+// correction, fractional tempo; docs/AUDIO.md) and the fit's start points and robust loss;
+// data_version 3: the per-frame floor of the Dance with Melody retargeting (docs/DATA.md "Floor").
 std::string options_string(const PrepareOptions& o, bool align) {
   std::ostringstream os;
   os.precision(17);
-  os << "data_version=2 format=" << source_format_name(o.format) << " align=" << align
+  os << "data_version=3 format=" << source_format_name(o.format) << " align=" << align
      << " scale=[" << o.alignment.min_scale << "," << o.alignment.max_scale << ","
      << o.alignment.scale_step << "] offset=" << o.alignment.max_offset_s << "/"
      << o.alignment.offset_step_s << " sigma=" << o.alignment.sigma_s
      << " fit_tcb=" << o.fit.fit_tcb << " iters=" << o.fit.max_iterations
      << " margin=" << o.fit.knot_margin << " tol=" << o.fit.relative_tolerance
      << " two_starts=" << o.fit.two_starts << " huber=" << o.fit.huber_k << "/" << o.fit.huber_floor
-     << " floor=" << o.retarget.floor_to_zero;
+     << " floor=" << o.retarget.floor_to_zero << "/" << o.retarget.floor_window_s << "/"
+     << o.retarget.floor_percentile << "/" << o.retarget.floor_smooth_s;
   return os.str();
 }
 

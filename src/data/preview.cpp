@@ -121,7 +121,7 @@ void write_retarget_preview(const std::filesystem::path& png, const DwmSequence&
   for (int c = 0; c < static_cast<int>(frames_in.size()); ++c) {
     const int f = std::clamp(frames_in[c], 0, std::max(0, last));
     motion::Pose pose = result.clip.frames[f];
-    pose.root_translation_m.y -= result.floor_shift_m;  // back into the data's frame
+    pose.root_translation_m.y -= result.floor_shift_per_frame_m[static_cast<size_t>(f)];  // back into the data's frame
     const auto w = motion::forward_kinematics(sk, pose);
     // The dancer's frame: forward from the pelvis (rest +z), horizontal.
     Vec3 fwd = motion::rotate(pose.local_rotations[0], Vec3{0, 0, 1});

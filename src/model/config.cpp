@@ -112,6 +112,7 @@ void ModelConfig::validate(const std::string& what) const {
   if (stage1.input_dim != dim1)
     throw model_error(what, ": stage1.input_dim is ", stage1.input_dim, ", the ", to_string(t1), " features have ", dim1);
   stats1.validate(stage1.input_dim, what + " stage1");
+  targets1.validate(stage1.output_dim(), what + " stage1 targets");
   if (has_stage2()) {
     if (stage2.task != Task::kCurves)
       throw model_error(what, ": stage2.task is ", to_string(stage2.task), ", expected curves");
@@ -120,6 +121,7 @@ void ModelConfig::validate(const std::string& what) const {
       throw model_error(what, ": stage2.input_dim is ", stage2.input_dim, ", the segment features have ",
                         audio::kStepFeatureDim);
     stats2.validate(stage2.input_dim, what + " stage2");
+    targets2.validate(stage2.output_dim(), what + " stage2 targets");
   }
 }
 
@@ -298,9 +300,11 @@ std::string to_json_text(const ModelConfig& c) {
          {"stage1", net_to_json(c.stage1)},
          {"stats1", stats_to_json(c.stats1)},
          {"notes", c.notes}};
+  if (!c.targets1.mean.empty()) j["targets1"] = stats_to_json(c.targets1);
   if (c.has_stage2()) {
     j["stage2"] = net_to_json(c.stage2);
     j["stats2"] = stats_to_json(c.stats2);
+    if (!c.targets2.mean.empty()) j["targets2"] = stats_to_json(c.targets2);
   }
   return j.dump();
 }
@@ -313,7 +317,7 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
   json j = parse(text, what);
   if (!j.is_object()) throw model_error(what, ": model config must be a JSON object");
   for (auto it = j.begin(); it != j.end(); ++it) {
-    static const char* kKeys[] = {"kind", "notes", "stage1", "stats1", "stage2", "stats2"};
+    static const char* kKeys[] = {"kind", "notes", "stage1", "stats1", "targets1", "stage2", "stats2", "targets2"};
     bool known = false;
     for (const char* k : kKeys) known = known || it.key() == k;
     if (!known) throw model_error(what, ": unknown config field '", it.key(), "'");
@@ -324,12 +328,14 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
   if (!j.contains("stage1")) throw model_error(what, ": config has no 'stage1'");
   m.stage1 = net_from_json(j["stage1"], what + " stage1");
   if (j.contains("stats1")) m.stats1 = stats_from_json(j["stats1"], what + " stats1");
+  if (j.contains("targets1")) m.targets1 = stats_from_json(j["targets1"], what + " targets1");
   if (m.has_stage2()) {
     if (!j.contains("stage2")) throw model_error(what, ": config has no 'stage2'");
     m.stage2 = net_from_json(j["stage2"], what + " stage2");
     if (j.contains("stats2")) m.stats2 = stats_from_json(j["stats2"], what + " stats2");
-  } else if (j.contains("stage2") || j.contains("stats2")) {
-    throw model_error(what, ": a ", m.kind, " model has one network: 'stage2' / 'stats2' do not belong");
+    if (j.contains("targets2")) m.targets2 = stats_from_json(j["targets2"], what + " targets2");
+  } else if (j.contains("stage2") || j.contains("stats2") || j.contains("targets2")) {
+    throw model_error(what, ": a ", m.kind, " model has one network: 'stage2' / 'stats2' / 'targets2' do not belong");
   }
   return m;
 }

@@ -110,6 +110,13 @@ struct ModelConfig {
   NetConfig stage2;          // kCurves (unused for "curve_to_frames")
   FeatureStats stats1;       // stage 1 input statistics
   FeatureStats stats2;       // stage 2 input statistics
+  // Output statistics (DESIGN.md §5 "Target normalisation"): per-dimension mean / std of the
+  // train split's stage 1 targets (168 key-pose values; frames for curve_to_frames) and stage 2
+  // targets (693 curve parameters). When set, a network predicts and is fed (y - mean) / std,
+  // stage 2's key-pose conditioning included, and the generator maps its outputs back. Empty
+  // vectors mean raw values (model files written before they existed).
+  FeatureStats targets1;
+  FeatureStats targets2;
   std::string notes;         // free text (training run, data), kept in the file
 
   bool has_stage2() const { return kind == "danceformer"; }

@@ -1,6 +1,7 @@
 // The generator on the Torch-free runtime (generator.h, runtime.h).
 #include "model/generator.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -40,6 +41,33 @@ struct Generator::Impl {
   }
 };
 
+namespace {
+// The networks' outputs in data units: y * std + mean per dimension (config.h targets1/2;
+// identity for empty statistics).
+void denormalise(float* y, std::int64_t n, int dim, const FeatureStats& st) {
+  if (st.mean.empty()) return;
+  for (std::int64_t i = 0; i < n * dim; ++i) y[i] = y[i] * st.std[i % dim] + st.mean[i % dim];
+}
+void normalise(float* y, std::int64_t n, int dim, const FeatureStats& st) {
+  if (st.mean.empty()) return;
+  for (std::int64_t i = 0; i < n * dim; ++i) y[i] = (y[i] - st.mean[i % dim]) / st.std[i % dim];
+}
+// The inner-knot offsets d1, d2 held to the range of the curve fits the model learned from:
+// the train labels' mean +- kOffsetRangeStd std per curve (DESIGN.md §4; a network's offset
+// far outside what any fitted dance has is noise that makes the limbs flail between keys).
+constexpr float kOffsetRangeStd = 3.0f;
+void hold_offsets_to_labels(CurveParamVector& p, const FeatureStats& labels) {
+  if (labels.mean.empty()) return;
+  for (int c = 0; c < kNumCurves; ++c)
+    for (int k : {4, 6}) {  // d1, d2 (config.h layout)
+      const int i = c * kParamsPerCurve + k;
+      const float lo = labels.mean[i] - kOffsetRangeStd * labels.std[i];
+      const float hi = labels.mean[i] + kOffsetRangeStd * labels.std[i];
+      if (std::isfinite(p[i])) p[i] = std::clamp(p[i], lo, hi);
+    }
+}
+}  // namespace
+
 Generator::Generator(const std::filesystem::path& model_file) : impl_(std::make_unique<Impl>()) {
   impl_->source = model_file.string();
   impl_->init(read_model_file(model_file));
@@ -71,7 +99,8 @@ KeyPoseResult Generator::generate_key_poses(const std::vector<audio::StepFeature
   const auto n = static_cast<std::int64_t>(per_beat.size());
   const auto x = m.features(per_beat.front().data(), n, audio::kStepFeatureDim, m.config.stats1);
   const auto z = noise_values(seed, m.config.stage1.noise_dim);
-  const auto y = m.stage1->generate(x.data(), n, z.data(), nullptr);
+  auto y = m.stage1->generate(x.data(), n, z.data(), nullptr);
+  denormalise(y.data(), n, kKeyPoseDim, m.config.targets1);
   r.raw.resize(per_beat.size());
   r.poses.reserve(per_beat.size());
   for (std::int64_t i = 0; i < n; ++i) {
@@ -98,13 +127,18 @@ std::vector<CurveParamVector> Generator::generate_curve_params(
     const KeyPoseVector v = encode_key_pose(key_poses[i]);
     std::memcpy(kp.data() + i * kKeyPoseDim, v.data(), sizeof(v));
   }
+  normalise(kp.data(), n + 1, kKeyPoseDim, m.config.targets1);
   const std::uint64_t seed2 = seed ^ 0xD1B54A32D192ED03ull;
   const auto z = noise_values(seed2, m.config.stage2.noise_dim);
-  const auto y = m.stage2->generate(x.data(), n, z.data(), kp.data());
+  auto y = m.stage2->generate(x.data(), n, z.data(), kp.data());
+  denormalise(y.data(), n, kCurveParamDim, m.config.targets2);
   out.resize(per_segment.size());
   for (std::int64_t i = 0; i < n; ++i) {
     std::memcpy(out[i].data(), y.data() + i * kCurveParamDim, kCurveParamDim * sizeof(float));
-    if (sanitize) sanitize_curve_params(out[i]);
+    if (sanitize) {
+      hold_offsets_to_labels(out[i], m.config.targets2);
+      sanitize_curve_params(out[i]);
+    }
   }
   return out;
 }
@@ -119,7 +153,8 @@ std::vector<motion::Pose> Generator::generate_frames(const std::vector<FrameFeat
   const auto n = static_cast<std::int64_t>(per_frame.size());
   const auto x = m.features(per_frame.front().data(), n, audio::kFrameFeatureDim, m.config.stats1);
   const auto z = noise_values(seed, m.config.stage1.noise_dim);
-  const auto y = m.stage1->generate(x.data(), n, z.data(), nullptr);
+  auto y = m.stage1->generate(x.data(), n, z.data(), nullptr);
+  denormalise(y.data(), n, kKeyPoseDim, m.config.targets1);
   out.reserve(per_frame.size());
   for (std::int64_t i = 0; i < n; ++i) {
     KeyPoseVector v;

@@ -6,7 +6,8 @@
 //   // curves[i]: 99 curves x 7 TCB parameters for the segment between beat i and i + 1
 //
 // The inputs are raw features (audio/features.h); the generator normalises them with the
-// statistics stored in the model file. Generation is autoregressive with incremental state:
+// statistics stored in the model file, and maps the outputs back from the networks' normalised
+// target space when the model has target statistics (config.h targets1 / targets2). Generation is autoregressive with incremental state:
 // N steps cost O(N x window) time and O(window) decoder state, for any N. The same seed gives
 // the same dance (z is drawn from the seed with a portable generator, noise_values; stage 2
 // uses the seed XOR 0xD1B54A32D192ED03). The networks run on the Torch-free runtime
@@ -51,7 +52,8 @@ class Generator {
   KeyPoseResult generate_key_poses(const std::vector<audio::StepFeatures>& per_beat,
                                    std::uint64_t seed) const;
   // Stage 2: N - 1 per-segment features and the N key poses -> N - 1 curve-parameter vectors
-  // (formats.h layout; sanitized with sanitize_curve_params unless `sanitize` is false).
+  // (formats.h layout). Unless `sanitize` is false: the offsets d1 / d2 held to the train
+  // labels' mean +- 3 std (when the model has targets2), then sanitize_curve_params.
   // Throws input_error when key_poses.size() != per_segment.size() + 1.
   std::vector<CurveParamVector> generate_curve_params(
       const std::vector<audio::StepFeatures>& per_segment,

@@ -175,7 +175,7 @@ std::vector<TensorSpec> discriminator_tensor_specs(const NetConfig& cfg, const s
   s.linear(prefix + "m1.", cfg.input_dim, h);
   s.linear(prefix + "m2.", h, h);
   s.linear(prefix + "m3.", h, h);
-  s.linear(prefix + "p1.", cfg.output_dim(), h);
+  s.linear(prefix + "p1.", 2 * static_cast<std::int64_t>(cfg.output_dim()), h);  // output + step change
   s.linear(prefix + "p2.", h, h);
   s.linear(prefix + "p3.", h, h);
   s.linear(prefix + "cls.", 2 * h, 1);

@@ -8,6 +8,16 @@
 
 namespace df::motion {
 
+Pose mirrored(const Pose& pose) {
+  Pose m;
+  m.root_translation_m = {-pose.root_translation_m.x, pose.root_translation_m.y, pose.root_translation_m.z};
+  for (int j = 0; j < kNumJoints; ++j) {
+    const Quat& q = pose.local_rotations[static_cast<size_t>(mirror_joint(j))];
+    m.local_rotations[static_cast<size_t>(j)] = {q.x, -q.y, -q.z, q.w};
+  }
+  return m;
+}
+
 WorldPose forward_kinematics(const Skeleton& s, const Pose& pose) {
   WorldPose w;
   for (int j = 0; j < kNumJoints; ++j) {

@@ -26,6 +26,12 @@ struct WorldPose {
 // translation (ref: SPECS.md §6.2, EDGE's FK).
 WorldPose forward_kinematics(const Skeleton& skeleton, const Pose& pose);
 
+// The pose reflected in the x = 0 plane (the dancer's left and right exchanged): root x
+// negated, each joint takes its mirror_joint's local rotation reflected, (x, y, z, w) ->
+// (x, -y, -z, w), i.e. M R M with M = diag(-1, 1, 1). Exact for a left-right symmetric
+// skeleton; the unified SMPL skeleton's sides differ by a few millimetres.
+Pose mirrored(const Pose& pose);
+
 // Inverse of the rotation part: local rotations from world rotations.
 PerJoint<Quat> world_to_local(const Skeleton& skeleton, const PerJoint<Quat>& world_rotations);
 

@@ -67,6 +67,13 @@ const Skeleton& smpl_skeleton() {
 
 std::string_view smplx_name(int joint) { return kSmplxNames.at(joint); }
 
+int mirror_joint(int joint) {
+  // Pairs by name: L_x <-> R_x (SMPL order keeps each pair adjacent, left first).
+  static constexpr PerJoint<int> kMirror = {0,  2,  1,  3,  5,  4,  6,  8,  7,  9,  11, 10,
+                                            12, 14, 13, 15, 17, 16, 19, 18, 21, 20, 23, 22};
+  return kMirror.at(joint);
+}
+
 PerJoint<Vec3> Skeleton::rest_positions_m() const {
   PerJoint<Vec3> p{};
   for (int j = 0; j < kNumJoints; ++j) {

@@ -40,6 +40,10 @@ struct Skeleton {
 // world position.
 const Skeleton& smpl_skeleton();
 
+// The joint's left-right counterpart in SMPL order (L_Hip <-> R_Hip, ...; the spine, neck and
+// head are their own).
+int mirror_joint(int joint);
+
 // The smplx snake_case name of a joint ("left_hip"), for readers of SMPL-based data.
 std::string_view smplx_name(int joint);
 

@@ -603,7 +603,7 @@ DiscriminatorImpl::DiscriminatorImpl(const NetConfig& cfg) {
   m1 = register_module("m1", torch::nn::Linear(cfg.input_dim, h));
   m2 = register_module("m2", torch::nn::Linear(h, h));
   m3 = register_module("m3", torch::nn::Linear(h, h));
-  p1 = register_module("p1", torch::nn::Linear(cfg.output_dim(), h));
+  p1 = register_module("p1", torch::nn::Linear(2 * cfg.output_dim(), h));  // output and its step change
   p2 = register_module("p2", torch::nn::Linear(h, h));
   p3 = register_module("p3", torch::nn::Linear(h, h));
   cls = register_module("cls", torch::nn::Linear(2 * h, 1));
@@ -612,7 +612,10 @@ DiscriminatorImpl::DiscriminatorImpl(const NetConfig& cfg) {
 Tensor DiscriminatorImpl::forward(const Tensor& features, const Tensor& outputs) {
   auto act = [](const Tensor& x) { return at::leaky_relu(x, 0.2); };
   Tensor a = act(m3->forward(act(m2->forward(act(m1->forward(features))))));
-  Tensor p = act(p3->forward(act(p2->forward(act(p1->forward(outputs))))));
+  // Each step's output with its change from the previous step (0 at the first), so that the
+  // critic can tell a dance from a statue or from flailing: per step alone it cannot.
+  const Tensor prev = at::cat({outputs.narrow(1, 0, 1), outputs.narrow(1, 0, outputs.size(1) - 1)}, 1);
+  Tensor p = act(p3->forward(act(p2->forward(act(p1->forward(at::cat({outputs, outputs - prev}, -1)))))));
   return cls->forward(at::cat({a, p}, -1)).squeeze(-1).mean(1);  // [B]
 }
 

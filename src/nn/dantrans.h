@@ -292,9 +292,9 @@ class DanTransImpl : public torch::nn::Module {
 };
 TORCH_MODULE(DanTrans);
 
-// Discriminator: 3-layer MLP on the music features + 3-layer MLP on the outputs, per step,
-// concatenated, linear classifier, averaged over the sequence -> logits [B] (paper "Training
-// Objective").
+// Discriminator: 3-layer MLP on the music features + 3-layer MLP on the outputs and their change
+// from the previous step, per step, concatenated, linear classifier, averaged over the sequence
+// -> logits [B] (paper "Training Objective"; the step change is ours: docs/TRAINING.md "Recipe").
 class DiscriminatorImpl : public torch::nn::Module {
  public:
   explicit DiscriminatorImpl(const NetConfig& cfg);

@@ -89,23 +89,27 @@ Sequence make_frame_sequence(const std::string& name, const PairFrames& fr, cons
   return s;
 }
 
-Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg) {
+// A pair as tensors; `mirror`: the mirrored dance (left and right exchanged) to the same music.
+Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg, bool mirror = false) {
   Sequence s;
-  s.name = r.name;
+  s.name = mirror ? r.name + " (mirrored)" : r.name;
   s.n = static_cast<int64_t>(r.key_poses.size());
   s.f1 = feature_tensor(r.per_beat, cfg.stats1);
   s.f2 = feature_tensor(r.per_segment, cfg.stats2);
   s.y1 = at::empty({s.n, model::kKeyPoseDim}, at::kFloat);
   for (int64_t i = 0; i < s.n; ++i) {
-    const auto v = model::encode_key_pose(r.key_poses[static_cast<std::size_t>(i)]);
+    const auto& pose = r.key_poses[static_cast<std::size_t>(i)];
+    const auto v = model::encode_key_pose(mirror ? motion::mirrored(pose) : pose);
     std::copy(v.begin(), v.end(), s.y1.data_ptr<float>() + i * model::kKeyPoseDim);
   }
   const int64_t m = static_cast<int64_t>(r.segments.size());
   s.y2 = at::empty({m, model::kCurveParamDim}, at::kFloat);
   float* q = s.y2.data_ptr<float>();
-  for (int64_t i = 0; i < m; ++i)
+  for (int64_t i = 0; i < m; ++i) {
+    const auto& seg = r.segments[static_cast<std::size_t>(i)];
+    const auto segment = mirror ? curves::mirrored(seg) : seg;
     for (int c = 0; c < curves::kNumCurves; ++c) {
-      const auto& p = r.segments[static_cast<std::size_t>(i)][static_cast<std::size_t>(c)];
+      const auto& p = segment[static_cast<std::size_t>(c)];
       float* o = q + i * model::kCurveParamDim + c * model::kParamsPerCurve;  // config.h layout
       o[0] = static_cast<float>(p.tension);
       o[1] = static_cast<float>(p.continuity);
@@ -115,7 +119,62 @@ Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg)
       o[5] = static_cast<float>(p.u2);
       o[6] = static_cast<float>(p.d2);
     }
+  }
   return s;
+}
+
+// ---------------------------------------------------------------- target normalisation
+
+// Per-dimension mean / std of the stacked targets, std floored so that dimensions the data
+// hardly moves (joints the retargeting keeps at identity, fitted parameters at their neutral
+// value) are not blown up into noise: key poses 1 cm / 0.01, curve offsets d1 / d2 1 mm, other
+// curve parameters 0.01.
+model::FeatureStats target_stats(const std::vector<Tensor>& ys, bool curves) {
+  const Tensor all = at::cat(ys).to(at::kDouble);
+  const Tensor mean = all.mean(0), sd = all.std(0, /*unbiased=*/false);
+  model::FeatureStats st;
+  const int64_t d = all.size(1);
+  for (int64_t k = 0; k < d; ++k) {
+    const int p = static_cast<int>(k % model::kParamsPerCurve);
+    const double floor = curves ? ((p == 4 || p == 6) ? 1e-3 : 1e-2) : 1e-2;
+    st.mean.push_back(static_cast<float>(mean[k].item<double>()));
+    st.std.push_back(static_cast<float>(std::max(sd[k].item<double>(), floor)));
+  }
+  return st;
+}
+
+Tensor stats_tensor(const std::vector<float>& v) {
+  return at::tensor(at::ArrayRef<float>(v.data(), v.size())).reshape({1, -1});
+}
+
+// (y - mean) / std in place, for every sequence's y1 (stats1) / y2 (stats2).
+void normalise_targets(std::vector<Sequence>& seqs, const model::FeatureStats& t1, const model::FeatureStats& t2) {
+  for (auto& s : seqs) {
+    if (!t1.mean.empty()) s.y1 = (s.y1 - stats_tensor(t1.mean)) / stats_tensor(t1.std);
+    if (!t2.mean.empty() && s.y2.defined()) s.y2 = (s.y2 - stats_tensor(t2.mean)) / stats_tensor(t2.std);
+  }
+}
+
+// The scale back to the targets' units (the std per dimension, [1, dim]), ones when raw.
+struct TargetScale {
+  Tensor s1, s2;
+  static TargetScale of(const model::ModelConfig& c) {
+    TargetScale t;
+    t.s1 = c.targets1.std.empty() ? at::ones({1, c.stage1.output_dim()}) : stats_tensor(c.targets1.std);
+    if (c.has_stage2())
+      t.s2 = c.targets2.std.empty() ? at::ones({1, c.stage2.output_dim()}) : stats_tensor(c.targets2.std);
+    return t;
+  }
+};
+
+// Mean joint displacement (pelvis-relative positions, joints 1..23, metres) between consecutive
+// key poses of raw [N, 168] key-pose vectors.
+double beat_displacement_m(const Tensor& y_raw) {
+  if (y_raw.size(0) < 2) return 0;
+  const Tensor pos = y_raw.reshape({y_raw.size(0), model::kNumJoints, model::kKeyPosePerJoint})
+                         .narrow(1, 1, model::kNumJoints - 1)
+                         .narrow(2, 0, 3);
+  return (pos.narrow(0, 1, pos.size(0) - 1) - pos.narrow(0, 0, pos.size(0) - 1)).norm(2, -1).mean().item<double>();
 }
 
 void check_pair(const data::PairRecord& r, const std::string& src) {
@@ -188,7 +247,9 @@ nlohmann::json options_json(const TrainOptions& o, int64_t steps) {
   return {{"size", o.size}, {"variant", o.variant}, {"attention", o.attention}, {"stage", o.stage},
           {"steps", steps}, {"seed", std::to_string(o.seed)}, {"batch", o.batch}, {"crop", o.crop},
           {"lr", o.lr}, {"lambda_adv", o.lambda_adv}, {"checkpoint_every", o.checkpoint_every},
-          {"val_every", o.val_every}, {"log_every", o.log_every}, {"free_running_val", o.free_running_val}};
+          {"val_every", o.val_every}, {"log_every", o.log_every}, {"free_running_val", o.free_running_val},
+          {"normalize_targets", o.normalize_targets}, {"mirror", o.mirror}, {"sampled_passes", o.sampled_passes},
+          {"sampled_max", o.sampled_max}};
 }
 
 // The settings that shape the run's mathematics come from the checkpoint.
@@ -203,11 +264,17 @@ void apply_options_json(TrainOptions& o, int64_t& steps, const nlohmann::json& j
   o.crop = j.at("crop");
   o.lr = j.at("lr");
   o.lambda_adv = j.at("lambda_adv");
+  // Runs from before the recipe had these: teacher forcing on raw targets, no mirroring.
+  o.normalize_targets = j.value("normalize_targets", false);
+  o.mirror = j.value("mirror", false);
+  o.sampled_passes = j.value("sampled_passes", 0);
+  o.sampled_max = j.value("sampled_max", 0.0);
 }
 
 nlohmann::json val_json(int64_t step, const ValLosses& v) {
   return {{"step", step}, {"l2_stage1", v.l2_stage1}, {"l2_stage2", v.l2_stage2},
-          {"free_l2_stage1", v.free_l2_stage1}, {"free_l2_stage2", v.free_l2_stage2}};
+          {"free_l2_stage1", v.free_l2_stage1}, {"free_l2_stage2", v.free_l2_stage2},
+          {"free_beat_disp_m", v.free_beat_disp_m}, {"data_beat_disp_m", v.data_beat_disp_m}};
 }
 
 // ---------------------------------------------------------------- validation and baselines
@@ -224,10 +291,16 @@ std::vector<ValWindow> val_windows(const std::vector<Sequence>& seqs, int64_t t)
   return w;
 }
 
-double sq_sum(const Tensor& a, const Tensor& b) { return (a - b).pow(2).sum().item<double>(); }
+// Squared error in the targets' units: (a - b) x scale, scale [1, dim] (TargetScale).
+double sq_sum(const Tensor& a, const Tensor& b, const Tensor& scale) {
+  return ((a - b) * scale).pow(2).sum().item<double>();
+}
 
 ValLosses validate(model::Model& m, const std::vector<Sequence>& val, int64_t t, bool stage1_on,
                    bool stage2_on, bool free_running) {
+  const TargetScale sc = TargetScale::of(m.config);
+  const Tensor mean1 = m.config.targets1.mean.empty() ? at::zeros({1, m.config.stage1.output_dim()})
+                                                      : stats_tensor(m.config.targets1.mean);
   at::NoGradGuard ng;
   const bool two = static_cast<bool>(m.stage2);  // false for Curve-to-Frames
   stage2_on = stage2_on && two;
@@ -243,11 +316,11 @@ ValLosses validate(model::Model& m, const std::vector<Sequence>& val, int64_t t,
       crops.push_back({wins[i].pair, wins[i].start, 12345 + i});
     const Batch b = make_batch(val, crops, t, m.config);
     const Tensor p1 = m.stage1->forward(b.f1, m.stage1->decoder_input(model::shift_right(b.y1)), b.z1);
-    s1 += sq_sum(p1, b.y1);
+    s1 += sq_sum(p1, b.y1, sc.s1);
     n1 += b.y1.numel();
     if (!two) continue;
     const Tensor p2 = m.stage2->forward(b.f2, m.stage2->decoder_input(model::shift_right(b.y2), b.kp), b.z2);
-    s2 += sq_sum(p2, b.y2);
+    s2 += sq_sum(p2, b.y2, sc.s2);
     n2 += b.y2.numel();
   }
   v.l2_stage1 = n1 ? s1 / static_cast<double>(n1) : 0;
@@ -255,7 +328,9 @@ ValLosses validate(model::Model& m, const std::vector<Sequence>& val, int64_t t,
   v.steps1 = v.steps2 = static_cast<int64_t>(wins.size()) * t;
   if (free_running) {
     // The whole song autoregressively (what `generate` does), scored on the same steps.
-    double g1 = 0, g2 = 0;
+    double g1 = 0, g2 = 0, disp = 0, disp_data = 0;
+    int n_disp = 0;
+    const bool key_poses = m.config.kind == "danceformer";
     for (std::size_t i = 0; i < val.size(); ++i) {
       const Sequence& s = val[i];
       const int64_t covered = (s.n - 1) / t * t;
@@ -263,13 +338,22 @@ ValLosses validate(model::Model& m, const std::vector<Sequence>& val, int64_t t,
       if (stage1_on) {
         const Tensor z = model::noise_for_seed(777 + i, m.config.stage1.noise_dim);
         const Tensor g = m.stage1->generate(s.f1.unsqueeze(0), z);
-        g1 += sq_sum(g[0].narrow(0, 0, covered), s.y1.narrow(0, 0, covered));
+        g1 += sq_sum(g[0].narrow(0, 0, covered), s.y1.narrow(0, 0, covered), sc.s1);
+        if (key_poses) {
+          disp += beat_displacement_m(g[0] * sc.s1 + mean1);
+          disp_data += beat_displacement_m(s.y1 * sc.s1 + mean1);
+          ++n_disp;
+        }
       }
       if (stage2_on) {
         const Tensor z = model::noise_for_seed(778 + i, m.config.stage2.noise_dim);
         const Tensor g = m.stage2->generate(s.f2.unsqueeze(0), z, s.y1.unsqueeze(0));
-        g2 += sq_sum(g[0].narrow(0, 0, covered), s.y2.narrow(0, 0, covered));
+        g2 += sq_sum(g[0].narrow(0, 0, covered), s.y2.narrow(0, 0, covered), sc.s2);
       }
+    }
+    if (n_disp) {
+      v.free_beat_disp_m = disp / n_disp;
+      v.data_beat_disp_m = disp_data / n_disp;
     }
     if (stage1_on && n1) v.free_l2_stage1 = g1 / static_cast<double>(n1);
     if (stage2_on && n2) v.free_l2_stage2 = g2 / static_cast<double>(n2);
@@ -284,7 +368,7 @@ ValLosses validate(model::Model& m, const std::vector<Sequence>& val, int64_t t,
 // 1 s, about 2 beats, which keeps the search over the 60 fps sequences affordable).
 // Without stage 2 (Curve-to-Frames) its figures are 0.
 Baselines baselines(const std::vector<Sequence>& train, const std::vector<Sequence>& val, int64_t t,
-                    int64_t stride) {
+                    int64_t stride, const TargetScale& sc) {
   at::NoGradGuard ng;
   Baselines b;
   const auto wins = val_windows(val, t);
@@ -313,16 +397,16 @@ Baselines baselines(const std::vector<Sequence>& train, const std::vector<Sequen
     const Sequence& s = val[static_cast<std::size_t>(w.pair)];
     const Tensor f1 = s.f1.narrow(0, w.start, t).reshape({1, -1});
     const Tensor y1 = s.y1.narrow(0, w.start, t);
-    m1 += sq_sum(mean1.expand_as(y1), y1);
+    m1 += sq_sum(mean1.expand_as(y1), y1, sc.s1);
     const int64_t j1 = (C1 - f1).pow(2).sum(1).argmin().item<int64_t>();
-    k1 += sq_sum(cy1[static_cast<std::size_t>(j1)], y1);
+    k1 += sq_sum(cy1[static_cast<std::size_t>(j1)], y1, sc.s1);
     n1 += y1.numel();
     if (!two) continue;
     const Tensor f2 = s.f2.narrow(0, w.start, t).reshape({1, -1});
     const Tensor y2 = s.y2.narrow(0, w.start, t);
-    m2 += sq_sum(mean2.expand_as(y2), y2);
+    m2 += sq_sum(mean2.expand_as(y2), y2, sc.s2);
     const int64_t j2 = (C2 - f2).pow(2).sum(1).argmin().item<int64_t>();
-    k2 += sq_sum(cy2[static_cast<std::size_t>(j2)], y2);
+    k2 += sq_sum(cy2[static_cast<std::size_t>(j2)], y2, sc.s2);
     n2 += y2.numel();
   }
   const double d2 = std::max<int64_t>(1, n2);
@@ -397,10 +481,17 @@ std::string val_text(const ValLosses& v) {
   std::string s = "l2_1 " + fmt("%.6f", v.l2_stage1) + " l2_2 " + fmt("%.6f", v.l2_stage2);
   if (v.free_l2_stage1 >= 0) s += " free_l2_1 " + fmt("%.6f", v.free_l2_stage1);
   if (v.free_l2_stage2 >= 0) s += " free_l2_2 " + fmt("%.6f", v.free_l2_stage2);
+  if (v.free_beat_disp_m >= 0)
+    s += " free_beat_disp " + fmt("%.4f", v.free_beat_disp_m) + " m (data " + fmt("%.4f", v.data_beat_disp_m) + " m)";
   return s;
 }
 
 }  // namespace
+
+double sampled_probability(const TrainOptions& o, int64_t step, int64_t steps) {
+  if (o.sampled_passes <= 0 || steps <= 0) return 0;
+  return o.sampled_max * std::min(1.0, 2.0 * static_cast<double>(step) / static_cast<double>(steps));
+}
 
 double learning_rate(double base_lr, int64_t step, int64_t steps) {
   // ref: paper "Implementation Details": 2e-4, 2e-5 after 100k, 2e-6 after 200k of 300k steps.
@@ -535,6 +626,7 @@ TrainResult train(const TrainOptions& in) {
              fmt("%.1f", std::chrono::duration<double>(std::chrono::steady_clock::now() - f0).count()) + " s");
   }
   model::Model m;
+  const bool resumed = ck.has_value();
   if (ck) {
     m = ck->model;
   } else {
@@ -585,6 +677,7 @@ TrainResult train(const TrainOptions& in) {
       continue;
     }
     (p.split == "train" ? train_seqs : val_seqs).push_back(make_sequence(p, m.config));
+    if (o.mirror && p.split == "train") train_seqs.push_back(make_sequence(p, m.config, true));
   }
   for (const auto& [p, fr] : frames) {
     if (static_cast<int64_t>(fr.poses.size()) < t + 1) {
@@ -592,8 +685,28 @@ TrainResult train(const TrainOptions& in) {
       continue;
     }
     (p->split == "train" ? train_seqs : val_seqs).push_back(make_frame_sequence(p->name, fr, m.config));
+    if (o.mirror && p->split == "train") {
+      PairFrames mf = fr;
+      for (auto& pose : mf.poses) pose = motion::mirrored(pose);
+      train_seqs.push_back(make_frame_sequence(p->name + " (mirrored)", mf, m.config));
+    }
   }
   frames.clear();
+  // Target statistics: fresh runs compute them on the train sequences (mirrored ones included);
+  // a resumed run has them in its model's config.
+  if (!resumed && o.normalize_targets && !train_seqs.empty()) {
+    std::vector<Tensor> ys1, ys2;
+    for (const auto& sq : train_seqs) {
+      ys1.push_back(sq.y1);
+      if (sq.y2.defined()) ys2.push_back(sq.y2);
+    }
+    m.config.targets1 = target_stats(ys1, false);
+    if (!ys2.empty()) m.config.targets2 = target_stats(ys2, true);
+    m.config.validate("model config");
+  }
+  normalise_targets(train_seqs, m.config.targets1, m.config.targets2);
+  normalise_targets(val_seqs, m.config.targets1, m.config.targets2);
+  const TargetScale scale = TargetScale::of(m.config);
   if (train_seqs.empty()) throw input_error(o.data.string(), ": no train pair has crop + 1 = ", t + 1, " beats");
   const CropSampler sampler(train_seqs, t);
 
@@ -637,7 +750,7 @@ TrainResult train(const TrainOptions& in) {
              " process(es) x " + std::to_string(at::get_num_threads()) + " thread(s); " + std::to_string(steps) +
              " steps, batch " + std::to_string(o.batch) + ", lambda_adv " + fmt("%g", o.lambda_adv));
 
-  res.baselines = lead ? baselines(train_seqs, val_seqs, t, c2f ? 60 : 2) : Baselines{};
+  res.baselines = lead ? baselines(train_seqs, val_seqs, t, c2f ? 60 : 2, scale) : Baselines{};
   if (lead && !val_seqs.empty())
     log.line("baselines on val (" + std::to_string(res.baselines.mean_pose.steps1) +
              (c2f ? " frames): mean pose " : " beats): mean pose ") + val_text({res.baselines.mean_pose.l2_stage1, res.baselines.mean_pose.l2_stage2}) +
@@ -677,7 +790,19 @@ TrainResult train(const TrainOptions& in) {
     Tensor zero = at::zeros({}, at::kFloat);
     Tensor l2_1 = zero, l2_2 = zero, p1, p2;
     if (on1) {
-      p1 = m.stage1->forward(b.f1, m.stage1->decoder_input(model::shift_right(b.y1)), b.z1);
+      // Scheduled sampling (TrainOptions::sampled_passes): the decoder input mixes the ground
+      // truth with the network's own predictions, as it will see them when generating.
+      Tensor history = b.y1;
+      const double p_sampled = sampled_probability(o, step, steps);
+      if (p_sampled > 0) {
+        at::NoGradGuard ng;
+        for (int k = 0; k < o.sampled_passes; ++k) {
+          const Tensor pred = m.stage1->forward(b.f1, m.stage1->decoder_input(model::shift_right(history)), b.z1);
+          const Tensor use = at::rand({b.y1.size(0), b.y1.size(1), 1}) < p_sampled;
+          history = at::where(use, pred, b.y1);
+        }
+      }
+      p1 = m.stage1->forward(b.f1, m.stage1->decoder_input(model::shift_right(history)), b.z1);
       l2_1 = at::mse_loss(p1, b.y1);
     }
     if (on2) {

@@ -64,15 +64,33 @@ struct TrainOptions {
   int threads = 0;                    // intra-op threads; 0: hardware threads / local ranks
   int throttle_ms = 0;                // test aid: sleep per step (makes kill timing reliable)
   bool free_running_val = true;       // also generate the val songs autoregressively
+  // The recipe (docs/TRAINING.md "Recipe"). Targets normalised per dimension with the train
+  // split's statistics (stored in the model: config.h targets1 / targets2).
+  bool normalize_targets = true;
+  // Every train pair also enters mirrored (motion::mirrored key poses, curves::mirrored
+  // parameters, the same music): twice the dances.
+  bool mirror = true;
+  // Scheduled sampling of stage 1 (and of Curve-to-Frames), parallel form: `sampled_passes`
+  // gradient-free teacher-forced passes, each feeding its predictions back as the decoder input
+  // of the next at a random `p` of the steps, before the pass that is trained; p ramps linearly
+  // from 0 at step 0 to `sampled_max` at half the run. 0 passes: teacher forcing only.
+  // ref: Bengio et al. 2015 "Scheduled sampling"; Duckworth et al. 2019 "Parallel scheduled sampling".
+  int sampled_passes = 2;
+  double sampled_max = 0.75;
   std::filesystem::path dump_params;  // test aid: every rank writes <this>.rank<r> (model bytes)
   // Receives every log line (rank 0), e.g. to print progress on stderr; the library never prints.
   std::function<void(const std::string&)> progress;
 };
 
+// L2 in the targets' own units (metres / quaternion components / curve parameters), whatever
+// the normalisation the networks train in.
 struct ValLosses {
   double l2_stage1 = 0, l2_stage2 = 0;          // teacher-forced
   double free_l2_stage1 = -1, free_l2_stage2 = -1;  // autoregressive generation, -1: not run
   std::int64_t steps1 = 0, steps2 = 0;          // val steps the means are over
+  // Stage 1 free running: mean displacement of the joints (pelvis-relative, metres) between
+  // consecutive generated key poses, and the same on the val data; -1: not run.
+  double free_beat_disp_m = -1, data_beat_disp_m = -1;
 };
 
 struct Baselines {
@@ -89,6 +107,9 @@ struct TrainResult {
   std::filesystem::path model_file;  // written at end_step == steps (rank 0), else empty
   std::string resumed_from;          // checkpoint file used, "" for a fresh run
 };
+
+// Scheduled sampling's probability at a step: sampled_max x min(1, 2 step / steps); 0 without passes.
+double sampled_probability(const TrainOptions& o, std::int64_t step, std::int64_t steps);
 
 // The step's learning rate: lr x 0.1^floor(3 step / steps), at most two drops.
 double learning_rate(double base_lr, std::int64_t step, std::int64_t steps);

@@ -369,3 +369,29 @@ TEST(tcb_test, validate_names_each_bad_field) {
   EXPECT_NE(r.validation_error().find("segment 2 L_Elbow.rotation.w: tension 2"), std::string::npos)
       << r.validation_error();
 }
+
+TEST(tcb_test, mirrored_parameters_give_the_mirrored_motion) {
+  // Mirroring the key poses (motion::mirrored) and the parameters (curves::mirrored) must give,
+  // at every time, the mirror image of the original motion: the training set's mirrored dances
+  // are then exact dances, not approximations.
+  std::mt19937 rng(11);
+  const RawCurves raw = df::test::random_curves(rng);
+  RawCurves mir = raw;
+  for (auto& k : mir.key_poses) k = df::motion::mirrored(k);
+  for (auto& s : mir.segments) s = mirrored(s);
+  const Curves a(raw), b(mir);
+  for (double t = raw.beat_times_s.front(); t < raw.beat_times_s.back(); t += 0.037) {
+    const Pose want = df::motion::mirrored(a.pose_at(t));
+    const Pose got = b.pose_at(t);
+    EXPECT_NEAR(got.root_translation_m.x, want.root_translation_m.x, 1e-9) << t;
+    EXPECT_NEAR(got.root_translation_m.y, want.root_translation_m.y, 1e-9) << t;
+    for (int j = 0; j < df::motion::kNumJoints; ++j)
+      EXPECT_LT(df::motion::angle_between(got.local_rotations[j], want.local_rotations[j]), 1e-7) << t << " " << j;
+  }
+  // Mirroring twice is the identity.
+  for (int c = 0; c < kNumCurves; ++c) {
+    const TcbParams p = raw.segments[2][c], q = mirrored(mirrored(raw.segments[2]))[c];
+    EXPECT_EQ(p.d1, q.d1);
+    EXPECT_EQ(p.u2, q.u2);
+  }
+}

@@ -219,15 +219,32 @@ TEST(dwm_test, retargeting_settles_left_and_right) {
                                    r.clip.frames[0].local_rotations[kLHip], 1e-3));
 }
 
-TEST(dwm_test, floor_shift_puts_the_toes_on_y0) {
-  auto seq = synthetic_sequence(20);
+TEST(dwm_test, per_frame_floor_follows_a_drifting_floor) {
+  // A dancer holding one pose on a floor that rises by 30 cm over 40 s (the real pairs drift up
+  // to 49 cm over minutes): after retargeting every frame's lowest foot point is on y = 0 (a
+  // constant shift would leave +-15 cm).
+  data::DwmSequence seq;
+  const DwmFrame still = dwm_frame_of(known_pose(0.5));
+  for (int t = 0; t < 1000; ++t) {
+    DwmFrame f = still;
+    for (auto& p : f) p.y += 30.0 * t / 999.0;
+    seq.positions_cm.push_back(f);
+  }
   const auto r = data::retarget_dwm(seq);  // floor_to_zero by default
-  std::vector<double> lowest;
-  for (const auto& p : joint_positions(smpl_skeleton(), r.clip)) lowest.push_back(std::min(p[kLFoot].y, p[kRFoot].y));
-  std::sort(lowest.begin(), lowest.end());
-  EXPECT_NEAR(lowest[static_cast<size_t>(0.05 * 19 + 0.5)], 0.0, 1e-9);
   const auto r0 = data::retarget_dwm(seq, {false});
-  EXPECT_NEAR(r.clip.frames[3].root_translation_m.y - r0.clip.frames[3].root_translation_m.y, r.floor_shift_m, 1e-12);
+  ASSERT_EQ(r.floor_shift_per_frame_m.size(), r.clip.frames.size());
+  double worst = 0;
+  const auto pos = joint_positions(smpl_skeleton(), r.clip);
+  for (size_t t = 50; t + 50 < pos.size(); ++t) {  // away from the ends, where the window is clamped
+    const auto& p = pos[t];
+    worst = std::max(worst, std::abs(std::min({p[kLAnkle].y, p[kRAnkle].y, p[kLFoot].y, p[kRFoot].y})));
+  }
+  EXPECT_LT(worst, 0.015);
+  EXPECT_NEAR(r.floor_drift_m, 0.30, 0.03);
+  EXPECT_LT(r.residual_floor_drift_m, 0.02);
+  for (size_t t : {0u, 500u, 999u})
+    EXPECT_NEAR(r.clip.frames[t].root_translation_m.y - r0.clip.frames[t].root_translation_m.y,
+                r.floor_shift_per_frame_m[t], 1e-12);
 }
 
 TEST(dwm_test, real_sequence_meets_the_retargeting_targets) {

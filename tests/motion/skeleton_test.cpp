@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <string>
+
 #include "motion/clip.h"
 #include "base/error.h"
 #include "motion/keyframes.h"
@@ -121,4 +123,30 @@ TEST(keyframes_test, from_clip_is_valid_and_canonical) {
   Keyframes bad = k;
   bad.rotations[0].times_s[2] = bad.rotations[0].times_s[1];
   EXPECT_NE(bad.validation_error().find("not increasing"), std::string::npos);
+}
+
+TEST(skeleton_test, mirrored_pose_is_the_reflection_with_sides_swapped) {
+  const auto& s = smpl_skeleton();
+  for (int j = 0; j < kNumJoints; ++j) {
+    EXPECT_EQ(mirror_joint(mirror_joint(j)), j);
+    const std::string_view n = s.names[j], m = s.names[mirror_joint(j)];
+    if (n.rfind("L_", 0) == 0) EXPECT_EQ(m, "R_" + std::string(n.substr(2)));
+    else if (n.rfind("R_", 0) == 0) EXPECT_EQ(m, "L_" + std::string(n.substr(2)));
+    else EXPECT_EQ(m, n);
+  }
+  Pose p;
+  p.root_translation_m = {0.3, 0.9, -0.2};
+  p.local_rotations[0] = from_axis_angle(Vec3{0.1, 0.7, -0.2});
+  p.local_rotations[1] = from_axis_angle(Vec3{-0.6, 0.2, 0.3});   // L_Hip
+  p.local_rotations[5] = from_axis_angle(Vec3{0.9, 0, 0});        // R_Knee
+  p.local_rotations[16] = from_axis_angle(Vec3{0.2, 0.4, -0.8});  // L_Shoulder
+  const auto w = forward_kinematics(s, p).positions_m;
+  const auto wm = forward_kinematics(s, mirrored(p)).positions_m;
+  // The SMPL mean skeleton's two sides differ by up to about 1.5 cm per bone chain.
+  for (int j = 0; j < kNumJoints; ++j) {
+    const Vec3 want{-w[mirror_joint(j)].x, w[mirror_joint(j)].y, w[mirror_joint(j)].z};
+    EXPECT_LT(norm(wm[j] - want), 0.03) << s.names[j];
+  }
+  const Pose back = mirrored(mirrored(p));
+  for (int j = 0; j < kNumJoints; ++j) EXPECT_EQ(back.local_rotations[j], p.local_rotations[j]);
 }
