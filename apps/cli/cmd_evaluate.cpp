@@ -7,7 +7,8 @@
 // Motions are paired by file stem (gen/song1.glb <-> ref/song1.bvh); music beats come from
 // <stem>.<audio ext> in --music (beat tracking) or <stem>.txt in --beats, in seconds from the
 // motion's first frame. Prints a table like the paper's Tables 2-4 (rows ground_truth and the
-// generated set) with the fps and units, and writes it as JSON with --json.
+// generated set), then the dance-quality and physical measures (eval/dance_measures.h), with the
+// fps and units, and writes it as JSON with --json.
 //
 //   danceformer evaluate --data FILE [--split val] [--model FILE] [--baselines NAME=FILE,...]
 //                        [--seed N] [--dump DIR] [--json OUT] [same metric flags]
@@ -239,7 +240,8 @@ void setup_evaluate(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "evaluate",
       "Score dances with the DanceFormer paper's metrics (NPSS, PFD, VFD, PVar, BC) and the "
-      "AIST++ protocol's (FID_k, FID_g, Div_k, Div_g, BAS), plus foot skating and jerk "
+      "AIST++ protocol's (FID_k, FID_g, Div_k, Div_g, BAS), plus foot skating and jerk, then "
+      "dance-quality and physical measures as ../shared/tools/dance_check.py defines them "
       "(docs/METRICS.md)");
   cmd->add_option("--data", o->data,
                   "Prepared dataset (danceformer prepare --split): generate for every pair of --split "

@@ -143,17 +143,6 @@ class RealFft {
 
 // ---------------------------------------------------------------------------------------------
 
-double mean_ignoring_nan(const std::vector<double>& v) {
-  double s = 0;
-  int n = 0;
-  for (double x : v) {
-    if (std::isnan(x)) continue;
-    s += x;
-    ++n;
-  }
-  return n ? s / n : kNaN;
-}
-
 // Positions relative to the clip's frame-0 root ("zero start", Bailando metrics_new.py).
 std::vector<PerJoint<Vec3>> zero_start(const ClipJoints& j) {
   std::vector<PerJoint<Vec3>> out = j.positions_m;
@@ -204,14 +193,6 @@ std::vector<std::vector<double>> standardize(const Standardizer& s,
   return out;
 }
 
-// Strict local minima (argrelextrema(x, np.less), order 1, mode 'clip': never the end points).
-std::vector<int> strict_minima(const std::vector<double>& x) {
-  std::vector<int> out;
-  for (size_t i = 1; i + 1 < x.size(); ++i)
-    if (x[i] < x[i - 1] && x[i] < x[i + 1]) out.push_back(static_cast<int>(i));
-  return out;
-}
-
 // Joint indices for the geometric features (manual.py SMPL_JOINT_NAMES = SMPL order), and the
 // virtual points.
 enum J : int {
@@ -225,6 +206,25 @@ enum J : int {
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
+
+double mean_ignoring_nan(const std::vector<double>& v) {
+  double s = 0;
+  int n = 0;
+  for (double x : v) {
+    if (std::isnan(x)) continue;
+    s += x;
+    ++n;
+  }
+  return n ? s / n : kNaN;
+}
+
+// Strict local minima (argrelextrema(x, np.less), order 1, mode 'clip': never the end points).
+std::vector<int> strict_local_minima(const std::vector<double>& x) {
+  std::vector<int> out;
+  for (size_t i = 1; i + 1 < x.size(); ++i)
+    if (x[i] < x[i - 1] && x[i] < x[i + 1]) out.push_back(static_cast<int>(i));
+  return out;
+}
 
 void MetricsOptions::validate() const {
   if (!std::isfinite(fps) || fps <= 0) throw usage_error("metrics: fps must be > 0, got ", fps);
@@ -668,7 +668,7 @@ double beat_align_score(const ClipJoints& joints, const std::vector<double>& mus
   const double smooth_frames = kernels_in_seconds ? joints.fps / 12.0 : 5.0;
   const double sigma_frames = kernels_in_seconds ? 0.05 * joints.fps : 3.0;
   v = gaussian_filter_reflect(v, smooth_frames);
-  const std::vector<int> motion_beats = strict_minima(v);
+  const std::vector<int> motion_beats = strict_local_minima(v);
   const long long len = static_cast<long long>(v.size());
   std::vector<long long> music;
   for (double t : music_beats_s) {
@@ -753,12 +753,28 @@ SetStats prepare(const std::vector<EvalClip>& clips, const MetricsOptions& o) {
   return s;
 }
 
-// BC, BAS, foot skating, jerk, PVar of one set with the beats `beats[i]`.
-void fill_self_metrics(MetricsRow& row, const SetStats& s,
+// The dance-quality and physical measures of one clip: at kDanceMeasuresFps (the evaluation's
+// joints when the evaluation fps is that already) and at kJerkFps for jerk25.
+DanceMeasures clip_dance_measures(const EvalClip& clip, const ClipJoints& joints,
+                                  const std::vector<double>& beats) {
+  const ClipJoints at60 = std::abs(joints.fps - kDanceMeasuresFps) < 1e-9
+                              ? ClipJoints{}
+                              : clip_joints(clip.motion, kDanceMeasuresFps, clip.name);
+  const ClipJoints& j60 = at60.positions_m.empty() ? joints : at60;
+  const double dur = clip.motion.duration_s();
+  if (std::floor(dur * kJerkFps + 1e-9) + 1 < kMinFrames) return dance_measures(j60, nullptr, beats);
+  const ClipJoints at25 = clip_joints(clip.motion, kJerkFps, clip.name);
+  return dance_measures(j60, &at25, beats);
+}
+
+// BC, BAS, foot skating, jerk, PVar and the dance measures of one set (joints of `clips`) with
+// the beats `beats[i]`.
+void fill_self_metrics(MetricsRow& row, const SetStats& s, const std::vector<EvalClip>& clips,
                        const std::vector<const std::vector<double>*>& beats,
                        const MetricsOptions& o) {
   row.pvar = position_variance(s.joints);
   std::vector<double> bc, bas, left, right;
+  std::vector<DanceMeasures> dance;
   double jerk_sum = 0;
   long long jerk_n = 0;
   for (size_t i = 0; i < s.joints.size(); ++i) {
@@ -776,7 +792,9 @@ void fill_self_metrics(MetricsRow& row, const SetStats& s,
       jerk_sum += mj * static_cast<double>(n);
       jerk_n += n;
     }
+    dance.push_back(clip_dance_measures(clips[i], j, *beats[i]));
   }
+  row.dance = mean_dance_measures(dance);
   row.bc = mean_ignoring_nan(bc);
   row.bas = mean_ignoring_nan(bas);
   // ref: LODGE: (mean left ratio + mean right ratio) / 2.
@@ -828,7 +846,7 @@ MetricsRow compute_metrics_row(const std::string& name, const std::vector<EvalCl
     beats.push_back(generated[i].music_beats_s.empty() ? &reference[i].music_beats_s
                                                        : &generated[i].music_beats_s);
   }
-  fill_self_metrics(row, g, beats, options);
+  fill_self_metrics(row, g, generated, beats, options);
   return row;
 }
 
@@ -844,7 +862,7 @@ MetricsRow compute_ground_truth_row(const std::vector<EvalClip>& reference,
   row.div_g = standardized_diversity(r.geometric, r.geometric);
   std::vector<const std::vector<double>*> beats;
   for (const auto& c : reference) beats.push_back(&c.music_beats_s);
-  fill_self_metrics(row, r, beats, options);
+  fill_self_metrics(row, r, reference, beats, options);
   return row;
 }
 
@@ -926,7 +944,7 @@ std::vector<std::pair<std::string, std::string>> metric_units(const MetricsOptio
   std::snprintf(fs, sizeof fs, "ratio of sliding to contact frames; LODGE; threshold %.4g m/s%s",
                 o.foot_skating_speed_m_per_s,
                 o.foot_skating_corrected ? " on the horizontal speed" : " on |mean(v_x, v_z)|");
-  return {
+  std::vector<std::pair<std::string, std::string>> units = {
       {"npss", std::string("dimensionless; power-weighted EMD over frequency bins; T x 24 x 7 "
                            "(quaternion + position m)") +
                    (o.npss_complex_power ? "; |FFT|^2" : "; Re(FFT)^2 as the official code")},
@@ -945,6 +963,12 @@ std::vector<std::pair<std::string, std::string>> metric_units(const MetricsOptio
       {"foot_skating", fs},
       {"jerk", "m/s^3; mean third-difference joint jerk"},
   };
+  for (const auto& f : dance_measure_fields()) {
+    units.emplace_back(f.key, std::string(f.unit) + (f.member == &DanceMeasures::jerk25_m_per_s3
+                                                           ? ""
+                                                           : "; at 60 fps"));
+  }
+  return units;
 }
 
 std::string metrics_json(const MetricsReport& report) {
@@ -960,6 +984,14 @@ std::string metrics_json(const MetricsReport& report) {
     o["name"] = r.name;
     for (const auto& f : kFields) {
       const double v = r.*(f.member);
+      if (std::isfinite(v)) {
+        o[f.key] = v;
+      } else {
+        o[f.key] = nullptr;
+      }
+    }
+    for (const auto& f : dance_measure_fields()) {
+      const double v = r.dance.*(f.member);
       if (std::isfinite(v)) {
         o[f.key] = v;
       } else {
@@ -1027,6 +1059,9 @@ MetricsReport read_metrics_json(const std::filesystem::path& path) {
     MetricsRow row;
     row.name = o["name"].get<std::string>();
     for (const auto& f : kFields) row.*(f.member) = number(o, f.key, where);
+    // The dance measures came later: a file without them reads them as NaN.
+    for (const auto& f : dance_measure_fields())
+      row.dance.*(f.member) = o.contains(f.key) ? number(o, f.key, where) : kNaN;
     r.rows.push_back(row);
   }
   return r;
@@ -1038,20 +1073,32 @@ std::string format_metrics_table(const MetricsReport& report) {
   constexpr int kColW = 11;
   std::ostringstream os;
   char buf[64];
-  os << std::string(name_w, ' ');
-  for (const auto& f : kFields) {
-    std::snprintf(buf, sizeof buf, " %*s", kColW, f.header);
-    os << buf;
-  }
-  os << "\n";
-  for (const auto& r : report.rows) {
-    os << r.name << std::string(name_w - r.name.size(), ' ');
-    for (const auto& f : kFields) {
-      std::snprintf(buf, sizeof buf, " %*s", kColW, format_value(r.*(f.member)).c_str());
+  // One table: the header, then a row per report row, `cell(row, c)` for column c.
+  auto table = [&](const std::vector<const char*>& headers, auto cell) {
+    os << std::string(name_w, ' ');
+    for (const char* h : headers) {
+      std::snprintf(buf, sizeof buf, " %*s", kColW, h);
       os << buf;
     }
     os << "\n";
-  }
+    for (const auto& r : report.rows) {
+      os << r.name << std::string(name_w - r.name.size(), ' ');
+      for (size_t c = 0; c < headers.size(); ++c) {
+        std::snprintf(buf, sizeof buf, " %*s", kColW, format_value(cell(r, c)).c_str());
+        os << buf;
+      }
+      os << "\n";
+    }
+  };
+  std::vector<const char*> headers;
+  for (const auto& f : kFields) headers.push_back(f.header);
+  table(headers, [](const MetricsRow& r, size_t c) { return r.*(kFields[c].member); });
+  os << "\ndance quality and physical measures (at " << kDanceMeasuresFps
+     << " fps; real dancers: ../shared/tools/dance_check.py --help)\n";
+  const auto& dance = dance_measure_fields();
+  headers.clear();
+  for (const auto& f : dance) headers.push_back(f.header);
+  table(headers, [&](const MetricsRow& r, size_t c) { return r.dance.*(dance[c].member); });
   os << "(- lower is better, + higher is better; '-' in a cell: undefined for that row)\n";
   os << "fps: " << report.options.fps << " (every clip resampled to it)\n";
   for (const auto& [k, v] : metric_units(report.options)) os << "  " << k << ": " << v << "\n";

@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "eval/dance_measures.h"
 #include "motion/clip.h"
 
 namespace df::eval {
@@ -80,6 +81,9 @@ struct MetricsRow {
   double bas = 0;           // in [0, 1]; higher is better
   double foot_skating = 0;  // ratio of sliding to contact frames in [0, 1]; lower is better
   double jerk = 0;          // m/s^3; lower is smoother
+  // Dance-quality and physical measures (dance_measures.h), each the mean over the row's clips
+  // (NaN values left out), with every clip at kDanceMeasuresFps whatever MetricsOptions::fps.
+  DanceMeasures dance;
 };
 
 // Generated vs reference, paired by index (generated[i] dances to the music of reference[i];
@@ -173,6 +177,11 @@ double standardized_fid(const std::vector<std::vector<double>>& generated,
 double standardized_diversity(const std::vector<std::vector<double>>& features,
                               const std::vector<std::vector<double>>& reference);
 
+// Strict local minima, indices 1 .. n-2 (scipy.signal.argrelextrema(x, np.less), order 1).
+std::vector<int> strict_local_minima(const std::vector<double>& x);
+// The mean of the values that are not NaN; NaN when there is none.
+double mean_ignoring_nan(const std::vector<double>& v);
+
 // scipy.ndimage.gaussian_filter1d(x, sigma) with mode 'reflect' and truncate 4.0.
 std::vector<double> gaussian_filter_reflect(const std::vector<double>& x, double sigma);
 
@@ -214,10 +223,12 @@ struct MetricsReport {
 std::string metrics_json(const MetricsReport& report);
 void write_metrics_json(const std::filesystem::path& path, const MetricsReport& report);
 // Reads what write_metrics_json wrote (null -> NaN). Throws input_error naming the file for a
-// missing file, bad JSON, or a missing / mistyped key.
+// missing file, bad JSON, or a missing / mistyped key; a missing dance-measure key (a file
+// written before they existed) reads as NaN.
 MetricsReport read_metrics_json(const std::filesystem::path& path);
 
-// A fixed-width table like the paper's Tables 2-4, with the fps, units and settings under it.
+// Two fixed-width tables: the paper's metrics like its Tables 2-4, then "dance quality and
+// physical measures" (dance_measures.h), with the fps, units and settings under them.
 std::string format_metrics_table(const MetricsReport& report);
 
 }  // namespace df::eval

@@ -2,8 +2,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <numbers>
+#include <string>
+#include <vector>
 
 #include "io/motion_io.h"
 #include "test_util.h"
@@ -51,6 +55,13 @@ nlohmann::json read_json(const std::filesystem::path& p) {
   return nlohmann::json::parse(df::test::read_text(p));
 }
 
+const char* const kMetricKeys[] = {"npss", "pfd", "vfd", "pvar", "bc", "fid_k", "fid_g",
+                                   "div_k", "div_g", "bas", "foot_skating", "jerk"};
+// The dance-quality and physical measures (eval/dance_measures.h), in every row.
+const char* const kDanceKeys[] = {"limb",         "jerk25", "beat_disp",   "path_ratio", "period_per_beat",
+                                  "minima_per_s", "bc01",   "bc01_chance", "below",      "air",
+                                  "slide",        "hip_max", "knee_hyper"};
+
 }  // namespace
 
 TEST(evaluate_cli_test, scores_generated_against_reference_folders) {
@@ -83,6 +94,11 @@ TEST(evaluate_cli_test, scores_generated_against_reference_folders) {
                           "bas", "foot_skating", "jerk"}) {
     EXPECT_TRUE(row.contains(key)) << key;
   }
+  for (const auto& each : j["rows"])
+    for (const char* key : kDanceKeys) EXPECT_TRUE(each.contains(key)) << key;
+  EXPECT_NE(r.out.find("dance quality and physical measures"), std::string::npos) << r.out;
+  // The root moves at 1 - cos(4 pi t) m/s: at most 2 m/s.
+  EXPECT_NEAR(row["hip_max"].get<double>(), 2.0, 0.01);
   // Every music beat has a kinematic beat on it (the root stops on the beats): BC = 1.
   EXPECT_NEAR(row["bc"].get<double>(), 1.0, 1e-6);
   EXPECT_NEAR(j["rows"][0]["bc"].get<double>(), 1.0, 1e-6);
@@ -202,8 +218,6 @@ struct PreparedFixture {
   }
 };
 
-const char* const kMetricKeys[] = {"npss", "pfd", "vfd", "pvar", "bc", "fid_k", "fid_g",
-                                   "div_k", "div_g", "bas", "foot_skating", "jerk"};
 
 // Equal numbers (within `rel`, relative) or both null.
 ::testing::AssertionResult same_value(const nlohmann::json& a, const nlohmann::json& b, double rel = 1e-9) {
@@ -237,11 +251,19 @@ TEST(evaluate_cli_test, data_mode_generates_for_the_val_split_and_writes_the_tab
   EXPECT_EQ(gt["name"], "ground_truth");
   EXPECT_EQ(j["rows"][1]["name"], "danceformer");
   EXPECT_EQ(j["rows"][2]["name"], "curve_to_frames");
-  for (const auto& row : j["rows"])
+  for (const auto& row : j["rows"]) {
     for (const char* key : kMetricKeys) {
       ASSERT_TRUE(row.contains(key)) << key;
       EXPECT_TRUE(row[key].is_null() || row[key].is_number()) << key;
     }
+    for (const char* key : kDanceKeys) {
+      ASSERT_TRUE(row.contains(key)) << key;
+      EXPECT_TRUE(row[key].is_null() || row[key].is_number()) << key;
+    }
+    for (const char* key : {"limb", "jerk25", "minima_per_s", "below", "air", "hip_max", "knee_hyper"})
+      EXPECT_TRUE(row[key].is_number()) << row["name"] << " " << key;
+  }
+  EXPECT_NE(r.out.find("dance quality and physical measures"), std::string::npos) << r.out;
   // The ground truth against itself: NPSS, PFD, VFD, FID_k, FID_g are left undefined; the
   // metrics of the references alone are numbers (three val clips, each with its beats).
   for (const char* key : {"npss", "pfd", "vfd", "fid_k", "fid_g"}) EXPECT_TRUE(gt[key].is_null()) << key;
@@ -252,6 +274,7 @@ TEST(evaluate_cli_test, data_mode_generates_for_the_val_split_and_writes_the_tab
   }
   // The same model with the same seed makes the same dances: the same row.
   for (const char* key : kMetricKeys) EXPECT_TRUE(same_value(j["rows"][3][key], j["rows"][1][key])) << key;
+  for (const char* key : kDanceKeys) EXPECT_TRUE(same_value(j["rows"][3][key], j["rows"][1][key])) << key;
   EXPECT_GT(j["rows"][1]["npss"].get<double>(), 0.0);  // an untrained model is not the ground truth
 
   // The dumped clips reproduce the table in the folder mode, and the ground truth compared with
@@ -286,6 +309,10 @@ TEST(evaluate_cli_test, data_mode_generates_for_the_val_split_and_writes_the_tab
     const bool fid = std::string(key).rfind("fid_", 0) == 0;
     EXPECT_TRUE(same_value(jd["rows"][1][key], j["rows"][1][key], fid ? 1e-3 : 1e-6)) << key;
   }
+  for (const char* key : kDanceKeys) {
+    EXPECT_TRUE(same_value(jd["rows"][1][key], j["rows"][1][key], 1e-6)) << key;
+    EXPECT_TRUE(same_value(js["rows"][0][key], gt[key], 1e-6)) << key;
+  }
 }
 
 TEST(evaluate_cli_test, data_mode_refuses_bad_input_with_no_output) {
@@ -310,4 +337,109 @@ TEST(evaluate_cli_test, data_mode_refuses_bad_input_with_no_output) {
   EXPECT_EQ(r.exit_code, 2) << r.err;
   EXPECT_NE(r.err.find("no pair in the split 'test'"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+// The dance measures against their independent reference, ../shared/tools/dance_check.py (with
+// dance_quality.py): a dance of the bundled model baked to .glb, measured by `evaluate` and by
+// the Python tools, which read the .glb as any glTF client and sample it at 60 fps (25 fps for
+// jerk25). path_ratio has no column there: the script computes issue 14's definition on
+// dance_check.py's heading-free positions and beat frames. Agreement measured: docs/METRICS.md.
+TEST(evaluate_cli_test, dance_measures_agree_with_dance_check) {
+  namespace fs = std::filesystem;
+  fs::path tools;
+  for (const fs::path& c : {df::test::shared_data_dir().empty() ? fs::path() : df::test::shared_data_dir() / ".." / "tools",
+                            df::test::source_dir() / ".." / "shared" / "tools"})
+    if (!c.empty() && fs::exists(c / "dance_check.py") && fs::exists(c / "dance_quality.py")) tools = c;
+  if (tools.empty()) GTEST_SKIP() << "needs ../shared/tools/dance_check.py and dance_quality.py, which are absent here";
+  if (!fs::exists("/usr/bin/python3") ||
+      df::test::run_program({"/usr/bin/python3", "-c", "import numpy, scipy.ndimage, scipy.signal"}).exit_code != 0)
+    GTEST_SKIP() << "needs /usr/bin/python3 with numpy and scipy to run dance_check.py";
+  const fs::path model = df::test::source_dir() / "models" / "danceformer-default.dfm";
+  if (!fs::exists(model)) GTEST_SKIP() << "needs the bundled model " << model;
+
+  TempDir dir;
+  write_click_wav(dir / "song.wav", 12.0, 0.5);  // clicks every 0.5 s from 0.25 s
+  std::string beats = "# the clicks\n";
+  for (double t = 0.25; t < 12.0; t += 0.5) beats += std::to_string(t) + "\n";
+  df::test::write_text(dir / "beats.txt", beats);
+  // Two dances of the bundled model, and a clip written here whose left knee bends backwards
+  // (-20 degrees) for its first second, forwards for the next two (knee_hyper 1/3).
+  std::vector<std::filesystem::path> glbs;
+  for (const std::string seed : {"1", "2"}) {
+    glbs.push_back(dir / (std::string("dance") + seed + ".glb"));
+    const auto g = run_cli({"generate", (dir / "song.wav").string(), "--model", model.string(), "-o",
+                            glbs.back().string(), "--bake", "--seed", seed});
+    ASSERT_EQ(g.exit_code, 0) << g.err;
+  }
+  df::motion::MotionClip knee = stopping_dance(60, 3.0, 0.3);
+  for (int k = 0; k < knee.num_frames(); ++k)
+    knee.frames[k].local_rotations[4] =
+        df::motion::from_axis_angle(df::motion::Vec3{1, 0, 0}, (k < 60 ? -20 : 30) * kPi / 180);
+  glbs.push_back(dir / "knee.glb");
+  df::io::write_motion(glbs.back(), knee);
+
+  const char* script = R"PY(
+import json, sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+import dance_check as dc
+import dance_quality as dq
+glb, bpath = sys.argv[2], sys.argv[3]
+beats = np.loadtxt(bpath, comments="#", usecols=0, ndmin=1)
+r = dc.measure(glb, beats)
+t, P, Q = dq.load_glb(glb, 60.0)
+ba = dq.beat_alignment(P, 60, beats)
+rel = dq.normalized_pose(P)
+kb = beats[(beats > t[0]) & (beats < t[-1])]
+idx = np.clip(np.round(kb * 60).astype(int), 0, len(P) - 1)
+ratios = []
+for a, b in zip(idx[:-1], idx[1:]):
+    path = np.linalg.norm(np.diff(rel[a:b + 1], axis=0), axis=-1).sum(0)
+    straight = np.linalg.norm(rel[b] - rel[a], axis=-1)
+    ratios += list(path[straight >= 0.01] / straight[straight >= 0.01])
+row = dict(limb=r["limb"], jerk25=r["jerk25"], beat_disp=r["beat"], path_ratio=np.median(ratios),
+           period_per_beat=dq.autocorr_period(P, 60)[2] / np.median(np.diff(beats)),
+           minima_per_s=ba["minima_per_s"], bc01=r["bc"], bc01_chance=r["chance"], below=r["below"],
+           air=r["air"], slide=r["slide"], hip_max=r["hip"],
+           knee_hyper=dq.joint_angles(Q)["knee_hyperext_gt10_frac"])
+print(json.dumps({k: None if np.isnan(v) else float(v) for k, v in row.items()}))
+)PY";
+  // Tolerances from the measured agreement (docs/METRICS.md): relative for the continuous
+  // measures, absolute for the fractions and counts (a frame more or less of ~700).
+  struct Tol {
+    const char* key;
+    double rel, abs;
+  };
+  const Tol tolerances[] = {
+      {"limb", 1e-6, 0},         {"jerk25", 1e-5, 0},          {"beat_disp", 1e-6, 0},
+      {"path_ratio", 1e-6, 0},   {"period_per_beat", 0, 0.05}, {"minima_per_s", 0, 0.1},
+      {"bc01", 0, 0.01},         {"bc01_chance", 0, 0.01},     {"below", 0, 0.003},
+      {"air", 0, 0.003},         {"slide", 1e-6, 0},           {"hip_max", 1e-6, 0},
+      {"knee_hyper", 0, 0.003}};
+  for (const auto& glb : glbs) {
+    SCOPED_TRACE(glb.filename().string());
+    Folders f;
+    std::filesystem::copy_file(glb, f.gen / glb.filename());
+    std::filesystem::copy_file(dir / "beats.txt", f.beats / (glb.stem().string() + ".txt"));
+    const auto out = f.dir / "m.json";
+    const auto r = run_cli({"evaluate", "--generated", f.gen.string(), "--reference", f.gen.string(), "--beats",
+                            f.beats.string(), "--json", out.string()});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto ours = read_json(out)["rows"][1];
+    const auto py = df::test::run_program({"/usr/bin/python3", "-c", script, tools.string(), glb.string(),
+                                           (dir / "beats.txt").string()});
+    ASSERT_EQ(py.exit_code, 0) << py.err;
+    const auto ref = nlohmann::json::parse(py.out);
+    if (glb.stem() == "knee") {
+      EXPECT_NEAR(ours["knee_hyper"].get<double>(), 60.0 / 181.0, 1e-12);
+    }
+    for (const Tol& t : tolerances) {
+      ASSERT_TRUE(ref[t.key].is_number()) << t.key << " " << py.out;
+      ASSERT_TRUE(ours[t.key].is_number()) << t.key;
+      const double a = ours[t.key].get<double>(), b = ref[t.key].get<double>();
+      std::printf("dance_check agreement %-10s %-16s C++ %.9g  Python %.9g  diff %.3g\n",
+                  glb.filename().string().c_str(), t.key, a, b, a - b);
+      EXPECT_LE(std::abs(a - b), t.abs + t.rel * std::abs(b)) << t.key << ": C++ " << a << ", dance_check " << b;
+    }
+  }
 }
