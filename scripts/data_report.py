@@ -18,15 +18,17 @@ def main() -> int:
     prep = json.load(open(sys.argv[2]))
     pairs = {p["name"]: p for p in prep["pairs"]}
 
-    print("| pair | style | frames | bone angle mean / p95 (deg) | position error mean / p95 (mm) | per-frame-scaled (mm) | floor shift (m) |")
-    print("|---|---|---:|---:|---:|---:|---:|")
+    print("| pair | style | frames | bone angle mean / p95 (deg) | position error mean / p95 (mm) | per-frame-scaled (mm) | floor shift, median (m) | floor drift removed (m) | drift left (m) |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for name in sorted(rt):
         r = rt[name]
         print(f"| {name} | {r['style']} | {r['frames']} | {r['mean_bone_angle_deg']:.2f} / {r['p95_bone_angle_deg']:.1f} | "
               f"{r['mean_position_error_mm']:.1f} / {r['p95_position_error_mm']:.0f} | "
-              f"{r['mean_position_error_frame_scaled_mm']:.1f} | {r['floor_shift_m']:+.3f} |")
+              f"{r['mean_position_error_frame_scaled_mm']:.1f} | {r['floor_shift_m']:+.3f} | "
+              f"{r['floor_drift_m']:.3f} | {r['residual_floor_drift_m']:.3f} |")
     for key, label in [("mean_bone_angle_deg", "bone angle (deg)"), ("mean_position_error_mm", "position error (mm)"),
-                       ("mean_position_error_frame_scaled_mm", "per-frame-scaled error (mm)")]:
+                       ("mean_position_error_frame_scaled_mm", "per-frame-scaled error (mm)"),
+                       ("floor_drift_m", "floor drift removed (m)"), ("residual_floor_drift_m", "floor drift left (m)")]:
         v = [r[key] for r in rt.values()]
         print(f"\n{label}: min {min(v):.2f}, median {statistics.median(v):.2f}, max {max(v):.2f}", end="")
     print("\n")

@@ -72,6 +72,14 @@ void setup_train(CLI::App& app) {
                 "Scheduled sampling: share of steps fed the network's own prediction, reached at half the run")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  c->add_flag("--no-feedback{false}", o->stage1_feedback,
+              "Stage 1 (and curve_to_frames) decoder without feedback of its previous output (docs/TRAINING.md \"Recipe\")");
+  c->add_option("--dropout", o->dropout, "Dropout of both networks (a fresh run; default: the size's, 0.1)")
+      ->check(CLI::Range(0.0, 0.9));
+  c->add_option("--lambda-motion", o->lambda_motion,
+                "Weight of stage 1's motion loss (the size of each predicted step change against the data's)")
+      ->check(CLI::Range(0.0, 1000.0))
+      ->capture_default_str();
   c->add_option("--throttle-ms", o->throttle_ms, "Test aid: sleep this long after every step")->group("");
   c->add_option("--dump-params", *dump, "Test aid: every rank writes FILE.rank<r> at the end")->group("");
   c->callback([=] {

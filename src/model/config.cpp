@@ -205,14 +205,18 @@ json net_to_json(const NetConfig& c) {
               {"gaussian_sigma", c.gaussian_sigma},
               {"variant", to_string(c.variant)},
               {"dropout", c.dropout},
-              {"disc_hidden", c.disc_hidden}};
+              {"disc_hidden", c.disc_hidden},
+              {"feedback", c.feedback}};
 }
 
 template <typename T>
 void get_field(const json& j, const char* key, T& out, const std::string& what) {
   auto it = j.find(key);
   if (it == j.end()) return;
-  if constexpr (std::is_integral_v<T>) {
+  if constexpr (std::is_same_v<T, bool>) {
+    if (!it->is_boolean()) throw model_error(what, ": field '", key, "' must be true or false, got ", it->dump());
+    out = it->get<bool>();
+  } else if constexpr (std::is_integral_v<T>) {
     // An integer field takes a JSON integer in T's range only: converting 1e10 or 5.9 would be
     // undefined or silently truncating (found by review of the fuzz target, docs/HARDENING.md).
     if (!it->is_number_integer() || (it->is_number_unsigned() && it->get<std::uint64_t>() > (1ull << 62)))
@@ -235,7 +239,7 @@ NetConfig net_from_json(const json& j, const std::string& what) {
   static const char* kKeys[] = {"task", "input_dim", "d_model", "enc_heads", "enc_ff", "n_enc",
                                 "joint_features", "n_dec", "kpm_blocks", "lin_heads", "lin_ff",
                                 "noise_dim", "attention", "window", "gaussian_sigma", "variant",
-                                "dropout", "disc_hidden"};
+                                "dropout", "disc_hidden", "feedback"};
   for (auto it = j.begin(); it != j.end(); ++it) {
     bool known = false;
     for (const char* k : kKeys) known = known || it.key() == k;
@@ -270,6 +274,7 @@ NetConfig net_from_json(const json& j, const std::string& what) {
   }
   get_field(j, "dropout", c.dropout, what);
   get_field(j, "disc_hidden", c.disc_hidden, what);
+  get_field(j, "feedback", c.feedback, what);
   return c;
 }
 

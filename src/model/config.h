@@ -80,6 +80,11 @@ struct NetConfig {
   Variant variant = Variant::kKpm;
   double dropout = 0.1;                    // training only
   int disc_hidden = 128;                   // discriminator MLP width
+  // The decoder's step input holds the previous step's output (autoregressive, the paper's
+  // DanTrans). false: it holds zeros (the noise and, for kCurves, the bounding key poses
+  // still enter), so generation equals the training forward pass and no exposure bias can
+  // accumulate (docs/TRAINING.md "Recipe").
+  bool feedback = true;
 
   // Output values per step: 168 (key poses, frames) or 693 (curves).
   int output_dim() const;

@@ -648,8 +648,9 @@ std::vector<float> NetRuntime::generate(const float* features, std::int64_t t, c
           dl.ln3.apply(h.data());
         }
       }
-      m.output_head(h.data(), prev.data());
-      std::copy(prev.begin(), prev.end(), out.begin() + s * od);
+      float* y = out.data() + s * od;
+      m.output_head(h.data(), y);
+      if (m.cfg.feedback) std::copy(y, y + od, prev.begin());  // else the input stays zero (config.h)
     }
   }
   return out;

@@ -583,8 +583,9 @@ Tensor DanTransImpl::generate_impl(const Tensor& features, const Tensor& z, cons
       Tensor din = decoder_input(prev, cfg_.task == Task::kCurves ? key_poses.narrow(1, s, 2) : Tensor());
       Tensor h = embed(din, z);
       for (size_t l = 0; l < dec.size(); ++l) h = dec[l]->step(h, s, caches[l]);
-      prev = output_head(h);
-      outs.push_back(prev);
+      Tensor out = output_head(h);
+      if (cfg_.feedback) prev = out;  // else the next step's input stays zero (config.h feedback)
+      outs.push_back(out);
     }
   }
   return at::cat(outs, 1);

@@ -169,6 +169,15 @@ struct TargetScale {
 
 // Mean joint displacement (pelvis-relative positions, joints 1..23, metres) between consecutive
 // key poses of raw [N, 168] key-pose vectors.
+// TrainOptions::lambda_motion: pred, history, target [B, T, D]; steps 1 .. T-1; history[:, t]
+// is the pose the change of step t + 1 starts from.
+Tensor motion_loss(const Tensor& pred, const Tensor& history, const Tensor& target) {
+  const int64_t n = target.size(1) - 1;
+  const Tensor predicted = (pred.narrow(1, 1, n) - history.narrow(1, 0, n)).abs().mean(1);
+  const Tensor real = (target.narrow(1, 1, n) - target.narrow(1, 0, n)).abs().mean(1);
+  return at::mse_loss(predicted, real);
+}
+
 double beat_displacement_m(const Tensor& y_raw) {
   if (y_raw.size(0) < 2) return 0;
   const Tensor pos = y_raw.reshape({y_raw.size(0), model::kNumJoints, model::kKeyPosePerJoint})
@@ -249,7 +258,8 @@ nlohmann::json options_json(const TrainOptions& o, int64_t steps) {
           {"lr", o.lr}, {"lambda_adv", o.lambda_adv}, {"checkpoint_every", o.checkpoint_every},
           {"val_every", o.val_every}, {"log_every", o.log_every}, {"free_running_val", o.free_running_val},
           {"normalize_targets", o.normalize_targets}, {"mirror", o.mirror}, {"sampled_passes", o.sampled_passes},
-          {"sampled_max", o.sampled_max}};
+          {"sampled_max", o.sampled_max}, {"lambda_motion", o.lambda_motion},
+          {"stage1_feedback", o.stage1_feedback}};
 }
 
 // The settings that shape the run's mathematics come from the checkpoint.
@@ -269,6 +279,8 @@ void apply_options_json(TrainOptions& o, int64_t& steps, const nlohmann::json& j
   o.mirror = j.value("mirror", false);
   o.sampled_passes = j.value("sampled_passes", 0);
   o.sampled_max = j.value("sampled_max", 0.0);
+  o.lambda_motion = j.value("lambda_motion", 0.0);
+  o.stage1_feedback = j.value("stage1_feedback", true);
 }
 
 nlohmann::json val_json(int64_t step, const ValLosses& v) {
@@ -315,7 +327,8 @@ ValLosses validate(model::Model& m, const std::vector<Sequence>& val, int64_t t,
     for (std::size_t i = a; i < std::min(wins.size(), a + 16); ++i)
       crops.push_back({wins[i].pair, wins[i].start, 12345 + i});
     const Batch b = make_batch(val, crops, t, m.config);
-    const Tensor p1 = m.stage1->forward(b.f1, m.stage1->decoder_input(model::shift_right(b.y1)), b.z1);
+    const Tensor h1 = m.config.stage1.feedback ? model::shift_right(b.y1) : at::zeros_like(b.y1);
+    const Tensor p1 = m.stage1->forward(b.f1, m.stage1->decoder_input(h1), b.z1);
     s1 += sq_sum(p1, b.y1, sc.s1);
     n1 += b.y1.numel();
     if (!two) continue;
@@ -645,6 +658,10 @@ TrainResult train(const TrainOptions& in) {
         n->attention = model::attention_from_string(o.attention);
       }
     }
+    if (!file_cfg) {
+      cfg.stage1.feedback = o.stage1_feedback;
+      if (o.dropout >= 0) cfg.stage1.dropout = cfg.stage2.dropout = o.dropout;
+    }
     if (c2f) {
       std::vector<const std::vector<model::FrameFeatures>*> tf;
       for (const auto& [p, fr] : frames)
@@ -788,12 +805,13 @@ TrainResult train(const TrainOptions& in) {
     const Batch b = make_batch(train_seqs, crops, t, m.config);
 
     Tensor zero = at::zeros({}, at::kFloat);
-    Tensor l2_1 = zero, l2_2 = zero, p1, p2;
+    Tensor l2_1 = zero, l2_2 = zero, motion_1 = zero, p1, p2;
     if (on1) {
       // Scheduled sampling (TrainOptions::sampled_passes): the decoder input mixes the ground
       // truth with the network's own predictions, as it will see them when generating.
-      Tensor history = b.y1;
-      const double p_sampled = sampled_probability(o, step, steps);
+      const bool feedback = m.config.stage1.feedback;
+      Tensor history = feedback ? b.y1 : at::zeros_like(b.y1);  // config.h NetConfig::feedback
+      const double p_sampled = feedback ? sampled_probability(o, step, steps) : 0.0;
       if (p_sampled > 0) {
         at::NoGradGuard ng;
         for (int k = 0; k < o.sampled_passes; ++k) {
@@ -804,6 +822,9 @@ TrainResult train(const TrainOptions& in) {
       }
       p1 = m.stage1->forward(b.f1, m.stage1->decoder_input(model::shift_right(history)), b.z1);
       l2_1 = at::mse_loss(p1, b.y1);
+      // The change the network makes from the pose it was given (feedback), else from its own
+      // previous output.
+      if (o.lambda_motion > 0) motion_1 = motion_loss(p1, feedback ? history : p1, b.y1);
     }
     if (on2) {
       p2 = m.stage2->forward(b.f2, m.stage2->decoder_input(model::shift_right(b.y2), b.kp), b.z2);
@@ -824,7 +845,7 @@ TrainResult train(const TrainOptions& in) {
     Tensor a1 = zero, a2 = zero;
     if (on1) a1 = at::softplus(-m.disc1->forward(b.f1, p1)).mean();
     if (on2) a2 = at::softplus(-m.disc2->forward(b.f2, p2)).mean();
-    (l2_1 + l2_2 + o.lambda_adv * (a1 + a2)).backward();
+    (l2_1 + l2_2 + o.lambda_adv * (a1 + a2) + o.lambda_motion * motion_1).backward();
     comm->allreduce_mean(grads_of(g_params));
     opt_g.step();
     {
