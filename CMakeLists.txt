@@ -35,12 +35,13 @@ endif()
 
 # One library per stage; dependencies point one way:
 # base <- motion <- curves <- io ; base <- audio ; eval -> motion, curves, audio ;
-# data -> io, audio, curves ; model -> audio, motion, curves (Torch-free: file + runtime) ;
+# cleanup -> motion, curves ; data -> io, audio, curves ; model -> audio, motion, curves (Torch-free: file + runtime) ;
 # nn -> model (Torch) ; train -> nn, data ; cli -> everything (LibTorch only in danceformer-torch).
 add_subdirectory(src/base)
 add_subdirectory(src/motion)
 add_subdirectory(src/audio)
 add_subdirectory(src/curves)
+add_subdirectory(src/cleanup)
 add_subdirectory(src/io)
 add_subdirectory(src/render)
 add_subdirectory(src/eval)

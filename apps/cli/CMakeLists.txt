@@ -16,7 +16,7 @@ configure_file(version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/version.h @ONL
 add_executable(danceformer ${cli_main})
 target_include_directories(danceformer PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(danceformer PRIVATE danceformer::base danceformer::motion danceformer::audio
-  danceformer::curves danceformer::io danceformer::render danceformer::eval danceformer::data
+  danceformer::curves danceformer::cleanup danceformer::io danceformer::render danceformer::eval danceformer::data
   danceformer::model CLI11::CLI11)
 target_compile_definitions(danceformer PRIVATE DANCEFORMER_FORWARD_TORCH=1)
 danceformer_target_defaults(danceformer)

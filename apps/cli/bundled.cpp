@@ -78,4 +78,15 @@ curves::Curves grounded_curves(curves::RawCurves raw) {
   return curves::Curves(raw);
 }
 
+motion::MotionClip dance_motion(const motion::MotionClip& dense, bool cleanup, cleanup::CleanupReport* report) {
+  if (!cleanup) return dense;
+  cleanup::CleanupResult r = cleanup::clean_motion(dense);
+  if (report) *report = std::move(r.report);
+  return std::move(r.clip);
+}
+
+motion::MotionClip dance_motion(const curves::Curves& curves, double fps, bool cleanup, cleanup::CleanupReport* report) {
+  return dance_motion(curves.sample(fps), cleanup, report);
+}
+
 }  // namespace df::cli

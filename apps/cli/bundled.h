@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "cleanup/cleanup.h"
 #include "curves/tcb.h"
 #include "model/formats.h"
 #include "motion/clip.h"
@@ -40,5 +41,15 @@ curves::RawCurves raw_curves(const std::vector<double>& beat_times_s, const std:
 // shift of the root keys (the curves are translation-equivariant: DESIGN.md §4, inner knots
 // relative to the keys). `evaluate --data` grounds the same way, so it scores what generate writes.
 curves::Curves grounded_curves(curves::RawCurves raw);
+
+// generate's dense motion, what every output holds (docs/GENERATE.md, docs/CLEANUP.md): the
+// curves sampled at `fps` from 0 s (curves::Curves::sample: before the first key the first key
+// pose) and, when `cleanup` is true, cleaned by cleanup::clean_motion with the default options
+// (knee limits, grounding, foot locking). `report`, when given, receives the cleanup's report.
+motion::MotionClip dance_motion(const curves::Curves& curves, double fps, bool cleanup = true,
+                                cleanup::CleanupReport* report = nullptr);
+// The same for a motion that is dense already (the Curve-to-Frames model's 60 fps frames).
+motion::MotionClip dance_motion(const motion::MotionClip& dense, bool cleanup = true,
+                                cleanup::CleanupReport* report = nullptr);
 
 }  // namespace df::cli

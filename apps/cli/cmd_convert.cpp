@@ -1,4 +1,5 @@
-// danceformer convert IN OUT [--fps N] [--from FORMAT]: any motion reader to any writer.
+// danceformer convert IN OUT [--fps N] [--from FORMAT]: any motion reader to any writer; IN may be
+// a Dance with Melody pair folder (--from dwm, or any folder), retargeted onto SMPL (data/dwm.h).
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -6,6 +7,7 @@
 #include "base/error.h"
 #include "base/log.h"
 #include "command.h"
+#include "data/dwm.h"
 #include "io/motion_io.h"
 
 namespace {
@@ -19,13 +21,16 @@ void run_convert(const ConvertOptions& o) {
   using df::io::MotionFormat;
   const MotionFormat format =
       o.from.empty() ? df::io::format_from_path(o.input) : df::io::parse_motion_format(o.from);
-  if (format == MotionFormat::kDwm) throw df::usage_error("dwm: not available yet");
   std::error_code ec;
   if (!std::filesystem::exists(o.input, ec)) throw df::input_error(o.input, ": no such file");
+  if (format == MotionFormat::kDwm && !std::filesystem::is_directory(o.input, ec))
+    throw df::input_error(o.input, ": --from dwm needs a Dance with Melody pair folder (skeletons.json, config.json)");
   if (std::filesystem::weakly_canonical(o.input, ec) == std::filesystem::weakly_canonical(o.output, ec)) {
     throw df::usage_error("the output ", o.output, " would overwrite the input");
   }
-  const auto clip = df::io::read_motion(o.input, format);
+  // Dance with Melody: the pair folder read and retargeted onto SMPL by the data stage
+  // (data/dwm.h: read_dwm_sequence + retarget_dwm, the floor at y = 0), 25 fps.
+  const auto clip = format == MotionFormat::kDwm ? df::data::read_dwm_motion(o.input) : df::io::read_motion(o.input, format);
   df::io::WriteOptions w;
   w.fps = o.fps;
   df::io::write_motion(o.output, clip, w);
@@ -37,7 +42,7 @@ void setup_convert(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "convert",
       "Convert a motion between formats: reads .json (ours or PhantomDance), .bvh, .glb/.gltf, "
-      ".pkl (AIST++); writes .glb (default glTF), .gltf + .bin, .bvh, .json");
+      ".pkl (AIST++), a Dance with Melody pair folder (--from dwm); writes .glb (default glTF), .gltf + .bin, .bvh, .json");
   cmd->add_option("IN", opts->input, "Input motion file")->required();
   cmd->add_option("OUT", opts->output, "Output file; the format comes from its extension")->required();
   cmd->add_option("--fps", opts->fps, "Resample to this frame rate (default: keep the input's)")

@@ -1,8 +1,10 @@
 // danceformer generate [SONG] -o OUT [--model FILE] [--seed N] [--fps N] [--bpm X | --beats FILE]
 //                      [--bake] [--preview FILE.mp4] [--also FILE ...] [--keyposes EDITED.json]
+//                      [--no-cleanup]
 // The main job (DESIGN.md §1, §7; docs/GENERATE.md): decode, beats, features, stage 1 (a key
-// pose per beat), stage 2 (TCB parameters per segment), curves, export. OUT's extension picks
-// the format: .glb / .gltf (CUBICSPLINE keys = the exact curves; --bake: LINEAR keys at --fps),
+// pose per beat), stage 2 (TCB parameters per segment), curves, cleanup (docs/CLEANUP.md),
+// export. OUT's extension picks the format: .glb / .gltf (cleaned: LINEAR keys at every frame
+// of --fps; --no-cleanup: CUBICSPLINE keys = the exact curves, --bake: LINEAR keys at --fps),
 // .bvh (baked at --fps), .json (the curves JSON of io/curves_json.h: beats, key poses, curve
 // parameters, readable back by --keyposes). Every output is computed and written into a hidden
 // staging folder beside its target first; only when all of them succeeded are they renamed into
@@ -56,6 +58,7 @@ struct GenerateOptions {
   std::string preview;
   std::vector<std::string> also;
   std::string keyposes;
+  bool no_cleanup = false;
   int preview_width = 640, preview_height = 480;
   double preview_fps = 30;
   // Test aid: write a random-initialised model file and exit.
@@ -151,28 +154,44 @@ class Staging {
 
 // Extends the beat grid to the whole song so that the dance starts and ends with the music:
 // beats continue backwards from the first beat (and forwards from the last) at the median beat
-// interval while they stay more than a quarter interval inside the song, and a key is added at
-// 0 s and at the end (the duration minus 1 ms) when no beat is within 1 ms of it.
-std::vector<double> cover_song(const std::vector<double>& beats, double duration_s, int* added) {
+// interval while they stay at least half an interval inside the song, and a key is added at 0 s
+// and at the end (the duration minus 1 ms) when no beat is within 1 ms of it. So no added key is
+// closer than half an interval to its neighbour, except where the music's own first (last) beat
+// is within half an interval of the song's start (end): that added key is then a "hold", its
+// pose the neighbouring key's pose repeated and its segment without inner offsets, so the dance
+// starts (ends) still instead of jumping from an unrelated pose (docs/GENERATE.md, issue 15).
+struct KeyTimes {
+  std::vector<double> times;
+  int added = 0;
+  bool hold_first = false, hold_last = false;
+};
+KeyTimes cover_song(const std::vector<double>& beats, double duration_s) {
   std::vector<double> iv;
   for (size_t i = 1; i < beats.size(); ++i) iv.push_back(beats[i] - beats[i - 1]);
   std::nth_element(iv.begin(), iv.begin() + iv.size() / 2, iv.end());
   const double step = iv[iv.size() / 2];
   const double end = std::max(beats.back(), duration_s - 1e-3);
+  KeyTimes k;
   std::vector<double> front, back;
-  for (double t = beats.front() - step; t > 0.25 * step; t -= step) front.push_back(t);
-  if ((front.empty() ? beats.front() : front.back()) > 1e-3) front.push_back(0.0);
-  for (double t = beats.back() + step; t < end - 0.25 * step; t += step) back.push_back(t);
-  if ((back.empty() ? beats.back() : back.back()) < end - 1e-3) back.push_back(end);
-  std::vector<double> out(front.rbegin(), front.rend());
-  out.insert(out.end(), beats.begin(), beats.end());
-  out.insert(out.end(), back.begin(), back.end());
-  *added = static_cast<int>(front.size() + back.size());
-  return out;
+  for (double t = beats.front() - step; t >= 0.5 * step; t -= step) front.push_back(t);
+  const double earliest = front.empty() ? beats.front() : front.back();
+  if (earliest > 1e-3) {
+    front.push_back(0.0);
+    k.hold_first = earliest < 0.5 * step;
+  }
+  for (double t = beats.back() + step; t <= end - 0.5 * step; t += step) back.push_back(t);
+  const double latest = back.empty() ? beats.back() : back.back();
+  if (latest < end - 1e-3) {
+    back.push_back(end);
+    k.hold_last = end - latest < 0.5 * step;
+  }
+  k.times.assign(front.rbegin(), front.rend());
+  k.times.insert(k.times.end(), beats.begin(), beats.end());
+  k.times.insert(k.times.end(), back.begin(), back.end());
+  k.added = static_cast<int>(front.size() + back.size());
+  return k;
 }
 
-// Shifts every key pose's root height by one constant so that the median (over the keys) of
-// the lowest joint height is at the floor (y = 0). The relative motion is untouched.
 std::vector<df::model::FrameFeatures> framewise_arrays(const df::audio::FrameFeatures& f) {
   std::vector<df::model::FrameFeatures> out(f.frames);
   for (size_t t = 0; t < f.frames; ++t) std::copy_n(f.frame(t), df::audio::kFrameFeatureDim, out[t].begin());
@@ -250,6 +269,7 @@ void run_generate(const GenerateOptions& o) {
   std::vector<double> music_beats;  // the music's beats (BC reference), before padding
   std::vector<double> beats;        // the key times
   int padded = 0;
+  bool hold_first = false, hold_last = false;
   double tempo = 0;
   if (edited) {
     beats = edited->beat_times_s;
@@ -270,7 +290,11 @@ void run_generate(const GenerateOptions& o) {
     if (inside.size() < 2)
       throw df::input_error(o.beats.empty() ? song.string() : o.beats, ": fewer than two beats inside the song (",
                             inside.size(), ")");
-    beats = cover_song(inside, audio.duration_s, &padded);
+    KeyTimes kt = cover_song(inside, audio.duration_s);
+    beats = std::move(kt.times);
+    padded = kt.added;
+    hold_first = kt.hold_first;
+    hold_last = kt.hold_last;
   }
   const double t_beats = seconds_since(t0);
 
@@ -287,6 +311,9 @@ void run_generate(const GenerateOptions& o) {
         throw df::input_error(o.keyposes, ": ", beats.size() - feats.beat_times_s.size(),
                               " of its beats lie outside the song ", song.string(), " (",
                               audio.duration_s, " s)");
+      // A beat dropped at an end: no hold there (the end key is gone or moved).
+      if (feats.beat_times_s.empty() || feats.beat_times_s.front() != beats.front()) hold_first = false;
+      if (feats.beat_times_s.empty() || feats.beat_times_s.back() != beats.back()) hold_last = false;
       beats = feats.beat_times_s;
     }
   }
@@ -311,10 +338,22 @@ void run_generate(const GenerateOptions& o) {
     } else {
       keys = gen.generate_key_poses(feats.per_beat, o.seed).poses;
       ground(keys);
+      // Hold keys (cover_song): the neighbouring key pose repeated.
+      if (keys.size() > 2 && hold_first) keys.front() = keys[1];
+      if (keys.size() > 2 && hold_last) keys.back() = keys[keys.size() - 2];
     }
     t_stage1 = seconds_since(t0);
     t0 = Clock::now();
-    const auto params = gen.generate_curve_params(feats.per_segment, keys, o.seed);
+    auto params = gen.generate_curve_params(feats.per_segment, keys, o.seed);
+    // A hold segment has no inner offsets (d1 = d2 = 0): it stays at the held pose.
+    auto flatten = [](df::model::CurveParamVector& seg) {
+      for (int c = 0; c < df::curves::kNumCurves; ++c) {
+        seg[c * df::model::kParamsPerCurve + 4] = 0;
+        seg[c * df::model::kParamsPerCurve + 6] = 0;
+      }
+    };
+    if (keys.size() > 2 && hold_first && !params.empty()) flatten(params.front());
+    if (keys.size() > 2 && hold_last && !params.empty()) flatten(params.back());
     t_stage2 = seconds_since(t0);
     t0 = Clock::now();
     // The edited keys of --keyposes are kept as given; a generated dance is grounded.
@@ -326,15 +365,19 @@ void run_generate(const GenerateOptions& o) {
     t_curves = seconds_since(t0);
   }
 
-  // The dense motion at --fps, when a format or BC needs it (sampled once).
-  std::optional<df::motion::MotionClip> baked;
-  auto dense = [&]() -> const df::motion::MotionClip& {
-    if (!baked) baked = c2f ? (o.fps == 60 ? c2f_clip : c2f_clip.resampled(o.fps)) : curves->sample(o.fps);
-    return *baked;
-  };
+  // The dense motion at --fps, what every output holds: the curves (or the Curve-to-Frames frames)
+  // sampled and, unless --no-cleanup, cleaned (bundled.h dance_motion; docs/CLEANUP.md).
+  t0 = Clock::now();
+  const bool cleanup = !o.no_cleanup;
+  df::cleanup::CleanupReport report;
+  const df::motion::MotionClip baked =
+      c2f ? df::cli::dance_motion(o.fps == 60 ? c2f_clip : c2f_clip.resampled(o.fps), cleanup, &report)
+          : df::cli::dance_motion(*curves, o.fps, cleanup, &report);
+  auto dense = [&]() -> const df::motion::MotionClip& { return baked; };
   auto pose_at = [&](double t) {
-    return c2f ? c2f_clip.sample(t) : curves->pose_at(t);
+    return (cleanup || c2f) ? baked.sample(t) : curves->pose_at(t);
   };
+  const double t_cleanup = seconds_since(t0);
 
   // BC (paper Eq. 1; eval/motion_metrics.h) of the dance against the music's beats, at 60 fps:
   // how well its kinematic beats (minima of the mean joint speed) fall on the music's beats.
@@ -346,7 +389,10 @@ void run_generate(const GenerateOptions& o) {
     for (double b : music_beats)
       if (b >= 0 && b <= audio.duration_s) inside.push_back(b);
     std::optional<df::motion::MotionClip> other60;  // when --fps is not 60
-    const df::motion::MotionClip& at60 = c2f ? c2f_clip : o.fps == 60 ? dense() : other60.emplace(curves->sample(60));
+    const df::motion::MotionClip& at60 =
+        o.fps == 60 ? dense()
+                    : other60.emplace(c2f ? df::cli::dance_motion(c2f_clip, cleanup)
+                                          : df::cli::dance_motion(*curves, 60, cleanup));
     const auto joints = df::eval::clip_joints(at60, 60, "generated dance");
     bc = df::eval::beat_consistency(df::eval::kinematic_beats_s(joints), inside, df::eval::MetricsOptions{}.bc_sigma_s,
                                     at60.duration_s());
@@ -362,7 +408,13 @@ void run_generate(const GenerateOptions& o) {
     const fs::path staged = staging.stage(target);
     switch (out_kind(target)) {
       case OutKind::kGltf:
-        df::io::write_gltf(staged, (c2f || o.bake) ? df::motion::keyframes_from_clip(dense()) : curves->to_keyframes());
+        // Exact for what is written: the curves' own CUBICSPLINE keys (--no-cleanup), or, for the
+        // cleaned motion (a dense motion: the cleaned samples at --fps), LINEAR keys at every
+        // frame, the same keys as --bake and the same frames as the .bvh (docs/CLEANUP.md).
+        if (c2f || o.bake || cleanup)
+          df::io::write_gltf(staged, df::motion::keyframes_from_clip(dense()));
+        else
+          df::io::write_gltf(staged, curves->to_keyframes());
         break;
       case OutKind::kBvh:
         df::io::write_motion(staged, dense());
@@ -413,12 +465,18 @@ void run_generate(const GenerateOptions& o) {
                  tempo > 0 ? (", " + std::to_string(static_cast<int>(std::lround(tempo))) + " BPM").c_str() : "",
                  n_keys, music_beats.size(), padded, edit_note.c_str(),
                  model_path.string().c_str());
+  if (cleanup)
+    std::fprintf(stderr,
+                 "cleanup: %zu foot contacts locked, grounding offset %.3f .. %.3f m, %d jump(s) kept, knees "
+                 "limited in %d frames, pelvis moved up to %.3f m (docs/CLEANUP.md)\n",
+                 report.contacts.size(), report.ground_offset_min_m, report.ground_offset_max_m, report.jumps,
+                 report.knee_frames_limited, report.max_pelvis_shift_m);
   std::fprintf(stderr, "dance: BC %.3f against %zu music beats (paper Eq. 1, 60 fps; docs/METRICS.md)\n", bc,
                bc_beats);
   std::fprintf(stderr,
                "timing: model %.3f s | decode %.3f s | beats %.3f s | features %.3f s | stage 1 %.3f s | "
-               "stage 2 %.3f s | curves %.3f s | BC %.3f s | export %.3f s%s | total %.3f s\n",
-               t_model, t_decode, t_beats, t_features, t_stage1, t_stage2, t_curves, t_bc, t_export + t_commit,
+               "stage 2 %.3f s | curves %.3f s | cleanup %.3f s | BC %.3f s | export %.3f s%s | total %.3f s\n",
+               t_model, t_decode, t_beats, t_features, t_stage1, t_stage2, t_curves, t_cleanup, t_bc, t_export + t_commit,
                o.preview.empty() ? "" : (" | preview " + std::to_string(t_preview).substr(0, 5) + " s").c_str(),
                seconds_since(t_start));
   for (const auto& w : written) std::printf("wrote %s\n", w.string().c_str());
@@ -440,6 +498,8 @@ void setup_generate(CLI::App& app) {
   cmd->add_flag("--bake", o->bake, "glTF: LINEAR keys at --fps instead of the exact CUBICSPLINE curves");
   cmd->add_option("--preview", o->preview, "Also render an MP4 preview with the song (and FILE.keyposes.png)");
   cmd->add_option("--also", o->also, "More outputs of the same dance (any of the formats)");
+  cmd->add_flag("--no-cleanup", o->no_cleanup,
+                "Write the model's raw motion: no knee limits, per-frame grounding or foot locking (docs/CLEANUP.md)");
   cmd->add_option("--keyposes", o->keyposes,
                   "Keep the beats and key poses of this (edited) .json and let stage 2 refill the curves");
   cmd->add_option("--preview-size", o->preview_width, "Preview width (height = 3/4 of it)")->group("")->each([o](const std::string&) {

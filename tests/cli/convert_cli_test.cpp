@@ -8,6 +8,8 @@
 #include "base/file.h"
 #include "io/formats.h"
 #include "io/motion_io.h"
+#include "data/dwm.h"
+#include "motion/skeleton.h"
 #include "../io/io_test_helpers.h"
 #include "test_util.h"
 
@@ -164,12 +166,44 @@ TEST(convert_cli_test, usage_errors) {
   r = run_cli({"convert", example().string(), (dir / "out.glb").string(), "--from", "xyz"});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("unknown motion format"), std::string::npos) << r.err;
+  // A folder is read as a Dance with Melody pair: an empty one names the missing file.
   r = run_cli({"convert", dir.path().string(), (dir / "out.glb").string()});
-  EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("dwm: not available yet"), std::string::npos) << r.err;
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("skeletons.json"), std::string::npos) << r.err;
+  r = run_cli({"convert", example().string(), (dir / "out.glb").string(), "--from", "dwm"});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("pair folder"), std::string::npos) << r.err;
   r = run_cli({"convert", example().string(), (dir / "out.glb").string(), "--fps", "-3"});
   EXPECT_EQ(r.exit_code, 1);
   r = run_cli({"convert", example().string()});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_TRUE(dir.files().empty());
+}
+
+// convert --from dwm: a retargeted Dance with Melody pair to every format, the same motion as
+// the data stage's reader (data/dwm.h read_dwm_motion) gives.
+TEST(convert_cli_test, dance_with_melody_pair_to_every_format) {
+  DF_REQUIRE_SHARED_DATA("dance_with_melody/DANCE_C_7");
+  const std::filesystem::path pair = df::test::shared_data_dir() / "dance_with_melody/DANCE_C_7";
+  TempDir dir;
+  const auto want = df::data::read_dwm_motion(pair);
+  const auto& sk = df::motion::smpl_skeleton();
+  for (const char* name : {"c7.glb", "c7.bvh", "c7.json"}) {
+    SCOPED_TRACE(name);
+    const auto r = run_cli({"convert", "--from", "dwm", pair.string(), (dir / name).string()});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto got = df::io::read_motion(dir / name);
+    // (The glTF reader resamples a long clip whose float key times are not uniform within its
+    // tolerance: compared by time.)
+    EXPECT_NEAR(got.duration_s(), want.duration_s(), 0.05);
+    for (int f : {0, want.num_frames() / 3, want.num_frames() - 1}) {
+      const auto a = df::motion::forward_kinematics(sk, got.sample(f / 25.0)).positions_m;
+      const auto b = df::motion::forward_kinematics(sk, want.frames[f]).positions_m;
+      for (int j = 0; j < df::motion::kNumJoints; ++j) EXPECT_TRUE(df::test::near(a[j], b[j], 5e-3)) << f << " " << j;
+    }
+  }
+  // Without --from, the folder is recognised as a pair as well.
+  const auto r = run_cli({"convert", pair.string(), (dir / "auto.bvh").string(), "--fps", "50"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NEAR(df::io::read_motion(dir / "auto.bvh").fps, 50, 1e-6);
 }

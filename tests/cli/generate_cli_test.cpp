@@ -126,10 +126,11 @@ std::vector<std::string> files_except(const TempDir& d, const std::set<std::stri
 TEST(GenerateCli, OneDanceInEveryFormatCoveringTheSong) {
   REQUIRE_GENERATE();
   TempDir d;
+  // --no-cleanup: the outputs are the curves of the .json themselves (the cleaned ones: below).
   const auto r = run_cli(gen_args({"-o", (d / "dance.glb").string(), "--also", (d / "dance.json").string(),
-                                   (d / "dance.bvh").string(), "--seed", "3"}));
+                                   (d / "dance.bvh").string(), "--seed", "3", "--no-cleanup"}));
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  for (const char* stage : {"timing:", "decode", "beats", "features", "stage 1", "stage 2", "export", "total"})
+  for (const char* stage : {"timing:", "decode", "beats", "features", "stage 1", "stage 2", "cleanup", "export", "total"})
     EXPECT_NE(r.err.find(stage), std::string::npos) << stage << " missing from: " << r.err;
   std::vector<std::string> names = d.files();
   std::sort(names.begin(), names.end());
@@ -159,6 +160,95 @@ TEST(GenerateCli, OneDanceInEveryFormatCoveringTheSong) {
       EXPECT_TRUE(df::test::near(got_g[j], want[j], 0.02)) << "glb t=" << t << " joint " << j;
     }
   }
+}
+
+// Largest joint distance (m) between .glb files sampled at 240 fps by the glTF 2.0 sampling of
+// the shared tool gltf_fk.py / dance_quality.py (an implementation independent of ours), or -1
+// when python3 with numpy or the tools are absent.
+double max_glb_distance_m(const std::vector<fs::path>& glbs) {
+  const fs::path tools = df::test::shared_data_dir().empty() ? fs::path() : df::test::shared_data_dir() / ".." / "tools";
+  if (tools.empty() || !fs::exists(tools / "dance_quality.py") || !fs::exists("/usr/bin/python3")) return -1;
+  std::string code = "import sys; sys.path.insert(0, sys.argv[1]); import dance_quality as dq, numpy as np\n"
+                     "P = [dq.load_glb(f, 240.0)[1] for f in sys.argv[2:]]\n"
+                     "n = min(len(p) for p in P)\n"
+                     "print(max(np.linalg.norm(p[:n] - P[0][:n], axis=-1).max() for p in P[1:]))\n";
+  std::vector<std::string> argv = {"/usr/bin/python3", "-c", code, tools.string()};
+  for (const auto& g : glbs) argv.push_back(g.string());
+  const auto r = run_program(argv);
+  if (r.exit_code != 0) {
+    ADD_FAILURE() << r.out << r.err;
+    return -1;
+  }
+  return std::stod(r.out);
+}
+
+// The default (cleaned) dance: the exact CUBICSPLINE .glb, the baked .glb (LINEAR keys at --fps)
+// and the .bvh agree within 5 mm at any time, and the cleanup did its job on the shipped model.
+TEST(GenerateCli, CleanedOutputsAgreeWithin5mm) {
+  REQUIRE_GENERATE();
+  TempDir d;
+  auto r = run_cli(gen_args({"-o", (d / "exact.glb").string(), "--also", (d / "dance.bvh").string(), "--seed", "3"}));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("cleanup: "), std::string::npos) << r.err;
+  r = run_cli(gen_args({"-o", (d / "baked.glb").string(), "--bake", "--seed", "3"}));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // The .bvh as a .glb of LINEAR keys at its frames (what a BVH player does between frames).
+  r = run_cli({"convert", (d / "dance.bvh").string(), (d / "bvh.glb").string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto& sk = df::motion::smpl_skeleton();
+  const auto exact = df::io::read_motion(d / "exact.glb"), bvh = df::io::read_motion(d / "dance.bvh");
+  ASSERT_EQ(exact.num_frames(), bvh.num_frames());
+  double at_frames = 0;
+  for (int f = 0; f < exact.num_frames(); ++f) {
+    const auto a = df::motion::forward_kinematics(sk, exact.frames[f]).positions_m;
+    const auto b = df::motion::forward_kinematics(sk, bvh.frames[f]).positions_m;
+    for (int j = 0; j < df::motion::kNumJoints; ++j) at_frames = std::max(at_frames, df::motion::norm(a[j] - b[j]));
+  }
+  EXPECT_LT(at_frames, 1e-3) << "exact .glb vs .bvh at the frames";
+  const double between = max_glb_distance_m({d / "exact.glb", d / "baked.glb", d / "bvh.glb"});
+  if (between >= 0) {
+    std::printf("exact .glb vs baked .glb vs .bvh at 240 fps: largest joint distance %.2f mm\n", between * 1e3);
+    EXPECT_LT(between, 0.005);
+  } else {
+    std::printf("(python3 + ../shared/tools absent: the 240 fps comparison is skipped)\n");
+  }
+  // No foot point more than 2 cm below the floor in any frame.
+  for (const auto& p : df::motion::joint_positions(sk, bvh))
+    EXPECT_GE(std::min({p[7].y, p[8].y, p[10].y, p[11].y}), -0.02);
+}
+
+// --keyposes with impossible poses (the root 100 m below the floor, knees bent backwards 180
+// degrees) still gives a dance on the floor with forward-bending knees.
+TEST(GenerateCli, ImpossibleKeyPosesGiveACleanDance) {
+  REQUIRE_GENERATE();
+  TempDir d;
+  ASSERT_EQ(run_cli(gen_args({"-o", (d / "orig.json").string(), "--seed", "4"})).exit_code, 0);
+  df::curves::RawCurves raw = df::io::read_curves_json(d / "orig.json");
+  for (int k = 0; k < raw.num_keys(); ++k) {
+    if (k % 3 == 0) raw.key_poses[k].root_translation_m.y -= 100;
+    for (int knee : {4, 5}) raw.key_poses[k].local_rotations[knee] = df::motion::from_axis_angle(df::motion::Vec3{1, 0, 0}, -M_PI);
+  }
+  df::io::write_curves_json(d / "bad.json", raw);
+  const auto r = run_cli(gen_args({"--keyposes", (d / "bad.json").string(), "-o", (d / "bad.bvh").string()}));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto clip = df::io::read_motion(d / "bad.bvh");
+  ASSERT_EQ(clip.validation_error(), "");
+  const auto& sk = df::motion::smpl_skeleton();
+  const auto pos = df::motion::joint_positions(sk, clip);
+  int floating = 0;
+  for (size_t f = 0; f < pos.size(); ++f) {
+    const auto& p = pos[f];
+    const double low = std::min({p[7].y, p[8].y, p[10].y, p[11].y});
+    EXPECT_GE(low, -0.02) << f;
+    floating += low > 0.10;
+    // Knees bend forwards: the ankle is not in front of the knee-hip line's backwards bend.
+    for (int knee : {4, 5}) {
+      const auto q = clip.frames[f].local_rotations[knee];
+      const double flex = 2 * std::atan2(q.x, q.w);
+      EXPECT_GE(std::remainder(flex, 2 * M_PI), -10 * M_PI / 180) << f;
+    }
+  }
+  EXPECT_LT(floating, static_cast<int>(pos.size() / 10));
 }
 
 TEST(GenerateCli, TheSeedPicksTheDance) {
@@ -356,8 +446,9 @@ TEST(GenerateCli, UnseenSongsPassTheValidatorBlenderAndThreejs) {
     ASSERT_EQ(r.exit_code, 0) << r.err;
     const fs::path glb = d / (std::string(c.song) + ".glb"), json = d / (std::string(c.song) + ".json");
     const fs::path baked = d / (std::string(c.song) + ".baked30.glb"), bvh = d / (std::string(c.song) + ".bvh");
+    // --no-cleanup: three.js below is checked against the curves of the .json.
     r = run_cli({"generate", ex.string(), "--model", shared().model.string(), "-o", glb.string(), "--also",
-                 json.string()});
+                 json.string(), "--no-cleanup"});
     ASSERT_EQ(r.exit_code, 0) << r.err;
     r = run_cli({"generate", ex.string(), "--model", shared().model.string(), "-o", baked.string(), "--bake",
                  "--fps", "30", "--also", bvh.string()});

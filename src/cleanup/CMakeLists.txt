@@ -1,0 +1,1 @@
+danceformer_add_stage(cleanup DEPS motion curves)
