@@ -21,8 +21,16 @@ if [ ! -f "$data" ]; then
 fi
 resume=()
 ls "$out"/ckpt-*.dfckpt >/dev/null 2>&1 && resume=(--resume)
-"$bin" train --data "$data" --out "$out" --size default --stage both --steps "$steps" --until "$until" \
-  --batch 8 --crop 32 --seed 1 --checkpoint-every 100 --val-every 1000 --log-every 50 --threads "${DANCEFORMER_TRAIN_THREADS:-0}" "${resume[@]}"
+# The recipe (docs/TRAINING.md "Recipe"): normalised targets, mirrored dances, stage 1 without
+# decoder feedback and with the motion loss, no dropout, frozen BatchNorm. VARIANT=curve_to_frames
+# trains the Curve-to-Frames baseline by the same recipe and budget (into $build/c2f-run).
+variant="${VARIANT:-kpm}"
+[ "$variant" = curve_to_frames ] && out="$build/c2f-run"
+"$bin" train --data "$data" --out "$out" --size default --variant "$variant" --stage both --steps "$steps" --until "$until" \
+  --batch 8 --crop 32 --seed 1 --checkpoint-every 100 --val-every 1000 --log-every 50 \
+  --lambda-adv 0.02 --lambda-motion 20 --dropout 0 --no-feedback \
+  --threads "${DANCEFORMER_TRAIN_THREADS:-0}" "${resume[@]}"
+[ "$variant" = curve_to_frames ] && exit 0
 if [ -f "$out/model.dfm" ]; then
   cp "$out/model.dfm" "$here/models/danceformer-default.dfm"
   cp "$out/train.log" "$here/models/train.log"

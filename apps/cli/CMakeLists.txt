@@ -24,7 +24,7 @@ danceformer_target_defaults(danceformer)
 if(danceformer_with_torch)
   add_executable(danceformer-torch ${cli_common} ${cli_torch})
   target_include_directories(danceformer-torch PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/generated)
-  target_link_libraries(danceformer-torch PRIVATE danceformer::nn danceformer::train CLI11::CLI11)
+  target_link_libraries(danceformer-torch PRIVATE danceformer::nn danceformer::train danceformer::cleanup CLI11::CLI11)
   danceformer_target_defaults(danceformer-torch)
   # `danceformer train` needs it: build it with danceformer.
   add_dependencies(danceformer danceformer-torch)

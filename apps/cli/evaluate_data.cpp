@@ -56,7 +56,9 @@ motion::MotionClip danceformer_clip(const model::Generator& gen, const data::Pai
   ground(keys);
   const auto params = gen.generate_curve_params(p.per_segment, keys, seed);
   const curves::Curves curves = grounded_curves(raw_curves(p.beat_times_s, keys, params, "generated curves for " + p.name));
-  return sample_window(w, [&](double t) { return curves.pose_at(t); });
+  // What generate writes: the curves at 60 fps, cleaned (bundled.h dance_motion).
+  const motion::MotionClip dense = dance_motion(curves, 60);
+  return sample_window(w, [&](double t) { return dense.sample(t); });
 }
 
 motion::MotionClip frames_clip(const model::Generator& gen, const std::vector<model::FrameFeatures>& features,
@@ -65,7 +67,8 @@ motion::MotionClip frames_clip(const model::Generator& gen, const std::vector<mo
   c60.fps = 60;
   c60.frames = gen.generate_frames(features, seed);
   ground(c60.frames);
-  return sample_window(w, [&](double t) { return c60.sample(t); });
+  const motion::MotionClip dense = dance_motion(c60);
+  return sample_window(w, [&](double t) { return dense.sample(t); });
 }
 
 }  // namespace

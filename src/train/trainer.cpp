@@ -167,23 +167,46 @@ struct TargetScale {
   }
 };
 
-// Mean joint displacement (pelvis-relative positions, joints 1..23, metres) between consecutive
-// key poses of raw [N, 168] key-pose vectors.
+// The network in training mode; with `frozen` its BatchNorm layers stay in eval mode, so they
+// normalise with their running statistics (never updated: the initial 0 / 1, i.e. an affine
+// layer) in training exactly as in generation (TrainOptions::freeze_batchnorm).
+template <typename Net>
+void freeze_batchnorm(Net& net, bool frozen) {
+  net.train();
+  if (!frozen) return;
+  for (const auto& child : net.modules(/*include_self=*/false))
+    if (dynamic_cast<model::JointBatchNormImpl*>(child.get())) child->eval();
+}
+
 // TrainOptions::lambda_motion: pred, history, target [B, T, D]; steps 1 .. T-1; history[:, t]
 // is the pose the change of step t + 1 starts from.
 Tensor motion_loss(const Tensor& pred, const Tensor& history, const Tensor& target) {
   const int64_t n = target.size(1) - 1;
-  const Tensor predicted = (pred.narrow(1, 1, n) - history.narrow(1, 0, n)).abs().mean(1);
+  const Tensor predicted = (pred.narrow(1, 1, n) - history.narrow(1, 0, n)).abs().mean(1);  // [B, D]
   const Tensor real = (target.narrow(1, 1, n) - target.narrow(1, 0, n)).abs().mean(1);
-  return at::mse_loss(predicted, real);
+  // Relative to the batch's typical change per dimension: a change is small next to a
+  // dimension's whole range (the root travels metres, a beat moves it centimetres), and the
+  // loss must weigh a statue the same in every dimension. 0.01 keeps still dimensions quiet.
+  const Tensor scale = real.mean(0, /*keepdim=*/true).detach() + 0.01;
+  return ((predicted - real) / scale).pow(2).mean();
 }
 
+// Mean joint displacement (metres) between consecutive key poses of raw [N, 168] key-pose
+// vectors, on the pelvis-relative joint positions (joints 1..23) with the heading removed, as
+// ../shared/tools/dance_check.py measures "beat" (heading = atan2 of forward = left x up,
+// left = L_Hip - R_Hip; eval/dance_measures.h heading_free_positions).
 double beat_displacement_m(const Tensor& y_raw) {
   if (y_raw.size(0) < 2) return 0;
   const Tensor pos = y_raw.reshape({y_raw.size(0), model::kNumJoints, model::kKeyPosePerJoint})
                          .narrow(1, 1, model::kNumJoints - 1)
-                         .narrow(2, 0, 3);
-  return (pos.narrow(0, 1, pos.size(0) - 1) - pos.narrow(0, 0, pos.size(0) - 1)).norm(2, -1).mean().item<double>();
+                         .narrow(2, 0, 3)
+                         .to(at::kDouble);                 // [N, 23, 3], joint j at row j - 1
+  const Tensor left = pos.select(1, 0) - pos.select(1, 1);  // L_Hip - R_Hip
+  const Tensor th = at::atan2(-left.select(1, 2), left.select(1, 0)).unsqueeze(1);
+  const Tensor c = at::cos(-th), s = at::sin(-th);
+  const Tensor x = pos.select(2, 0), z = pos.select(2, 2);
+  const Tensor rel = at::stack({c * x + s * z, pos.select(2, 1), -s * x + c * z}, 2);
+  return (rel.narrow(0, 1, rel.size(0) - 1) - rel.narrow(0, 0, rel.size(0) - 1)).norm(2, -1).mean().item<double>();
 }
 
 void check_pair(const data::PairRecord& r, const std::string& src) {
@@ -259,7 +282,8 @@ nlohmann::json options_json(const TrainOptions& o, int64_t steps) {
           {"val_every", o.val_every}, {"log_every", o.log_every}, {"free_running_val", o.free_running_val},
           {"normalize_targets", o.normalize_targets}, {"mirror", o.mirror}, {"sampled_passes", o.sampled_passes},
           {"sampled_max", o.sampled_max}, {"lambda_motion", o.lambda_motion},
-          {"stage1_feedback", o.stage1_feedback}};
+          {"stage1_feedback", o.stage1_feedback},
+          {"freeze_batchnorm", o.freeze_batchnorm}};
 }
 
 // The settings that shape the run's mathematics come from the checkpoint.
@@ -281,6 +305,7 @@ void apply_options_json(TrainOptions& o, int64_t& steps, const nlohmann::json& j
   o.sampled_max = j.value("sampled_max", 0.0);
   o.lambda_motion = j.value("lambda_motion", 0.0);
   o.stage1_feedback = j.value("stage1_feedback", true);
+  o.freeze_batchnorm = j.value("freeze_batchnorm", false);
 }
 
 nlohmann::json val_json(int64_t step, const ValLosses& v) {
@@ -679,8 +704,8 @@ TrainResult train(const TrainOptions& in) {
     m = model::Model::create(cfg, true, o.seed);
   }
   if (!m.has_discriminators()) throw model_error("checkpoint: no discriminators");
-  m.stage1->train();
-  if (m.stage2) m.stage2->train();
+  freeze_batchnorm(*m.stage1, o.freeze_batchnorm);
+  if (m.stage2) freeze_batchnorm(*m.stage2, o.freeze_batchnorm);
   m.disc1->train();
   if (m.disc2) m.disc2->train();
 
@@ -784,6 +809,8 @@ TrainResult train(const TrainOptions& in) {
   auto run_val = [&](int64_t at_step) {
     if (!lead || val_seqs.empty()) return;
     const ValLosses v = validate(m, val_seqs, t, on1, on2, o.free_running_val);
+    freeze_batchnorm(*m.stage1, o.freeze_batchnorm);  // validate() set the networks back to train()
+    if (m.stage2) freeze_batchnorm(*m.stage2, o.freeze_batchnorm);
     res.val.emplace_back(at_step, v);
     val_history.push_back(val_json(at_step, v));
     log.line("val step " + std::to_string(at_step) + ": " + val_text(v));
@@ -793,7 +820,7 @@ TrainResult train(const TrainOptions& in) {
   const auto t0 = std::chrono::steady_clock::now();
   auto last = t0;
   int64_t last_step = step;
-  Tensor acc = at::zeros({6}, at::kDouble);
+  Tensor acc = at::zeros({7}, at::kDouble);
   int acc_n = 0;
   while (step < until) {
     const double lr = learning_rate(o.lr, step, steps);
@@ -851,7 +878,7 @@ TrainResult train(const TrainOptions& in) {
     {
       at::NoGradGuard ng;
       comm->allreduce_mean(buffers);  // BatchNorm running statistics: the mean over the ranks
-      Tensor l = at::stack({l2_1, a1, d1, l2_2, a2, d2}).detach().to(at::kFloat);
+      Tensor l = at::stack({l2_1, a1, d1, l2_2, a2, d2, motion_1}).detach().to(at::kFloat);
       comm->allreduce_mean({l});
       acc += l.to(at::kDouble);
       ++acc_n;
@@ -865,11 +892,11 @@ TrainResult train(const TrainOptions& in) {
       const double sps = dt > 0 ? static_cast<double>(step - last_step) / dt : 0;
       const Tensor mean = acc / std::max(1, acc_n);
       const auto* q = mean.data_ptr<double>();
-      char line[400];
+      char line[480];
       std::snprintf(line, sizeof line,
-                    "step %lld/%lld  l2_1 %.5f adv_1 %.3f d_1 %.3f  l2_2 %.5f adv_2 %.3f d_2 %.3f  lr %.1e  "
+                    "step %lld/%lld  l2_1 %.5f adv_1 %.3f d_1 %.3f motion_1 %.4f  l2_2 %.5f adv_2 %.3f d_2 %.3f  lr %.1e  "
                     "%.2f steps/s %.1f samples/s  ETA %s",
-                    static_cast<long long>(step), static_cast<long long>(steps), q[0], q[1], q[2], q[3], q[4], q[5],
+                    static_cast<long long>(step), static_cast<long long>(steps), q[0], q[1], q[2], q[6], q[3], q[4], q[5],
                     lr, sps, sps * o.batch, format_duration(sps > 0 ? (until - step) / sps : -1).c_str());
       log.line(line);
       acc.zero_();

@@ -79,13 +79,19 @@ struct TrainOptions {
   double sampled_max = 0.75;
   // Weight of stage 1's motion loss (Curve-to-Frames too): per crop and output dimension, the
   // mean size of the predicted step change |y^_t - h_{t-1}| (h: the decoder's input history)
-  // against the data's |y_t - y_{t-1}|, squared difference, in normalised units. L2 alone
+  // against the data's |y_t - y_{t-1}|, squared difference relative to the batch's mean change of
+  // that dimension (+ 0.01), in normalised units. L2 alone
   // shrinks every predicted change towards the conditional mean (the next beat's direction is
   // uncertain), so a generated dance creeps towards a statue; this term keeps its size.
   double lambda_motion = 1.0;
   // Stage 1's (and Curve-to-Frames') decoder feedback (config.h NetConfig::feedback) for a fresh
   // run without --config.
   bool stage1_feedback = true;
+  // Keep the FK-IK blocks' BatchNorm layers in eval mode throughout (running statistics at their
+  // initial 0 / 1: an affine layer). Batch statistics in training normalise differently from the
+  // running statistics generation uses, and the generated dance then moves far less than the
+  // trained one (measured: 2-3x too much step change in training, 20x too little generated).
+  bool freeze_batchnorm = true;
   double dropout = -1;  // the networks' dropout for a fresh run without --config; < 0: the size's default
   std::filesystem::path dump_params;  // test aid: every rank writes <this>.rank<r> (model bytes)
   // Receives every log line (rank 0), e.g. to print progress on stderr; the library never prints.
