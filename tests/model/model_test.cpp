@@ -261,6 +261,34 @@ TEST(generator_test, curve_to_frames_baseline_predicts_one_pose_per_frame) {
   for (const auto& f : curve_to_frames_features(constant, 43.0, 1.0)) EXPECT_NEAR(f[10], 2.5f, 1e-5);
 }
 
+TEST(generator_test, target_statistics_map_outputs_back_and_hold_the_offsets) {
+  // The same weights with and without target statistics: stage 1's outputs are the raw ones
+  // times std plus mean; stage 2's offsets d1 / d2 stay within the labels' mean +- 3 std.
+  ModelConfig raw_cfg = tiny_model();
+  ModelFile raw_file = random_model_file(raw_cfg, false, 21);
+  ModelFile norm_file = raw_file;
+  norm_file.config.targets1.mean.assign(kKeyPoseDim, 0.5f);
+  norm_file.config.targets1.std.assign(kKeyPoseDim, 2.0f);
+  norm_file.config.targets2.mean.assign(kCurveParamDim, 0.f);
+  norm_file.config.targets2.std.assign(kCurveParamDim, 1.f);
+  for (int c = 0; c < kNumCurves; ++c)
+    for (int k : {4, 6}) norm_file.config.targets2.std[7 * c + k] = 1e-3f;  // d labels within +-3 mm
+  const Generator raw(raw_file), norm(norm_file);
+  const auto beats = random_features(7, 2), segs = random_features(6, 3);
+  const auto a = raw.generate_key_poses(beats, 4), b = norm.generate_key_poses(beats, 4);
+  for (int i = 0; i < 7; ++i)
+    for (int k : {0, 1, 50, 167}) EXPECT_NEAR(b.raw[i][k], a.raw[i][k] * 2.0f + 0.5f, 1e-5) << i << " " << k;
+  double worst_d = 0, widest_d = 0;
+  for (const auto& cp : norm.generate_curve_params(segs, b.poses, 4))
+    for (int c = 0; c < kNumCurves; ++c)
+      for (int k : {4, 6}) worst_d = std::max(worst_d, static_cast<double>(std::abs(cp[7 * c + k])));
+  for (const auto& cp : raw.generate_curve_params(segs, b.poses, 4))
+    for (int c = 0; c < kNumCurves; ++c)
+      for (int k : {4, 6}) widest_d = std::max(widest_d, static_cast<double>(std::abs(cp[7 * c + k])));
+  EXPECT_LE(worst_d, 3e-3 + 1e-7);
+  EXPECT_GT(widest_d, 3e-3);  // the raw network's offsets do go beyond: the clamp is what holds them
+}
+
 TEST(formats_test, key_pose_vectors_round_trip) {
   motion::Pose p;
   p.root_translation_m = {0.1, 0.9, -0.3};
@@ -292,6 +320,22 @@ TEST(config_test, json_round_trip_and_validation) {
   EXPECT_THROW(net_config_from_json_text(R"({"bogus": 1})", "t"), Error);
   EXPECT_THROW(net_config_from_json_text(R"({"attention": "nope"})", "t"), Error);
   EXPECT_THROW(default_net_config(Task::kKeyPoses, "huge"), Error);
+  // The recipe's fields: decoder feedback and target statistics round-trip and are checked.
+  ModelConfig r = default_model_config("tiny");
+  r.stage1.feedback = false;
+  r.targets1.mean.assign(kKeyPoseDim, 0.25f);
+  r.targets1.std.assign(kKeyPoseDim, 0.5f);
+  r.targets2.mean.assign(kCurveParamDim, 0.f);
+  r.targets2.std.assign(kCurveParamDim, 1.f);
+  const ModelConfig rb = model_config_from_json_text(to_json_text(r), "t");
+  EXPECT_FALSE(rb.stage1.feedback);
+  EXPECT_TRUE(rb.stage2.feedback);
+  EXPECT_EQ(rb.targets1.mean, r.targets1.mean);
+  EXPECT_EQ(rb.targets2.std, r.targets2.std);
+  EXPECT_NO_THROW(rb.validate());
+  r.targets1.std.pop_back();
+  EXPECT_THROW(r.validate(), Error);
+  EXPECT_THROW(net_config_from_json_text(R"({"feedback": 1})", "t"), Error);
 }
 
 

@@ -65,11 +65,40 @@ std::vector<NetConfig> all_variants() {
     for (Variant var : {Variant::kKpm, Variant::kLinear, Variant::kGnn}) v.push_back(tiny(t, var));
   v.push_back(tiny(Task::kCurveToFrames, Variant::kLinear));
   v.back().input_dim = audio::kFrameFeatureDim;
+  // Without decoder feedback (NetConfig::feedback, the shipped stage 1).
+  v.push_back(tiny(Task::kKeyPoses, Variant::kKpm));
+  v.back().feedback = false;
+  v.push_back(tiny(Task::kCurves, Variant::kLinear));
+  v.back().feedback = false;
   return v;
 }
 
 std::string name_of(const NetConfig& c) {
-  return to_string(c.task) + "/" + to_string(c.variant) + "/" + to_string(c.attention);
+  return to_string(c.task) + "/" + to_string(c.variant) + "/" + to_string(c.attention) +
+         (c.feedback ? "" : "/no-feedback");
+}
+
+TEST(dantrans_test, without_feedback_generation_equals_the_forward_pass_on_zeros) {
+  // feedback = false: the decoder never sees its own outputs, so incremental generation is the
+  // teacher-forced forward with a zero history, whatever the outputs were.
+  for (Task task : {Task::kKeyPoses, Task::kCurves}) {
+    NetConfig c = tiny(task, Variant::kKpm);
+    c.feedback = false;
+    DanTrans net(c);
+    randomize_state(*net, 5);
+    net->eval();
+    Inputs in = random_inputs(c, 2, 23, 3);
+    const Tensor gen = net->generate(in.x, in.z, in.kp);
+    const Tensor fwd = net->forward(in.x, net->decoder_input(at::zeros_like(in.targets), in.kp), in.z);
+    EXPECT_LT(max_abs_diff(gen, fwd), 1e-4) << to_string(task);
+    // With feedback the same weights give another dance (the flag is not ignored).
+    NetConfig cf = c;
+    cf.feedback = true;
+    DanTrans fb(cf);
+    randomize_state(*fb, 5);  // the same weights
+    fb->eval();
+    EXPECT_GT(max_abs_diff(fb->generate(in.x, in.z, in.kp), gen), 1e-3) << to_string(task);
+  }
 }
 
 TEST(dantrans_test, output_shapes_for_any_number_of_steps) {
@@ -139,7 +168,8 @@ TEST(dantrans_test, incremental_generation_equals_teacher_forced_forward) {
     Inputs in = random_inputs(c, 2, 29, 7);
     for (int64_t chunk : {1, 5, 64}) {
       Tensor gen = net->generate(in.x, in.z, in.kp, chunk);
-      Tensor tf = net->forward(in.x, net->decoder_input(shift_right(gen), in.kp), in.z);
+      const Tensor history = c.feedback ? shift_right(gen) : at::zeros_like(gen);
+      Tensor tf = net->forward(in.x, net->decoder_input(history, in.kp), in.z);
       EXPECT_LT(max_abs_diff(gen, tf), 1e-5) << name_of(c) << " chunk " << chunk;
     }
   }
