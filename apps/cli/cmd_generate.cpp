@@ -59,6 +59,7 @@ struct GenerateOptions {
   std::vector<std::string> also;
   std::string keyposes;
   bool no_cleanup = false;
+  double max_key_bpm = 135;
   int preview_width = 640, preview_height = 480;
   double preview_fps = 30;
   // Test aid: write a random-initialised model file and exit.
@@ -151,6 +152,25 @@ class Staging {
  private:
   std::map<fs::path, fs::path> dirs_;
 };
+
+// The key grid: the music's beats, or every k-th of them when their tempo is above
+// max_key_bpm (k the smallest with tempo / k <= max_key_bpm). The model learned from dances whose
+// beat grids lie at 84-130 BPM (all but 4 of the 28 train pairs; docs/DATA.md), and it moves
+// about as much per key as they do per beat, so a song tracked at 150-180 BPM would be danced at
+// twice a dancer's speed; dancers take such songs at half time. 0 = every beat.
+std::vector<double> key_grid(const std::vector<double>& beats, double max_key_bpm, int* every) {
+  *every = 1;
+  if (max_key_bpm <= 0 || beats.size() < 3) return beats;
+  std::vector<double> iv;
+  for (size_t i = 1; i < beats.size(); ++i) iv.push_back(beats[i] - beats[i - 1]);
+  std::nth_element(iv.begin(), iv.begin() + iv.size() / 2, iv.end());
+  const double tempo = 60.0 / iv[iv.size() / 2];
+  *every = std::max(1, static_cast<int>(std::ceil(tempo / max_key_bpm - 1e-9)));
+  if (*every == 1) return beats;
+  std::vector<double> out;
+  for (size_t i = 0; i < beats.size(); i += static_cast<size_t>(*every)) out.push_back(beats[i]);
+  return out.size() >= 2 ? out : beats;
+}
 
 // Extends the beat grid to the whole song so that the dance starts and ends with the music:
 // beats continue backwards from the first beat (and forwards from the last) at the median beat
@@ -269,6 +289,7 @@ void run_generate(const GenerateOptions& o) {
   std::vector<double> music_beats;  // the music's beats (BC reference), before padding
   std::vector<double> beats;        // the key times
   int padded = 0;
+  int key_every = 1;  // keys on every key_every-th music beat (key_grid)
   bool hold_first = false, hold_last = false;
   double tempo = 0;
   if (edited) {
@@ -290,7 +311,7 @@ void run_generate(const GenerateOptions& o) {
     if (inside.size() < 2)
       throw df::input_error(o.beats.empty() ? song.string() : o.beats, ": fewer than two beats inside the song (",
                             inside.size(), ")");
-    KeyTimes kt = cover_song(inside, audio.duration_s);
+    KeyTimes kt = cover_song(key_grid(inside, o.max_key_bpm, &key_every), audio.duration_s);
     beats = std::move(kt.times);
     padded = kt.added;
     hold_first = kt.hold_first;
@@ -460,11 +481,12 @@ void run_generate(const GenerateOptions& o) {
     std::fprintf(stderr, "generate: %s (%.2f s) with the Curve-to-Frames model %s: %d frames at 60 fps\n",
                  song.string().c_str(), audio.duration_s, model_path.string().c_str(), c2f_clip.num_frames());
   else
-    std::fprintf(stderr, "generate: %s (%.2f s%s) -> %zu key poses (%zu music beats, %d added to cover the song%s), model %s\n",
+    std::fprintf(stderr, "generate: %s (%.2f s%s) -> %zu key poses (%zu music beats%s, %d added to cover the song%s), model %s\n",
                  song.string().c_str(), audio.duration_s,
                  tempo > 0 ? (", " + std::to_string(static_cast<int>(std::lround(tempo))) + " BPM").c_str() : "",
-                 n_keys, music_beats.size(), padded, edit_note.c_str(),
-                 model_path.string().c_str());
+                 n_keys, music_beats.size(),
+                 key_every > 1 ? (", a key on every " + std::to_string(key_every) + (key_every == 2 ? "nd" : "th") + " (--max-key-bpm)").c_str() : "",
+                 padded, edit_note.c_str(), model_path.string().c_str());
   if (cleanup)
     std::fprintf(stderr,
                  "cleanup: %zu foot contacts locked, grounding offset %.3f .. %.3f m, %d jump(s) kept, knees "
@@ -498,6 +520,10 @@ void setup_generate(CLI::App& app) {
   cmd->add_flag("--bake", o->bake, "glTF: LINEAR keys at --fps instead of the exact CUBICSPLINE curves");
   cmd->add_option("--preview", o->preview, "Also render an MP4 preview with the song (and FILE.keyposes.png)");
   cmd->add_option("--also", o->also, "More outputs of the same dance (any of the formats)");
+  cmd->add_option("--max-key-bpm", o->max_key_bpm,
+                  "Key poses on every k-th beat when the tempo is above this (dancers take fast songs at half time; 0: every beat)")
+      ->check(CLI::Range(0.0, 1000.0))
+      ->capture_default_str();
   cmd->add_flag("--no-cleanup", o->no_cleanup,
                 "Write the model's raw motion: no knee limits, per-frame grounding or foot locking (docs/CLEANUP.md)");
   cmd->add_option("--keyposes", o->keyposes,
