@@ -1,4 +1,4 @@
-// convert of a 3-minute 60 fps motion (10801 frames) to .glb, and its parts.
+// convert of a 3-minute 60 fps motion (10801 frames) to .glb and .fbx, and its parts.
 //   build/bin/bench_io [--benchmark_filter=...]
 // The input is a synthetic smooth motion written once to a temporary folder in each format.
 #include <benchmark/benchmark.h>
@@ -69,6 +69,18 @@ void BM_write_glb(benchmark::State& state) {
   for (auto _ : state) io::write_motion(f.dir / "out.glb", f.clip);
 }
 BENCHMARK(BM_write_glb)->Unit(benchmark::kMillisecond);
+
+void BM_write_fbx(benchmark::State& state) {
+  auto& f = files();
+  for (auto _ : state) io::write_motion(f.dir / "out.fbx", f.clip);
+}
+BENCHMARK(BM_write_fbx)->Unit(benchmark::kMillisecond);
+
+void BM_convert_glb_to_fbx(benchmark::State& state) {
+  auto& f = files();
+  for (auto _ : state) io::write_motion(f.dir / "out.fbx", io::read_motion(f.dir / "in.glb"));
+}
+BENCHMARK(BM_convert_glb_to_fbx)->Unit(benchmark::kMillisecond);
 
 void BM_read_json(benchmark::State& state) {
   auto& f = files();

@@ -42,7 +42,7 @@ void setup_convert(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "convert",
       "Convert a motion between formats: reads .json (ours or PhantomDance), .bvh, .glb/.gltf, "
-      ".pkl (AIST++), a Dance with Melody pair folder (--from dwm); writes .glb (default glTF), .gltf + .bin, .bvh, .json");
+      ".pkl (AIST++), a Dance with Melody pair folder (--from dwm); writes .glb (default glTF), .gltf + .bin, .fbx (FBX 7.4 binary), .bvh, .json");
   cmd->add_option("IN", opts->input, "Input motion file")->required();
   cmd->add_option("OUT", opts->output, "Output file; the format comes from its extension")->required();
   cmd->add_option("--fps", opts->fps, "Resample to this frame rate (default: keep the input's)")

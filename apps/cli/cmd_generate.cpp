@@ -5,7 +5,7 @@
 // pose per beat), stage 2 (TCB parameters per segment), curves, cleanup (docs/CLEANUP.md),
 // export. OUT's extension picks the format: .glb / .gltf (cleaned: LINEAR keys at every frame
 // of --fps; --no-cleanup: CUBICSPLINE keys = the exact curves, --bake: LINEAR keys at --fps),
-// .bvh (baked at --fps), .json (the curves JSON of io/curves_json.h: beats, key poses, curve
+// .bvh and .fbx (baked at --fps), .json (the curves JSON of io/curves_json.h: beats, key poses, curve
 // parameters, readable back by --keyposes). Every output is computed and written into a hidden
 // staging folder beside its target first; only when all of them succeeded are they renamed into
 // place, so a failure leaves no partial output.
@@ -85,13 +85,14 @@ fs::path resolve_song(const std::string& given) {
   return song;
 }
 
-enum class OutKind { kGltf, kBvh, kJson };
+enum class OutKind { kGltf, kBvh, kFbx, kJson };
 OutKind out_kind(const fs::path& p) {
   const std::string e = df::lower_extension(p);
   if (e == "glb" || e == "gltf") return OutKind::kGltf;
   if (e == "bvh") return OutKind::kBvh;
+  if (e == "fbx") return OutKind::kFbx;
   if (e == "json") return OutKind::kJson;
-  throw df::usage_error("output '", p.string(), "': unknown extension (use .glb, .gltf, .bvh or .json)");
+  throw df::usage_error("output '", p.string(), "': unknown extension (use .glb, .gltf, .fbx, .bvh or .json)");
 }
 
 // The directory a path's file goes in must exist and be writable (checked before any work).
@@ -417,6 +418,7 @@ void run_generate(const GenerateOptions& o) {
           df::io::write_gltf(staged, curves->to_keyframes());
         break;
       case OutKind::kBvh:
+      case OutKind::kFbx:  // LINEAR keys at every frame of --fps, the frames of the .bvh
         df::io::write_motion(staged, dense());
         break;
       case OutKind::kJson:
@@ -486,13 +488,13 @@ void setup_generate(CLI::App& app) {
   auto o = std::make_shared<GenerateOptions>();
   auto* cmd = app.add_subcommand("generate",
                                  "Generate a dance for a song: beats, features, key poses (stage 1), curves "
-                                 "(stage 2), export to .glb/.gltf/.bvh/.json (docs/GENERATE.md)");
+                                 "(stage 2), export to .glb/.gltf/.fbx/.bvh/.json (docs/GENERATE.md)");
   cmd->add_option("song", o->song, "Audio file (WAV, FLAC, OGG, MP3; default: the example song samples/sectoid_metal_madness_excerpt.ogg)");
-  cmd->add_option("-o,--output", o->output, "Output file: .glb, .gltf, .bvh or .json (the format comes from the extension)");
+  cmd->add_option("-o,--output", o->output, "Output file: .glb, .gltf, .fbx, .bvh or .json (the format comes from the extension)");
   cmd->add_option("--model", o->model,
                   "Model file (default: $DANCEFORMER_MODEL, else models/danceformer-default.dfm of the checkout)");
   cmd->add_option("--seed", o->seed, "Seed of the dance's noise: the same seed gives the same dance")->capture_default_str();
-  cmd->add_option("--fps", o->fps, "Frame rate of baked outputs (.bvh, --bake)")->capture_default_str();
+  cmd->add_option("--fps", o->fps, "Frame rate of baked outputs (.bvh, .fbx, --bake)")->capture_default_str();
   cmd->add_option("--bpm", o->bpm, "Use this tempo instead of estimating it");
   cmd->add_option("--beats", o->beats, "Use these beat times (one per line, seconds) instead of tracking");
   cmd->add_flag("--bake", o->bake, "glTF: LINEAR keys at --fps instead of the exact CUBICSPLINE curves");

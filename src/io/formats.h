@@ -4,10 +4,12 @@
 // atomically and throw output_error.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <span>
 #include <string>
+#include <vector>
 
 #include "motion/clip.h"
 #include "motion/keyframes.h"
@@ -37,6 +39,23 @@ motion::MotionClip read_bvh(const std::filesystem::path& path);
 motion::MotionClip parse_bvh(const std::string& text, const std::string& source);
 std::string bvh_text(const motion::MotionClip& clip);
 void write_bvh(const std::filesystem::path& path, const motion::MotionClip& clip);
+
+// FBX 7.4 binary (docs/FORMATS.md "FBX"): a "Null" root Model over the 24 SMPL joints as
+// LimbNode Models (rest offsets as Lcl Translation, centimetres, y up), one take with LINEAR
+// keys at every frame: Lcl Rotation per joint (Euler XYZ degrees, unwrapped along time) and the
+// root's Lcl Translation.
+struct FbxOptions {
+  std::string root_name = "Armature";  // the Null Model above the skeleton
+  int zlib_level = 1;                  // deflate level of the key arrays (1 = fastest)
+};
+// The file's bytes; errors name `target`.
+std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options = {},
+                      const std::string& target = "fbx");
+void write_fbx(const std::filesystem::path& path, const motion::MotionClip& clip,
+               const FbxOptions& options = {});
+// The Euler XYZ angles (degrees, R = Rz * Ry * Rx) the FBX keys of a joint hold, frame by frame:
+// consecutive keys differ by at most 180 degrees per channel.
+std::vector<std::array<double, 3>> fbx_euler_degrees(const motion::MotionClip& clip, int joint);
 
 // glTF 2.0 (.glb or .gltf): the SMPL-named joint nodes of the first animation, sampled at the
 // keys' rate when they are uniform, else at 30 fps.

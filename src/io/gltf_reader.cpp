@@ -235,7 +235,9 @@ motion::MotionClip read_gltf(const std::filesystem::path& path) {
       parent_rot = parent_rot * node_rotation(*it);
     }
   }
-  const int n_frames = static_cast<int>(std::floor(t_end * fps + 1e-6)) + 1;
+  // Key times are float32: the last key of a long 60 fps clip lies a few 1e-5 frames below its
+  // frame (479 / 60 s is stored as 7.98333311 s); a thousandth of a frame keeps that frame.
+  const int n_frames = static_cast<int>(std::floor(t_end * fps + 1e-3)) + 1;
   if (n_frames > 100'000'000 / kNumJoints) throw input_error(src, ": the animation is too long");
   motion::MotionClip clip;
   clip.fps = fps;

@@ -67,9 +67,9 @@ motion::MotionClip read_motion(const std::filesystem::path& path, MotionFormat f
 void write_motion(const std::filesystem::path& path, const motion::MotionClip& clip_in,
                   const WriteOptions& options) {
   const std::string ext = lower_extension(path);
-  if (ext != "json" && ext != "bvh" && ext != "glb" && ext != "gltf") {
+  if (ext != "json" && ext != "bvh" && ext != "glb" && ext != "gltf" && ext != "fbx") {
     throw usage_error(path.string(), ": cannot tell the output format from the extension \".", ext,
-                      "\" (use .glb, .gltf, .bvh or .json)");
+                      "\" (use .glb, .gltf, .fbx, .bvh or .json)");
   }
   {
     const auto err = clip_in.validation_error();
@@ -83,6 +83,7 @@ void write_motion(const std::filesystem::path& path, const motion::MotionClip& c
   const motion::MotionClip& clip = options.fps > 0 && options.fps != clip_in.fps ? resampled : clip_in;
   if (ext == "json") return write_json_motion(path, clip);
   if (ext == "bvh") return write_bvh(path, clip);
+  if (ext == "fbx") return write_fbx(path, clip);
   write_gltf(path, motion::keyframes_from_clip(clip));
 }
 

@@ -27,7 +27,8 @@ struct WriteOptions {
   double fps = 0;  // resample to this rate before writing; 0 keeps the clip's rate
 };
 
-// Format from the extension: .glb / .gltf (LINEAR keys at the frames), .bvh, .json.
+// Format from the extension: .glb / .gltf (LINEAR keys at the frames), .fbx (LINEAR keys at the
+// frames), .bvh, .json.
 void write_motion(const std::filesystem::path& path, const motion::MotionClip& clip,
                   const WriteOptions& options = {});
 

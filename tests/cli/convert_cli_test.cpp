@@ -160,9 +160,9 @@ TEST(convert_cli_test, bad_input_errors_name_the_file_and_write_nothing) {
 
 TEST(convert_cli_test, usage_errors) {
   TempDir dir;
-  auto r = run_cli({"convert", example().string(), (dir / "out.fbx").string()});
+  auto r = run_cli({"convert", example().string(), (dir / "out.abc").string()});
   EXPECT_EQ(r.exit_code, 1) << r.err;
-  EXPECT_NE(r.err.find("out.fbx"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("out.abc"), std::string::npos) << r.err;
   r = run_cli({"convert", example().string(), (dir / "out.glb").string(), "--from", "xyz"});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("unknown motion format"), std::string::npos) << r.err;

@@ -90,13 +90,13 @@ TEST(roundtrip_test, unknown_format_is_a_usage_error) {
   TempDir dir;
   const auto clip = random_clip(3, 30, 5);
   try {
-    io::write_motion(dir / "m.fbx", clip);
+    io::write_motion(dir / "m.abc", clip);
     FAIL() << "no error";
   } catch (const df::Error& e) {
     EXPECT_EQ(e.kind(), df::ErrorKind::kUsage);
-    EXPECT_NE(std::string(e.what()).find("m.fbx"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("m.abc"), std::string::npos);
   }
   EXPECT_TRUE(dir.files().empty());
   EXPECT_EQ(io::parse_motion_format("AIST"), io::MotionFormat::kAist);
-  EXPECT_THROW(io::parse_motion_format("fbx"), df::Error);
+  EXPECT_THROW(io::parse_motion_format("fbx"), df::Error);  // written (write_motion), not read
 }

@@ -1,4 +1,4 @@
-"""Imports danceformer's .glb / .gltf / .bvh files in Blender (headless) and compares the
+"""Imports danceformer's .glb / .gltf / .bvh / .fbx files in Blender (headless) and compares the
 imported armature's joint world positions with the expected ones.
 
 Usage:
@@ -7,7 +7,12 @@ Usage:
 
 EXPECTED.json (written by the tests from danceformer's own forward kinematics):
   {"fps": 30, "frames": [0, 7, ...], "joints": ["Pelvis", ...],
-   "positions_m": [[[x, y, z] x joints] x frames]}   # y up, metres (glTF / SMPL frame)
+   "positions_m": [[[x, y, z] x joints] x frames],   # y up, metres (glTF / SMPL frame)
+   "num_frames": T}                                   # optional: the dance's frame count
+FBX files are imported with Blender's own FBX importer, which takes the frame rate from the
+file: the scene is set to 25 fps before, and the check fails unless the import set it to "fps".
+For FBX files the armature must also have exactly the expected bones and, with "num_frames",
+the action's frame range must be [1, num_frames].
 Blender is z up: its importers map (x, y, z) -> (x, -z, y). The joint position is the pose
 bone's head. BVH files are in centimetres (global_scale 0.01). Prints one summary line per file
 ("blender-check FILE: max error X mm over N joints x M frames") and exits 1 when any error
@@ -80,6 +85,9 @@ def import_file(path, fps):
                                     rotate_mode="NATIVE", use_fps_scale=False,
                                     update_scene_fps=False, update_scene_duration=True,
                                     frame_start=1)
+    elif ext == ".fbx":
+        scene.render.fps = 25  # the importer must set the file's rate
+        bpy.ops.import_scene.fbx(filepath=path)
     else:
         raise SystemExit(f"blender-check {path}: unknown extension")
     arms = [o for o in scene.objects if o.type == "ARMATURE"]
@@ -118,6 +126,21 @@ def main():
                     worst, worst_at = err, f"{name} at frame {frame}"
         n_j, n_f = len(exp["joints"]), len(exp["frames"])
         ok = worst <= tol_mm
+        if path.lower().endswith(".fbx"):
+            fps = scene.render.fps / scene.render.fps_base
+            bones = sorted(b.name for b in arm.data.bones)
+            last = action.frame_range[1]
+            print(f"blender-check {path}: scene fps {fps:g}, {len(bones)} bones, action frames "
+                  f"{first:g}..{last:g}")
+            if abs(fps - exp["fps"]) > 1e-6:
+                print(f"blender-check {path}: scene fps {fps:g}, expected {exp['fps']:g}")
+                ok = False
+            if bones != sorted(exp["joints"]):
+                print(f"blender-check {path}: bones {bones}, expected {sorted(exp['joints'])}")
+                ok = False
+            if "num_frames" in exp and (first != 1 or last != exp["num_frames"]):
+                print(f"blender-check {path}: action frames {first:g}..{last:g}, expected 1..{exp['num_frames']}")
+                ok = False
         failed |= not ok
         print(f"blender-check {path}: max error {worst:.4f} mm ({worst_at}) over {n_j} joints x "
               f"{n_f} frames (first key at Blender frame {first:g}): {'OK' if ok else 'FAIL'}")
