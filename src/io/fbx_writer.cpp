@@ -1,5 +1,6 @@
-// FBX 7.4 binary writer: the SMPL skeleton as Model LimbNodes under a "Null" root and one
-// animation take (docs/FORMATS.md "FBX").
+// FBX 7.4 binary writer: the SMPL skeleton as Model LimbNodes under a "Null" root, the proxy
+// figure (io/proxy_mesh.h) skinned to it by a Cluster per joint, and one animation take
+// (docs/FORMATS.md "FBX").
 //
 // The binary format, as its public descriptions give it (refs: Blender's FBX add-on,
 // io_scene_fbx/parse_fbx.py (the reader) and encode_bin.py / export_fbx_bin.py (the writer),
@@ -31,6 +32,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <deque>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -38,6 +40,7 @@
 #include "base/error.h"
 #include "base/file.h"
 #include "io/formats.h"
+#include "io/proxy_mesh.h"
 #include "motion/euler.h"
 #include "motion/skeleton.h"
 
@@ -68,7 +71,7 @@ struct Node {
   std::string name;
   std::string props;  // encoded properties
   std::uint32_t num_props = 0;
-  std::vector<Node> children;
+  std::deque<Node> children;  // a deque: references to added children stay valid
 
   explicit Node(std::string_view n) : name(n) {}
 
@@ -276,17 +279,27 @@ std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options,
   root.add("References");
 
   const int num_curve_nodes = kNumJoints + 1;  // a rotation per joint, the root's translation
+  const ProxyMesh mesh = options.mesh ? proxy_mesh() : ProxyMesh{};
+  std::array<std::vector<std::int32_t>, kNumJoints> cluster_vertices;
+  for (std::size_t v = 0; v < mesh.joints.size() / 4; ++v) cluster_vertices[mesh.joints[4 * v]].push_back(static_cast<std::int32_t>(v));
+  int num_clusters = 0;
+  for (const auto& c : cluster_vertices) num_clusters += !c.empty();
   {
     Node& d = root.add("Definitions");
     d.add("Version").i32(100);
     const std::pair<const char*, int> types[] = {
         {"GlobalSettings", 1},           {"Model", kNumJoints + 1},        {"NodeAttribute", kNumJoints},
         {"AnimationStack", 1},           {"AnimationLayer", 1},            {"AnimationCurveNode", num_curve_nodes},
-        {"AnimationCurve", 3 * num_curve_nodes}};
+        {"AnimationCurve", 3 * num_curve_nodes},
+        {"Geometry", options.mesh ? 1 : 0},  {"Deformer", options.mesh ? 1 + num_clusters : 0},
+        {"Pose", options.mesh ? 1 : 0}};
     int total = 0;
-    for (const auto& t : types) total += t.second;
+    for (const auto& t : types) total += t.second + (options.mesh && std::string_view(t.first) == "Model");
     d.add("Count").i32(total);
-    for (const auto& [type, count] : types) d.add("ObjectType").str(type).add("Count").i32(count);
+    for (const auto& [type, count] : types) {
+      const int n = count + (options.mesh && std::string_view(type) == "Model");  // + the mesh's Model
+      if (n > 0) d.add("ObjectType").str(type).add("Count").i32(n);
+    }
   }
 
   Node& objects = root.add("Objects");
@@ -312,14 +325,88 @@ std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options,
     Node& m = objects.add("Model").i64(model_id(j)).str(name_class(name, "Model")).str("LimbNode");
     m.add("Version").i32(232);
     Node& p = m.add("Properties70");
-    const Vec3 rest = j == 0 ? clip.frames[0].root_translation_m * kCm : sk.rest_offsets_m[j] * kCm;
-    prop_vec(p, "Lcl Translation", rest);
+    prop_vec(p, "Lcl Translation", sk.rest_offsets_m[j] * kCm);  // the pelvis's: the origin
     prop_int(p, "DefaultAttributeIndex", 0);
     prop_enum(p, "InheritType", 1);  // eInheritRSrs: the usual parent-child transform
     m.add("Shading").put('C', static_cast<std::uint8_t>(1));
     m.add("Culling").str("CullingOff");
     oo(attr_id(j), model_id(j));
     oo(model_id(j), j == 0 ? kRootModel : model_id(sk.parents[j]));
+  }
+
+  if (options.mesh) {
+    // The proxy figure (io/proxy_mesh.h) as a Mesh skinned by one Cluster per joint (weight 1),
+    // bound in the rest pose: TransformLink = the joint's rest world matrix, Transform = its
+    // inverse (the mesh's own matrix is the identity); a BindPose with the same matrices.
+    constexpr std::int64_t kGeometry = 5000, kMeshModel = 5001, kSkin = 5002, kBindPose = 5003;
+    auto cluster_id = [](int j) -> std::int64_t { return 6000 + j; };
+    const auto rest = sk.rest_positions_m();
+    auto translation = [](const Vec3& t) {  // column-major 4x4, as FBX stores matrices
+      return std::array<double, 16>{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, t.x, t.y, t.z, 1};
+    };
+    const int level = options.zlib_level;
+    Node& g = objects.add("Geometry").i64(kGeometry).str(name_class("Body", "Geometry")).str("Mesh");
+    g.add("Properties70");
+    g.add("GeometryVersion").i32(124);
+    std::vector<double> verts(mesh.positions.size()), normals(mesh.normals.size());
+    for (std::size_t i = 0; i < verts.size(); ++i) verts[i] = mesh.positions[i] * kCm;
+    for (std::size_t i = 0; i < normals.size(); ++i) normals[i] = mesh.normals[i];
+    std::vector<std::int32_t> polys(mesh.indices.begin(), mesh.indices.end());
+    for (std::size_t i = 2; i < polys.size(); i += 3) polys[i] = ~polys[i];  // a polygon's last index is -(i + 1)
+    g.add("Vertices").array('d', verts.data(), static_cast<std::uint32_t>(verts.size()), 8, level);
+    g.add("PolygonVertexIndex").array('i', polys.data(), static_cast<std::uint32_t>(polys.size()), 4, level);
+    Node& ln = g.add("LayerElementNormal").i32(0);
+    ln.add("Version").i32(101);
+    ln.add("Name").str("");
+    ln.add("MappingInformationType").str("ByVertice");
+    ln.add("ReferenceInformationType").str("Direct");
+    ln.add("Normals").array('d', normals.data(), static_cast<std::uint32_t>(normals.size()), 8, level);
+    Node& layer = g.add("Layer").i32(0);
+    layer.add("Version").i32(100);
+    Node& le = layer.add("LayerElement");
+    le.add("Type").str("LayerElementNormal");
+    le.add("TypedIndex").i32(0);
+
+    Node& mm = objects.add("Model").i64(kMeshModel).str(name_class("Body", "Model")).str("Mesh");
+    mm.add("Version").i32(232);
+    mm.add("Properties70");
+    mm.add("Shading").put('C', static_cast<std::uint8_t>(1));
+    mm.add("Culling").str("CullingOff");
+    oo(kGeometry, kMeshModel);
+    oo(kMeshModel, 0);
+
+    Node& skin = objects.add("Deformer").i64(kSkin).str(name_class("Body", "Deformer")).str("Skin");
+    skin.add("Version").i32(101);
+    skin.add("Link_DeformAcuracy").f64(50.0);
+    oo(kSkin, kGeometry);
+    Node& pose = objects.add("Pose").i64(kBindPose).str(name_class("BindPose", "Pose")).str("BindPose");
+    pose.add("Type").str("BindPose");
+    pose.add("Version").i32(100);
+    pose.add("NbPoseNodes").i32(1 + kNumJoints);
+    auto pose_node = [&](std::int64_t id, const std::array<double, 16>& m) {
+      Node& pn = pose.add("PoseNode");
+      pn.add("Node").i64(id);
+      pn.add("Matrix").array('d', m.data(), 16, 8, level);
+    };
+    pose_node(kMeshModel, translation({}));
+    for (int j = 0; j < kNumJoints; ++j) {
+      const auto link = translation(rest[j] * kCm);
+      pose_node(model_id(j), link);
+      if (cluster_vertices[j].empty()) continue;
+      const std::string name(sk.names[j]);
+      Node& c = objects.add("Deformer").i64(cluster_id(j)).str(name_class("Cluster " + name, "SubDeformer")).str("Cluster");
+      c.add("Version").i32(100);
+      c.add("UserData").str("").str("");
+      const auto& idx = cluster_vertices[j];
+      const std::vector<double> weights(idx.size(), 1.0);
+      c.add("Indexes").array('i', idx.data(), static_cast<std::uint32_t>(idx.size()), 4, level);
+      c.add("Weights").array('d', weights.data(), static_cast<std::uint32_t>(weights.size()), 8, level);
+      const auto inv = translation(rest[j] * -kCm);
+      c.add("Transform").array('d', inv.data(), 16, 8, level);
+      c.add("TransformLink").array('d', link.data(), 16, 8, level);
+      oo(cluster_id(j), kSkin);
+      oo(model_id(j), cluster_id(j));
+    }
   }
 
   {

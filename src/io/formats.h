@@ -43,10 +43,11 @@ void write_bvh(const std::filesystem::path& path, const motion::MotionClip& clip
 // FBX 7.4 binary (docs/FORMATS.md "FBX"): a "Null" root Model over the 24 SMPL joints as
 // LimbNode Models (rest offsets as Lcl Translation, centimetres, y up), one take with LINEAR
 // keys at every frame: Lcl Rotation per joint (Euler XYZ degrees, unwrapped along time) and the
-// root's Lcl Translation.
+// root's Lcl Translation; the .glb's proxy figure as a Mesh skinned by a Cluster per joint.
 struct FbxOptions {
   std::string root_name = "Armature";  // the Null Model above the skeleton
   int zlib_level = 1;                  // deflate level of the key arrays (1 = fastest)
+  bool mesh = true;                    // the proxy figure (io/proxy_mesh.h), skinned
 };
 // The file's bytes; errors name `target`.
 std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options = {},

@@ -197,7 +197,9 @@ motion::MotionClip read_gltf(const std::filesystem::path& path) {
     bool uniform = true;
     size_t i = 0;
     for (double t : all_times) {
-      if (std::abs(t - (t0 + dt * i++)) > 1e-4 * dt + 1e-6) { uniform = false; break; }
+      // Key times are float32: one unit in the last place is 2^-23 |t| (1.5e-5 s at 3 minutes,
+      // more than 1e-6 s), and the grid's end point carries it too; allow two.
+      if (std::abs(t - (t0 + dt * i++)) > 1e-4 * dt + 1e-6 + 2.4e-7 * std::abs(t)) { uniform = false; break; }
     }
     if (uniform) {
       fps = 1.0 / dt;

@@ -39,6 +39,7 @@ nlohmann::json expected_json(const df::motion::MotionClip& clip, const std::vect
   nlohmann::json e;
   e["fps"] = clip.fps;
   e["num_frames"] = clip.num_frames();
+  e["parents"] = sk.parents;
   e["frames"] = frames;
   e["joints"] = nlohmann::json::array();
   for (auto n : sk.names) e["joints"].push_back(std::string(n));
@@ -70,7 +71,8 @@ std::vector<std::string> blender_check(const fs::path& expected, const std::vect
 }
 
 // generate -o dance.fbx --also dance.glb --bake --fps F: both files hold the same dense dance at
-// F fps; Blender's FBX importer must show it exactly (1 mm) with the file's rate and frame range.
+// F fps; Blender's FBX importer must show it exactly (1 mm) with the file's rate and frame range,
+// and deform the skinned figure with it (bone-box centres at the joint midpoints, 1 mm).
 void generate_and_import(double fps) {
   TempDir d;
   const fs::path song = d / "song.wav";
@@ -91,10 +93,13 @@ void generate_and_import(double fps) {
   int ok = 0;
   const auto lines = blender_check(d / "expected.json", {fbx, glb}, &ok);
   EXPECT_EQ(ok, 2) << "both the .fbx and the .glb within 1 mm of our FK";
-  bool fbx_facts = false;
-  for (const auto& l : lines)
+  bool fbx_facts = false, mesh_facts = false;
+  for (const auto& l : lines) {
     fbx_facts |= l.find("scene fps") != std::string::npos && l.find("24 bones") != std::string::npos;
+    mesh_facts |= l.find("mesh 672 vertices, 24 vertex groups") != std::string::npos;
+  }
   EXPECT_TRUE(fbx_facts);
+  EXPECT_TRUE(mesh_facts) << "the skinned proxy figure";
 }
 
 TEST(FbxCli, GenerateFbxImportsInBlenderAt60Fps) { generate_and_import(60); }

@@ -82,13 +82,18 @@ TEST(Fbx, RecordStructureHeaderAndFooter) {
   EXPECT_EQ(top, (std::vector<std::string>{"FBXHeaderExtension", "FileId", "CreationTime", "Creator",
                                            "GlobalSettings", "Documents", "References", "Definitions", "Objects",
                                            "Connections", "Takes"}));
-  EXPECT_EQ(w.counts["Model"], kNumJoints + 1);
+  EXPECT_EQ(w.counts["Model"], kNumJoints + 2);  // the Null, the joints, the mesh
+  EXPECT_EQ(w.counts["Geometry"], 1);
+  EXPECT_EQ(w.counts["Deformer"], 1 + kNumJoints);  // the Skin, a Cluster per joint
+  EXPECT_EQ(w.counts["PoseNode"], 1 + kNumJoints);
   EXPECT_EQ(w.counts["NodeAttribute"], kNumJoints);
   EXPECT_EQ(w.counts["AnimationCurveNode"], kNumJoints + 1);
   EXPECT_EQ(w.counts["AnimationCurve"], 3 * (kNumJoints + 1));
   EXPECT_EQ(w.counts["KeyTime"], 3 * (kNumJoints + 1));
   // Connections: per joint model + attribute, per curve node layer + model, per curve its node.
-  EXPECT_EQ(w.counts["C"], 1 + 2 * kNumJoints + 1 + 2 * (kNumJoints + 1) + 3 * (kNumJoints + 1));
+  // The mesh: geometry to model, model to the scene, skin to geometry, per cluster skin + joint.
+  const int skeleton_and_animation = 1 + 2 * kNumJoints + 1 + 2 * (kNumJoints + 1) + 3 * (kNumJoints + 1);
+  EXPECT_EQ(w.counts["C"], skeleton_and_animation + 3 + 2 * kNumJoints);
   // Footer: id, 4 zeros, padding to 16, version, 120 zeros, magic.
   const size_t pad_at = end + 16 + 4;
   const size_t version_at = b.size() - 16 - 120 - 4;
@@ -99,6 +104,16 @@ TEST(Fbx, RecordStructureHeaderAndFooter) {
   EXPECT_EQ(static_cast<unsigned char>(b[end]), 0xfa);
   // Reproducible: the same motion gives the same bytes.
   EXPECT_EQ(df::io::fbx_bytes(clip), b);
+
+  // Without the mesh: the skeleton and the animation only.
+  df::io::FbxOptions no_mesh;
+  no_mesh.mesh = false;
+  const std::string s = df::io::fbx_bytes(clip, no_mesh);
+  Walk w2{s, {}};
+  ASSERT_NO_THROW(w2.list(27, s.size(), nullptr));
+  EXPECT_EQ(w2.counts["Model"], kNumJoints + 1);
+  EXPECT_EQ(w2.counts["Geometry"], 0);
+  EXPECT_EQ(w2.counts["C"], skeleton_and_animation);
 }
 
 TEST(Fbx, EulerKeysAreUnwrappedAndExact) {

@@ -172,3 +172,19 @@ TEST(gltf_test, reader_rejects_non_smpl_and_broken_files) {
     EXPECT_NE(std::string(e.what()).find("no node named Pelvis"), std::string::npos) << e.what();
   }
 }
+
+// Float32 key times: a 3-minute 60 fps .glb reads back at 60 fps with every frame (the last key
+// time and the grid of a long clip are off by a few float32 units in the last place).
+TEST(gltf_test, long_60fps_glb_reads_back_at_its_rate_with_every_frame) {
+  TempDir dir;
+  for (const int frames : {480, 3 * 60 * 60 + 1}) {
+    MotionClip clip;
+    clip.fps = 60;
+    clip.frames.resize(frames);
+    for (int t = 0; t < frames; ++t) clip.frames[t].root_translation_m = {0.001 * t, 0.9, 0};
+    io::write_motion(dir / "long.glb", clip);
+    const auto back = io::read_motion(dir / "long.glb");
+    EXPECT_EQ(back.fps, 60) << frames;
+    EXPECT_EQ(back.num_frames(), frames);
+  }
+}

@@ -12,7 +12,10 @@ EXPECTED.json (written by the tests from danceformer's own forward kinematics):
 FBX files are imported with Blender's own FBX importer, which takes the frame rate from the
 file: the scene is set to 25 fps before, and the check fails unless the import set it to "fps".
 For FBX files the armature must also have exactly the expected bones and, with "num_frames",
-the action's frame range must be [1, num_frames].
+the action's frame range must be [1, num_frames]. With "parents" (the SMPL parent of each joint)
+and a mesh in the .fbx, the skinned proxy figure is checked too: its first 23 boxes (24
+vertices each, the bone from joint j's parent to joint j for j = 1..23, io/proxy_mesh.h) must
+have their centres, as Blender deforms them, at the midpoints of the expected joint positions.
 Blender is z up: its importers map (x, y, z) -> (x, -z, y). The joint position is the pose
 bone's head. BVH files are in centimetres (global_scale 0.01). Prints one summary line per file
 ("blender-check FILE: max error X mm over N joints x M frames") and exits 1 when any error
@@ -126,6 +129,24 @@ def main():
                     worst, worst_at = err, f"{name} at frame {frame}"
         n_j, n_f = len(exp["joints"]), len(exp["frames"])
         ok = worst <= tol_mm
+        meshes = [o for o in scene.objects if o.type == "MESH"]
+        if path.lower().endswith(".fbx") and meshes and "parents" in exp:
+            mesh_worst, mesh_at = 0.0, ""
+            for fi, frame in enumerate(exp["frames"]):
+                scene.frame_set(int(round(first + frame)))
+                ev = meshes[0].evaluated_get(bpy.context.evaluated_depsgraph_get())
+                verts = [ev.matrix_world @ v.co for v in ev.data.vertices]
+                for j in range(1, n_j):
+                    c = sum(verts[24 * (j - 1):24 * j], Vector()) / 24.0
+                    a, b = exp["positions_m"][fi][exp["parents"][j]], exp["positions_m"][fi][j]
+                    want = Vector(((a[0] + b[0]) / 2, -(a[2] + b[2]) / 2, (a[1] + b[1]) / 2))
+                    err = (c - want).length * 1000.0
+                    if err > mesh_worst:
+                        mesh_worst, mesh_at = err, f"bone {exp['joints'][j]} at frame {frame}"
+            print(f"blender-check {path}: mesh {len(meshes[0].data.vertices)} vertices, "
+                  f"{len(meshes[0].vertex_groups)} vertex groups, deformed bone-box centres max error "
+                  f"{mesh_worst:.4f} mm ({mesh_at})")
+            ok &= mesh_worst <= tol_mm
         if path.lower().endswith(".fbx"):
             fps = scene.render.fps / scene.render.fps_base
             bones = sorted(b.name for b in arm.data.bones)
