@@ -3,6 +3,7 @@
 // dance; convert to .fbx; failed writes leave nothing behind.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -10,6 +11,7 @@
 #include <vector>
 
 #include "base/file.h"
+#include "io/formats.h"
 #include "io/motion_io.h"
 #include "motion/clip.h"
 #include "motion/skeleton.h"
@@ -104,6 +106,40 @@ void generate_and_import(double fps) {
 
 TEST(FbxCli, GenerateFbxImportsInBlenderAt60Fps) { generate_and_import(60); }
 TEST(FbxCli, GenerateFbxImportsInBlenderAt30Fps) { generate_and_import(30); }
+
+// Large and growing angles: the pelvis spins 3.3 turns about y while every joint swings up to
+// about 100 degrees about a tilted axis; convert JSON -> .fbx at 25 fps and at 40 fps (a custom
+// FBX rate), Blender's import within 1 mm, the scene at the file's rate.
+TEST(FbxCli, ConvertedSpinImportsInBlender) {
+  TempDir d;
+  df::motion::MotionClip clip;
+  clip.fps = 25;
+  clip.frames.resize(400);
+  for (int t = 0; t < clip.num_frames(); ++t) {
+    auto& f = clip.frames[t];
+    f.root_translation_m = {0.5 * std::sin(0.02 * t), 0.9, 0.01 * t};
+    for (int j = 0; j < df::motion::kNumJoints; ++j)
+      f.local_rotations[j] = j == 0 ? df::motion::from_axis_angle({0.1, 1, 0.05}, 0.0524 * t)
+                                    : df::motion::from_axis_angle(df::motion::Vec3{1.0, 0.6, -0.4} *
+                                                                  std::sin(0.07 * t + 0.5 * j));
+  }
+  df::io::write_json_motion(d / "spin.json", clip);
+  auto r = run_cli({"convert", (d / "spin.json").string(), (d / "spin.fbx").string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  if (!df::test::have_program("blender")) GTEST_SKIP() << "blender is not installed: the FBX import check needs it";
+  df::test::write_text(d / "expected.json", expected_json(clip, {0, 1, 57, 123, 200, 311, 398, 399}).dump());
+  int ok = 0;
+  blender_check(d / "expected.json", {d / "spin.fbx"}, &ok);
+  EXPECT_EQ(ok, 1);
+  // A rate without an FBX TimeMode of its own (40 fps: TimeMode 14, CustomFrameRate 40).
+  r = run_cli({"convert", (d / "spin.json").string(), (d / "spin40.fbx").string(), "--fps", "40"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto at40 = clip.resampled(40);
+  const int n = at40.num_frames();
+  df::test::write_text(d / "expected40.json", expected_json(at40, {0, 1, n / 3, n / 2, n - 1}).dump());
+  blender_check(d / "expected40.json", {d / "spin40.fbx"}, &ok);
+  EXPECT_EQ(ok, 1);
+}
 
 TEST(FbxCli, ConvertWritesFbxAndNamesItInHelp) {
   TempDir d;
