@@ -197,7 +197,9 @@ motion::MotionClip read_gltf(const std::filesystem::path& path) {
     bool uniform = true;
     size_t i = 0;
     for (double t : all_times) {
-      if (std::abs(t - (t0 + dt * i++)) > 1e-4 * dt + 1e-6) { uniform = false; break; }
+      // Key times are float32: one unit in the last place is 2^-23 |t| (1.5e-5 s at 3 minutes,
+      // more than 1e-6 s), and the grid's end point carries it too; allow two.
+      if (std::abs(t - (t0 + dt * i++)) > 1e-4 * dt + 1e-6 + 2.4e-7 * std::abs(t)) { uniform = false; break; }
     }
     if (uniform) {
       fps = 1.0 / dt;
@@ -235,7 +237,9 @@ motion::MotionClip read_gltf(const std::filesystem::path& path) {
       parent_rot = parent_rot * node_rotation(*it);
     }
   }
-  const int n_frames = static_cast<int>(std::floor(t_end * fps + 1e-6)) + 1;
+  // Key times are float32: the last key of a long 60 fps clip lies a few 1e-5 frames below its
+  // frame (479 / 60 s is stored as 7.98333311 s); a thousandth of a frame keeps that frame.
+  const int n_frames = static_cast<int>(std::floor(t_end * fps + 1e-3)) + 1;
   if (n_frames > 100'000'000 / kNumJoints) throw input_error(src, ": the animation is too long");
   motion::MotionClip clip;
   clip.fps = fps;
