@@ -213,6 +213,22 @@ KeyTimes cover_song(const std::vector<double>& beats, double duration_s) {
   return k;
 }
 
+// Edited key poses whose root moves faster than any body can (kMaxRootSpeed, between two
+// keys) are refused with the key named: no cleanup can make a dance of a pelvis that jumps 100 m
+// between beats. Joint angles need no check: the cleanup limits the knees, and any rotation is a
+// pose.
+constexpr double kMaxRootSpeedMps = 20.0;  // a sprinter's top speed is about 12 m/s
+void check_root_speed(const df::curves::RawCurves& raw, const std::string& source) {
+  for (int k = 1; k < raw.num_keys(); ++k) {
+    const double dt = raw.beat_times_s[k] - raw.beat_times_s[k - 1];
+    const double d = df::motion::norm(raw.key_poses[k].root_translation_m - raw.key_poses[k - 1].root_translation_m);
+    if (d > kMaxRootSpeedMps * dt)
+      throw df::input_error(source, ": key pose ", k, " (", raw.beat_times_s[k], " s): the root moves ", d, " m in ",
+                            dt, " s since the previous key, more than ", kMaxRootSpeedMps,
+                            " m/s: not a motion a body can dance");
+  }
+}
+
 std::vector<df::model::FrameFeatures> framewise_arrays(const df::audio::FrameFeatures& f) {
   std::vector<df::model::FrameFeatures> out(f.frames);
   for (size_t t = 0; t < f.frames; ++t) std::copy_n(f.frame(t), df::audio::kFrameFeatureDim, out[t].begin());
@@ -269,7 +285,10 @@ void run_generate(const GenerateOptions& o) {
   const double t_model = seconds_since(t0);
 
   std::optional<df::curves::RawCurves> edited;
-  if (!o.keyposes.empty()) edited = df::io::read_curves_json(o.keyposes);
+  if (!o.keyposes.empty()) {
+    edited = df::io::read_curves_json(o.keyposes);
+    check_root_speed(*edited, o.keyposes);
+  }
   std::vector<double> file_beats;
   if (!o.beats.empty()) {
     file_beats = df::audio::read_beat_file(o.beats);

@@ -405,7 +405,8 @@ row = dict(limb=r["limb"], jerk25=r["jerk25"], beat_disp=r["beat"], path_ratio=n
 print(json.dumps({k: None if np.isnan(v) else float(v) for k, v in row.items()}))
 )PY";
   // Tolerances from the measured agreement (docs/METRICS.md): relative for the continuous
-  // measures, absolute for the fractions and counts (a frame more or less of ~700).
+  // measures, absolute for the fractions and counts (a frame more or less of ~700), and 1e-6 m/s
+  // for a locked foot's slide (float32 positions in the .glb: ~1e-6 m/s is rounding).
   struct Tol {
     const char* key;
     double rel, abs;
@@ -414,7 +415,7 @@ print(json.dumps({k: None if np.isnan(v) else float(v) for k, v in row.items()})
       {"limb", 1e-6, 0},         {"jerk25", 1e-5, 0},          {"beat_disp", 1e-6, 0},
       {"path_ratio", 1e-6, 0},   {"period_per_beat", 0, 0.05}, {"minima_per_s", 0, 0.1},
       {"bc01", 0, 0.01},         {"bc01_chance", 0, 0.01},     {"below", 0, 0.003},
-      {"air", 0, 0.003},         {"slide", 1e-6, 0},           {"hip_max", 1e-6, 0},
+      {"air", 0, 0.003},         {"slide", 1e-6, 1e-6},        {"hip_max", 1e-6, 0},
       {"knee_hyper", 0, 0.003}};
   for (const auto& glb : glbs) {
     SCOPED_TRACE(glb.filename().string());

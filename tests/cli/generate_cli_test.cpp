@@ -217,15 +217,24 @@ TEST(GenerateCli, CleanedOutputsAgreeWithin5mm) {
     EXPECT_GE(std::min({p[7].y, p[8].y, p[10].y, p[11].y}), -0.02);
 }
 
-// --keyposes with impossible poses (the root 100 m below the floor, knees bent backwards 180
-// degrees) still gives a dance on the floor with forward-bending knees.
+// --keyposes with impossible poses: a root that jumps 100 m between keys is refused with the key
+// named (no body can dance it); the whole dance 100 m below the floor with the knees bent
+// backwards 180 degrees gives a dance on the floor with forward-bending knees.
 TEST(GenerateCli, ImpossibleKeyPosesGiveACleanDance) {
   REQUIRE_GENERATE();
   TempDir d;
   ASSERT_EQ(run_cli(gen_args({"-o", (d / "orig.json").string(), "--seed", "4"})).exit_code, 0);
   df::curves::RawCurves raw = df::io::read_curves_json(d / "orig.json");
+  df::curves::RawCurves jumpy = raw;
+  jumpy.key_poses[3].root_translation_m.y -= 100;
+  df::io::write_curves_json(d / "jumpy.json", jumpy);
+  const auto refused = run_cli(gen_args({"--keyposes", (d / "jumpy.json").string(), "-o", (d / "jumpy.bvh").string()}));
+  EXPECT_EQ(refused.exit_code, 2) << refused.err;
+  EXPECT_NE(refused.err.find("jumpy.json: key pose 3"), std::string::npos) << refused.err;
+  EXPECT_NE(refused.err.find("m/s"), std::string::npos) << refused.err;
+  EXPECT_FALSE(std::filesystem::exists(d / "jumpy.bvh"));
   for (int k = 0; k < raw.num_keys(); ++k) {
-    if (k % 3 == 0) raw.key_poses[k].root_translation_m.y -= 100;
+    raw.key_poses[k].root_translation_m.y -= 100;
     for (int knee : {4, 5}) raw.key_poses[k].local_rotations[knee] = df::motion::from_axis_angle(df::motion::Vec3{1, 0, 0}, -M_PI);
   }
   df::io::write_curves_json(d / "bad.json", raw);

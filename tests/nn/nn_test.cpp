@@ -436,7 +436,16 @@ TEST(runtime_equivalence_test, shipped_model_gives_the_same_dance_on_both_engine
         x[0][static_cast<int64_t>(i)][d] = (v[i][d] - st.mean[d]) / st.std[d];
     return x;
   };
-  const Tensor y1 = m.stage1->generate(normalised(beats, m.config.stats1), noise_for_seed(3, m.config.stage1.noise_dim)).contiguous();
+  // The generator maps the networks' normalised outputs back (config.h targets1 / targets2) and
+  // gives stage 2 normalised key poses: the same here.
+  auto stats = [](const FeatureStats& st, int dim, bool mean) {
+    if (st.mean.empty()) return mean ? at::zeros({dim}) : at::ones({dim});
+    const auto& v = mean ? st.mean : st.std;
+    return at::tensor(at::ArrayRef<float>(v.data(), v.size()));
+  };
+  const Tensor m1 = stats(m.config.targets1, kKeyPoseDim, true), s1 = stats(m.config.targets1, kKeyPoseDim, false);
+  const Tensor m2 = stats(m.config.targets2, kCurveParamDim, true), s2 = stats(m.config.targets2, kCurveParamDim, false);
+  const Tensor y1 = (m.stage1->generate(normalised(beats, m.config.stats1), noise_for_seed(3, m.config.stage1.noise_dim)) * s1 + m1).contiguous();
   double worst = 0;
   for (size_t i = 0; i < keys.raw.size(); ++i)
     for (int k = 0; k < kKeyPoseDim; ++k)
@@ -448,14 +457,16 @@ TEST(runtime_equivalence_test, shipped_model_gives_the_same_dance_on_both_engine
     const KeyPoseVector v = encode_key_pose(keys.poses[i]);
     for (int k = 0; k < kKeyPoseDim; ++k) kp[0][i][k] = v[k];
   }
+  kp = (kp - m1) / s1;
   // Stage 2 is autoregressive over 39 segments with 693 fed-back values each: float rounding
   // differences grow along the sequence in either engine. The reference is therefore LibTorch in
   // double precision; the runtime (float) must be as close to it as LibTorch in float is.
   const Tensor seg_x = normalised(segs, m.config.stats2);
   const Tensor z2 = noise_for_seed(3 ^ 0xD1B54A32D192ED03ull, m.config.stage2.noise_dim);
-  const Tensor y2 = m.stage2->generate(seg_x, z2, kp).contiguous();
+  const Tensor y2 = (m.stage2->generate(seg_x, z2, kp) * s2 + m2).contiguous();
   m.stage2->to(at::kDouble);
-  const Tensor y2d = m.stage2->generate(seg_x.to(at::kDouble), z2.to(at::kDouble), kp.to(at::kDouble)).contiguous();
+  const Tensor y2d = (m.stage2->generate(seg_x.to(at::kDouble), z2.to(at::kDouble), kp.to(at::kDouble)) *
+                          s2.to(at::kDouble) + m2.to(at::kDouble)).contiguous();
   double err_torch = 0, err_runtime = 0;
   for (size_t i = 0; i < params.size(); ++i)
     for (int k = 0; k < kCurveParamDim; ++k) {
