@@ -180,7 +180,7 @@ std::vector<double> key_grid(const std::vector<double>& beats, double max_key_bp
 // closer than half an interval to its neighbour, except where the music's own first (last) beat
 // is within half an interval of the song's start (end): that added key is then a "hold", its
 // pose the neighbouring key's pose repeated and its segment without inner offsets, so the dance
-// starts (ends) still instead of jumping from an unrelated pose (docs/GENERATE.md, issue 15).
+// starts (ends) still instead of jumping from an unrelated pose (docs/GENERATE.md).
 struct KeyTimes {
   std::vector<double> times;
   int added = 0;
