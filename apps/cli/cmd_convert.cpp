@@ -1,4 +1,4 @@
-// danceformer convert IN OUT [--fps N] [--from FORMAT]: any motion reader to any writer; IN may be
+// danceformer convert IN OUT [--fps N] [--from FORMAT] [--rig RIG]: any motion reader to any writer; IN may be
 // a Dance with Melody pair folder (--from dwm, or any folder), retargeted onto SMPL (data/dwm.h).
 #include <filesystem>
 #include <memory>
@@ -9,16 +9,19 @@
 #include "command.h"
 #include "data/dwm.h"
 #include "io/motion_io.h"
+#include "motion/skeleton.h"
 
 namespace {
 
 struct ConvertOptions {
   std::string input, output, from;
+  std::string rig = "smpl";
   double fps = 0;
 };
 
 void run_convert(const ConvertOptions& o) {
   using df::io::MotionFormat;
+  const df::motion::Rig rig = df::motion::rig_from_string(o.rig);
   const MotionFormat format =
       o.from.empty() ? df::io::format_from_path(o.input) : df::io::parse_motion_format(o.from);
   std::error_code ec;
@@ -33,6 +36,7 @@ void run_convert(const ConvertOptions& o) {
   const auto clip = format == MotionFormat::kDwm ? df::data::read_dwm_motion(o.input) : df::io::read_motion(o.input, format);
   df::io::WriteOptions w;
   w.fps = o.fps;
+  w.rig = rig;
   df::io::write_motion(o.output, clip, w);
   df::log_info("wrote ", o.output, ": ", clip.num_frames(), " frames at ", clip.fps, " fps");
 }
@@ -49,6 +53,11 @@ void setup_convert(CLI::App& app) {
       ->check(CLI::Range(0.001, 1000.0));
   cmd->add_option("--from", opts->from,
                   "Input format: json, phantomdance, aist, bvh, glb, gltf, dwm (default: from the extension)");
+  cmd->add_option("--rig", opts->rig,
+                  "Joint names of the written .glb/.gltf/.fbx/.bvh skeleton: smpl (Pelvis, L_Hip, ...), mixamo "
+                  "(mixamorig:Hips, ...), unreal (pelvis, thigh_l, ...) or unity (Hips, LeftUpperLeg, ...); "
+                  "docs/FORMATS.md lists them. Inputs with any of these names are read")
+      ->capture_default_str();
   cmd->callback([opts] { run_convert(*opts); });
 }
 

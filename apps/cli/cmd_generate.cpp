@@ -1,6 +1,6 @@
 // danceformer generate [SONG] -o OUT [--model FILE] [--seed N] [--fps N] [--bpm X | --beats FILE]
 //                      [--bake] [--preview FILE.mp4] [--also FILE ...] [--keyposes EDITED.json]
-//                      [--no-cleanup]
+//                      [--no-cleanup] [--rig smpl|mixamo|unreal|unity]
 // The main job (DESIGN.md §1, §7; docs/GENERATE.md): decode, beats, features, stage 1 (a key
 // pose per beat), stage 2 (TCB parameters per segment), curves, cleanup (docs/CLEANUP.md),
 // export. OUT's extension picks the format: .glb / .gltf (cleaned: LINEAR keys at every frame
@@ -40,6 +40,7 @@
 #include "model/generator.h"
 #include "model/model_file.h"
 #include "motion/keyframes.h"
+#include "motion/skeleton.h"
 #include "render/render.h"
 
 namespace fs = std::filesystem;
@@ -60,6 +61,7 @@ struct GenerateOptions {
   std::string keyposes;
   bool no_cleanup = false;
   double max_key_bpm = 135;
+  std::string rig = "smpl";  // joint names of the .glb/.gltf/.fbx/.bvh skeleton (motion::Rig)
   int preview_width = 640, preview_height = 480;
   double preview_fps = 30;
   // Test aid: write a random-initialised model file and exit.
@@ -254,6 +256,7 @@ void run_generate(const GenerateOptions& o) {
   if (!o.make_model.empty()) return make_model(o);
   if (o.output.empty()) throw df::usage_error("generate: -o OUT is required");
   if (!(o.fps > 0 && o.fps <= 1000)) throw df::usage_error("--fps must be in (0, 1000], got ", o.fps);
+  const df::motion::Rig rig = df::motion::rig_from_string(o.rig);  // before any work: no output
   if (o.bpm != 0 && !(o.bpm > 0 && o.bpm <= 1000)) throw df::usage_error("--bpm must be in (0, 1000], got ", o.bpm);
   if (o.bpm != 0 && !o.beats.empty()) throw df::usage_error("--bpm and --beats exclude each other");
   if (!o.keyposes.empty() && (o.bpm != 0 || !o.beats.empty()))
@@ -453,14 +456,17 @@ void run_generate(const GenerateOptions& o) {
         // cleaned motion (a dense motion: the cleaned samples at --fps), LINEAR keys at every
         // frame, the same keys as --bake and the same frames as the .bvh (docs/CLEANUP.md).
         if (c2f || o.bake || cleanup)
-          df::io::write_gltf(staged, df::motion::keyframes_from_clip(dense()));
+          df::io::write_gltf(staged, df::motion::keyframes_from_clip(dense()), df::io::GltfOptions{rig});
         else
-          df::io::write_gltf(staged, curves->to_keyframes());
+          df::io::write_gltf(staged, curves->to_keyframes(), df::io::GltfOptions{rig});
         break;
       case OutKind::kBvh:
-      case OutKind::kFbx:  // LINEAR keys at every frame of --fps, the frames of the .bvh
-        df::io::write_motion(staged, dense());
+      case OutKind::kFbx: {  // LINEAR keys at every frame of --fps, the frames of the .bvh
+        df::io::WriteOptions w;
+        w.rig = rig;
+        df::io::write_motion(staged, dense(), w);
         break;
+      }
       case OutKind::kJson:
         if (c2f)
           df::io::write_motion(staged, dense());
@@ -541,6 +547,11 @@ void setup_generate(CLI::App& app) {
   cmd->add_flag("--bake", o->bake, "glTF: LINEAR keys at --fps instead of the exact CUBICSPLINE curves");
   cmd->add_option("--preview", o->preview, "Also render an MP4 preview with the song (and FILE.keyposes.png)");
   cmd->add_option("--also", o->also, "More outputs of the same dance (any of the formats)");
+  cmd->add_option("--rig", o->rig,
+                  "Joint names of the .glb/.gltf/.fbx/.bvh skeleton, for the retargeters of other tools: smpl "
+                  "(Pelvis, L_Hip, ...), mixamo (mixamorig:Hips, ...), unreal (pelvis, thigh_l, ...) or unity "
+                  "(Hips, LeftUpperLeg, ...); the same hierarchy and rest pose (docs/FORMATS.md)")
+      ->capture_default_str();
   cmd->add_option("--max-key-bpm", o->max_key_bpm,
                   "Key poses on every k-th beat when the tempo is above this (dancers take fast songs at half time; 0: every beat)")
       ->check(CLI::Range(0.0, 1000.0))

@@ -198,10 +198,21 @@ motion::MotionClip parse_bvh(const std::string& text, const std::string& source)
   }
 
   // Map joints to SMPL and check the hierarchy agrees with SMPL's.
+  // A file written with --rig (Mixamo, Unreal, Unity names) is read by that rig's names when
+  // more of its joints carry them than the SMPL names and aliases; they clash otherwise
+  // (Mixamo's and Unity's "LeftShoulder" is the collar, mint's "leftshoulder" the shoulder).
+  std::vector<std::string> names;
+  int known = 0;
+  for (const auto& J : joints) {
+    names.push_back(J.name);
+    known += smpl_joint_for(J.name).has_value();
+  }
+  const std::optional<motion::Rig> rig = motion::detect_rig(names, known);
   std::array<int, kNumJoints> bvh_of{};
   bvh_of.fill(-1);
   for (size_t b = 0; b < joints.size(); ++b) {
-    auto j = smpl_joint_for(joints[b].name);
+    std::optional<int> j = rig ? motion::find_rig_joint(joints[b].name, *rig) : std::nullopt;
+    if (!j) j = smpl_joint_for(joints[b].name);
     if (!j) {
       throw input_error(source, ": unknown joint name \"", joints[b].name,
                         "\" (no SMPL joint of that name; docs/FORMATS.md lists the names read)");
@@ -298,7 +309,7 @@ motion::MotionClip read_bvh(const std::filesystem::path& path) {
   return parse_bvh(read_file_text(path, 1ull << 31), path.string());
 }
 
-std::string bvh_text(const motion::MotionClip& clip) {
+std::string bvh_text(const motion::MotionClip& clip, const BvhOptions& options) {
   const auto& sk = motion::smpl_skeleton();
   constexpr double kCm = 100.0;  // the file is in centimetres
   std::vector<std::vector<int>> children(kNumJoints);
@@ -310,7 +321,7 @@ std::string bvh_text(const motion::MotionClip& clip) {
     const std::string ind(2 * depth, ' ');
     order.push_back(j);
     const Vec3 o = sk.rest_offsets_m[j] * kCm;
-    out += ind + (j == 0 ? "ROOT " : "JOINT ") + std::string(sk.names[j]) + "\n" + ind + "{\n";
+    out += ind + (j == 0 ? "ROOT " : "JOINT ") + std::string(motion::joint_name(j, options.rig)) + "\n" + ind + "{\n";
     std::snprintf(buf, sizeof buf, "%s  OFFSET %.6f %.6f %.6f\n", ind.c_str(), o.x, o.y, o.z);
     out += buf;
     out += ind + (j == 0 ? "  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation\n"
@@ -346,8 +357,9 @@ std::string bvh_text(const motion::MotionClip& clip) {
   return out;
 }
 
-void write_bvh(const std::filesystem::path& path, const motion::MotionClip& clip) {
-  write_file_atomic(path, bvh_text(clip));
+void write_bvh(const std::filesystem::path& path, const motion::MotionClip& clip,
+               const BvhOptions& options) {
+  write_file_atomic(path, bvh_text(clip, options));
 }
 
 }  // namespace df::io

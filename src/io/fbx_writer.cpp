@@ -319,7 +319,7 @@ std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options,
     oo(kRootModel, 0);
   }
   for (int j = 0; j < kNumJoints; ++j) {
-    const std::string name(sk.names[j]);
+    const std::string name(motion::joint_name(j, options.rig));
     Node& a = objects.add("NodeAttribute").i64(attr_id(j)).str(name_class(name, "NodeAttribute")).str("LimbNode");
     a.add("TypeFlags").str("Skeleton");
     Node& m = objects.add("Model").i64(model_id(j)).str(name_class(name, "Model")).str("LimbNode");
@@ -393,7 +393,7 @@ std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options,
       const auto link = translation(rest[j] * kCm);
       pose_node(model_id(j), link);
       if (cluster_vertices[j].empty()) continue;
-      const std::string name(sk.names[j]);
+      const std::string name(motion::joint_name(j, options.rig));
       Node& c = objects.add("Deformer").i64(cluster_id(j)).str(name_class("Cluster " + name, "SubDeformer")).str("Cluster");
       c.add("Version").i32(100);
       c.add("UserData").str("").str("");

@@ -13,6 +13,7 @@
 
 #include "motion/clip.h"
 #include "motion/keyframes.h"
+#include "motion/skeleton.h"
 
 namespace df::io {
 
@@ -37,8 +38,13 @@ motion::MotionClip parse_aist(std::span<const std::uint8_t> bytes, const std::st
 // BVH: any hierarchy whose joints map to SMPL by name (docs/FORMATS.md lists the names).
 motion::MotionClip read_bvh(const std::filesystem::path& path);
 motion::MotionClip parse_bvh(const std::string& text, const std::string& source);
-std::string bvh_text(const motion::MotionClip& clip);
-void write_bvh(const std::filesystem::path& path, const motion::MotionClip& clip);
+// Reads the names of any rig of motion::Rig too (detect_rig: the rig most joint names belong to).
+struct BvhOptions {
+  motion::Rig rig = motion::Rig::kSmpl;  // the JOINT names (motion::joint_name)
+};
+std::string bvh_text(const motion::MotionClip& clip, const BvhOptions& options = {});
+void write_bvh(const std::filesystem::path& path, const motion::MotionClip& clip,
+               const BvhOptions& options = {});
 
 // FBX 7.4 binary (docs/FORMATS.md "FBX"): a "Null" root Model over the 24 SMPL joints as
 // LimbNode Models (rest offsets as Lcl Translation, centimetres, y up), one take with LINEAR
@@ -48,6 +54,7 @@ struct FbxOptions {
   std::string root_name = "Armature";  // the Null Model above the skeleton
   int zlib_level = 1;                  // deflate level of the key arrays (1 = fastest)
   bool mesh = true;                    // the proxy figure (io/proxy_mesh.h), skinned
+  motion::Rig rig = motion::Rig::kSmpl;  // the LimbNode Model names (motion::joint_name)
 };
 // The file's bytes; errors name `target`.
 std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options = {},
@@ -58,7 +65,7 @@ void write_fbx(const std::filesystem::path& path, const motion::MotionClip& clip
 // consecutive keys differ by at most 180 degrees per channel.
 std::vector<std::array<double, 3>> fbx_euler_degrees(const motion::MotionClip& clip, int joint);
 
-// glTF 2.0 (.glb or .gltf): the SMPL-named joint nodes of the first animation, sampled at the
+// glTF 2.0 (.glb or .gltf): the SMPL-named joint nodes (or those of any motion::Rig) of the first animation, sampled at the
 // keys' rate when they are uniform, else at 30 fps.
 motion::MotionClip read_gltf(const std::filesystem::path& path);
 

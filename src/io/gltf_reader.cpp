@@ -132,8 +132,18 @@ motion::MotionClip read_gltf(const std::filesystem::path& path) {
   // Joint nodes by SMPL name.
   std::array<int, kNumJoints> node_of{};
   node_of.fill(-1);
+  // Written with --rig: the rig most node names belong to (motion::detect_rig) names the joints.
+  std::vector<std::string> names;
+  int known = 0;
+  for (const auto& node : model.nodes) {
+    names.push_back(node.name);
+    known += sk.find(node.name).has_value();
+  }
+  const std::optional<motion::Rig> rig = motion::detect_rig(names, known);
   for (size_t n = 0; n < model.nodes.size(); ++n) {
-    if (auto j = sk.find(model.nodes[n].name)) {
+    std::optional<int> j = rig ? motion::find_rig_joint(model.nodes[n].name, *rig) : std::nullopt;
+    if (!j) j = sk.find(model.nodes[n].name);
+    if (j) {
       if (node_of[*j] >= 0) throw input_error(src, ": two nodes are named ", sk.names[*j]);
       node_of[*j] = static_cast<int>(n);
     }

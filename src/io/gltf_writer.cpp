@@ -140,7 +140,8 @@ std::vector<float> track_outputs(motion::Track<T> tr) {
 
 }  // namespace
 
-void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyframes_in) {
+void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyframes_in,
+                const GltfOptions& options) {
   const std::string ext = lower_extension(path);
   if (ext != "glb" && ext != "gltf") {
     throw usage_error(path.string(), ": a glTF file must end in .glb or .gltf");
@@ -166,7 +167,7 @@ void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyf
   for (int j = 1; j < kNumJoints; ++j) children[sk.parents[j]].push_back(kFirstJointNode + j);
   for (int j = 0; j < kNumJoints; ++j) {
     const Vec3& o = sk.rest_offsets_m[j];
-    json n = {{"name", std::string(sk.names[j])}};
+    json n = {{"name", std::string(motion::joint_name(j, options.rig))}};
     if (j > 0) n["translation"] = {float(o.x), float(o.y), float(o.z)};
     if (!children[j].empty()) n["children"] = children[j];
     nodes.push_back(n);

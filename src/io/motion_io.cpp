@@ -82,9 +82,13 @@ void write_motion(const std::filesystem::path& path, const motion::MotionClip& c
       options.fps > 0 && options.fps != clip_in.fps ? clip_in.resampled(options.fps) : motion::MotionClip{};
   const motion::MotionClip& clip = options.fps > 0 && options.fps != clip_in.fps ? resampled : clip_in;
   if (ext == "json") return write_json_motion(path, clip);
-  if (ext == "bvh") return write_bvh(path, clip);
-  if (ext == "fbx") return write_fbx(path, clip);
-  write_gltf(path, motion::keyframes_from_clip(clip));
+  if (ext == "bvh") return write_bvh(path, clip, BvhOptions{options.rig});
+  if (ext == "fbx") {
+    FbxOptions fbx;
+    fbx.rig = options.rig;
+    return write_fbx(path, clip, fbx);
+  }
+  write_gltf(path, motion::keyframes_from_clip(clip), GltfOptions{options.rig});
 }
 
 }  // namespace df::io

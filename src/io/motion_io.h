@@ -10,6 +10,7 @@
 
 #include "motion/clip.h"
 #include "motion/keyframes.h"
+#include "motion/skeleton.h"
 
 namespace df::io {
 
@@ -25,6 +26,7 @@ motion::MotionClip read_motion(const std::filesystem::path& path,
 
 struct WriteOptions {
   double fps = 0;  // resample to this rate before writing; 0 keeps the clip's rate
+  motion::Rig rig = motion::Rig::kSmpl;  // joint names of .glb/.gltf/.fbx/.bvh (motion::joint_name)
 };
 
 // Format from the extension: .glb / .gltf (LINEAR keys at the frames), .fbx (LINEAR keys at the
@@ -33,6 +35,10 @@ void write_motion(const std::filesystem::path& path, const motion::MotionClip& c
                   const WriteOptions& options = {});
 
 // glTF 2.0 from keyframes (LINEAR or CUBICSPLINE tracks): .glb (binary) or .gltf + .bin.
-void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyframes);
+struct GltfOptions {
+  motion::Rig rig = motion::Rig::kSmpl;  // the joint node names (motion::joint_name)
+};
+void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyframes,
+                const GltfOptions& options = {});
 
 }  // namespace df::io

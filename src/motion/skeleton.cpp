@@ -4,15 +4,48 @@
 #include <cctype>
 #include <string>
 
+#include "base/error.h"
+
 namespace df::motion {
 
 namespace {
 
-constexpr PerJoint<std::string_view> kNames = {
-    "Pelvis",  "L_Hip",   "R_Hip",      "Spine1",     "L_Knee",     "R_Knee",
-    "Spine2",  "L_Ankle", "R_Ankle",    "Spine3",     "L_Foot",     "R_Foot",
-    "Neck",    "L_Collar", "R_Collar",  "Head",       "L_Shoulder", "R_Shoulder",
-    "L_Elbow", "R_Elbow", "L_Wrist",    "R_Wrist",    "L_Hand",     "R_Hand"};
+// The one table of joint names per rig (Rig order: SMPL, Mixamo, Unreal, Unity); docs/FORMATS.md
+// "Rig names" gives the sources and the joints a rig has no bone for (SMPL's hands: the middle
+// finger's first bone, the closest bone each rig has).
+constexpr PerJoint<std::array<std::string_view, 4>> kRigNames = {{
+    {"Pelvis", "mixamorig:Hips", "pelvis", "Hips"},
+    {"L_Hip", "mixamorig:LeftUpLeg", "thigh_l", "LeftUpperLeg"},
+    {"R_Hip", "mixamorig:RightUpLeg", "thigh_r", "RightUpperLeg"},
+    {"Spine1", "mixamorig:Spine", "spine_01", "Spine"},
+    {"L_Knee", "mixamorig:LeftLeg", "calf_l", "LeftLowerLeg"},
+    {"R_Knee", "mixamorig:RightLeg", "calf_r", "RightLowerLeg"},
+    {"Spine2", "mixamorig:Spine1", "spine_02", "Chest"},
+    {"L_Ankle", "mixamorig:LeftFoot", "foot_l", "LeftFoot"},
+    {"R_Ankle", "mixamorig:RightFoot", "foot_r", "RightFoot"},
+    {"Spine3", "mixamorig:Spine2", "spine_03", "UpperChest"},
+    {"L_Foot", "mixamorig:LeftToeBase", "ball_l", "LeftToes"},
+    {"R_Foot", "mixamorig:RightToeBase", "ball_r", "RightToes"},
+    {"Neck", "mixamorig:Neck", "neck_01", "Neck"},
+    {"L_Collar", "mixamorig:LeftShoulder", "clavicle_l", "LeftShoulder"},
+    {"R_Collar", "mixamorig:RightShoulder", "clavicle_r", "RightShoulder"},
+    {"Head", "mixamorig:Head", "head", "Head"},
+    {"L_Shoulder", "mixamorig:LeftArm", "upperarm_l", "LeftUpperArm"},
+    {"R_Shoulder", "mixamorig:RightArm", "upperarm_r", "RightUpperArm"},
+    {"L_Elbow", "mixamorig:LeftForeArm", "lowerarm_l", "LeftLowerArm"},
+    {"R_Elbow", "mixamorig:RightForeArm", "lowerarm_r", "RightLowerArm"},
+    {"L_Wrist", "mixamorig:LeftHand", "hand_l", "LeftHand"},
+    {"R_Wrist", "mixamorig:RightHand", "hand_r", "RightHand"},
+    {"L_Hand", "mixamorig:LeftHandMiddle1", "middle_01_l", "LeftMiddleProximal"},
+    {"R_Hand", "mixamorig:RightHandMiddle1", "middle_01_r", "RightMiddleProximal"},
+}};
+
+constexpr PerJoint<std::string_view> smpl_column() {
+  PerJoint<std::string_view> out{};
+  for (int j = 0; j < kNumJoints; ++j) out[j] = kRigNames[j][0];
+  return out;
+}
+constexpr PerJoint<std::string_view> kNames = smpl_column();
 
 constexpr PerJoint<std::string_view> kSmplxNames = {
     "pelvis",      "left_hip",    "right_hip",      "spine1",         "left_knee",
@@ -89,6 +122,71 @@ std::optional<int> Skeleton::find(std::string_view name_in) const {
     if (lower(names[j]) == name || kSmplxNames[j] == name) return j;
   }
   return std::nullopt;
+}
+
+std::string_view rig_name(Rig rig) {
+  switch (rig) {
+    case Rig::kSmpl: return "smpl";
+    case Rig::kMixamo: return "mixamo";
+    case Rig::kUnreal: return "unreal";
+    case Rig::kUnity: return "unity";
+  }
+  throw internal_error("rig_name: bad rig ", static_cast<int>(rig));
+}
+
+std::string rig_choices() {
+  std::string out;
+  for (Rig r : kRigs) out += (out.empty() ? "" : ", ") + std::string(rig_name(r));
+  return out;
+}
+
+Rig rig_from_string(std::string_view name) {
+  const std::string l = lower(name);
+  for (Rig r : kRigs) {
+    if (l == rig_name(r)) return r;
+  }
+  throw usage_error("unknown rig \"", name, "\" (one of ", rig_choices(), ")");
+}
+
+std::string_view joint_name(int joint, Rig rig) {
+  return kRigNames.at(joint).at(static_cast<size_t>(rig));
+}
+
+std::optional<int> find_rig_joint(std::string_view name_in, Rig rig) {
+  std::string name = lower(name_in);
+  const size_t col = static_cast<size_t>(rig);
+  if (rig == Rig::kMixamo) {
+    // Mixamo bones live in a namespace ("mixamorig:", "mixamorig1:", ...), often dropped, or
+    // with its colon stripped (three.js: "mixamorigHips").
+    if (auto c = name.rfind(':'); c != std::string::npos) {
+      name = name.substr(c + 1);
+    } else if (name.rfind("mixamorig", 0) == 0) {
+      size_t k = 9;
+      while (k < name.size() && std::isdigit(static_cast<unsigned char>(name[k]))) ++k;
+      name = name.substr(k);
+    }
+  }
+  for (int j = 0; j < kNumJoints; ++j) {
+    std::string want = lower(kRigNames[j][col]);
+    if (rig == Rig::kMixamo) want = want.substr(want.rfind(':') + 1);
+    if (want == name) return j;
+  }
+  return std::nullopt;
+}
+
+std::optional<Rig> detect_rig(std::span<const std::string> names, int baseline_matches) {
+  std::optional<Rig> best;
+  int best_count = baseline_matches;
+  for (Rig r : kRigs) {
+    if (r == Rig::kSmpl) continue;
+    int count = 0;
+    for (const auto& n : names) count += find_rig_joint(n, r).has_value();
+    if (count > best_count) {
+      best = r;
+      best_count = count;
+    }
+  }
+  return best;
 }
 
 std::vector<std::vector<int>> Skeleton::levels() const {

@@ -4,7 +4,10 @@
 
 #include <array>
 #include <optional>
+#include <span>
+#include <string>
 #include <string_view>
+#include <vector>
 
 #include "motion/math.h"
 
@@ -46,5 +49,31 @@ int mirror_joint(int joint);
 
 // The smplx snake_case name of a joint ("left_hip"), for readers of SMPL-based data.
 std::string_view smplx_name(int joint);
+
+// The joint naming conventions of the tools the writers feed (docs/FORMATS.md, "Rig names"):
+// the same 24 joints, hierarchy and rest offsets, only the names differ.
+//   kSmpl:   Skeleton::names (Pelvis, L_Hip, ...), today's output
+//   kMixamo: Mixamo's "mixamorig:" bones (mixamorig:Hips, mixamorig:LeftUpLeg, ...)
+//   kUnreal: the UE4 Mannequin's bones (pelvis, thigh_l, spine_01, ...)
+//   kUnity:  Unity's HumanBodyBones (Hips, LeftUpperLeg, Spine, Chest, UpperChest, ...)
+enum class Rig { kSmpl, kMixamo, kUnreal, kUnity };
+inline constexpr std::array<Rig, 4> kRigs = {Rig::kSmpl, Rig::kMixamo, Rig::kUnreal, Rig::kUnity};
+
+// "smpl", "mixamo", "unreal", "unity".
+std::string_view rig_name(Rig rig);
+// Case-insensitive inverse of rig_name; throws df::usage_error naming the valid choices.
+Rig rig_from_string(std::string_view name);
+// "smpl, mixamo, unreal, unity" (for help texts and errors).
+std::string rig_choices();
+// The name the rig gives an SMPL joint (joint_name(0, Rig::kMixamo) == "mixamorig:Hips").
+std::string_view joint_name(int joint, Rig rig);
+// The SMPL joint a rig's name stands for, case-insensitive; Mixamo names are also accepted
+// without their "mixamorig:" namespace, with another one ("mixamorig1:Hips", "Hips") or with
+// its colon dropped, as three.js does ("mixamorigHips").
+std::optional<int> find_rig_joint(std::string_view name, Rig rig);
+// The rig (Mixamo, Unreal or Unity) most of a file's joint `names` belong to (find_rig_joint),
+// for readers of files written with --rig; nullopt unless its count of names exceeds
+// `baseline_matches` (how many of the names the reader's own SMPL name mapping knows).
+std::optional<Rig> detect_rig(std::span<const std::string> names, int baseline_matches);
 
 }  // namespace df::motion

@@ -35,7 +35,8 @@ bool is_fbx_binary(const fs::path& p) {
 }
 
 // Our FK of a motion, as tools/blender/check_import.py takes it.
-nlohmann::json expected_json(const df::motion::MotionClip& clip, const std::vector<int>& frames) {
+nlohmann::json expected_json(const df::motion::MotionClip& clip, const std::vector<int>& frames,
+                             df::motion::Rig rig = df::motion::Rig::kSmpl) {
   const auto& sk = df::motion::smpl_skeleton();
   const auto pos = df::motion::joint_positions(sk, clip);
   nlohmann::json e;
@@ -44,7 +45,7 @@ nlohmann::json expected_json(const df::motion::MotionClip& clip, const std::vect
   e["parents"] = sk.parents;
   e["frames"] = frames;
   e["joints"] = nlohmann::json::array();
-  for (auto n : sk.names) e["joints"].push_back(std::string(n));
+  for (int j = 0; j < df::motion::kNumJoints; ++j) e["joints"].push_back(std::string(df::motion::joint_name(j, rig)));
   e["positions_m"] = nlohmann::json::array();
   for (int f : frames) {
     nlohmann::json fr = nlohmann::json::array();
@@ -105,6 +106,29 @@ void generate_and_import(double fps) {
 }
 
 TEST(FbxCli, GenerateFbxImportsInBlenderAt60Fps) { generate_and_import(60); }
+
+// generate --rig mixamo: Blender's FBX (and glTF) importer finds the bones mixamorig:Hips, ...,
+// exactly those 24, at our FK's positions (1 mm).
+TEST(FbxCli, MixamoRigFbxHasMixamoBonesInBlender) {
+  TempDir d;
+  const fs::path song = d / "song.wav";
+  df::test::write_click_wav(song, 4.0, 0.5);
+  const fs::path fbx = d / "x.fbx", glb = d / "x.glb";
+  auto r = run_cli({"generate", song.string(), "--model", kModel.string(), "-o", fbx.string(), "--also",
+                    glb.string(), "--bake", "--fps", "30", "--rig", "mixamo"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto clip = df::io::read_motion(glb);  // read back onto SMPL from the Mixamo names
+  if (!df::test::have_program("blender")) GTEST_SKIP() << "blender is not installed: the FBX import check needs it";
+  const int T = clip.num_frames();
+  df::test::write_text(d / "expected.json",
+                       expected_json(clip, {0, T / 3, T / 2, T - 1}, df::motion::Rig::kMixamo).dump());
+  int ok = 0;
+  const auto lines = blender_check(d / "expected.json", {fbx, glb}, &ok);
+  EXPECT_EQ(ok, 2) << "the .fbx and the .glb: bones mixamorig:Hips, ... within 1 mm of our FK";
+  bool bones = false;
+  for (const auto& l : lines) bones |= l.find("24 bones") != std::string::npos;
+  EXPECT_TRUE(bones);
+}
 TEST(FbxCli, GenerateFbxImportsInBlenderAt30Fps) { generate_and_import(30); }
 
 // Large and growing angles: the pelvis spins 3.3 turns about y while every joint swings up to
