@@ -462,6 +462,12 @@ TEST(GenerateCli, UnseenSongsPassTheValidatorBlenderAndThreejs) {
     r = run_cli({"generate", ex.string(), "--model", shared().model.string(), "-o", baked.string(), "--bake",
                  "--fps", "30", "--also", bvh.string()});
     ASSERT_EQ(r.exit_code, 0) << r.err;
+    // The default .glb (cleaned: LINEAR keys at every frame) is the baked one that Blender is
+    // checked on below: what a user imports by default is what is checked.
+    const fs::path plain = d / (std::string(c.song) + ".default30.glb");
+    r = run_cli({"generate", ex.string(), "--model", shared().model.string(), "-o", plain.string(), "--fps", "30"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_EQ(df::test::read_text(plain), df::test::read_text(baked));
     const df::curves::Curves curves(df::io::read_curves_json(json));
     expect_dance(curves.sample(60), c.song);
 
