@@ -156,6 +156,14 @@ class Staging {
   std::map<fs::path, fs::path> dirs_;
 };
 
+// The grid's step: the median interval of >= 2 beats (the upper one of an even count).
+double beat_step_s(const std::vector<double>& beats) {
+  std::vector<double> iv;
+  for (size_t i = 1; i < beats.size(); ++i) iv.push_back(beats[i] - beats[i - 1]);
+  std::nth_element(iv.begin(), iv.begin() + iv.size() / 2, iv.end());
+  return iv[iv.size() / 2];
+}
+
 // The key grid: the music's beats, or every k-th of them when their tempo is above
 // max_key_bpm (k the smallest with tempo / k <= max_key_bpm). The model learned from dances whose
 // beat grids lie at 84-130 BPM (all but 4 of the 28 train pairs; docs/DATA.md), and it moves
@@ -164,10 +172,7 @@ class Staging {
 std::vector<double> key_grid(const std::vector<double>& beats, double max_key_bpm, int* every) {
   *every = 1;
   if (max_key_bpm <= 0 || beats.size() < 3) return beats;
-  std::vector<double> iv;
-  for (size_t i = 1; i < beats.size(); ++i) iv.push_back(beats[i] - beats[i - 1]);
-  std::nth_element(iv.begin(), iv.begin() + iv.size() / 2, iv.end());
-  const double tempo = 60.0 / iv[iv.size() / 2];
+  const double tempo = 60.0 / beat_step_s(beats);
   *every = std::max(1, static_cast<int>(std::ceil(tempo / max_key_bpm - 1e-9)));
   if (*every == 1) return beats;
   std::vector<double> out;
@@ -189,10 +194,7 @@ struct KeyTimes {
   bool hold_first = false, hold_last = false;
 };
 KeyTimes cover_song(const std::vector<double>& beats, double duration_s) {
-  std::vector<double> iv;
-  for (size_t i = 1; i < beats.size(); ++i) iv.push_back(beats[i] - beats[i - 1]);
-  std::nth_element(iv.begin(), iv.begin() + iv.size() / 2, iv.end());
-  const double step = iv[iv.size() / 2];
+  const double step = beat_step_s(beats);
   const double end = std::max(beats.back(), duration_s - 1e-3);
   KeyTimes k;
   std::vector<double> front, back;
