@@ -31,13 +31,13 @@ train() {  # OUT_DIR, then extra options
   ls "$dir"/ckpt-*.dfckpt >/dev/null 2>&1 && resume=(--resume)
   "$bin" train --data "$data" --out "$dir" --size default --steps "$steps" --until "$until" \
     --batch 8 --crop 32 --seed 1 --checkpoint-every 100 --val-every 1000 --log-every 50 \
-    --lambda-motion 20 --dropout 0 --no-feedback --threads "${DANCEFORMER_TRAIN_THREADS:-0}" "$@" "${resume[@]}"
+    --lambda-motion "${LAMBDA_MOTION:-20}" --dropout 0 --no-feedback --threads "${DANCEFORMER_TRAIN_THREADS:-0}" "$@" "${resume[@]}"
 }
 if [ "${VARIANT:-kpm}" = curve_to_frames ]; then
   train "$build/c2f-run" --variant curve_to_frames --lambda-adv 0.02
   exit 0
 fi
-train "$out" --stage both --lambda-adv 0.02
+train "$out" --stage 1 --lambda-adv 0.02
 train "$build/stage2-run" --stage 2 --lambda-adv 0
 if [ -f "$out/model.dfm" ] && [ -f "$build/stage2-run/model.dfm" ]; then
   python3 "$here/scripts/merge_stages.py" "$out/model.dfm" "$build/stage2-run/model.dfm" \

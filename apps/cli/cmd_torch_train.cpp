@@ -74,6 +74,8 @@ void setup_train(CLI::App& app) {
       ->capture_default_str();
   c->add_flag("--no-feedback{false}", o->stage1_feedback,
               "Stage 1 (and curve_to_frames) decoder without feedback of its previous output (docs/TRAINING.md \"Recipe\")");
+  c->add_flag("--world-key-poses{false}", o->heading_key_poses,
+              "Key poses with the root rotation and joint positions in world axes (default: the root's heading frame, docs/MODEL.md \"Key-pose frame\")");
   c->add_flag("--batchnorm-batch-stats{false}", o->freeze_batchnorm,
               "Train BatchNorm with batch statistics (default: frozen at its running statistics, docs/TRAINING.md \"Recipe\")");
   c->add_option("--dropout", o->dropout, "Dropout of both networks (a fresh run; default: the size's, 0.1)")

@@ -182,6 +182,7 @@ ModelConfig default_model_config(const std::string& size) {
   ModelConfig m;
   m.stage1 = default_net_config(Task::kKeyPoses, size);
   m.stage2 = default_net_config(Task::kCurves, size);
+  m.key_pose_frame = KeyPoseFrame::kHeading;
   return m;
 }
 
@@ -302,6 +303,7 @@ std::string to_json_text(const NetConfig& c) { return net_to_json(c).dump(); }
 
 std::string to_json_text(const ModelConfig& c) {
   json j{{"kind", c.kind},
+         {"key_pose_frame", c.key_pose_frame == KeyPoseFrame::kHeading ? "heading" : "world"},
          {"stage1", net_to_json(c.stage1)},
          {"stats1", stats_to_json(c.stats1)},
          {"notes", c.notes}};
@@ -322,7 +324,7 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
   json j = parse(text, what);
   if (!j.is_object()) throw model_error(what, ": model config must be a JSON object");
   for (auto it = j.begin(); it != j.end(); ++it) {
-    static const char* kKeys[] = {"kind", "notes", "stage1", "stats1", "targets1", "stage2", "stats2", "targets2"};
+    static const char* kKeys[] = {"kind", "key_pose_frame", "notes", "stage1", "stats1", "targets1", "stage2", "stats2", "targets2"};
     bool known = false;
     for (const char* k : kKeys) known = known || it.key() == k;
     if (!known) throw model_error(what, ": unknown config field '", it.key(), "'");
@@ -330,6 +332,11 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
   ModelConfig m;
   get_field(j, "kind", m.kind, what);
   get_field(j, "notes", m.notes, what);
+  std::string frame = "world";
+  get_field(j, "key_pose_frame", frame, what);
+  if (frame != "world" && frame != "heading")
+    throw model_error(what, ": 'key_pose_frame' must be \"world\" or \"heading\", not \"", frame, "\"");
+  m.key_pose_frame = frame == "heading" ? KeyPoseFrame::kHeading : KeyPoseFrame::kWorld;
   if (!j.contains("stage1")) throw model_error(what, ": config has no 'stage1'");
   m.stage1 = net_from_json(j["stage1"], what + " stage1");
   if (j.contains("stats1")) m.stats1 = stats_from_json(j["stats1"], what + " stats1");

@@ -108,9 +108,18 @@ struct FeatureStats {
   void validate(int dim, const std::string& what) const;
 };
 
+// How a key-pose vector (formats.h) holds the root rotation and the joint positions.
+// kWorld: the root's local rotation as a quaternion and joint positions minus the pelvis in
+// world axes (model files without the field). kHeading: the root rotation split into its
+// heading (twist about the vertical, as sin / cos of the angle) and the heading-free tilt
+// (swing), and joint positions in the root's heading frame, so that nothing the network
+// regresses depends on which way the dancer happens to face (docs/MODEL.md "Key-pose frame").
+enum class KeyPoseFrame { kWorld, kHeading };
+
 // A whole model: kind "danceformer" (stage 1 + stage 2) or "curve_to_frames" (one network).
 struct ModelConfig {
   std::string kind = "danceformer";
+  KeyPoseFrame key_pose_frame = KeyPoseFrame::kWorld;  // of stage 1's outputs and stage 2's input
   NetConfig stage1;          // kKeyPoses (or kCurveToFrames for kind "curve_to_frames")
   NetConfig stage2;          // kCurves (unused for "curve_to_frames")
   FeatureStats stats1;       // stage 1 input statistics

@@ -8,12 +8,35 @@
 
 namespace df::model {
 
-KeyPoseVector encode_key_pose(const motion::Pose& pose) {
+namespace {
+
+// The twist of q about the vertical: q = twist_y(heading) swing, heading in (-pi, pi].
+double heading_rad(const motion::Quat& q) {
+  if (q.y * q.y + q.w * q.w < 1e-24) return 0.0;  // upside down: no defined twist
+  return 2 * std::atan2(q.y, q.w);
+}
+
+motion::Quat twist_y(double heading_rad) {
+  return {0, std::sin(heading_rad / 2), 0, std::cos(heading_rad / 2)};
+}
+
+}  // namespace
+
+KeyPoseVector encode_key_pose(const motion::Pose& pose, KeyPoseFrame frame) {
   const motion::WorldPose w = motion::forward_kinematics(motion::smpl_skeleton(), pose);
+  const bool heading_frame = frame == KeyPoseFrame::kHeading;
+  const motion::Quat& root = pose.local_rotations[0];
+  const double heading = heading_frame ? heading_rad(root) : 0.0;
+  const motion::Quat unturn = motion::conjugate(twist_y(heading));
   KeyPoseVector v{};
   for (int j = 0; j < kNumJoints; ++j) {
-    const motion::Vec3 p = j == 0 ? pose.root_translation_m : w.positions_m[j] - w.positions_m[0];
-    const motion::Quat& q = pose.local_rotations[j];
+    motion::Vec3 p = j == 0 ? pose.root_translation_m : w.positions_m[j] - w.positions_m[0];
+    motion::Quat q = pose.local_rotations[j];
+    if (heading_frame && j > 0) p = motion::rotate(unturn, p);
+    if (heading_frame && j == 0) {
+      const motion::Quat swing = unturn * q;  // y part 0 (up to rounding), w >= 0
+      q = {swing.x, std::sin(heading), swing.z, std::cos(heading)};
+    }
     float* o = v.data() + kKeyPosePerJoint * j;
     o[0] = static_cast<float>(p.x);
     o[1] = static_cast<float>(p.y);
@@ -26,13 +49,20 @@ KeyPoseVector encode_key_pose(const motion::Pose& pose) {
   return v;
 }
 
-motion::Pose decode_key_pose(const KeyPoseVector& v) {
+motion::Pose decode_key_pose(const KeyPoseVector& v, KeyPoseFrame frame) {
   motion::Pose pose;
   auto fin = [](float x) { return std::isfinite(x) ? static_cast<double>(x) : 0.0; };
   pose.root_translation_m = {fin(v[0]), fin(v[1]), fin(v[2])};
   for (int j = 0; j < kNumJoints; ++j) {
     const float* o = v.data() + kKeyPosePerJoint * j;
     motion::Quat q{fin(o[3]), fin(o[4]), fin(o[5]), fin(o[6])};
+    if (frame == KeyPoseFrame::kHeading && j == 0) {
+      const double s = q.y, c = q.w;
+      const double heading = s * s + c * c > 1e-24 ? std::atan2(s, c) : 0.0;
+      const double r2 = q.x * q.x + q.z * q.z;
+      const motion::Quat swing{q.x, 0, q.z, std::sqrt(std::max(0.0, 1 - r2))};
+      q = twist_y(heading) * swing;
+    }
     const double n = motion::norm(q);
     pose.local_rotations[j] = n > 1e-12 ? motion::Quat{q.x / n, q.y / n, q.z / n, q.w / n} : motion::Quat{};
   }

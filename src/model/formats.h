@@ -20,10 +20,16 @@ using FrameFeatures = std::array<float, audio::kFrameFeatureDim>;
 // Pose -> key-pose vector: joint j's 7 values at [7 j, 7 j + 7): position (root: the root
 // translation in metres; other joints: world position minus the pelvis position, metres, from
 // forward kinematics on smpl_skeleton()), then the local rotation x, y, z, w.
-KeyPoseVector encode_key_pose(const motion::Pose& pose);
+// KeyPoseFrame::kHeading changes two things (config.h): the root's 4 rotation values are
+// (swing x, sin heading, swing z, cos heading) for the root rotation q = twist_y(heading) swing,
+// the swing having no y part (swing-twist decomposition about the vertical; ref: Dobrowolski
+// 2015, "Swing-twist decomposition in Clifford algebra"), which is the same for q and -q; and
+// the other joints' positions are rotated by -heading (the root's heading frame).
+KeyPoseVector encode_key_pose(const motion::Pose& pose, KeyPoseFrame frame);
 // Key-pose vector -> Pose: the root translation and the 24 local rotations, each normalised
-// (a zero or non-finite quaternion becomes the identity). Joint positions are not used.
-motion::Pose decode_key_pose(const KeyPoseVector& v);
+// (a zero or non-finite quaternion becomes the identity; kHeading: a zero heading pair is
+// heading 0, a swing whose |(x, z)| exceeds 1 is normalised). Joint positions are not used.
+motion::Pose decode_key_pose(const KeyPoseVector& v, KeyPoseFrame frame);
 
 // Makes network output usable as curve parameters (DESIGN.md §4): tension, continuity, bias
 // clamped to [-1, 1]; u1, u2 clamped to [kMinU, 1 - kMinU] and ordered with u2 - u1 >= kMinU;

@@ -105,7 +105,7 @@ KeyPoseResult Generator::generate_key_poses(const std::vector<audio::StepFeature
   r.poses.reserve(per_beat.size());
   for (std::int64_t i = 0; i < n; ++i) {
     std::memcpy(r.raw[i].data(), y.data() + i * kKeyPoseDim, kKeyPoseDim * sizeof(float));
-    r.poses.push_back(decode_key_pose(r.raw[i]));
+    r.poses.push_back(decode_key_pose(r.raw[i], m.config.key_pose_frame));
   }
   return r;
 }
@@ -124,7 +124,7 @@ std::vector<CurveParamVector> Generator::generate_curve_params(
   const auto x = m.features(per_segment.front().data(), n, audio::kStepFeatureDim, m.config.stats2);
   std::vector<float> kp(static_cast<size_t>((n + 1) * kKeyPoseDim));
   for (std::int64_t i = 0; i <= n; ++i) {
-    const KeyPoseVector v = encode_key_pose(key_poses[i]);
+    const KeyPoseVector v = encode_key_pose(key_poses[i], m.config.key_pose_frame);
     std::memcpy(kp.data() + i * kKeyPoseDim, v.data(), sizeof(v));
   }
   normalise(kp.data(), n + 1, kKeyPoseDim, m.config.targets1);
@@ -159,7 +159,7 @@ std::vector<motion::Pose> Generator::generate_frames(const std::vector<FrameFeat
   for (std::int64_t i = 0; i < n; ++i) {
     KeyPoseVector v;
     std::memcpy(v.data(), y.data() + i * kKeyPoseDim, sizeof(v));
-    out.push_back(decode_key_pose(v));
+    out.push_back(decode_key_pose(v, m.config.key_pose_frame));
   }
   return out;
 }

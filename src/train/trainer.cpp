@@ -83,7 +83,7 @@ Sequence make_frame_sequence(const std::string& name, const PairFrames& fr, cons
   s.f1 = feature_tensor(fr.features, cfg.stats1);
   s.y1 = at::empty({s.n, model::kKeyPoseDim}, at::kFloat);
   for (int64_t i = 0; i < s.n; ++i) {
-    const auto v = model::encode_key_pose(fr.poses[static_cast<std::size_t>(i)]);
+    const auto v = model::encode_key_pose(fr.poses[static_cast<std::size_t>(i)], cfg.key_pose_frame);
     std::copy(v.begin(), v.end(), s.y1.data_ptr<float>() + i * model::kKeyPoseDim);
   }
   return s;
@@ -99,7 +99,7 @@ Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg,
   s.y1 = at::empty({s.n, model::kKeyPoseDim}, at::kFloat);
   for (int64_t i = 0; i < s.n; ++i) {
     const auto& pose = r.key_poses[static_cast<std::size_t>(i)];
-    const auto v = model::encode_key_pose(mirror ? motion::mirrored(pose) : pose);
+    const auto v = model::encode_key_pose(mirror ? motion::mirrored(pose) : pose, cfg.key_pose_frame);
     std::copy(v.begin(), v.end(), s.y1.data_ptr<float>() + i * model::kKeyPoseDim);
   }
   const int64_t m = static_cast<int64_t>(r.segments.size());
@@ -282,7 +282,7 @@ nlohmann::json options_json(const TrainOptions& o, int64_t steps) {
           {"val_every", o.val_every}, {"log_every", o.log_every}, {"free_running_val", o.free_running_val},
           {"normalize_targets", o.normalize_targets}, {"mirror", o.mirror}, {"sampled_passes", o.sampled_passes},
           {"sampled_max", o.sampled_max}, {"lambda_motion", o.lambda_motion},
-          {"stage1_feedback", o.stage1_feedback},
+          {"stage1_feedback", o.stage1_feedback}, {"heading_key_poses", o.heading_key_poses},
           {"freeze_batchnorm", o.freeze_batchnorm}};
 }
 
@@ -305,6 +305,7 @@ void apply_options_json(TrainOptions& o, int64_t& steps, const nlohmann::json& j
   o.sampled_max = j.value("sampled_max", 0.0);
   o.lambda_motion = j.value("lambda_motion", 0.0);
   o.stage1_feedback = j.value("stage1_feedback", true);
+  o.heading_key_poses = j.value("heading_key_poses", false);
   o.freeze_batchnorm = j.value("freeze_batchnorm", false);
 }
 
@@ -685,6 +686,7 @@ TrainResult train(const TrainOptions& in) {
     }
     if (!file_cfg) {
       cfg.stage1.feedback = o.stage1_feedback;
+      cfg.key_pose_frame = o.heading_key_poses ? model::KeyPoseFrame::kHeading : model::KeyPoseFrame::kWorld;
       if (o.dropout >= 0) cfg.stage1.dropout = cfg.stage2.dropout = o.dropout;
     }
     if (c2f) {

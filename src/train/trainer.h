@@ -87,6 +87,9 @@ struct TrainOptions {
   // Stage 1's (and Curve-to-Frames') decoder feedback (config.h NetConfig::feedback) for a fresh
   // run without --config.
   bool stage1_feedback = true;
+  // Key poses in the root's heading frame (config.h KeyPoseFrame::kHeading) for a fresh run
+  // without --config; false: the world frame (`--world-key-poses`).
+  bool heading_key_poses = true;
   // Keep the FK-IK blocks' BatchNorm layers in eval mode throughout (running statistics at their
   // initial 0 / 1: an affine layer). Batch statistics in training normalise differently from the
   // running statistics generation uses, and the generated dance then moves far less than the

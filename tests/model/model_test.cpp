@@ -294,15 +294,52 @@ TEST(formats_test, key_pose_vectors_round_trip) {
   p.root_translation_m = {0.1, 0.9, -0.3};
   p.local_rotations[1] = motion::from_axis_angle({0.3, 0.2, -0.1});
   p.local_rotations[16] = motion::from_axis_angle({0, 0, 1.2});
-  const KeyPoseVector v = encode_key_pose(p);
+  const KeyPoseVector v = encode_key_pose(p, KeyPoseFrame::kWorld);
   EXPECT_FLOAT_EQ(v[0], 0.1f);
   EXPECT_FLOAT_EQ(v[1], 0.9f);
-  const motion::Pose back = decode_key_pose(v);
+  const motion::Pose back = decode_key_pose(v, KeyPoseFrame::kWorld);
   EXPECT_TRUE(test::near(back.root_translation_m, p.root_translation_m, 1e-6));
   for (int j = 0; j < kNumJoints; ++j)
     EXPECT_TRUE(test::same_rotation(back.local_rotations[j], p.local_rotations[j], 1e-6));
   const auto world = motion::forward_kinematics(motion::smpl_skeleton(), p);
   EXPECT_NEAR(v[7 * 4 + 1], world.positions_m[4].y - world.positions_m[0].y, 1e-6);
+}
+
+// The heading frame: the root's rotation comes back, q and -q encode alike, the tilt values do not
+// depend on the heading, and joint positions are in the root's heading frame.
+TEST(formats_test, heading_frame_key_poses) {
+  motion::Pose p;
+  p.root_translation_m = {0.4, 0.95, 1.2};
+  p.local_rotations[3] = motion::from_axis_angle({-0.5, 0.1, 0.05});
+  p.local_rotations[18] = motion::from_axis_angle({0.2, 0.9, 0});
+  const motion::Quat tilt = motion::from_axis_angle({0.3, 0, -0.1});
+  KeyPoseVector first{};
+  for (double heading : {0.0, 1.0, -2.5, 3.1, -3.14159}) {
+    p.local_rotations[0] = motion::from_axis_angle({0, heading, 0}) * tilt;
+    for (bool negate : {false, true}) {
+      motion::Pose q = p;
+      if (negate) q.local_rotations[0] = motion::negated(q.local_rotations[0]);
+      const KeyPoseVector v = encode_key_pose(q, KeyPoseFrame::kHeading);
+      EXPECT_NEAR(v[4], std::sin(heading), 1e-6) << heading;
+      EXPECT_NEAR(v[6], std::cos(heading), 1e-6) << heading;
+      if (heading == 0.0 && !negate) first = v;
+      for (int k : {3, 5}) EXPECT_NEAR(v[k], first[k], 1e-6) << heading << " " << k;  // the tilt
+      for (int k = 7; k < kKeyPoseDim; ++k) EXPECT_NEAR(v[k], first[k], 1e-5) << heading << " " << k;
+      const motion::Pose back = decode_key_pose(v, KeyPoseFrame::kHeading);
+      EXPECT_TRUE(test::near(back.root_translation_m, p.root_translation_m, 1e-6));
+      for (int j = 0; j < kNumJoints; ++j)
+        EXPECT_TRUE(test::same_rotation(back.local_rotations[j], q.local_rotations[j], 1e-6)) << heading << " " << j;
+    }
+  }
+  // Tilt values: the swing's x, z (the heading-0 quaternion's).
+  EXPECT_NEAR(first[3], tilt.x, 1e-6);
+  EXPECT_NEAR(first[5], tilt.z, 1e-6);
+  // Degenerate inputs decode to valid rotations.
+  KeyPoseVector z{};
+  z[3] = 2.0f;  // |swing| > 1, heading pair (0, 0)
+  const motion::Pose d = decode_key_pose(z, KeyPoseFrame::kHeading);
+  EXPECT_NEAR(motion::norm(d.local_rotations[0]), 1.0, 1e-9);
+  EXPECT_TRUE(test::same_rotation(d.local_rotations[0], motion::from_axis_angle({3.14159265358979, 0, 0}), 1e-6));
 }
 
 TEST(config_test, json_round_trip_and_validation) {
@@ -314,6 +351,16 @@ TEST(config_test, json_round_trip_and_validation) {
   EXPECT_EQ(back.stage1.d_model, 256);
   EXPECT_EQ(back.stage1.joint_features, 64);
   EXPECT_EQ(back.stage1.n_dec, 6);
+  // New models use the heading frame; a file without the field is the world frame.
+  EXPECT_EQ(back.key_pose_frame, KeyPoseFrame::kHeading);
+  std::string old = to_json_text(m);
+  const std::string field = R"("key_pose_frame":"heading",)";
+  ASSERT_NE(old.find(field), std::string::npos);
+  old.erase(old.find(field), field.size());
+  EXPECT_EQ(model_config_from_json_text(old, "t").key_pose_frame, KeyPoseFrame::kWorld);
+  std::string bad = to_json_text(m);
+  bad.replace(bad.find(field), field.size(), R"("key_pose_frame":"body",)");
+  EXPECT_THROW(model_config_from_json_text(bad, "t"), Error);
   NetConfig c = default_net_config(Task::kKeyPoses);
   c.enc_heads = 3;
   EXPECT_THROW(c.validate(), Error);

@@ -454,7 +454,7 @@ TEST(runtime_equivalence_test, shipped_model_gives_the_same_dance_on_both_engine
   const auto params = gen.generate_curve_params(segs, keys.poses, 3, false);
   Tensor kp = at::empty({1, 40, kKeyPoseDim});
   for (int i = 0; i < 40; ++i) {
-    const KeyPoseVector v = encode_key_pose(keys.poses[i]);
+    const KeyPoseVector v = encode_key_pose(keys.poses[i], m.config.key_pose_frame);
     for (int k = 0; k < kKeyPoseDim; ++k) kp[0][i][k] = v[k];
   }
   kp = (kp - m1) / s1;
