@@ -45,8 +45,11 @@ endfunction()
 # folder, registered with CTest test by test. Tests find data through environment variables:
 #   DANCEFORMER_SHARED_DATA  ../shared/data (may be absent: such tests GTEST_SKIP with a message)
 #   DANCEFORMER_SOURCE_DIR   the checkout     DANCEFORMER_BIN  the CLI binary
+# danceformer_add_test(STAGE LIBS ... [SPAWNS_CLI]): tests/STAGE/*_test.cpp -> test_STAGE, linked
+# with LIBS only. SPAWNS_CLI: the tests run build/bin/danceformer (and danceformer-torch where
+# built), so building test_STAGE builds them too; other test binaries build only what they test.
 function(danceformer_add_test name)
-  cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "SPAWNS_CLI" "" "LIBS" ${ARGN})
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/*_test.cpp)
   if(NOT srcs)
     return()
@@ -61,8 +64,10 @@ function(danceformer_add_test name)
     PROPERTIES ENVIRONMENT "DANCEFORMER_SHARED_DATA=${DANCEFORMER_SHARED_DATA}"
     TEST_PREFIX "${name}."
     LABELS ${name})
-  add_dependencies(test_${name} danceformer)
-  if(TARGET danceformer-torch)
-    add_dependencies(test_${name} danceformer-torch)
+  if(ARG_SPAWNS_CLI)
+    add_dependencies(test_${name} danceformer)
+    if(TARGET danceformer-torch)
+      add_dependencies(test_${name} danceformer-torch)
+    endif()
   endif()
 endfunction()
