@@ -60,12 +60,8 @@ curves::RawCurves raw_curves(const std::vector<double>& beat_times_s, const std:
   curves::RawCurves raw;
   raw.beat_times_s = beat_times_s;
   raw.key_poses = key_poses;
-  raw.segments.resize(params.size());
-  for (size_t s = 0; s < params.size(); ++s)
-    for (int c = 0; c < curves::kNumCurves; ++c) {
-      const float* p = params[s].data() + c * model::kParamsPerCurve;
-      raw.segments[s][static_cast<size_t>(c)] = {p[0], p[1], p[2], p[3], p[4], p[5], p[6]};
-    }
+  raw.segments.reserve(params.size());
+  for (const auto& p : params) raw.segments.push_back(model::decode_curve_params(p));
   raw.validate(what);
   return raw;
 }

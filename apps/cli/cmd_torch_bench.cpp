@@ -14,7 +14,7 @@ namespace {
 void setup_bench(CLI::App& app) {
   auto* bench = app.add_subcommand("bench", "Measure the speed of parts of the system");
   bench->require_subcommand(1);
-  auto opts = std::make_shared<df::model::BenchOptions>();
+  auto opts = std::make_shared<df::nn::BenchOptions>();
   auto* model = bench->add_subcommand(
       "model",
       "Stage 1 ms per beat and stage 2 ms per segment (incremental generation, random weights), "
@@ -32,7 +32,7 @@ void setup_bench(CLI::App& app) {
       ->check(CLI::Range(0, 1024))
       ->capture_default_str();
   model->callback([opts] {
-    const df::model::BenchReport r = df::model::run_model_bench(*opts);
+    const df::nn::BenchReport r = df::nn::run_model_bench(*opts);
     std::fputs(r.to_text().c_str(), stdout);
   });
 }

@@ -1,1 +1,3 @@
-danceformer_add_stage(base)
+# zlib: the CRC-32 (base/crc32.h).
+find_package(ZLIB REQUIRED)
+danceformer_add_stage(base SYSTEM ZLIB::ZLIB)

@@ -1,5 +1,5 @@
 // CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320): the checksum of PNG chunks, zlib and
-// the model / checkpoint files. ref: zlib crc32(); PNG spec (ISO/IEC 15948) annex D.
+// the model / checkpoint files; computed by zlib. ref: zlib crc32(); PNG spec (ISO/IEC 15948) annex D.
 // crc32(data, n, crc32(prev, m)) continues a running checksum.
 #pragma once
 

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "audio/features.h"
+#include "curves/tcb.h"
 #include "motion/skeleton.h"
 
 namespace df::model {
@@ -22,11 +23,11 @@ inline constexpr int kNumJoints = motion::kNumJoints;  // 24 SMPL joints
 inline constexpr int kKeyPosePerJoint = 7;
 inline constexpr int kKeyPoseDim = kNumJoints * kKeyPosePerJoint;  // 168
 // Stage 2 output: 7 TCB parameters (tension, continuity, bias, u1, d1, u2, d2; DESIGN.md §4)
-// for each of the 99 curves of a segment. Curve order: 0..2 = root translation x, y, z;
-// 3 + 4 j + c = joint j's rotation component c (x, y, z, w). Flat layout: curve k's
-// parameters at [7 k, 7 k + 7).
-inline constexpr int kParamsPerCurve = 7;
-inline constexpr int kNumCurves = 3 + 4 * kNumJoints;                    // 99
+// for each of the 99 curves of a segment, in curves/tcb.h's curve order (0..2 = root
+// translation x, y, z; 3 + 4 j + c = joint j's rotation component c (x, y, z, w)). Flat
+// layout: curve k's parameters at [7 k, 7 k + 7) (encode_curve_params, formats.h).
+inline constexpr int kParamsPerCurve = curves::kNumParams;                // 7
+inline constexpr int kNumCurves = curves::kNumCurves;                     // 99
 inline constexpr int kCurveParamDim = kNumCurves * kParamsPerCurve;       // 693
 inline constexpr int kRootExtraParams = 3 * kParamsPerCurve;              // 21
 inline constexpr int kCurveParamsPerJoint = 4 * kParamsPerCurve;          // 28

@@ -39,6 +39,31 @@ motion::Pose decode_key_pose(const KeyPoseVector& v) {
   return pose;
 }
 
+CurveParamVector encode_curve_params(const SegmentParams& segment) {
+  CurveParamVector v;
+  for (int c = 0; c < kNumCurves; ++c) {
+    const curves::TcbParams& p = segment[static_cast<std::size_t>(c)];
+    float* o = v.data() + c * kParamsPerCurve;
+    o[0] = static_cast<float>(p.tension);
+    o[1] = static_cast<float>(p.continuity);
+    o[2] = static_cast<float>(p.bias);
+    o[3] = static_cast<float>(p.u1);
+    o[4] = static_cast<float>(p.d1);
+    o[5] = static_cast<float>(p.u2);
+    o[6] = static_cast<float>(p.d2);
+  }
+  return v;
+}
+
+SegmentParams decode_curve_params(const CurveParamVector& v) {
+  SegmentParams segment;
+  for (int c = 0; c < kNumCurves; ++c) {
+    const float* p = v.data() + c * kParamsPerCurve;
+    segment[static_cast<std::size_t>(c)] = {p[0], p[1], p[2], p[3], p[4], p[5], p[6]};
+  }
+  return segment;
+}
+
 void sanitize_curve_params(CurveParamVector& p) {
   for (int c = 0; c < kNumCurves; ++c) {
     float* k = p.data() + kParamsPerCurve * c;  // t, c, b, u1, d1, u2, d2

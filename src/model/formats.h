@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "audio/features.h"
+#include "curves/tcb.h"
 #include "model/config.h"
 #include "motion/clip.h"
 
@@ -24,6 +25,16 @@ KeyPoseVector encode_key_pose(const motion::Pose& pose);
 // Key-pose vector -> Pose: the root translation and the 24 local rotations, each normalised
 // (a zero or non-finite quaternion becomes the identity). Joint positions are not used.
 motion::Pose decode_key_pose(const KeyPoseVector& v);
+
+// One segment's curve parameters <-> the network's vector: curve k's tension, continuity, bias,
+// u1, d1, u2, d2 at [7 k, 7 k + 7) (config.h layout). decode(encode(p)) == p up to float rounding.
+using SegmentParams = std::array<curves::TcbParams, kNumCurves>;
+CurveParamVector encode_curve_params(const SegmentParams& segment);
+SegmentParams decode_curve_params(const CurveParamVector& v);
+
+// The seed of stage 2's noise for a dance of seed `seed` (stage 1 draws from `seed` itself), so
+// that the two stages' noise differ. The generator and the trainer's evaluation both use it.
+inline constexpr std::uint64_t stage2_seed(std::uint64_t seed) { return seed ^ 0xD1B54A32D192ED03ull; }
 
 // Makes network output usable as curve parameters (DESIGN.md §4): tension, continuity, bias
 // clamped to [-1, 1]; u1, u2 clamped to [kMinU, 1 - kMinU] and ordered with u2 - u1 >= kMinU;

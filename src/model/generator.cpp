@@ -17,7 +17,7 @@ struct Generator::Impl {
   std::int64_t params1 = 0, params2 = 0;
   std::unique_ptr<NetRuntime> stage1, stage2;
 
-  void init(const ModelFile& f) {
+  void init(const ModelView& f) {
     config = f.config;
     params1 = df::model::parameter_count(net_tensor_specs(config.stage1, "stage1."));
     stage1 = std::make_unique<NetRuntime>(config.stage1, f, "stage1.");
@@ -70,13 +70,12 @@ void hold_offsets_to_labels(CurveParamVector& p, const FeatureStats& labels) {
 
 Generator::Generator(const std::filesystem::path& model_file) : impl_(std::make_unique<Impl>()) {
   impl_->source = model_file.string();
-  impl_->init(read_model_file(model_file));
+  impl_->init(ModelView::open(model_file));
 }
 
 Generator::Generator(const ModelFile& model, std::string source) : impl_(std::make_unique<Impl>()) {
   impl_->source = std::move(source);
-  model.validate(impl_->source);
-  impl_->init(model);
+  impl_->init(ModelView::of(model, impl_->source));
 }
 
 Generator::~Generator() = default;
@@ -128,7 +127,7 @@ std::vector<CurveParamVector> Generator::generate_curve_params(
     std::memcpy(kp.data() + i * kKeyPoseDim, v.data(), sizeof(v));
   }
   normalise(kp.data(), n + 1, kKeyPoseDim, m.config.targets1);
-  const std::uint64_t seed2 = seed ^ 0xD1B54A32D192ED03ull;
+  const std::uint64_t seed2 = stage2_seed(seed);
   const auto z = noise_values(seed2, m.config.stage2.noise_dim);
   auto y = m.stage2->generate(x.data(), n, z.data(), kp.data());
   denormalise(y.data(), n, kCurveParamDim, m.config.targets2);

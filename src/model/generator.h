@@ -10,7 +10,7 @@
 // target space when the model has target statistics (config.h targets1 / targets2). Generation is autoregressive with incremental state:
 // N steps cost O(N x window) time and O(window) decoder state, for any N. The same seed gives
 // the same dance (z is drawn from the seed with a portable generator, noise_values; stage 2
-// uses the seed XOR 0xD1B54A32D192ED03). The networks run on the Torch-free runtime
+// uses stage2_seed(seed), formats.h). The networks run on the Torch-free runtime
 // (runtime.h): no LibTorch is loaded. A Generator is immutable after construction; its
 // methods may run concurrently.
 #pragma once

@@ -1,5 +1,11 @@
 #include "model/model_file.h"
 
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstring>
@@ -18,6 +24,7 @@ namespace {
 
 constexpr char kMagic[8] = {'D', 'F', 'M', 'O', 'D', 'E', 'L', '\x1a'};
 constexpr std::size_t kFixedHeader = 24;  // magic + version + flags + header length
+constexpr std::size_t kWeightsAlignment = 64;
 
 template <typename T>
 void put(std::vector<std::uint8_t>& out, T v) {
@@ -26,7 +33,7 @@ void put(std::vector<std::uint8_t>& out, T v) {
 }
 
 template <typename T>
-T get(const std::vector<std::uint8_t>& in, std::size_t at) {
+T get(std::span<const std::uint8_t> in, std::size_t at) {
   T v;
   std::memcpy(&v, in.data() + at, sizeof(T));
   return v;
@@ -206,10 +213,23 @@ const NamedTensor* ModelFile::find(const std::string& name) const {
   return nullptr;
 }
 
-void ModelFile::validate(const std::string& what) const {
+namespace {
+
+// Branch-free over the bits (a float is inf or NaN when its exponent bits are all ones), so the
+// loop vectorises: the check runs over every weight of a model at each load.
+bool all_finite(std::span<const float> values) {
+  bool bad = false;
+  for (float v : values) bad |= (std::bit_cast<std::uint32_t>(v) & 0x7f800000u) == 0x7f800000u;
+  return !bad;
+}
+
+// Throws unless `tensors` are exactly the config's model_tensor_specs (names and shapes, any
+// order) with finite values.
+void validate_tensors(const ModelConfig& config, bool discriminators, const std::vector<TensorView>& tensors,
+                      const std::string& what) {
   config.validate(what);
   const std::vector<TensorSpec> specs = model_tensor_specs(config, discriminators);
-  std::map<std::string, const NamedTensor*> by_name;
+  std::map<std::string_view, const TensorView*> by_name;
   for (const auto& t : tensors) {
     if (!by_name.emplace(t.name, &t).second)
       throw model_error(what, ": corrupted header (tensor ", t.name, " twice)");
@@ -224,11 +244,10 @@ void ModelFile::validate(const std::string& what) const {
     if (static_cast<std::int64_t>(it->second->values.size()) != s.numel())
       throw internal_error(what, ": tensor ", s.name, " holds ", it->second->values.size(), " values for shape ",
                            shape_text(s.shape));
-    for (float v : it->second->values)
-      if (!std::isfinite(v)) throw model_error(what, ": tensor ", s.name, " holds a non-finite value");
+    if (!all_finite(it->second->values)) throw model_error(what, ": tensor ", s.name, " holds a non-finite value");
   }
   if (by_name.size() != specs.size()) {
-    std::map<std::string, bool> known;
+    std::map<std::string_view, bool> known;
     for (const auto& s : specs) known[s.name] = true;
     for (const auto& t : tensors)
       if (!known.count(t.name))
@@ -236,11 +255,71 @@ void ModelFile::validate(const std::string& what) const {
   }
 }
 
+// A file mapped read-only; unmapped with the last view of it.
+struct Mapping {
+  void* data = nullptr;
+  std::size_t size = 0;
+  Mapping(const Mapping&) = delete;
+  Mapping& operator=(const Mapping&) = delete;
+  Mapping(void* d, std::size_t n) : data(d), size(n) {}
+  ~Mapping() { ::munmap(data, size); }
+};
+
+struct Fd {
+  int fd;
+  ~Fd() { ::close(fd); }
+};
+
+}  // namespace
+
+void ModelFile::validate(const std::string& what) const { ModelView::of(*this, what); }
+
+void ModelView::index() {
+  by_name_.clear();
+  by_name_.reserve(tensors.size());
+  for (std::size_t i = 0; i < tensors.size(); ++i) by_name_.emplace_back(tensors[i].name, i);
+  std::sort(by_name_.begin(), by_name_.end());
+}
+
+const TensorView* ModelView::find(const std::string& name) const {
+  auto it = std::lower_bound(by_name_.begin(), by_name_.end(), std::string_view(name),
+                             [](const auto& e, std::string_view n) { return e.first < n; });
+  return it != by_name_.end() && it->first == name ? &tensors[it->second] : nullptr;
+}
+
+ModelView ModelView::of_unchecked(const ModelFile& file) {
+  ModelView v;
+  v.config = file.config;
+  v.discriminators = file.discriminators;
+  v.tensors.reserve(file.tensors.size());
+  for (const auto& t : file.tensors) v.tensors.push_back({t.name, t.shape, t.values});
+  v.index();
+  return v;
+}
+
+ModelView ModelView::of(const ModelFile& file, const std::string& source) {
+  ModelView v = of_unchecked(file);
+  validate_tensors(v.config, v.discriminators, v.tensors, source);
+  return v;
+}
+
+ModelFile ModelView::to_model_file() const {
+  ModelFile m;
+  m.config = config;
+  m.discriminators = discriminators;
+  m.tensors.reserve(tensors.size());
+  for (const auto& t : tensors) m.tensors.push_back({t.name, t.shape, {t.values.begin(), t.values.end()}});
+  return m;
+}
+
 std::vector<std::uint8_t> model_file_to_bytes(const ModelFile& m) {
   nlohmann::json tensors = nlohmann::json::array();
   for (const auto& t : m.tensors) tensors.push_back({{"name", t.name}, {"shape", t.shape}});
   nlohmann::json header{{"config", nlohmann::json::parse(to_json_text(m.config))}, {"tensors", tensors}};
-  const std::string h = header.dump();
+  std::string h = header.dump();
+  // Spaces after the JSON (still valid JSON) so that the weights start 64-byte aligned and a
+  // mapped file's tensors can be used in place.
+  h.append((kWeightsAlignment - (kFixedHeader + h.size()) % kWeightsAlignment) % kWeightsAlignment, ' ');
   std::vector<std::uint8_t> out(kMagic, kMagic + 8);
   put<std::uint32_t>(out, kModelFileVersion);
   put<std::uint32_t>(out, m.discriminators ? 1u : 0u);
@@ -254,7 +333,7 @@ std::vector<std::uint8_t> model_file_to_bytes(const ModelFile& m) {
   return out;
 }
 
-ModelFile model_file_from_bytes(const std::vector<std::uint8_t>& in, const std::string& source) {
+ModelView ModelView::parse(std::span<const std::uint8_t> in, const std::string& source) {
   const std::size_t size = in.size();
   if (size < kFixedHeader + 4)
     throw model_error(source, ": truncated or not a model file (", size, " bytes; a model file has at least ",
@@ -323,7 +402,7 @@ ModelFile model_file_from_bytes(const std::vector<std::uint8_t>& in, const std::
   const auto stored_crc = get<std::uint32_t>(in, size - 4);
   if (crc32(in.data(), size - 4) != stored_crc)
     throw model_error(source, ": checksum mismatch (the file is corrupted)");
-  ModelFile m;
+  ModelView m;
   m.config = model_config_from_json_text(header["config"].dump(), source);
   m.config.validate(source);
   m.discriminators = (flags & 1u) != 0;
@@ -339,28 +418,56 @@ ModelFile model_file_from_bytes(const std::vector<std::uint8_t>& in, const std::
       throw model_error(source, ": mismatched weights: the config's networks have ", need,
                         " weights, the file holds ", held);
   }
+  // Views of the bytes. The weights are float32; a writer pads the header so that they start
+  // 64-byte aligned (model_file_to_bytes). Files whose header is not padded have them at any
+  // offset: those are copied once into an aligned buffer.
+  const std::uint8_t* weights = in.data() + kFixedHeader + hlen;
+  std::size_t base = kFixedHeader + hlen;
+  if (reinterpret_cast<std::uintptr_t>(weights) % alignof(float) != 0) {
+    auto copy = std::make_shared<std::vector<float>>((offset - base) / sizeof(float));
+    std::memcpy(copy->data(), weights, offset - base);
+    weights = reinterpret_cast<const std::uint8_t*>(copy->data());
+    m.storage_ = std::move(copy);
+  }
   m.tensors.reserve(entries.size());
   for (const auto& e : entries) {
-    NamedTensor t{e.name, e.shape, std::vector<float>(static_cast<std::size_t>(e.count))};
-    // A shape with a 0 has no values (and data() may be null: memcpy's pointers must not be,
-    // even for 0 bytes; found by model_file_fuzz, docs/HARDENING.md F8).
-    if (e.count > 0)
-      std::memcpy(t.values.data(), in.data() + e.offset, static_cast<std::size_t>(e.count) * sizeof(float));
-    m.tensors.push_back(std::move(t));
+    const auto* p = reinterpret_cast<const float*>(weights + (e.offset - base));
+    m.tensors.push_back({e.name, e.shape, std::span<const float>(p, static_cast<std::size_t>(e.count))});
   }
-  m.validate(source);
+  validate_tensors(m.config, m.discriminators, m.tensors, source);
+  m.index();
   return m;
 }
 
-ModelFile read_model_file(const std::filesystem::path& path) {
-  std::vector<std::uint8_t> bytes;
-  try {
-    bytes = read_file_bytes(path);
-  } catch (const Error& e) {
-    throw model_error(e.what());  // a missing model is a model error (exit code 3)
+ModelView ModelView::open(const std::filesystem::path& path) {
+  const std::string source = path.string();
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (ec || !std::filesystem::exists(status)) throw model_error(source, ": file not found");
+  if (std::filesystem::is_directory(status)) throw model_error(source, ": is a directory, not a file");
+  const Fd fd{::open(path.c_str(), O_RDONLY | O_CLOEXEC)};
+  struct stat st {};
+  if (fd.fd < 0 || ::fstat(fd.fd, &st) != 0) throw model_error(source, ": cannot open for reading");
+  const auto size = static_cast<std::size_t>(st.st_size);
+  if (size < kFixedHeader + 4) {  // shorter than any model file: refused with parse's message
+    const auto bytes = read_file_bytes(path);
+    parse(bytes, source);
+    throw internal_error(source, ": a ", size, "-byte file was accepted");
   }
-  return model_file_from_bytes(bytes, path.string());
+  // MAP_POPULATE: one fault-in of the whole file instead of one page fault per 4 KiB.
+  void* p = ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd.fd, 0);
+  if (p == MAP_FAILED) throw model_error(source, ": cannot map for reading (", std::strerror(errno), ")");
+  auto mapping = std::make_shared<const Mapping>(p, size);
+  ModelView v = parse({static_cast<const std::uint8_t*>(p), size}, source);
+  if (!v.storage_) v.storage_ = std::move(mapping);  // else the views are of an aligned copy
+  return v;
 }
+
+ModelFile model_file_from_bytes(std::span<const std::uint8_t> in, const std::string& source) {
+  return ModelView::parse(in, source).to_model_file();
+}
+
+ModelFile read_model_file(const std::filesystem::path& path) { return ModelView::open(path).to_model_file(); }
 
 void write_model_file(const std::filesystem::path& path, const ModelFile& m) {
   const auto bytes = model_file_to_bytes(m);

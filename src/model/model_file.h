@@ -8,7 +8,9 @@
 //   [12, 16)    u32 flags: bit 0 = discriminators present
 //   [16, 24)    u64 H = header length in bytes
 //   [24, 24+H)  header, UTF-8 JSON: {"config": <ModelConfig, config.h>,
-//               "tensors": [{"name": "stage1.enc0.attn.wq.weight", "shape": [..]}, ...]}
+//               "tensors": [{"name": "stage1.enc0.attn.wq.weight", "shape": [..]}, ...]},
+//               written padded with spaces so that the weights start 64-byte aligned (a mapped
+//               file is used in place; readers accept any H)
 //   then        the tensors' float32 values, row-major, in header order
 //   last 4      u32 CRC-32 (IEEE 802.3, zlib's crc32) of every byte before it
 // A file that is missing, has the wrong magic, another version, a bad header, a wrong size,
@@ -18,10 +20,14 @@
 //
 //   df::model::ModelFile f = df::model::read_model_file("models/danceformer-default.dfm");
 //   const df::model::NamedTensor* w = f.find("stage1.in_proj.weight");  // shape [128, 53]
+//   df::model::ModelView v = df::model::ModelView::open(path);  // mapped, no copy of the weights
 #pragma once
 
 #include <cstdint>
 #include <filesystem>
+#include <memory>
+#include <span>
+#include <string_view>
 #include <string>
 #include <vector>
 
@@ -60,6 +66,14 @@ struct NamedTensor {
   std::vector<float> values;  // row-major, product of shape entries
 };
 
+// One tensor as a view: its values live in the ModelView's storage (a mapped file) or in the
+// ModelFile it was made from.
+struct TensorView {
+  std::string name;
+  std::vector<std::int64_t> shape;
+  std::span<const float> values;
+};
+
 struct ModelFile {
   ModelConfig config;
   bool discriminators = false;
@@ -71,9 +85,38 @@ struct ModelFile {
   void validate(const std::string& what) const;
 };
 
+// A validated model whose tensors are views, not copies: of a file mapped read-only (open), of
+// bytes in memory (parse: the bytes must outlive the view), or of a ModelFile (of: the file must
+// outlive the view). What the inference runtime loads from, so that a model file's weights are
+// read once, into the runtime's own layout.
+class ModelView {
+ public:
+  // Maps `path` (the mapping lives as long as the view and its copies); refuses a bad file with
+  // model_error("<path>: <problem>") as model_file_from_bytes.
+  static ModelView open(const std::filesystem::path& path);
+  static ModelView parse(std::span<const std::uint8_t> bytes, const std::string& source);
+  static ModelView of(const ModelFile& file, const std::string& source);
+  // Views without any check: one network's tensors that are no whole model (the runtime's
+  // tests against LibTorch, the bench).
+  static ModelView of_unchecked(const ModelFile& file);
+
+  ModelConfig config;
+  bool discriminators = false;
+  std::vector<TensorView> tensors;  // in file order
+  // nullptr when absent.
+  const TensorView* find(const std::string& name) const;
+  // The values copied into a ModelFile.
+  ModelFile to_model_file() const;
+
+ private:
+  std::shared_ptr<const void> storage_;  // the mapped file (open), else empty
+  std::vector<std::pair<std::string_view, std::size_t>> by_name_;  // sorted, for find
+  void index();
+};
+
 std::vector<std::uint8_t> model_file_to_bytes(const ModelFile& m);
 // `source` names the file in error messages. Validates (ModelFile::validate) before returning.
-ModelFile model_file_from_bytes(const std::vector<std::uint8_t>& bytes, const std::string& source);
+ModelFile model_file_from_bytes(std::span<const std::uint8_t> bytes, const std::string& source);
 ModelFile read_model_file(const std::filesystem::path& path);
 // Atomic write (temp file + rename); output_error when the file cannot be written.
 void write_model_file(const std::filesystem::path& path, const ModelFile& m);

@@ -20,14 +20,16 @@ inline void axpy(float a, const float* __restrict w, float* __restrict y, int n)
   for (int k = 0; k < n; ++k) y[k] += a * w[k];
 }
 
+std::vector<float> own(std::span<const float> v) { return {v.begin(), v.end()}; }
+
 inline float dot(const float* __restrict a, const float* __restrict b, int n) {
   float s = 0;
   for (int k = 0; k < n; ++k) s += a[k] * b[k];
   return s;
 }
 
-const NamedTensor& tensor(const ModelFile& f, const std::string& name) {
-  const NamedTensor* t = f.find(name);
+const TensorView& tensor(const ModelView& f, const std::string& name) {
+  const TensorView* t = f.find(name);
   if (!t) throw internal_error("runtime: model file has no tensor ", name, " (not validated?)");
   return *t;
 }
@@ -37,14 +39,14 @@ const NamedTensor& tensor(const ModelFile& f, const std::string& name) {
 struct Dense {
   int in = 0, out = 0;
   std::vector<float> wt, b;
-  void load(const ModelFile& f, const std::string& p) {
-    const NamedTensor& w = tensor(f, p + "weight");
+  void load(const ModelView& f, const std::string& p) {
+    const TensorView& w = tensor(f, p + "weight");
     out = static_cast<int>(w.shape[0]);
     in = static_cast<int>(w.shape[1]);
     wt.assign(static_cast<size_t>(in) * out, 0.f);
     for (int o = 0; o < out; ++o)
       for (int i = 0; i < in; ++i) wt[static_cast<size_t>(i) * out + o] = w.values[static_cast<size_t>(o) * in + i];
-    b = tensor(f, p + "bias").values;
+    b = own(tensor(f, p + "bias").values);
   }
   void apply(const float* x, float* y) const {
     std::copy(b.begin(), b.end(), y);
@@ -59,15 +61,15 @@ struct Dense {
 struct JointDense {
   int in = 0, out = 0;
   std::vector<float> w, b;
-  void load(const std::vector<float>& weight, const std::vector<float>& bias, int in_, int out_) {
+  void load(std::vector<float> weight, std::vector<float> bias, int in_, int out_) {
     in = in_;
     out = out_;
-    w = weight;
-    b = bias;
+    w = std::move(weight);
+    b = std::move(bias);
   }
-  void load(const ModelFile& f, const std::string& wname, const std::string& bname) {
-    const NamedTensor& t = tensor(f, wname);
-    load(t.values, tensor(f, bname).values, static_cast<int>(t.shape[1]), static_cast<int>(t.shape[2]));
+  void load(const ModelView& f, const std::string& wname, const std::string& bname) {
+    const TensorView& t = tensor(f, wname);
+    load(own(t.values), own(tensor(f, bname).values), static_cast<int>(t.shape[1]), static_cast<int>(t.shape[2]));
   }
   void apply(int j, const float* x, float* y) const {
     const float* bj = b.data() + static_cast<size_t>(j) * out;
@@ -94,9 +96,9 @@ void layer_norm(float* x, int n, const float* gamma, const float* beta) {
 
 struct LayerNormW {
   std::vector<float> g, b;
-  void load(const ModelFile& f, const std::string& p, const char* gn, const char* bn) {
-    g = tensor(f, p + gn).values;
-    b = tensor(f, p + bn).values;
+  void load(const ModelView& f, const std::string& p, const char* gn, const char* bn) {
+    g = own(tensor(f, p + gn).values);
+    b = own(tensor(f, p + bn).values);
   }
   // One vector of n (= g.size()) values, or J blocks of n / J (JointLayerNorm).
   void apply(float* x) const { layer_norm(x, static_cast<int>(g.size()), g.data(), b.data()); }
@@ -112,7 +114,7 @@ struct RelBias {
   std::int64_t rmin = 0, rmax = 0;
   int heads = 1;
   std::vector<float> table;  // [heads][rmax - rmin + 1]
-  void init(const NetConfig& cfg, const ModelFile& f, const std::string& p, int h, bool causal) {
+  void init(const NetConfig& cfg, const ModelView& f, const std::string& p, int h, bool causal) {
     heads = h;
     const std::int64_t w = cfg.window, half = (w - 1) / 2;
     if (cfg.attention == Attention::kGlobal) {
@@ -132,7 +134,7 @@ struct RelBias {
         for (std::int64_t r = rmin; r <= rmax; ++r)
           table[static_cast<size_t>(hh * span + (r - rmin))] = static_cast<float>(r * r) * c;
     } else if (cfg.attention == Attention::kLearned) {
-      table = tensor(f, p + "learned").values;
+      table = own(tensor(f, p + "learned").values);
     }
   }
   float at(int h, std::int64_t r) const {
@@ -170,15 +172,15 @@ void attend(const float* q, int dh, std::int64_t t, std::int64_t lo, std::int64_
 }
 
 // JointFc with its BatchNorm folded in (JointFcImpl::fold): relu(x W'_j + b'_j).
-JointDense folded_fc(const ModelFile& f, const std::string& p) {
-  const NamedTensor& w = tensor(f, p + "lin.weight");
+JointDense folded_fc(const ModelView& f, const std::string& p) {
+  const TensorView& w = tensor(f, p + "lin.weight");
   const int in = static_cast<int>(w.shape[1]), out = static_cast<int>(w.shape[2]);
-  const auto& b = tensor(f, p + "lin.bias").values;
-  const auto& gamma = tensor(f, p + "bn.gamma").values;
-  const auto& beta = tensor(f, p + "bn.beta").values;
-  const auto& mean = tensor(f, p + "bn.running_mean").values;
-  const auto& var = tensor(f, p + "bn.running_var").values;
-  std::vector<float> wf(w.values.size()), bf(b);
+  const auto b = tensor(f, p + "lin.bias").values;
+  const auto gamma = tensor(f, p + "bn.gamma").values;
+  const auto beta = tensor(f, p + "bn.beta").values;
+  const auto mean = tensor(f, p + "bn.running_mean").values;
+  const auto var = tensor(f, p + "bn.running_var").values;
+  std::vector<float> wf(w.values.size()), bf = own(b);
   for (int j = 0; j < J; ++j)
     for (int i = 0; i < in; ++i) {
       const size_t c = static_cast<size_t>(j) * in + i;
@@ -193,7 +195,7 @@ JointDense folded_fc(const ModelFile& f, const std::string& p) {
       }
     }
   JointDense d;
-  d.load(wf, bf, in, out);
+  d.load(std::move(wf), std::move(bf), in, out);
   return d;
 }
 
@@ -215,7 +217,7 @@ struct KpmRt {
   };
   std::vector<Block> blocks;
   int f = 0;
-  void load(const ModelFile& file, const std::string& p, int features, int n) {
+  void load(const ModelView& file, const std::string& p, int features, int n) {
     f = features;
     for (int b = 0; b < n; ++b) {
       const std::string q = p + "block" + std::to_string(b) + ".";
@@ -253,9 +255,9 @@ struct GcnRt {
   std::vector<float> adj;
   std::vector<Dense> layers;
   int f = 0;
-  void load(const ModelFile& file, const std::string& p, int features) {
+  void load(const ModelView& file, const std::string& p, int features) {
     f = features;
-    adj = tensor(file, p + "adjacency").values;
+    adj = own(tensor(file, p + "adjacency").values);
     for (int l = 0; l < 2; ++l) {
       layers.emplace_back();
       layers.back().load(file, p + "layer" + std::to_string(l) + ".");
@@ -281,7 +283,7 @@ struct MhaRt {
   Dense wq, wk, wv, wo;
   RelBias rel;
   int heads = 1, dh = 1;
-  void load(const NetConfig& cfg, const ModelFile& f, const std::string& p, int d, int h, bool causal) {
+  void load(const NetConfig& cfg, const ModelView& f, const std::string& p, int d, int h, bool causal) {
     wq.load(f, p + "wq.");
     wk.load(f, p + "wk.");
     wv.load(f, p + "wv.");
@@ -299,17 +301,17 @@ struct StructRt {
   std::vector<float> wk_flat, wv_flat, bk, bv;  // SMAM: [kv_dim][J * F] for one row matmul
   RelBias rel;
   int kv_dim = 0, f = 0;
-  void load(const NetConfig& cfg, const ModelFile& file, const std::string& p, int kv, bool self, bool causal) {
+  void load(const NetConfig& cfg, const ModelView& file, const std::string& p, int kv, bool self, bool causal) {
     f = cfg.joint_features;
     kv_dim = kv;
     wq.load(file, p + "wq.weight", p + "wq.bias");
-    const auto& k = tensor(file, p + "wk").values;
-    const auto& v = tensor(file, p + "wv").values;
-    bk = tensor(file, p + "bk").values;
-    bv = tensor(file, p + "bv").values;
+    const auto k = tensor(file, p + "wk").values;
+    const auto v = tensor(file, p + "wv").values;
+    bk = own(tensor(file, p + "bk").values);
+    bv = own(tensor(file, p + "bv").values);
     if (self) {
-      wk.load(k, bk, kv, f);
-      wv.load(v, bv, kv, f);
+      wk.load(own(k), bk, kv, f);
+      wv.load(own(v), bv, kv, f);
     } else {
       wk_flat.resize(k.size());
       wv_flat.resize(v.size());
@@ -453,7 +455,7 @@ struct NetRuntime::Impl {
   }
 };
 
-NetRuntime::NetRuntime(const NetConfig& cfg, const ModelFile& file, const std::string& prefix)
+NetRuntime::NetRuntime(const NetConfig& cfg, const ModelView& file, const std::string& prefix)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   m.cfg = cfg;

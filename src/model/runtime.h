@@ -4,7 +4,7 @@
 // no LibTorch, so the CLI starts in milliseconds and one incremental step costs microseconds
 // instead of LibTorch's per-operator overhead (docs/MODEL.md "Inference runtime").
 //
-//   df::model::ModelFile file = df::model::read_model_file(path);
+//   df::model::ModelView file = df::model::ModelView::open(path);
 //   df::model::NetRuntime net(file.config.stage1, file, "stage1.");
 //   std::vector<float> y = net.generate(x, steps, z.data(), nullptr);  // steps x output_dim
 //
@@ -26,9 +26,9 @@ namespace df::model {
 
 class NetRuntime {
  public:
-  // Copies (and folds) the tensors "<prefix>..." of `file` for the network `cfg`. The file must
-  // have been validated (ModelFile::validate); a missing tensor throws internal_error.
-  NetRuntime(const NetConfig& cfg, const ModelFile& file, const std::string& prefix);
+  // Copies (and folds) the tensors "<prefix>..." of `file` for the network `cfg` into the
+  // runtime's layout; `file` may go away afterwards. A missing tensor throws internal_error.
+  NetRuntime(const NetConfig& cfg, const ModelView& file, const std::string& prefix);
   ~NetRuntime();
   NetRuntime(NetRuntime&&) noexcept;
   NetRuntime& operator=(NetRuntime&&) noexcept;

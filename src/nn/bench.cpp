@@ -12,7 +12,9 @@
 #include "nn/dantrans.h"
 #include "nn/torch_model.h"
 
-namespace df::model {
+namespace df::nn {
+
+using namespace df::model;  // the networks' config, formats and tensor table
 
 namespace {
 
@@ -106,7 +108,7 @@ BenchReport run_model_bench_impl(const BenchOptions& o) {
     Model holder;
     holder.stage1 = net;
     const ModelFile file = to_model_file(holder);
-    const NetRuntime rt(cfg, file, "stage1.");
+    const NetRuntime rt(cfg, ModelView::of_unchecked(file), "stage1.");
     const Tensor xc = x.contiguous(), zc = z.contiguous(), kpc = kp.defined() ? kp.contiguous() : Tensor();
     double best_rt = 1e30;
     for (int i = 0; i < o.repeats; ++i) {
@@ -157,4 +159,4 @@ std::string BenchReport::to_text() const {
   return buf;
 }
 
-}  // namespace df::model
+}  // namespace df::nn

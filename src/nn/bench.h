@@ -1,7 +1,7 @@
 // Speed of the two networks (`danceformer bench model`), Torch-free header.
 //
-//   df::model::BenchOptions o;  o.size = "paper";
-//   df::model::BenchReport r = df::model::run_model_bench(o);
+//   df::nn::BenchOptions o;  o.size = "paper";
+//   df::nn::BenchReport r = df::nn::run_model_bench(o);
 //   std::puts(r.to_text().c_str());
 //
 // Times incremental generation of random-initialised networks on random inputs, in eval mode,
@@ -17,7 +17,9 @@
 
 #include "model/config.h"
 
-namespace df::model {
+namespace df::nn {
+
+using model::NetConfig;
 
 struct BenchOptions {
   std::string size = "default";  // default | paper | tiny
@@ -56,4 +58,4 @@ double model_flops_per_step(const NetConfig& cfg);
 // GFLOP/s of an n x n x n float torch::mm on the current thread count, best of `repeats`.
 double measure_matmul_gflops(int n, int repeats);
 
-}  // namespace df::model
+}  // namespace df::nn

@@ -10,7 +10,9 @@
 #include "model/formats.h"
 #include "motion/skeleton.h"
 
-namespace df::model {
+namespace df::nn {
+
+using namespace df::model;  // the networks' config, formats and tensor table
 
 namespace {
 
@@ -597,7 +599,7 @@ int64_t parameter_count(const torch::nn::Module& m) {
   return n;
 }
 
-int64_t DanTransImpl::parameter_count() const { return df::model::parameter_count(*this); }
+int64_t DanTransImpl::parameter_count() const { return nn::parameter_count(*this); }
 
 DiscriminatorImpl::DiscriminatorImpl(const NetConfig& cfg) {
   const int h = cfg.disc_hidden;
@@ -624,4 +626,4 @@ Tensor noise_for_seed(std::uint64_t seed, int dim) {
   return at::tensor(noise_values(seed, dim)).reshape({1, dim});
 }
 
-}  // namespace df::model
+}  // namespace df::nn

@@ -37,9 +37,12 @@
 
 #include "model/config.h"
 
-namespace df::model {
+// The LibTorch side of the networks that df::model describes (config, tensor table, runtime).
+namespace df::nn {
 
 using at::Tensor;
+using model::Attention;
+using model::NetConfig;
 
 // Per-joint linear layer, J independent weights as ONE [J, in, out] tensor.
 class JointLinearImpl : public torch::nn::Module {
@@ -311,4 +314,4 @@ Tensor noise_for_seed(std::uint64_t seed, int dim);
 
 int64_t parameter_count(const torch::nn::Module& m);
 
-}  // namespace df::model
+}  // namespace df::nn

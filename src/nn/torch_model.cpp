@@ -8,7 +8,9 @@
 
 #include "base/error.h"
 
-namespace df::model {
+namespace df::nn {
+
+using namespace df::model;  // the networks' config, formats and tensor table
 
 namespace {
 
@@ -118,4 +120,4 @@ Model load_model_file(const std::filesystem::path& path) {
   return modules_from_validated(read_model_file(path), path.string());
 }
 
-}  // namespace df::model
+}  // namespace df::nn

@@ -12,7 +12,10 @@
 #include "model/model_file.h"
 #include "nn/dantrans.h"
 
-namespace df::model {
+namespace df::nn {
+
+using model::ModelConfig;
+using model::ModelFile;
 
 struct Model {
   ModelConfig config;
@@ -41,4 +44,4 @@ void save_model_file(const std::filesystem::path& path, const Model& m);
 // The networks come back in eval mode.
 Model load_model_file(const std::filesystem::path& path);
 
-}  // namespace df::model
+}  // namespace df::nn

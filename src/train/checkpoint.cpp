@@ -93,7 +93,7 @@ std::vector<std::filesystem::path> list_checkpoints(const std::filesystem::path&
   return out;
 }
 
-std::vector<std::uint8_t> checkpoint_to_bytes(const CheckpointState& s, const model::Model& m,
+std::vector<std::uint8_t> checkpoint_to_bytes(const CheckpointState& s, const nn::Model& m,
                                               const torch::optim::Adam& opt_g,
                                               const torch::optim::Adam& opt_d) {
   std::vector<std::uint8_t> out(kMagic, kMagic + 8);
@@ -104,7 +104,7 @@ std::vector<std::uint8_t> checkpoint_to_bytes(const CheckpointState& s, const mo
                    {"val_history", nlohmann::json::parse(s.val_history_json)}};
   const std::string js = j.dump();
   put_section(out, std::vector<std::uint8_t>(js.begin(), js.end()));
-  put_section(out, model::model_to_bytes(m));
+  put_section(out, nn::model_to_bytes(m));
   put_section(out, optimizer_bytes(opt_g));
   put_section(out, optimizer_bytes(opt_d));
   at::Tensor rng = at::detail::getDefaultCPUGenerator().get_state().contiguous();
@@ -114,7 +114,7 @@ std::vector<std::uint8_t> checkpoint_to_bytes(const CheckpointState& s, const mo
   return out;
 }
 
-void save_checkpoint(const std::filesystem::path& path, const CheckpointState& s, const model::Model& m,
+void save_checkpoint(const std::filesystem::path& path, const CheckpointState& s, const nn::Model& m,
                      const torch::optim::Adam& opt_g, const torch::optim::Adam& opt_d) {
   const auto bytes = checkpoint_to_bytes(s, m, opt_g, opt_d);
   write_file_atomic(path, std::string(bytes.begin(), bytes.end()));
@@ -145,7 +145,7 @@ LoadedCheckpoint load_checkpoint(const std::filesystem::path& path) {
   if (at + 4 != in.size()) throw model_error(src, ": ", in.size() - at - 4, " unexpected bytes in the checkpoint");
   if (model::crc32(in.data(), in.size() - 4) != get<std::uint32_t>(in, in.size() - 4))
     throw model_error(src, ": checksum mismatch (the checkpoint is corrupted)");
-  LoadedCheckpoint c{{}, model::model_from_bytes(sec[1], src), std::move(sec[2]), std::move(sec[3]),
+  LoadedCheckpoint c{{}, nn::model_from_bytes(sec[1], src), std::move(sec[2]), std::move(sec[3]),
                      std::move(sec[4])};
   try {
     const auto j = nlohmann::json::parse(sec[0].begin(), sec[0].end());

@@ -36,18 +36,18 @@ struct CheckpointState {
 };
 
 // Serialises; the optimisers must hold exactly the model's parameters in the trainer's order.
-std::vector<std::uint8_t> checkpoint_to_bytes(const CheckpointState& s, const model::Model& m,
+std::vector<std::uint8_t> checkpoint_to_bytes(const CheckpointState& s, const nn::Model& m,
                                               const torch::optim::Adam& opt_g,
                                               const torch::optim::Adam& opt_d);
 // Writes atomically (temp + rename).
 void save_checkpoint(const std::filesystem::path& path, const CheckpointState& s,
-                     const model::Model& m, const torch::optim::Adam& opt_g,
+                     const nn::Model& m, const torch::optim::Adam& opt_g,
                      const torch::optim::Adam& opt_d);
 
 // Verifies the whole file (magic, version, lengths, CRC) before touching anything.
 struct LoadedCheckpoint {
   CheckpointState state;
-  model::Model model;
+  nn::Model model;
   std::vector<std::uint8_t> opt_g, opt_d, rng;  // raw sections, applied by apply_optimizer_state
 };
 LoadedCheckpoint load_checkpoint(const std::filesystem::path& path);

@@ -107,18 +107,8 @@ Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg,
   float* q = s.y2.data_ptr<float>();
   for (int64_t i = 0; i < m; ++i) {
     const auto& seg = r.segments[static_cast<std::size_t>(i)];
-    const auto segment = mirror ? curves::mirrored(seg) : seg;
-    for (int c = 0; c < curves::kNumCurves; ++c) {
-      const auto& p = segment[static_cast<std::size_t>(c)];
-      float* o = q + i * model::kCurveParamDim + c * model::kParamsPerCurve;  // config.h layout
-      o[0] = static_cast<float>(p.tension);
-      o[1] = static_cast<float>(p.continuity);
-      o[2] = static_cast<float>(p.bias);
-      o[3] = static_cast<float>(p.u1);
-      o[4] = static_cast<float>(p.d1);
-      o[5] = static_cast<float>(p.u2);
-      o[6] = static_cast<float>(p.d2);
-    }
+    const auto v = model::encode_curve_params(mirror ? curves::mirrored(seg) : seg);
+    std::copy(v.begin(), v.end(), q + i * model::kCurveParamDim);
   }
   return s;
 }
@@ -175,7 +165,7 @@ void freeze_batchnorm(Net& net, bool frozen) {
   net.train();
   if (!frozen) return;
   for (const auto& child : net.modules(/*include_self=*/false))
-    if (dynamic_cast<model::JointBatchNormImpl*>(child.get())) child->eval();
+    if (dynamic_cast<nn::JointBatchNormImpl*>(child.get())) child->eval();
 }
 
 // TrainOptions::lambda_motion: pred, history, target [B, T, D]; steps 1 .. T-1; history[:, t]
@@ -235,12 +225,12 @@ Batch make_batch(const std::vector<Sequence>& seqs, const std::vector<Crop>& cro
     const Sequence& s = seqs[static_cast<std::size_t>(c.pair)];
     f1.push_back(s.f1.narrow(0, c.start, t));
     y1.push_back(s.y1.narrow(0, c.start, t));
-    z1.push_back(model::noise_for_seed(c.z_seed, cfg.stage1.noise_dim));
+    z1.push_back(nn::noise_for_seed(c.z_seed, cfg.stage1.noise_dim));
     if (!s.f2.defined()) continue;  // Curve-to-Frames: one network
     f2.push_back(s.f2.narrow(0, c.start, t));
     y2.push_back(s.y2.narrow(0, c.start, t));
     kp.push_back(s.y1.narrow(0, c.start, t + 1));
-    z2.push_back(model::noise_for_seed(c.z_seed ^ 0xD1B54A32D192ED03ull, cfg.stage2.noise_dim));
+    z2.push_back(nn::noise_for_seed(model::stage2_seed(c.z_seed), cfg.stage2.noise_dim));
   }
   if (f2.empty()) return {at::stack(f1), at::stack(y1), at::cat(z1), {}, {}, {}, {}};
   return {at::stack(f1), at::stack(y1), at::cat(z1), at::stack(f2), at::stack(y2), at::stack(kp), at::cat(z2)};
@@ -333,7 +323,7 @@ double sq_sum(const Tensor& a, const Tensor& b, const Tensor& scale) {
   return ((a - b) * scale).pow(2).sum().item<double>();
 }
 
-ValLosses validate(model::Model& m, const std::vector<Sequence>& val, int64_t t, bool stage1_on,
+ValLosses validate(nn::Model& m, const std::vector<Sequence>& val, int64_t t, bool stage1_on,
                    bool stage2_on, bool free_running) {
   const TargetScale sc = TargetScale::of(m.config);
   const Tensor mean1 = m.config.targets1.mean.empty() ? at::zeros({1, m.config.stage1.output_dim()})
@@ -352,12 +342,12 @@ ValLosses validate(model::Model& m, const std::vector<Sequence>& val, int64_t t,
     for (std::size_t i = a; i < std::min(wins.size(), a + 16); ++i)
       crops.push_back({wins[i].pair, wins[i].start, 12345 + i});
     const Batch b = make_batch(val, crops, t, m.config);
-    const Tensor h1 = m.config.stage1.feedback ? model::shift_right(b.y1) : at::zeros_like(b.y1);
+    const Tensor h1 = m.config.stage1.feedback ? nn::shift_right(b.y1) : at::zeros_like(b.y1);
     const Tensor p1 = m.stage1->forward(b.f1, m.stage1->decoder_input(h1), b.z1);
     s1 += sq_sum(p1, b.y1, sc.s1);
     n1 += b.y1.numel();
     if (!two) continue;
-    const Tensor p2 = m.stage2->forward(b.f2, m.stage2->decoder_input(model::shift_right(b.y2), b.kp), b.z2);
+    const Tensor p2 = m.stage2->forward(b.f2, m.stage2->decoder_input(nn::shift_right(b.y2), b.kp), b.z2);
     s2 += sq_sum(p2, b.y2, sc.s2);
     n2 += b.y2.numel();
   }
@@ -374,7 +364,7 @@ ValLosses validate(model::Model& m, const std::vector<Sequence>& val, int64_t t,
       const int64_t covered = (s.n - 1) / t * t;
       if (covered == 0) continue;
       if (stage1_on) {
-        const Tensor z = model::noise_for_seed(777 + i, m.config.stage1.noise_dim);
+        const Tensor z = nn::noise_for_seed(777 + i, m.config.stage1.noise_dim);
         const Tensor g = m.stage1->generate(s.f1.unsqueeze(0), z);
         g1 += sq_sum(g[0].narrow(0, 0, covered), s.y1.narrow(0, 0, covered), sc.s1);
         if (key_poses) {
@@ -384,7 +374,7 @@ ValLosses validate(model::Model& m, const std::vector<Sequence>& val, int64_t t,
         }
       }
       if (stage2_on) {
-        const Tensor z = model::noise_for_seed(778 + i, m.config.stage2.noise_dim);
+        const Tensor z = nn::noise_for_seed(778 + i, m.config.stage2.noise_dim);
         const Tensor g = m.stage2->generate(s.f2.unsqueeze(0), z, s.y1.unsqueeze(0));
         g2 += sq_sum(g[0].narrow(0, 0, covered), s.y2.narrow(0, 0, covered), sc.s2);
       }
@@ -663,7 +653,7 @@ TrainResult train(const TrainOptions& in) {
              fmt("%g", kCurveToFramesFps) + " fps from their songs in " +
              fmt("%.1f", std::chrono::duration<double>(std::chrono::steady_clock::now() - f0).count()) + " s");
   }
-  model::Model m;
+  nn::Model m;
   const bool resumed = ck.has_value();
   if (ck) {
     m = ck->model;
@@ -701,7 +691,7 @@ TrainResult train(const TrainOptions& in) {
                 ", crop " + std::to_string(o.crop) + (c2f ? " frames at 60 fps" : " beats") + ", seed " +
                 std::to_string(o.seed) + ", stage " + o.stage;
     cfg.validate("model config");
-    m = model::Model::create(cfg, true, o.seed);
+    m = nn::Model::create(cfg, true, o.seed);
   }
   if (!m.has_discriminators()) throw model_error("checkpoint: no discriminators");
   freeze_batchnorm(*m.stage1, o.freeze_batchnorm);
@@ -842,19 +832,19 @@ TrainResult train(const TrainOptions& in) {
       if (p_sampled > 0) {
         at::NoGradGuard ng;
         for (int k = 0; k < o.sampled_passes; ++k) {
-          const Tensor pred = m.stage1->forward(b.f1, m.stage1->decoder_input(model::shift_right(history)), b.z1);
+          const Tensor pred = m.stage1->forward(b.f1, m.stage1->decoder_input(nn::shift_right(history)), b.z1);
           const Tensor use = at::rand({b.y1.size(0), b.y1.size(1), 1}) < p_sampled;
           history = at::where(use, pred, b.y1);
         }
       }
-      p1 = m.stage1->forward(b.f1, m.stage1->decoder_input(model::shift_right(history)), b.z1);
+      p1 = m.stage1->forward(b.f1, m.stage1->decoder_input(nn::shift_right(history)), b.z1);
       l2_1 = at::mse_loss(p1, b.y1);
       // The change the network makes from the pose it was given (feedback), else from its own
       // previous output.
       if (o.lambda_motion > 0) motion_1 = motion_loss(p1, feedback ? history : p1, b.y1);
     }
     if (on2) {
-      p2 = m.stage2->forward(b.f2, m.stage2->decoder_input(model::shift_right(b.y2), b.kp), b.z2);
+      p2 = m.stage2->forward(b.f2, m.stage2->decoder_input(nn::shift_right(b.y2), b.kp), b.z2);
       l2_2 = at::mse_loss(p2, b.y2);
     }
     // Discriminator step. ref: Goodfellow et al. 2014, the standard (non-saturating) GAN losses.
@@ -917,16 +907,16 @@ TrainResult train(const TrainOptions& in) {
   }
   if (!o.dump_params.empty()) {
     // Test aid: every rank's generator weights and buffers after training.
-    model::Model dm = m;
-    dm.disc1 = model::Discriminator(nullptr);
-    dm.disc2 = model::Discriminator(nullptr);
-    const auto bytes = model::model_to_bytes(dm);
+    nn::Model dm = m;
+    dm.disc1 = nn::Discriminator(nullptr);
+    dm.disc2 = nn::Discriminator(nullptr);
+    const auto bytes = nn::model_to_bytes(dm);
     write_file_atomic(o.dump_params.string() + ".rank" + std::to_string(rank), std::string(bytes.begin(), bytes.end()));
   }
   if (step == steps && lead) {
-    model::Model fm = m;
-    fm.disc1 = model::Discriminator(nullptr);
-    fm.disc2 = model::Discriminator(nullptr);
+    nn::Model fm = m;
+    fm.disc1 = nn::Discriminator(nullptr);
+    fm.disc2 = nn::Discriminator(nullptr);
     res.model_file = o.out_dir / "model.dfm";
     save_model_file(res.model_file, fm);
     log.line("wrote " + res.model_file.string() + " (" + fmt("%.2f", res.steps_per_s) + " steps/s, " +

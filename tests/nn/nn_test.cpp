@@ -23,8 +23,10 @@
 #include "model_fixtures.h"
 #include "test_util.h"
 
-namespace df::model {
+namespace df::nn {
 namespace {
+
+using namespace df::model;
 
 NetConfig tiny(Task task, Variant v = Variant::kKpm, Attention a = Attention::kLearned) {
   return test::tiny_net(task, v, a);
@@ -401,7 +403,7 @@ TEST(runtime_equivalence_test, runtime_generation_equals_libtorch_generation) {
       holder.config = mc;
       holder.stage1 = net;
       const ModelFile f = to_model_file(holder);
-      const NetRuntime rt(c, f, "stage1.");
+      const NetRuntime rt(c, ModelView::of_unchecked(f), "stage1.");
       const Tensor x = in.x.contiguous(), z = in.z.contiguous();
       const Tensor kp = in.kp.defined() ? in.kp.contiguous() : Tensor();
       const std::vector<float> y = rt.generate(x.data_ptr<float>(), t, z.data_ptr<float>(),
@@ -462,7 +464,7 @@ TEST(runtime_equivalence_test, shipped_model_gives_the_same_dance_on_both_engine
   // differences grow along the sequence in either engine. The reference is therefore LibTorch in
   // double precision; the runtime (float) must be as close to it as LibTorch in float is.
   const Tensor seg_x = normalised(segs, m.config.stats2);
-  const Tensor z2 = noise_for_seed(3 ^ 0xD1B54A32D192ED03ull, m.config.stage2.noise_dim);
+  const Tensor z2 = noise_for_seed(stage2_seed(3), m.config.stage2.noise_dim);
   const Tensor y2 = (m.stage2->generate(seg_x, z2, kp) * s2 + m2).contiguous();
   m.stage2->to(at::kDouble);
   const Tensor y2d = (m.stage2->generate(seg_x.to(at::kDouble), z2.to(at::kDouble), kp.to(at::kDouble)) *
@@ -480,4 +482,4 @@ TEST(runtime_equivalence_test, shipped_model_gives_the_same_dance_on_both_engine
 }
 
 }  // namespace
-}  // namespace df::model
+}  // namespace df::nn

@@ -176,7 +176,7 @@ struct Diff {
   double max_abs = 0, l2 = 0;
 };
 Diff param_diff(const fs::path& a, const fs::path& b) {
-  const model::Model ma = model::load_model_file(a), mb = model::load_model_file(b);
+  const nn::Model ma = nn::load_model_file(a), mb = nn::load_model_file(b);
   const auto na = ma.named_tensors(), nb = mb.named_tensors();
   Diff d;
   EXPECT_EQ(na.size(), nb.size());
@@ -304,10 +304,10 @@ TEST_F(TrainCli, TrainsBothStagesAndWritesALoadableModel) {
   EXPECT_EQ(cks[1].filename(), "ckpt-00000004.dfckpt");
   // The model file loads (model_file.h, what model::Generator reads) with the train split's
   // statistics, and stage 1 generates a val song.
-  model::Model m = model::load_model_file(dir_ / "run" / "model.dfm");
+  nn::Model m = nn::load_model_file(dir_ / "run" / "model.dfm");
   EXPECT_EQ(m.config.stats1.mean.size(), 53u);
   EXPECT_FALSE(m.has_discriminators());
-  const auto g = m.stage1->generate(at::randn({1, 20, 53}), model::noise_for_seed(3, m.config.stage1.noise_dim));
+  const auto g = m.stage1->generate(at::randn({1, 20, 53}), nn::noise_for_seed(3, m.config.stage1.noise_dim));
   EXPECT_EQ(g.size(1), 20);
   EXPECT_TRUE(g.isfinite().all().item<bool>());
   const auto c = load_checkpoint(cks[0]);
