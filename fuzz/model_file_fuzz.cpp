@@ -40,7 +40,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   try {
     const df::model::Generator gen(m, "fuzz.dfm");
-    if (gen.config().kind == "danceformer") {
+    if (gen.config().kind == df::model::ModelKind::kDanceformer) {
       std::vector<df::audio::StepFeatures> beats(5), segs(4);
       for (size_t i = 0; i < beats.size(); ++i) beats[i].fill(0.25f * static_cast<float>(i));
       for (size_t i = 0; i < segs.size(); ++i) segs[i].fill(-0.5f + 0.1f * static_cast<float>(i));

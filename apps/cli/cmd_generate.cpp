@@ -242,7 +242,7 @@ std::vector<df::model::FrameFeatures> framewise_arrays(const df::audio::FrameFea
 void make_model(const GenerateOptions& o) {
   df::model::ModelConfig cfg = df::model::default_model_config(o.make_size);
   if (o.make_kind == "curve_to_frames") {
-    cfg.kind = "curve_to_frames";
+    cfg.kind = df::model::ModelKind::kCurveToFrames;
     cfg.stage1 = df::model::default_net_config(df::model::Task::kCurveToFrames, o.make_size);
   } else if (o.make_kind != "danceformer") {
     throw df::usage_error("--make-kind must be danceformer or curve_to_frames");
@@ -285,7 +285,7 @@ void run_generate(const GenerateOptions& o) {
   auto t0 = Clock::now();
   const fs::path model_path = resolve_model(o.model);
   const df::model::Generator gen(model_path);
-  const bool c2f = gen.config().kind == "curve_to_frames";
+  const bool c2f = gen.config().kind == df::model::ModelKind::kCurveToFrames;
   if (c2f && !o.keyposes.empty()) throw df::usage_error("--keyposes needs a two-stage (danceformer) model, not ", model_path.string());
   const double t_model = seconds_since(t0);
 

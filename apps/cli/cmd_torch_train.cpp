@@ -19,6 +19,7 @@ void setup_train(CLI::App& app) {
   auto out = std::make_shared<std::string>("train-out");
   auto dump = std::make_shared<std::string>();
   auto seed = std::make_shared<std::uint64_t>(1);
+  auto stage = std::make_shared<std::string>(df::train::to_string(o->stage));
   auto* c = app.add_subcommand("train",
                                "Train the two DanTrans stages on a prepared dataset (L2 + adversarial, Adam, "
                                "resumable checkpoints, data parallel over RANK/WORLD_SIZE processes)");
@@ -28,7 +29,7 @@ void setup_train(CLI::App& app) {
   c->add_option("--steps", o->steps, "Total steps of the run (default 3000; on --resume the checkpoint's)");
   c->add_option("--until", o->until, "Stop after this step (one chunk of the run; the schedule keeps --steps)");
   c->add_flag("--resume", o->resume, "Continue from the newest valid checkpoint in --out");
-  c->add_option("--stage", o->stage, "Which stages to train: 1, 2 or both")
+  c->add_option("--stage", *stage, "Which stages to train: 1, 2 or both")
       ->check(CLI::IsMember({"1", "2", "both"}))
       ->capture_default_str();
   c->add_option("--variant", o->variant, "Decoder variant: kpm, linear, gnn, or curve_to_frames (the baseline: 60 fps poses from per-frame music windows recomputed from each pair's song; --crop then counts frames)")
@@ -90,6 +91,7 @@ void setup_train(CLI::App& app) {
     o->out_dir = *out;
     o->dump_params = *dump;
     o->seed = *seed;
+    o->stage = df::train::stages_from_string(*stage);
     o->progress = [](const std::string& line) {
       std::fprintf(stderr, "%s\n", line.c_str());
       std::fflush(stderr);

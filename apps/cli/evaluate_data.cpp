@@ -93,7 +93,7 @@ DataEvaluation generate_for_split(const DataEvaluationInput& in) {
   DataEvaluation out;
   for (const auto& [name, file] : in.models) out.systems.push_back({name, {}});
   const bool any_frames = std::any_of(gens.begin(), gens.end(), [](const model::Generator& g) {
-    return g.config().kind == "curve_to_frames";
+    return g.config().kind == model::ModelKind::kCurveToFrames;
   });
   for (const data::PairRecord* p : pairs) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -106,7 +106,7 @@ DataEvaluation generate_for_split(const DataEvaluationInput& in) {
     std::optional<data::PairFrames> frames;
     if (any_frames) frames = data::pair_frame_data(*p, 60.0);
     for (size_t i = 0; i < gens.size(); ++i) {
-      const bool c2f = gens[i].config().kind == "curve_to_frames";
+      const bool c2f = gens[i].config().kind == model::ModelKind::kCurveToFrames;
       motion::MotionClip clip =
           c2f ? frames_clip(gens[i], frames->features, w, in.seed) : danceformer_clip(gens[i], *p, w, in.seed);
       clip.validate(in.models[i].first + " on " + p->name);

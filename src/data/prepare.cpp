@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -346,13 +347,21 @@ PrepareSummary prepare_dataset(const PrepareOptions& o) {
   std::vector<std::optional<PairRecord>> records(pairs.size());
   std::vector<PairReport> reports(pairs.size());
   std::vector<std::string> errors(pairs.size());
+  // A bad pair (an input error) is skipped; anything else (a bad option, a bug, out of memory)
+  // stops the whole run, rethrown once the workers are done.
+  std::vector<std::exception_ptr> failures(pairs.size());
   std::atomic<size_t> next{0};
   auto worker = [&]() {
     for (size_t i = next++; i < pairs.size(); i = next++) {
       try {
         records[i] = prepare_pair(pairs[i], o, &reports[i]);
-      } catch (const std::exception& e) {
-        errors[i] = e.what();
+      } catch (const Error& e) {
+        if (e.kind() == ErrorKind::kInput)
+          errors[i] = e.what();
+        else
+          failures[i] = std::current_exception();
+      } catch (...) {
+        failures[i] = std::current_exception();
       }
     }
   };
@@ -361,6 +370,8 @@ PrepareSummary prepare_dataset(const PrepareOptions& o) {
   for (int t = 1; t < nt; ++t) threads.emplace_back(worker);
   worker();
   for (auto& t : threads) t.join();
+  for (const auto& f : failures)
+    if (f) std::rethrow_exception(f);
 
   Dataset ds;
   ds.header = header;

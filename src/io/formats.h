@@ -22,7 +22,6 @@ inline constexpr double kPhantomDanceFps = 30.0;  // ref: SPECS.md §6.4
 inline constexpr double kAistFps = 60.0;          // ref: SPECS.md §6.3
 
 // Our JSON motion format (docs/FORMATS.md, "danceformer.motion" version 1).
-motion::MotionClip read_json_motion(const std::filesystem::path& path);
 motion::MotionClip parse_json_motion(const std::string& text, const std::string& source);
 std::string json_motion_text(const motion::MotionClip& clip);
 void write_json_motion(const std::filesystem::path& path, const motion::MotionClip& clip);

@@ -65,10 +65,6 @@ motion::MotionClip parse_json_motion(const std::string& text, const std::string&
   return clip;
 }
 
-motion::MotionClip read_json_motion(const std::filesystem::path& path) {
-  return parse_json_motion(read_file_text(path, 1ull << 31), path.string());
-}
-
 std::string json_motion_text(const motion::MotionClip& clip) {
   const auto& sk = smpl_skeleton();
   std::string out;

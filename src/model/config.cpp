@@ -12,6 +12,13 @@ namespace df::model {
 
 using nlohmann::json;
 
+std::string to_string(ModelKind k) {
+  switch (k) {
+    case ModelKind::kDanceformer: return "danceformer";
+    case ModelKind::kCurveToFrames: return "curve_to_frames";
+  }
+  return "?";
+}
 std::string to_string(Task t) {
   switch (t) {
     case Task::kKeyPoses: return "key_poses";
@@ -38,6 +45,11 @@ std::string to_string(Variant v) {
   return "?";
 }
 
+ModelKind model_kind_from_string(const std::string& s) {
+  for (ModelKind k : {ModelKind::kDanceformer, ModelKind::kCurveToFrames})
+    if (to_string(k) == s) return k;
+  throw model_error("kind '", s, "' is neither danceformer nor curve_to_frames");
+}
 Task task_from_string(const std::string& s) {
   for (Task t : {Task::kKeyPoses, Task::kCurves, Task::kCurveToFrames})
     if (to_string(t) == s) return t;
@@ -101,14 +113,12 @@ void FeatureStats::validate(int dim, const std::string& what) const {
 }
 
 void ModelConfig::validate(const std::string& what) const {
-  if (kind != "danceformer" && kind != "curve_to_frames")
-    throw model_error(what, ": kind '", kind, "' is neither danceformer nor curve_to_frames");
-  const Task t1 = kind == "danceformer" ? Task::kKeyPoses : Task::kCurveToFrames;
+  const Task t1 = has_stage2() ? Task::kKeyPoses : Task::kCurveToFrames;
   if (stage1.task != t1)
     throw model_error(what, ": stage1.task is ", to_string(stage1.task), ", expected ", to_string(t1));
   stage1.validate(what + " stage1");
   // The features the generator feeds are fixed by the task (audio/features.h).
-  const int dim1 = kind == "danceformer" ? audio::kStepFeatureDim : audio::kFrameFeatureDim;
+  const int dim1 = has_stage2() ? audio::kStepFeatureDim : audio::kFrameFeatureDim;
   if (stage1.input_dim != dim1)
     throw model_error(what, ": stage1.input_dim is ", stage1.input_dim, ", the ", to_string(t1), " features have ", dim1);
   stats1.validate(stage1.input_dim, what + " stage1");
@@ -301,7 +311,7 @@ json parse(const std::string& text, const std::string& what) {
 std::string to_json_text(const NetConfig& c) { return net_to_json(c).dump(); }
 
 std::string to_json_text(const ModelConfig& c) {
-  json j{{"kind", c.kind},
+  json j{{"kind", to_string(c.kind)},
          {"stage1", net_to_json(c.stage1)},
          {"stats1", stats_to_json(c.stats1)},
          {"notes", c.notes}};
@@ -328,7 +338,15 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
     if (!known) throw model_error(what, ": unknown config field '", it.key(), "'");
   }
   ModelConfig m;
-  get_field(j, "kind", m.kind, what);
+  if (j.contains("kind")) {
+    std::string kind;
+    get_field(j, "kind", kind, what);
+    try {
+      m.kind = model_kind_from_string(kind);
+    } catch (const Error& e) {
+      throw model_error(what, ": ", e.what());
+    }
+  }
   get_field(j, "notes", m.notes, what);
   if (!j.contains("stage1")) throw model_error(what, ": config has no 'stage1'");
   m.stage1 = net_from_json(j["stage1"], what + " stage1");
@@ -340,7 +358,7 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
     if (j.contains("stats2")) m.stats2 = stats_from_json(j["stats2"], what + " stats2");
     if (j.contains("targets2")) m.targets2 = stats_from_json(j["targets2"], what + " targets2");
   } else if (j.contains("stage2") || j.contains("stats2") || j.contains("targets2")) {
-    throw model_error(what, ": a ", m.kind, " model has one network: 'stage2' / 'stats2' / 'targets2' do not belong");
+    throw model_error(what, ": a ", to_string(m.kind), " model has one network: 'stage2' / 'stats2' / 'targets2' do not belong");
   }
   return m;
 }

@@ -54,10 +54,19 @@ enum class Variant {
   kGnn,     // "KPM -> GNN": structured attention + 2 graph-convolution layers (skeleton adjacency)
 };
 
+// What a model file holds (its config's "kind").
+enum class ModelKind {
+  kDanceformer,    // "danceformer": stage 1 (key poses per beat) + stage 2 (curves per segment)
+  kCurveToFrames,  // "curve_to_frames": the ablation baseline, one network, a pose per frame
+};
+
+std::string to_string(ModelKind k);
 std::string to_string(Task t);
 std::string to_string(Attention a);
 std::string to_string(Variant v);
-// Parse the names to_string writes ("key_poses", "learned", "kpm", ...); throw model_error.
+// Parse the names to_string writes ("danceformer", "key_poses", "learned", "kpm", ...); throw
+// model_error.
+ModelKind model_kind_from_string(const std::string& s);
 Task task_from_string(const std::string& s);
 Attention attention_from_string(const std::string& s);
 Variant variant_from_string(const std::string& s);
@@ -109,11 +118,11 @@ struct FeatureStats {
   void validate(int dim, const std::string& what) const;
 };
 
-// A whole model: kind "danceformer" (stage 1 + stage 2) or "curve_to_frames" (one network).
+// A whole model: two stages (ModelKind::kDanceformer) or one network (kCurveToFrames).
 struct ModelConfig {
-  std::string kind = "danceformer";
-  NetConfig stage1;          // kKeyPoses (or kCurveToFrames for kind "curve_to_frames")
-  NetConfig stage2;          // kCurves (unused for "curve_to_frames")
+  ModelKind kind = ModelKind::kDanceformer;
+  NetConfig stage1;          // kKeyPoses (or kCurveToFrames for ModelKind::kCurveToFrames)
+  NetConfig stage2;          // kCurves (unused for kCurveToFrames)
   FeatureStats stats1;       // stage 1 input statistics
   FeatureStats stats2;       // stage 2 input statistics
   // Output statistics (DESIGN.md §5 "Target normalisation"): per-dimension mean / std of the
@@ -125,7 +134,7 @@ struct ModelConfig {
   FeatureStats targets2;
   std::string notes;         // free text (training run, data), kept in the file
 
-  bool has_stage2() const { return kind == "danceformer"; }
+  bool has_stage2() const { return kind == ModelKind::kDanceformer; }
   void validate(const std::string& what = "model config") const;
 };
 

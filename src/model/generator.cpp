@@ -91,8 +91,8 @@ std::int64_t Generator::parameter_count(int stage) const {
 KeyPoseResult Generator::generate_key_poses(const std::vector<audio::StepFeatures>& per_beat,
                                             std::uint64_t seed) const {
   const Impl& m = *impl_;
-  if (m.config.kind != "danceformer")
-    throw usage_error(m.source, ": a ", m.config.kind, " model has no key-pose stage");
+  if (m.config.kind != ModelKind::kDanceformer)
+    throw usage_error(m.source, ": a ", to_string(m.config.kind), " model has no key-pose stage");
   KeyPoseResult r;
   if (per_beat.empty()) return r;
   const auto n = static_cast<std::int64_t>(per_beat.size());
@@ -113,7 +113,7 @@ std::vector<CurveParamVector> Generator::generate_curve_params(
     const std::vector<audio::StepFeatures>& per_segment, const std::vector<motion::Pose>& key_poses,
     std::uint64_t seed, bool sanitize) const {
   const Impl& m = *impl_;
-  if (!m.stage2) throw usage_error(m.source, ": a ", m.config.kind, " model has no curve stage");
+  if (!m.stage2) throw usage_error(m.source, ": a ", to_string(m.config.kind), " model has no curve stage");
   if (key_poses.size() != per_segment.size() + 1)
     throw input_error(m.source, ": stage 2 needs one key pose more than segments (", key_poses.size(),
                       " key poses for ", per_segment.size(), " segments)");
@@ -145,8 +145,8 @@ std::vector<CurveParamVector> Generator::generate_curve_params(
 std::vector<motion::Pose> Generator::generate_frames(const std::vector<FrameFeatures>& per_frame,
                                                      std::uint64_t seed) const {
   const Impl& m = *impl_;
-  if (m.config.kind != "curve_to_frames")
-    throw usage_error(m.source, ": a ", m.config.kind, " model does not predict frames");
+  if (m.config.kind != ModelKind::kCurveToFrames)
+    throw usage_error(m.source, ": a ", to_string(m.config.kind), " model does not predict frames");
   std::vector<motion::Pose> out;
   if (per_frame.empty()) return out;
   const auto n = static_cast<std::int64_t>(per_frame.size());

@@ -33,25 +33,14 @@
 
 #include "base/crc32.h"
 #include "model/config.h"
+#include "model/layout.h"
 
 namespace df::model {
 
 inline constexpr std::uint32_t kModelFileVersion = 1;
 
-// One tensor a network needs: its name ("stage1.dec0.self.wk"), shape, and how a fresh network
-// initialises it (ref: torch.nn.Linear's default, uniform in +-1/sqrt(fan_in); norms 1 / 0).
-struct TensorSpec {
-  enum class Init { kUniform, kOnes, kZeros, kAdjacency };
-  std::string name;
-  std::vector<std::int64_t> shape;
-  Init init = Init::kUniform;
-  double bound = 0;     // kUniform: +-bound
-  bool buffer = false;  // running statistics / constants (not counted as parameters)
-  std::int64_t numel() const;
-};
-
-// Every tensor of one DanTrans network of `cfg` (prefix e.g. "stage1."), exactly the set that
-// nn/dantrans.h registers (named_parameters + named_buffers); the tests check both ways.
+// Every tensor of one DanTrans network of `cfg` (prefix e.g. "stage1."): layout::tensors of
+// layout::net(cfg) (model/layout.h), the set nn/dantrans.h registers (the tests check both ways).
 std::vector<TensorSpec> net_tensor_specs(const NetConfig& cfg, const std::string& prefix);
 // The discriminator of `cfg` (prefix "disc1." / "disc2.").
 std::vector<TensorSpec> discriminator_tensor_specs(const NetConfig& cfg, const std::string& prefix);

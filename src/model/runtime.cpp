@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "base/error.h"
+#include "model/layout.h"
 #include "motion/skeleton.h"
 
 namespace df::model {
@@ -28,25 +29,31 @@ inline float dot(const float* __restrict a, const float* __restrict b, int n) {
   return s;
 }
 
-const TensorView& tensor(const ModelView& f, const std::string& name) {
-  const TensorView* t = f.find(name);
-  if (!t) throw internal_error("runtime: model file has no tensor ", name, " (not validated?)");
-  return *t;
-}
+// The tensors of one network in a model: layout names under the network's prefix.
+struct Source {
+  const ModelView& file;
+  std::string prefix;
+  const TensorView& tensor(const TensorSpec& spec) const {
+    const TensorView* t = file.find(prefix + spec.name);
+    if (!t) throw internal_error("runtime: model file has no tensor ", prefix, spec.name, " (not validated?)");
+    return *t;
+  }
+  std::span<const float> values(const TensorSpec& spec) const { return tensor(spec).values; }
+};
 
 // torch::nn::Linear(in, out): y = x W^T + b. Stored transposed, [in][out], so that a row is
 // accumulated with contiguous axpy loops.
 struct Dense {
   int in = 0, out = 0;
   std::vector<float> wt, b;
-  void load(const ModelView& f, const std::string& p) {
-    const TensorView& w = tensor(f, p + "weight");
-    out = static_cast<int>(w.shape[0]);
-    in = static_cast<int>(w.shape[1]);
-    wt.assign(static_cast<size_t>(in) * out, 0.f);
+  void load(const Source& src, const layout::Linear& l) {
+    const auto w = src.values(l.weight);
+    out = l.out;
+    in = l.in;
+    wt.resize(static_cast<size_t>(in) * out);
     for (int o = 0; o < out; ++o)
-      for (int i = 0; i < in; ++i) wt[static_cast<size_t>(i) * out + o] = w.values[static_cast<size_t>(o) * in + i];
-    b = own(tensor(f, p + "bias").values);
+      for (int i = 0; i < in; ++i) wt[static_cast<size_t>(i) * out + o] = w[static_cast<size_t>(o) * in + i];
+    b = own(src.values(l.bias));
   }
   void apply(const float* x, float* y) const {
     std::copy(b.begin(), b.end(), y);
@@ -67,9 +74,8 @@ struct JointDense {
     w = std::move(weight);
     b = std::move(bias);
   }
-  void load(const ModelView& f, const std::string& wname, const std::string& bname) {
-    const TensorView& t = tensor(f, wname);
-    load(own(t.values), own(tensor(f, bname).values), static_cast<int>(t.shape[1]), static_cast<int>(t.shape[2]));
+  void load(const Source& src, const layout::JointLinear& l) {
+    load(own(src.values(l.weight)), own(src.values(l.bias)), l.in, l.out);
   }
   void apply(int j, const float* x, float* y) const {
     const float* bj = b.data() + static_cast<size_t>(j) * out;
@@ -96,9 +102,13 @@ void layer_norm(float* x, int n, const float* gamma, const float* beta) {
 
 struct LayerNormW {
   std::vector<float> g, b;
-  void load(const ModelView& f, const std::string& p, const char* gn, const char* bn) {
-    g = own(tensor(f, p + gn).values);
-    b = own(tensor(f, p + bn).values);
+  void load(const Source& src, const layout::LayerNorm& l) {
+    g = own(src.values(l.weight));
+    b = own(src.values(l.bias));
+  }
+  void load(const Source& src, const layout::JointLayerNorm& l) {
+    g = own(src.values(l.gamma));
+    b = own(src.values(l.beta));
   }
   // One vector of n (= g.size()) values, or J blocks of n / J (JointLayerNorm).
   void apply(float* x) const { layer_norm(x, static_cast<int>(g.size()), g.data(), b.data()); }
@@ -114,8 +124,9 @@ struct RelBias {
   std::int64_t rmin = 0, rmax = 0;
   int heads = 1;
   std::vector<float> table;  // [heads][rmax - rmin + 1]
-  void init(const NetConfig& cfg, const ModelView& f, const std::string& p, int h, bool causal) {
-    heads = h;
+  void init(const NetConfig& cfg, const Source& src, const layout::RelativeBias& l) {
+    heads = l.heads;
+    const bool causal = l.causal;
     const std::int64_t w = cfg.window, half = (w - 1) / 2;
     if (cfg.attention == Attention::kGlobal) {
       global = true;
@@ -134,7 +145,7 @@ struct RelBias {
         for (std::int64_t r = rmin; r <= rmax; ++r)
           table[static_cast<size_t>(hh * span + (r - rmin))] = static_cast<float>(r * r) * c;
     } else if (cfg.attention == Attention::kLearned) {
-      table = own(tensor(f, p + "learned").values);
+      table = own(src.values(*l.learned));
     }
   }
   float at(int h, std::int64_t r) const {
@@ -172,22 +183,21 @@ void attend(const float* q, int dh, std::int64_t t, std::int64_t lo, std::int64_
 }
 
 // JointFc with its BatchNorm folded in (JointFcImpl::fold): relu(x W'_j + b'_j).
-JointDense folded_fc(const ModelView& f, const std::string& p) {
-  const TensorView& w = tensor(f, p + "lin.weight");
-  const int in = static_cast<int>(w.shape[1]), out = static_cast<int>(w.shape[2]);
-  const auto b = tensor(f, p + "lin.bias").values;
-  const auto gamma = tensor(f, p + "bn.gamma").values;
-  const auto beta = tensor(f, p + "bn.beta").values;
-  const auto mean = tensor(f, p + "bn.running_mean").values;
-  const auto var = tensor(f, p + "bn.running_var").values;
-  std::vector<float> wf(w.values.size()), bf = own(b);
+JointDense folded_fc(const Source& src, const layout::JointFc& l) {
+  const auto w = src.values(l.lin.weight);
+  const int in = l.lin.in, out = l.lin.out;
+  const auto gamma = src.values(l.bn.gamma);
+  const auto beta = src.values(l.bn.beta);
+  const auto mean = src.values(l.bn.running_mean);
+  const auto var = src.values(l.bn.running_var);
+  std::vector<float> wf(w.size()), bf = own(src.values(l.lin.bias));
   for (int j = 0; j < J; ++j)
     for (int i = 0; i < in; ++i) {
       const size_t c = static_cast<size_t>(j) * in + i;
       // ref: torch.nn.BatchNorm1d eval: (x - mean) / sqrt(var + 1e-5) * gamma + beta.
       const float scale = gamma[c] / std::sqrt(var[c] + 1e-5f);
       const float shift = beta[c] - mean[c] * scale;
-      const float* wr = w.values.data() + c * out;
+      const float* wr = w.data() + c * out;
       float* wo = wf.data() + c * out;
       for (int o = 0; o < out; ++o) {
         wo[o] = scale * wr[o];
@@ -217,12 +227,9 @@ struct KpmRt {
   };
   std::vector<Block> blocks;
   int f = 0;
-  void load(const ModelView& file, const std::string& p, int features, int n) {
+  void load(const Source& src, const layout::Kpm& l, int features) {
     f = features;
-    for (int b = 0; b < n; ++b) {
-      const std::string q = p + "block" + std::to_string(b) + ".";
-      blocks.push_back({folded_fc(file, q + "fk."), folded_fc(file, q + "ik.")});
-    }
+    for (const auto& b : l.blocks) blocks.push_back({folded_fc(src, b.fk), folded_fc(src, b.ik)});
   }
   void apply(float* x, std::vector<float>& fk, std::vector<float>& in) const {
     const auto& sk = motion::smpl_skeleton();
@@ -255,12 +262,12 @@ struct GcnRt {
   std::vector<float> adj;
   std::vector<Dense> layers;
   int f = 0;
-  void load(const ModelView& file, const std::string& p, int features) {
+  void load(const Source& src, const layout::SkeletonGcn& l, int features) {
     f = features;
-    adj = own(tensor(file, p + "adjacency").values);
-    for (int l = 0; l < 2; ++l) {
+    adj = own(src.values(l.adjacency));
+    for (const auto& layer : l.layers) {
       layers.emplace_back();
-      layers.back().load(file, p + "layer" + std::to_string(l) + ".");
+      layers.back().load(src, layer);
     }
   }
   void apply(float* x, std::vector<float>& m) const {
@@ -283,14 +290,14 @@ struct MhaRt {
   Dense wq, wk, wv, wo;
   RelBias rel;
   int heads = 1, dh = 1;
-  void load(const NetConfig& cfg, const ModelView& f, const std::string& p, int d, int h, bool causal) {
-    wq.load(f, p + "wq.");
-    wk.load(f, p + "wk.");
-    wv.load(f, p + "wv.");
-    wo.load(f, p + "wo.");
-    rel.init(cfg, f, p + "rel.", h, causal);
-    heads = h;
-    dh = d / h;
+  void load(const NetConfig& cfg, const Source& src, const layout::MultiHeadAttention& l) {
+    wq.load(src, l.wq);
+    wk.load(src, l.wk);
+    wv.load(src, l.wv);
+    wo.load(src, l.wo);
+    rel.init(cfg, src, l.rel);
+    heads = l.heads;
+    dh = l.d / l.heads;
   }
 };
 
@@ -301,15 +308,15 @@ struct StructRt {
   std::vector<float> wk_flat, wv_flat, bk, bv;  // SMAM: [kv_dim][J * F] for one row matmul
   RelBias rel;
   int kv_dim = 0, f = 0;
-  void load(const NetConfig& cfg, const ModelView& file, const std::string& p, int kv, bool self, bool causal) {
-    f = cfg.joint_features;
-    kv_dim = kv;
-    wq.load(file, p + "wq.weight", p + "wq.bias");
-    const auto k = tensor(file, p + "wk").values;
-    const auto v = tensor(file, p + "wv").values;
-    bk = own(tensor(file, p + "bk").values);
-    bv = own(tensor(file, p + "bv").values);
-    if (self) {
+  void load(const NetConfig& cfg, const Source& src, const layout::StructuredAttention& l) {
+    f = l.features;
+    const int kv = kv_dim = l.kv_dim;
+    wq.load(src, l.wq);
+    const auto k = src.values(l.wk);
+    const auto v = src.values(l.wv);
+    bk = own(src.values(l.bk));
+    bv = own(src.values(l.bv));
+    if (l.self) {
       wk.load(own(k), bk, kv, f);
       wv.load(own(v), bv, kv, f);
     } else {
@@ -324,7 +331,7 @@ struct StructRt {
             wv_flat[dst] = v[src];
           }
     }
-    rel.init(cfg, file, p + "rel.", J, causal);
+    rel.init(cfg, src, l.rel);
   }
   // SMAM keys / values of one encoder output row m [kv_dim] -> [J * F] each.
   void project_memory(const float* m, float* k, float* v) const {
@@ -357,7 +364,7 @@ struct DecoderLayerRt {
 
 struct NetRuntime::Impl {
   NetConfig cfg;
-  int d = 0, f = 0, out_dim = 0, c_in = 0;
+  int d = 0, f = 0, out_dim = 0;
   Dense in_proj;
   struct EncLayer {
     MhaRt attn;
@@ -458,62 +465,54 @@ struct NetRuntime::Impl {
 NetRuntime::NetRuntime(const NetConfig& cfg, const ModelView& file, const std::string& prefix)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
+  const layout::Net net = layout::net(cfg);
+  const Source src{file, prefix};
   m.cfg = cfg;
   m.d = cfg.d_model;
   m.f = cfg.joint_features;
   m.out_dim = cfg.output_dim();
-  m.in_proj.load(file, prefix + "in_proj.");
-  for (int i = 0; i < cfg.n_enc; ++i) {
-    const std::string p = prefix + "enc" + std::to_string(i) + ".";
+  m.in_proj.load(src, net.in_proj);
+  for (const auto& e : net.enc) {
     Impl::EncLayer l;
-    l.attn.load(cfg, file, p + "attn.", m.d, cfg.enc_heads, false);
-    l.ff1.load(file, p + "ff1.");
-    l.ff2.load(file, p + "ff2.");
-    l.ln1.load(file, p + "ln1.", "weight", "bias");
-    l.ln2.load(file, p + "ln2.", "weight", "bias");
+    l.attn.load(cfg, src, e.attn);
+    l.ff1.load(src, e.ff1);
+    l.ff2.load(src, e.ff2);
+    l.ln1.load(src, e.ln1);
+    l.ln2.load(src, e.ln2);
     m.enc.push_back(std::move(l));
   }
-  if (cfg.variant == Variant::kLinear) {
-    m.embed_lin.load(file, prefix + "embed_lin.");
-  } else {
-    m.lift.load(file, prefix + "lift.weight", prefix + "lift.bias");
-    if (cfg.variant == Variant::kKpm)
-      m.embed_kpm.load(file, prefix + "embed_kpm.", m.f, 1);
-    else
-      m.embed_gcn.load(file, prefix + "embed_gcn.", m.f);
-  }
-  for (int i = 0; i < cfg.n_dec; ++i) {
-    const std::string p = prefix + "dec" + std::to_string(i) + ".";
+  if (net.embed_lin) m.embed_lin.load(src, *net.embed_lin);
+  if (net.lift) m.lift.load(src, *net.lift);
+  if (net.embed_kpm) m.embed_kpm.load(src, *net.embed_kpm, m.f);
+  if (net.embed_gcn) m.embed_gcn.load(src, *net.embed_gcn, m.f);
+  for (const auto& d : net.dec) {
     DecoderLayerRt l;
-    l.structured = cfg.variant != Variant::kLinear;
+    l.structured = d.structured();
     if (l.structured) {
-      l.s_self.load(cfg, file, p + "self.", m.f, true, true);
-      l.s_cross.load(cfg, file, p + "cross.", m.d, false, false);
-      l.has_kpm = cfg.variant == Variant::kKpm;
+      l.s_self.load(cfg, src, *d.s_self);
+      l.s_cross.load(cfg, src, *d.s_cross);
+      l.has_kpm = d.kpm.has_value();
       if (l.has_kpm)
-        l.kpm.load(file, p + "kpm.", m.f, cfg.kpm_blocks);
+        l.kpm.load(src, *d.kpm, m.f);
       else
-        l.gcn.load(file, p + "gcn.", m.f);
-      l.ln1.load(file, p + "ln1.", "gamma", "beta");
-      l.ln2.load(file, p + "ln2.", "gamma", "beta");
-      l.ln3.load(file, p + "ln3.", "gamma", "beta");
+        l.gcn.load(src, *d.gcn, m.f);
+      l.ln1.load(src, *d.jln1);
+      l.ln2.load(src, *d.jln2);
+      l.ln3.load(src, *d.jln3);
     } else {
-      l.m_self.load(cfg, file, p + "self.", m.d, cfg.lin_heads, true);
-      l.m_cross.load(cfg, file, p + "cross.", m.d, cfg.lin_heads, false);
-      l.ff1.load(file, p + "ff1.");
-      l.ff2.load(file, p + "ff2.");
-      l.ln1.load(file, p + "ln1.", "weight", "bias");
-      l.ln2.load(file, p + "ln2.", "weight", "bias");
-      l.ln3.load(file, p + "ln3.", "weight", "bias");
+      l.m_self.load(cfg, src, *d.m_self);
+      l.m_cross.load(cfg, src, *d.m_cross);
+      l.ff1.load(src, *d.ff1);
+      l.ff2.load(src, *d.ff2);
+      l.ln1.load(src, *d.ln1);
+      l.ln2.load(src, *d.ln2);
+      l.ln3.load(src, *d.ln3);
     }
     m.dec.push_back(std::move(l));
   }
-  if (cfg.variant == Variant::kLinear) {
-    m.lin_head.load(file, prefix + "lin_head.");
-  } else {
-    m.head.load(file, prefix + "head.weight", prefix + "head.bias");
-    if (cfg.task == Task::kCurves) m.root_head.load(file, prefix + "root_head.");
-  }
+  if (net.lin_head) m.lin_head.load(src, *net.lin_head);
+  if (net.head) m.head.load(src, *net.head);
+  if (net.root_head) m.root_head.load(src, *net.root_head);
 }
 
 NetRuntime::~NetRuntime() = default;
@@ -521,6 +520,139 @@ NetRuntime::NetRuntime(NetRuntime&&) noexcept = default;
 NetRuntime& NetRuntime::operator=(NetRuntime&&) noexcept = default;
 
 const NetConfig& NetRuntime::config() const { return impl_->cfg; }
+
+namespace {
+
+// One decoder layer's incremental state: the self-attention keys / values of the last `cap`
+// steps (a ring; all steps for global attention) and the cross-attention keys / values of the
+// encoder outputs [mlo, mhi) the current chunk's windows cover.
+struct LayerCache {
+  std::int64_t cap = 0;
+  std::vector<float> k, v;
+  std::vector<float> ck, cv;
+  std::int64_t mlo = 0, mhi = 0;
+};
+
+// Scratch vectors of one generation, reused step after step.
+struct Scratch {
+  std::vector<float> din, h, x, att, tmp, s1, s2, scores, q, hid;
+};
+
+}  // namespace
+
+struct NetRuntime::Decoder {
+  const Impl& m;
+  const std::vector<float>& mem;  // encoder outputs, t x d
+  std::int64_t t;
+  int width;  // values per step of a decoder state / key / value: J x F (structured) or d
+  std::vector<LayerCache> caches;
+  Scratch w;
+
+  Decoder(const Impl& impl, const std::vector<float>& memory, std::int64_t steps)
+      : m(impl), mem(memory), t(steps), width(impl.structured() ? J * impl.f : impl.d), caches(impl.dec.size()) {
+    for (size_t l = 0; l < caches.size(); ++l) {
+      const RelBias& r = m.dec[l].self_rel();
+      caches[l].cap = r.global ? t : std::min<std::int64_t>(t, -r.rmin + 1);
+      caches[l].k.resize(static_cast<size_t>(caches[l].cap * width));
+      caches[l].v.resize(caches[l].k.size());
+    }
+    w.att.resize(static_cast<size_t>(width));
+    w.q.resize(static_cast<size_t>(width));
+  }
+
+  // The cross-attention keys / values of encoder positions [mlo, mhi) for every layer.
+  void set_memory(std::int64_t mlo, std::int64_t mhi) {
+    for (size_t l = 0; l < caches.size(); ++l) {
+      LayerCache& c = caches[l];
+      if (c.mlo == mlo && c.mhi == mhi && !c.ck.empty()) continue;  // global: computed once
+      c.mlo = mlo;
+      c.mhi = mhi;
+      c.ck.resize(static_cast<size_t>((mhi - mlo) * width));
+      c.cv.resize(c.ck.size());
+      for (std::int64_t p = mlo; p < mhi; ++p) {
+        float* ko = c.ck.data() + (p - mlo) * width;
+        float* vo = c.cv.data() + (p - mlo) * width;
+        if (m.structured()) {
+          m.dec[l].s_cross.project_memory(mem.data() + p * m.d, ko, vo);
+        } else {
+          m.dec[l].m_cross.wk.apply(mem.data() + p * m.d, ko);
+          m.dec[l].m_cross.wv.apply(mem.data() + p * m.d, vo);
+        }
+      }
+    }
+  }
+
+  // Layer l at step s on the state w.h (in place).
+  void layer_step(size_t l, std::int64_t s) {
+    const DecoderLayerRt& dl = m.dec[l];
+    LayerCache& c = caches[l];
+    // Self-attention: this step's K, V into the ring; keys [s - cap + 1, s].
+    const std::int64_t slot = s % c.cap;
+    float* ks = c.k.data() + slot * width;
+    float* vs = c.v.data() + slot * width;
+    std::int64_t lo, hi;
+    dl.self_rel().range(s, std::max<std::int64_t>(0, s - c.cap + 1), s + 1, &lo, &hi);
+    auto self_key = [&](std::int64_t p, int off) { return c.k.data() + (p % c.cap) * width + off; };
+    auto self_val = [&](std::int64_t p, int off) { return c.v.data() + (p % c.cap) * width + off; };
+    std::int64_t clo, chi;
+    dl.cross_rel().range(s, c.mlo, c.mhi, &clo, &chi);
+    if (chi <= clo) throw internal_error("runtime: decoder step ", s, " has no encoder output in its window");
+    auto cross_key = [&](std::int64_t p, int off) { return c.ck.data() + (p - c.mlo) * width + off; };
+    auto cross_val = [&](std::int64_t p, int off) { return c.cv.data() + (p - c.mlo) * width + off; };
+    // One attention per head over keys [a, b) (structured: the joints are the heads, dh = F):
+    // q -> att, head hh's values at offset hh * dh of each step's `width`.
+    auto attend_heads = [&](int heads, int dh, std::int64_t a, std::int64_t b, const RelBias& rel, auto key,
+                            auto val) {
+      for (int hh = 0; hh < heads; ++hh)
+        attend(w.q.data() + hh * dh, dh, s, a, b, rel, hh, [&](std::int64_t p) { return key(p, hh * dh); },
+               [&](std::int64_t p) { return val(p, hh * dh); }, w.scores, w.att.data() + hh * dh);
+    };
+    auto& h = w.h;
+    if (m.structured()) {
+      const int f = m.f;
+      dl.s_self.wk.apply_all(h.data(), ks);
+      dl.s_self.wv.apply_all(h.data(), vs);
+      dl.s_self.wq.apply_all(h.data(), w.q.data());
+      attend_heads(J, f, lo, hi, dl.s_self.rel, self_key, self_val);
+      for (int i = 0; i < width; ++i) h[i] += w.att[i];
+      dl.ln1.apply_joints(h.data(), f);
+      dl.s_cross.wq.apply_all(h.data(), w.q.data());
+      attend_heads(J, f, clo, chi, dl.s_cross.rel, cross_key, cross_val);
+      for (int i = 0; i < width; ++i) h[i] += w.att[i];
+      dl.ln2.apply_joints(h.data(), f);
+      w.x = h;
+      if (dl.has_kpm)
+        dl.kpm.apply(w.x.data(), w.s1, w.s2);
+      else
+        dl.gcn.apply(w.x.data(), w.s1);
+      for (int i = 0; i < width; ++i) h[i] += w.x[i];
+      dl.ln3.apply_joints(h.data(), f);
+      return;
+    }
+    const MhaRt& ms = dl.m_self;
+    const MhaRt& mc = dl.m_cross;
+    const int dh = ms.dh;
+    ms.wk.apply(h.data(), ks);
+    ms.wv.apply(h.data(), vs);
+    ms.wq.apply(h.data(), w.q.data());
+    attend_heads(ms.heads, dh, lo, hi, ms.rel, self_key, self_val);
+    w.tmp.resize(static_cast<size_t>(width));
+    ms.wo.apply(w.att.data(), w.tmp.data());
+    for (int i = 0; i < width; ++i) h[i] += w.tmp[i];
+    dl.ln1.apply(h.data());
+    mc.wq.apply(h.data(), w.q.data());
+    attend_heads(mc.heads, dh, clo, chi, mc.rel, cross_key, cross_val);
+    mc.wo.apply(w.att.data(), w.tmp.data());
+    for (int i = 0; i < width; ++i) h[i] += w.tmp[i];
+    dl.ln2.apply(h.data());
+    w.hid.resize(static_cast<size_t>(dl.ff1.out));
+    dl.ff1.apply(h.data(), w.hid.data());
+    for (auto& v : w.hid) v = std::max(v, 0.f);
+    dl.ff2.apply(w.hid.data(), w.tmp.data());
+    for (int i = 0; i < width; ++i) h[i] += w.tmp[i];
+    dl.ln3.apply(h.data());
+  }
+};
 
 std::vector<float> NetRuntime::generate(const float* features, std::int64_t t, const float* z,
                                         const float* key_poses) const {
@@ -533,125 +665,22 @@ std::vector<float> NetRuntime::generate(const float* features, std::int64_t t, c
   if (m.cfg.task == Task::kCurves && !key_poses) throw internal_error("runtime: stage 2 needs key poses");
   if (m.cfg.noise_dim > 0 && !z) throw internal_error("runtime: the network needs noise z");
   const std::vector<float> mem = m.encode(features, t);
-  const bool st = m.structured();
-  const int width = st ? J * m.f : m.d;  // values per step of a decoder state / key / value
-  const size_t L = m.dec.size();
-  // Self-attention caches: a ring of the last `cap` steps (all steps for global attention).
-  struct Cache {
-    std::int64_t cap = 0;
-    std::vector<float> k, v;
-    std::vector<float> ck, cv;  // cross K, V for positions [mlo, mhi)
-    std::int64_t mlo = 0, mhi = 0;
-  };
-  std::vector<Cache> caches(L);
-  for (size_t l = 0; l < L; ++l) {
-    const RelBias& r = m.dec[l].self_rel();
-    caches[l].cap = r.global ? t : std::min<std::int64_t>(t, -r.rmin + 1);
-    caches[l].k.resize(static_cast<size_t>(caches[l].cap * width));
-    caches[l].v.resize(caches[l].k.size());
-  }
+  Decoder dec(m, mem, t);
   const RelBias& cross0 = m.dec.front().cross_rel();
   const std::int64_t reach = cross0.global ? -1 : cross0.rmax;
-  std::vector<float> prev(static_cast<size_t>(od), 0.f), din, h, x, att(static_cast<size_t>(width)), tmp,
-      s1, s2, scores, q(static_cast<size_t>(width)), kv_k(static_cast<size_t>(width)),
-      kv_v(static_cast<size_t>(width)), hid;
+  std::vector<float> prev(static_cast<size_t>(od), 0.f);
   const std::int64_t chunk = 64;
   for (std::int64_t a = 0; a < t; a += chunk) {
     const std::int64_t e = std::min(t, a + chunk);
-    const std::int64_t mlo = reach < 0 ? 0 : std::max<std::int64_t>(0, a - reach);
-    const std::int64_t mhi = reach < 0 ? t : std::min<std::int64_t>(t, e + reach);
-    for (size_t l = 0; l < L; ++l) {
-      Cache& c = caches[l];
-      if (c.mlo == mlo && c.mhi == mhi && !c.ck.empty()) continue;  // global: computed once
-      c.mlo = mlo;
-      c.mhi = mhi;
-      c.ck.resize(static_cast<size_t>((mhi - mlo) * width));
-      c.cv.resize(c.ck.size());
-      for (std::int64_t p = mlo; p < mhi; ++p) {
-        float* ko = c.ck.data() + (p - mlo) * width;
-        float* vo = c.cv.data() + (p - mlo) * width;
-        if (st) {
-          m.dec[l].s_cross.project_memory(mem.data() + p * m.d, ko, vo);
-        } else {
-          m.dec[l].m_cross.wk.apply(mem.data() + p * m.d, ko);
-          m.dec[l].m_cross.wv.apply(mem.data() + p * m.d, vo);
-        }
-      }
-    }
+    dec.set_memory(reach < 0 ? 0 : std::max<std::int64_t>(0, a - reach),
+                   reach < 0 ? t : std::min<std::int64_t>(t, e + reach));
     for (std::int64_t s = a; s < e; ++s) {
       const float* kp0 = key_poses ? key_poses + s * kKeyPoseDim : nullptr;
       const float* kp1 = key_poses ? key_poses + (s + 1) * kKeyPoseDim : nullptr;
-      m.embed(prev.data(), kp0, kp1, z, din, h, s1, s2);
-      for (size_t l = 0; l < L; ++l) {
-        const DecoderLayerRt& dl = m.dec[l];
-        Cache& c = caches[l];
-        // Self-attention: this step's K, V into the ring; keys [s - cap + 1, s].
-        const std::int64_t slot = s % c.cap;
-        float* ks = c.k.data() + slot * width;
-        float* vs = c.v.data() + slot * width;
-        std::int64_t lo, hi;
-        dl.self_rel().range(s, std::max<std::int64_t>(0, s - c.cap + 1), s + 1, &lo, &hi);
-        auto self_key = [&](std::int64_t p, int off) { return c.k.data() + (p % c.cap) * width + off; };
-        auto self_val = [&](std::int64_t p, int off) { return c.v.data() + (p % c.cap) * width + off; };
-        std::int64_t clo, chi;
-        dl.cross_rel().range(s, c.mlo, c.mhi, &clo, &chi);
-        if (chi <= clo) throw internal_error("runtime: decoder step ", s, " has no encoder output in its window");
-        auto cross_key = [&](std::int64_t p, int off) { return c.ck.data() + (p - c.mlo) * width + off; };
-        auto cross_val = [&](std::int64_t p, int off) { return c.cv.data() + (p - c.mlo) * width + off; };
-        // One attention per head over keys [a, b) (structured: the joints are the heads, dh = F):
-        // q -> att, head hh's values at offset hh * dh of each step's `width`.
-        auto attend_heads = [&](int heads, int dh, std::int64_t a, std::int64_t b, const RelBias& rel, auto key,
-                                auto val) {
-          for (int hh = 0; hh < heads; ++hh)
-            attend(q.data() + hh * dh, dh, s, a, b, rel, hh, [&](std::int64_t p) { return key(p, hh * dh); },
-                   [&](std::int64_t p) { return val(p, hh * dh); }, scores, att.data() + hh * dh);
-        };
-        if (st) {
-          const int f = m.f;
-          dl.s_self.wk.apply_all(h.data(), ks);
-          dl.s_self.wv.apply_all(h.data(), vs);
-          dl.s_self.wq.apply_all(h.data(), q.data());
-          attend_heads(J, f, lo, hi, dl.s_self.rel, self_key, self_val);
-          for (int i = 0; i < width; ++i) h[i] += att[i];
-          dl.ln1.apply_joints(h.data(), f);
-          dl.s_cross.wq.apply_all(h.data(), q.data());
-          attend_heads(J, f, clo, chi, dl.s_cross.rel, cross_key, cross_val);
-          for (int i = 0; i < width; ++i) h[i] += att[i];
-          dl.ln2.apply_joints(h.data(), f);
-          x = h;
-          if (dl.has_kpm)
-            dl.kpm.apply(x.data(), s1, s2);
-          else
-            dl.gcn.apply(x.data(), s1);
-          for (int i = 0; i < width; ++i) h[i] += x[i];
-          dl.ln3.apply_joints(h.data(), f);
-        } else {
-          const MhaRt& ms = dl.m_self;
-          const MhaRt& mc = dl.m_cross;
-          const int dh = ms.dh;
-          ms.wk.apply(h.data(), ks);
-          ms.wv.apply(h.data(), vs);
-          ms.wq.apply(h.data(), q.data());
-          attend_heads(ms.heads, dh, lo, hi, ms.rel, self_key, self_val);
-          tmp.resize(static_cast<size_t>(width));
-          ms.wo.apply(att.data(), tmp.data());
-          for (int i = 0; i < width; ++i) h[i] += tmp[i];
-          dl.ln1.apply(h.data());
-          mc.wq.apply(h.data(), q.data());
-          attend_heads(mc.heads, dh, clo, chi, mc.rel, cross_key, cross_val);
-          mc.wo.apply(att.data(), tmp.data());
-          for (int i = 0; i < width; ++i) h[i] += tmp[i];
-          dl.ln2.apply(h.data());
-          hid.resize(static_cast<size_t>(dl.ff1.out));
-          dl.ff1.apply(h.data(), hid.data());
-          for (auto& v : hid) v = std::max(v, 0.f);
-          dl.ff2.apply(hid.data(), tmp.data());
-          for (int i = 0; i < width; ++i) h[i] += tmp[i];
-          dl.ln3.apply(h.data());
-        }
-      }
+      m.embed(prev.data(), kp0, kp1, z, dec.w.din, dec.w.h, dec.w.s1, dec.w.s2);
+      for (size_t l = 0; l < m.dec.size(); ++l) dec.layer_step(l, s);
       float* y = out.data() + s * od;
-      m.output_head(h.data(), y);
+      m.output_head(dec.w.h.data(), y);
       if (m.cfg.feedback) std::copy(y, y + od, prev.begin());  // else the input stays zero (config.h)
     }
   }

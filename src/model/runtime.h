@@ -41,6 +41,7 @@ class NetRuntime {
 
  private:
   struct Impl;
+  struct Decoder;  // one generation's decoder state
   std::unique_ptr<Impl> impl_;
 };
 

@@ -98,8 +98,6 @@ const Skeleton& smpl_skeleton() {
   return s;
 }
 
-std::string_view smplx_name(int joint) { return kSmplxNames.at(joint); }
-
 int mirror_joint(int joint) {
   // Pairs by name: L_x <-> R_x (SMPL order keeps each pair adjacent, left first).
   static constexpr PerJoint<int> kMirror = {0,  2,  1,  3,  5,  4,  6,  8,  7,  9,  11, 10,

@@ -47,9 +47,6 @@ const Skeleton& smpl_skeleton();
 // head are their own).
 int mirror_joint(int joint);
 
-// The smplx snake_case name of a joint ("left_hip"), for readers of SMPL-based data.
-std::string_view smplx_name(int joint);
-
 // The joint naming conventions of the tools the writers feed (docs/FORMATS.md, "Rig names"):
 // the same 24 joints, hierarchy and rest offsets, only the names differ.
 //   kSmpl:   Skeleton::names (Pelvis, L_Hip, ...), today's output

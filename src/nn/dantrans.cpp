@@ -22,15 +22,51 @@ Tensor drop(const Tensor& x, double p, bool training) {
 
 at::TensorOptions i64() { return at::TensorOptions().dtype(at::kLong); }
 
+// A fresh tensor by its spec's initialisation (layout.h).
+Tensor initial(const TensorSpec& s) {
+  switch (s.init) {
+    case TensorSpec::Init::kUniform:
+      return at::empty(s.shape).uniform_(-s.bound, s.bound);
+    case TensorSpec::Init::kOnes:
+      return at::ones(s.shape);
+    case TensorSpec::Init::kZeros:
+      return at::zeros(s.shape);
+    case TensorSpec::Init::kAdjacency:
+      return at::tensor(skeleton_adjacency()).reshape(s.shape);
+  }
+  throw internal_error("initial: unknown init of ", s.name);
+}
+
+// Registers the spec's tensor in `m` under its leaf name, as a buffer or a parameter.
+Tensor add(torch::nn::Module& m, const TensorSpec& s) {
+  return s.buffer ? m.register_buffer(layout::leaf(s.name), initial(s))
+                  : m.register_parameter(layout::leaf(s.name), initial(s));
+}
+
+torch::nn::Linear linear(torch::nn::Module& m, const layout::Linear& l) {
+  return m.register_module(layout::leaf(l.path), torch::nn::Linear(l.in, l.out));
+}
+
+torch::nn::LayerNorm layer_norm(torch::nn::Module& m, const layout::LayerNorm& l) {
+  return m.register_module(layout::leaf(l.path), torch::nn::LayerNorm(torch::nn::LayerNormOptions({l.dim})));
+}
+
+template <typename Impl, typename Layout>
+auto sub(torch::nn::Module& m, const NetConfig& cfg, const Layout& l) {
+  return m.register_module(layout::leaf(l.path), Impl(cfg, l));
+}
+template <typename Impl, typename Layout>
+auto sub(torch::nn::Module& m, const Layout& l) {
+  return m.register_module(layout::leaf(l.path), Impl(l));
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------- per-joint layers
 
-JointLinearImpl::JointLinearImpl(int joints, int in, int out) {
-  // ref: torch.nn.Linear's default init bound 1/sqrt(in) (kaiming_uniform with a = sqrt(5)).
-  const double bound = 1.0 / std::sqrt(static_cast<double>(std::max(in, 1)));
-  weight = register_parameter("weight", at::empty({joints, in, out}).uniform_(-bound, bound));
-  bias = register_parameter("bias", at::empty({joints, out}).uniform_(-bound, bound));
+JointLinearImpl::JointLinearImpl(const layout::JointLinear& l) {
+  weight = add(*this, l.weight);
+  bias = add(*this, l.bias);
 }
 
 Tensor JointLinearImpl::forward(const Tensor& x) {
@@ -48,11 +84,11 @@ Tensor JointLinearImpl::forward_subset(const Tensor& x, const Tensor& idx) {
   return at::baddbmm(b.unsqueeze(1), x.transpose(0, 1), w).transpose(0, 1);
 }
 
-JointBatchNormImpl::JointBatchNormImpl(int joints, int features) {
-  gamma = register_parameter("gamma", at::ones({joints, features}));
-  beta = register_parameter("beta", at::zeros({joints, features}));
-  running_mean = register_buffer("running_mean", at::zeros({joints, features}));
-  running_var = register_buffer("running_var", at::ones({joints, features}));
+JointBatchNormImpl::JointBatchNormImpl(const layout::JointBatchNorm& l) {
+  gamma = add(*this, l.gamma);
+  beta = add(*this, l.beta);
+  running_mean = add(*this, l.running_mean);
+  running_var = add(*this, l.running_var);
 }
 
 Tensor JointBatchNormImpl::forward_subset(const Tensor& x, const Tensor& idx) {
@@ -76,9 +112,9 @@ Tensor JointBatchNormImpl::forward_subset(const Tensor& x, const Tensor& idx) {
   return (x - mean) * at::rsqrt(var + eps) * gamma.index_select(0, idx) + beta.index_select(0, idx);
 }
 
-JointFcImpl::JointFcImpl(int joints, int in, int out) {
-  bn = register_module("bn", JointBatchNorm(joints, in));
-  lin = register_module("lin", JointLinear(joints, in, out));
+JointFcImpl::JointFcImpl(const layout::JointFc& l) {
+  bn = register_module(layout::leaf(l.bn.path), JointBatchNorm(l.bn));
+  lin = register_module(layout::leaf(l.lin.path), JointLinear(l.lin));
 }
 
 Tensor JointFcImpl::forward_subset(const Tensor& x, const Tensor& idx) {
@@ -135,9 +171,9 @@ const TreeLevels& TreeLevels::smpl() {
   return tree;
 }
 
-FkIkBlockImpl::FkIkBlockImpl(int features) {
-  fk = register_module("fk", JointFc(kNumJoints, features, features));
-  ik = register_module("ik", JointFc(kNumJoints, features, features));
+FkIkBlockImpl::FkIkBlockImpl(const layout::FkIkBlock& l) {
+  fk = register_module(layout::leaf(l.fk.path), JointFc(l.fk));
+  ik = register_module(layout::leaf(l.ik.path), JointFc(l.ik));
 }
 
 std::pair<Tensor, Tensor> FkIkBlockImpl::forward_both(const Tensor& x) {
@@ -160,9 +196,8 @@ std::pair<Tensor, Tensor> FkIkBlockImpl::forward_both(const Tensor& x) {
 
 Tensor FkIkBlockImpl::forward(const Tensor& x) { return forward_both(x).second; }
 
-KpmImpl::KpmImpl(int features, int n) {
-  for (int i = 0; i < n; ++i)
-    blocks.push_back(register_module("block" + std::to_string(i), FkIkBlock(features)));
+KpmImpl::KpmImpl(const layout::Kpm& l) {
+  for (const auto& b : l.blocks) blocks.push_back(register_module(layout::leaf(b.path), FkIkBlock(b)));
 }
 
 Tensor KpmImpl::forward(const Tensor& x) {
@@ -172,10 +207,9 @@ Tensor KpmImpl::forward(const Tensor& x) {
   return h.reshape(sizes);
 }
 
-SkeletonGcnImpl::SkeletonGcnImpl(int features, int n) {
-  adjacency = register_buffer("adjacency", at::tensor(skeleton_adjacency()).reshape({kNumJoints, kNumJoints}));
-  for (int i = 0; i < n; ++i)
-    layers.push_back(register_module("layer" + std::to_string(i), torch::nn::Linear(features, features)));
+SkeletonGcnImpl::SkeletonGcnImpl(const layout::SkeletonGcn& l) {
+  adjacency = add(*this, l.adjacency);
+  for (const auto& layer : l.layers) layers.push_back(linear(*this, layer));
 }
 
 Tensor SkeletonGcnImpl::forward(const Tensor& x) {
@@ -186,8 +220,8 @@ Tensor SkeletonGcnImpl::forward(const Tensor& x) {
 
 // ---------------------------------------------------------------- attention
 
-RelativeBiasImpl::RelativeBiasImpl(const NetConfig& cfg, int heads, bool is_causal)
-    : kind(cfg.attention), causal(is_causal), sigma(cfg.gaussian_sigma) {
+RelativeBiasImpl::RelativeBiasImpl(const NetConfig& cfg, const layout::RelativeBias& l)
+    : kind(cfg.attention), causal(l.causal), sigma(cfg.gaussian_sigma) {
   // ref: paper "Variants of Attention" (window 17, Gaussian sigma 4, learned mask); DESIGN.md §5.
   const int64_t w = cfg.window, half = (w - 1) / 2;
   if (kind == Attention::kGlobal) {
@@ -203,8 +237,7 @@ RelativeBiasImpl::RelativeBiasImpl(const NetConfig& cfg, int heads, bool is_caus
     rmax = half;
     reach_back_ = half;
   }
-  if (kind == Attention::kLearned)
-    learned = register_parameter("learned", at::zeros({heads, rmax - rmin + 1}));
+  if (l.learned) learned = add(*this, *l.learned);  // [heads, rmax - rmin + 1]
 }
 
 Tensor RelativeBiasImpl::bias(int64_t q_pos0, int64_t tq, int64_t k_pos0, int64_t tk,
@@ -249,13 +282,13 @@ Tensor attend(const Tensor& q, const Tensor& k, const Tensor& v, const Tensor& b
   return at::matmul(drop(p, dropout, training), v);
 }
 
-MultiHeadAttentionImpl::MultiHeadAttentionImpl(const NetConfig& cfg, int d, int h, bool causal)
-    : heads(h), dh(d / h), dropout(cfg.dropout) {
-  wq = register_module("wq", torch::nn::Linear(d, d));
-  wk = register_module("wk", torch::nn::Linear(d, d));
-  wv = register_module("wv", torch::nn::Linear(d, d));
-  wo = register_module("wo", torch::nn::Linear(d, d));
-  rel = register_module("rel", RelativeBias(cfg, h, causal));
+MultiHeadAttentionImpl::MultiHeadAttentionImpl(const NetConfig& cfg, const layout::MultiHeadAttention& l)
+    : heads(l.heads), dh(l.d / l.heads), dropout(cfg.dropout) {
+  wq = linear(*this, l.wq);
+  wk = linear(*this, l.wk);
+  wv = linear(*this, l.wv);
+  wo = linear(*this, l.wo);
+  rel = register_module(layout::leaf(l.rel.path), RelativeBias(cfg, l.rel));
 }
 
 Tensor MultiHeadAttentionImpl::project_q(const Tensor& x) {
@@ -280,16 +313,14 @@ Tensor MultiHeadAttentionImpl::forward(const Tensor& xq, const Tensor& xkv, int6
   return attend_out(project_q(xq), kv.first, kv.second, q_pos0, k_pos0);
 }
 
-StructuredAttentionImpl::StructuredAttentionImpl(const NetConfig& cfg, int kv, bool self, bool causal)
-    : features(cfg.joint_features), kv_dim(kv), self_attention(self), dropout(cfg.dropout) {
-  const int f = cfg.joint_features;
-  wq = register_module("wq", JointLinear(kNumJoints, f, f));
-  const double bound = 1.0 / std::sqrt(static_cast<double>(kv));
-  wk = register_parameter("wk", at::empty({kNumJoints, kv, f}).uniform_(-bound, bound));
-  wv = register_parameter("wv", at::empty({kNumJoints, kv, f}).uniform_(-bound, bound));
-  bk = register_parameter("bk", at::empty({kNumJoints, f}).uniform_(-bound, bound));
-  bv = register_parameter("bv", at::empty({kNumJoints, f}).uniform_(-bound, bound));
-  rel = register_module("rel", RelativeBias(cfg, kNumJoints, causal));
+StructuredAttentionImpl::StructuredAttentionImpl(const NetConfig& cfg, const layout::StructuredAttention& l)
+    : features(l.features), kv_dim(l.kv_dim), self_attention(l.self), dropout(cfg.dropout) {
+  wq = register_module(layout::leaf(l.wq.path), JointLinear(l.wq));
+  wk = add(*this, l.wk);
+  wv = add(*this, l.wv);
+  bk = add(*this, l.bk);
+  bv = add(*this, l.bv);
+  rel = register_module(layout::leaf(l.rel.path), RelativeBias(cfg, l.rel));
 }
 
 Tensor StructuredAttentionImpl::project_q(const Tensor& x) {
@@ -318,9 +349,9 @@ Tensor StructuredAttentionImpl::attend_out(const Tensor& q, const Tensor& k, con
   return attend(q, k, v, b, dropout, is_training()).permute({0, 2, 1, 3});  // [B, Tq, J, F]
 }
 
-JointLayerNormImpl::JointLayerNormImpl(int joints, int f) : features(f) {
-  gamma = register_parameter("gamma", at::ones({joints, f}));
-  beta = register_parameter("beta", at::zeros({joints, f}));
+JointLayerNormImpl::JointLayerNormImpl(const layout::JointLayerNorm& l) : features(l.features) {
+  gamma = add(*this, l.gamma);
+  beta = add(*this, l.beta);
 }
 
 Tensor JointLayerNormImpl::forward(const Tensor& x) {
@@ -329,12 +360,12 @@ Tensor JointLayerNormImpl::forward(const Tensor& x) {
 
 // ---------------------------------------------------------------- layers
 
-EncoderLayerImpl::EncoderLayerImpl(const NetConfig& cfg) : dropout(cfg.dropout) {
-  attn = register_module("attn", MultiHeadAttention(cfg, cfg.d_model, cfg.enc_heads, false));
-  ff1 = register_module("ff1", torch::nn::Linear(cfg.d_model, cfg.enc_ff));
-  ff2 = register_module("ff2", torch::nn::Linear(cfg.enc_ff, cfg.d_model));
-  ln1 = register_module("ln1", torch::nn::LayerNorm(torch::nn::LayerNormOptions({cfg.d_model})));
-  ln2 = register_module("ln2", torch::nn::LayerNorm(torch::nn::LayerNormOptions({cfg.d_model})));
+EncoderLayerImpl::EncoderLayerImpl(const NetConfig& cfg, const layout::EncoderLayer& l) : dropout(cfg.dropout) {
+  attn = register_module(layout::leaf(l.attn.path), MultiHeadAttention(cfg, l.attn));
+  ff1 = linear(*this, l.ff1);
+  ff2 = linear(*this, l.ff2);
+  ln1 = layer_norm(*this, l.ln1);
+  ln2 = layer_norm(*this, l.ln2);
 }
 
 Tensor EncoderLayerImpl::forward(const Tensor& x) {
@@ -345,30 +376,26 @@ Tensor EncoderLayerImpl::forward(const Tensor& x) {
   return ln2->forward(h + drop(f, dropout, tr));
 }
 
-DecoderLayerImpl::DecoderLayerImpl(const NetConfig& cfg)
-    : structured(cfg.variant != Variant::kLinear), dropout(cfg.dropout) {
-  const int f = cfg.joint_features, d = cfg.d_model;
+DecoderLayerImpl::DecoderLayerImpl(const NetConfig& cfg, const layout::DecoderLayer& l)
+    : structured(l.structured()), dropout(cfg.dropout) {
   if (structured) {
-    s_self = register_module("self", StructuredAttention(cfg, f, true, true));
-    s_cross = register_module("cross", StructuredAttention(cfg, d, false, false));
-    if (cfg.variant == Variant::kKpm)
-      kpm = register_module("kpm", Kpm(f, cfg.kpm_blocks));
-    else
-      gcn = register_module("gcn", SkeletonGcn(f, 2));
-    jln1 = register_module("ln1", JointLayerNorm(kNumJoints, f));
-    jln2 = register_module("ln2", JointLayerNorm(kNumJoints, f));
-    jln3 = register_module("ln3", JointLayerNorm(kNumJoints, f));
+    s_self = sub<StructuredAttention>(*this, cfg, *l.s_self);
+    s_cross = sub<StructuredAttention>(*this, cfg, *l.s_cross);
+    if (l.kpm) kpm = sub<Kpm>(*this, *l.kpm);
+    if (l.gcn) gcn = sub<SkeletonGcn>(*this, *l.gcn);
+    jln1 = sub<JointLayerNorm>(*this, *l.jln1);
+    jln2 = sub<JointLayerNorm>(*this, *l.jln2);
+    jln3 = sub<JointLayerNorm>(*this, *l.jln3);
     self_reach = s_self->rel->reach_back();
     cross_reach = s_cross->rel->reach_back();
   } else {
-    m_self = register_module("self", MultiHeadAttention(cfg, d, cfg.lin_heads, true));
-    m_cross = register_module("cross", MultiHeadAttention(cfg, d, cfg.lin_heads, false));
-    ff1 = register_module("ff1", torch::nn::Linear(d, cfg.lin_ff));
-    ff2 = register_module("ff2", torch::nn::Linear(cfg.lin_ff, d));
-    auto opts = torch::nn::LayerNormOptions({d});
-    ln1 = register_module("ln1", torch::nn::LayerNorm(opts));
-    ln2 = register_module("ln2", torch::nn::LayerNorm(opts));
-    ln3 = register_module("ln3", torch::nn::LayerNorm(opts));
+    m_self = sub<MultiHeadAttention>(*this, cfg, *l.m_self);
+    m_cross = sub<MultiHeadAttention>(*this, cfg, *l.m_cross);
+    ff1 = linear(*this, *l.ff1);
+    ff2 = linear(*this, *l.ff2);
+    ln1 = layer_norm(*this, *l.ln1);
+    ln2 = layer_norm(*this, *l.ln2);
+    ln3 = layer_norm(*this, *l.ln3);
     self_reach = m_self->rel->reach_back();
     cross_reach = m_cross->rel->reach_back();
   }
@@ -444,30 +471,17 @@ Tensor shift_right(const Tensor& targets) {
 
 DanTransImpl::DanTransImpl(const NetConfig& cfg) : cfg_(cfg) {
   cfg_.validate("DanTrans");
-  const int d = cfg.d_model, f = cfg.joint_features;
-  in_proj = register_module("in_proj", torch::nn::Linear(cfg.input_dim, d));
-  for (int i = 0; i < cfg.n_enc; ++i)
-    enc.push_back(register_module("enc" + std::to_string(i), EncoderLayer(cfg)));
-  const int c = cfg.decoder_input_per_joint() + cfg.noise_dim;
-  if (cfg.variant == Variant::kLinear) {
-    embed_lin = register_module("embed_lin", torch::nn::Linear(kNumJoints * c, d));
-  } else {
-    lift = register_module("lift", JointLinear(kNumJoints, c, f));
-    if (cfg.variant == Variant::kKpm)
-      embed_kpm = register_module("embed_kpm", Kpm(f, 1));
-    else
-      embed_gcn = register_module("embed_gcn", SkeletonGcn(f, 2));
-  }
-  for (int i = 0; i < cfg.n_dec; ++i)
-    dec.push_back(register_module("dec" + std::to_string(i), DecoderLayer(cfg)));
-  if (cfg.variant == Variant::kLinear) {
-    lin_head = register_module("lin_head", torch::nn::Linear(d, cfg.output_dim()));
-  } else if (cfg.task == Task::kCurves) {
-    head = register_module("head", JointLinear(kNumJoints, f, kCurveParamsPerJoint));
-    root_head = register_module("root_head", torch::nn::Linear(f, kRootExtraParams));
-  } else {
-    head = register_module("head", JointLinear(kNumJoints, f, kKeyPosePerJoint));
-  }
+  const layout::Net l = layout::net(cfg_);
+  in_proj = linear(*this, l.in_proj);
+  for (const auto& e : l.enc) enc.push_back(sub<EncoderLayer>(*this, cfg_, e));
+  if (l.embed_lin) embed_lin = linear(*this, *l.embed_lin);
+  if (l.lift) lift = sub<JointLinear>(*this, *l.lift);
+  if (l.embed_kpm) embed_kpm = sub<Kpm>(*this, *l.embed_kpm);
+  if (l.embed_gcn) embed_gcn = sub<SkeletonGcn>(*this, *l.embed_gcn);
+  for (const auto& d : l.dec) dec.push_back(sub<DecoderLayer>(*this, cfg_, d));
+  if (l.lin_head) lin_head = linear(*this, *l.lin_head);
+  if (l.head) head = sub<JointLinear>(*this, *l.head);
+  if (l.root_head) root_head = linear(*this, *l.root_head);
 }
 
 Tensor DanTransImpl::decoder_input(const Tensor& prev, const Tensor& key_poses) const {
@@ -602,14 +616,14 @@ int64_t parameter_count(const torch::nn::Module& m) {
 int64_t DanTransImpl::parameter_count() const { return nn::parameter_count(*this); }
 
 DiscriminatorImpl::DiscriminatorImpl(const NetConfig& cfg) {
-  const int h = cfg.disc_hidden;
-  m1 = register_module("m1", torch::nn::Linear(cfg.input_dim, h));
-  m2 = register_module("m2", torch::nn::Linear(h, h));
-  m3 = register_module("m3", torch::nn::Linear(h, h));
-  p1 = register_module("p1", torch::nn::Linear(2 * cfg.output_dim(), h));  // output and its step change
-  p2 = register_module("p2", torch::nn::Linear(h, h));
-  p3 = register_module("p3", torch::nn::Linear(h, h));
-  cls = register_module("cls", torch::nn::Linear(2 * h, 1));
+  const layout::Discriminator l = layout::discriminator(cfg);
+  m1 = linear(*this, l.m1);
+  m2 = linear(*this, l.m2);
+  m3 = linear(*this, l.m3);
+  p1 = linear(*this, l.p1);
+  p2 = linear(*this, l.p2);
+  p3 = linear(*this, l.p3);
+  cls = linear(*this, l.cls);
 }
 
 Tensor DiscriminatorImpl::forward(const Tensor& features, const Tensor& outputs) {

@@ -11,6 +11,9 @@
 //   key_poses    [B, T+1, 168]       stage 2 only: the key poses bounding each segment
 //   z            [B, noise_dim]      noise, once per dance
 //
+// Every module is built from its node of model/layout.h (names, shapes, initialisation), the
+// table the runtime and the model file use too.
+//
 //   DanTrans net(cfg);                       // random init (torch::manual_seed first)
 //   auto dec_in = net->decoder_input(shift_right(targets), key_poses);
 //   auto out = net->forward(features, dec_in, z);     // teacher-forced, [B, T, output_dim]
@@ -36,6 +39,7 @@
 #include <vector>
 
 #include "model/config.h"
+#include "model/layout.h"
 
 // The LibTorch side of the networks that df::model describes (config, tensor table, runtime).
 namespace df::nn {
@@ -47,7 +51,7 @@ using model::NetConfig;
 // Per-joint linear layer, J independent weights as ONE [J, in, out] tensor.
 class JointLinearImpl : public torch::nn::Module {
  public:
-  JointLinearImpl(int joints, int in, int out);
+  explicit JointLinearImpl(const model::layout::JointLinear& l);
   // x [..., J, in] -> [..., J, out]
   Tensor forward(const Tensor& x);
   // x [N, L, in] for the joints `idx` (L int64 indices) -> [N, L, out]
@@ -59,7 +63,7 @@ TORCH_MODULE(JointLinear);
 // Per-joint BatchNorm over the features: statistics per (joint, feature) channel.
 class JointBatchNormImpl : public torch::nn::Module {
  public:
-  JointBatchNormImpl(int joints, int features);
+  explicit JointBatchNormImpl(const model::layout::JointBatchNorm& l);
   Tensor forward_subset(const Tensor& x, const Tensor& idx);  // x [N, L, F]
   Tensor gamma, beta, running_mean, running_var;              // [J, F]
   Tensor num_batches_tracked;
@@ -70,7 +74,7 @@ TORCH_MODULE(JointBatchNorm);
 // FC = BatchNorm-Linear-ReLU, one per joint (no sharing).
 class JointFcImpl : public torch::nn::Module {
  public:
-  JointFcImpl(int joints, int in, int out);
+  explicit JointFcImpl(const model::layout::JointFc& l);
   Tensor forward_subset(const Tensor& x, const Tensor& idx);
   // Level l of TreeLevels::smpl(); uses the folded weights when fold() was called.
   Tensor forward_level(const Tensor& x, size_t level);
@@ -97,7 +101,7 @@ struct TreeLevels {
 // then IK from the leaves (node = FC(FK_node + sum of children's IK)).
 class FkIkBlockImpl : public torch::nn::Module {
  public:
-  explicit FkIkBlockImpl(int features);
+  explicit FkIkBlockImpl(const model::layout::FkIkBlock& l);
   Tensor forward(const Tensor& x);  // [N, J, F] -> [N, J, F] (IK outputs)
   // Both passes' outputs, for tests: {FK outputs, IK outputs}, each [N, J, F].
   std::pair<Tensor, Tensor> forward_both(const Tensor& x);
@@ -108,7 +112,7 @@ TORCH_MODULE(FkIkBlock);
 // KPM: a stack of FK-IK blocks; x [..., J, F].
 class KpmImpl : public torch::nn::Module {
  public:
-  KpmImpl(int features, int blocks);
+  explicit KpmImpl(const model::layout::Kpm& l);
   Tensor forward(const Tensor& x);
   std::vector<FkIkBlock> blocks;
 };
@@ -118,7 +122,7 @@ TORCH_MODULE(Kpm);
 // normalised skeleton adjacency with self loops (ref: Kipf & Welling 2017, eq. 2).
 class SkeletonGcnImpl : public torch::nn::Module {
  public:
-  SkeletonGcnImpl(int features, int layers);
+  explicit SkeletonGcnImpl(const model::layout::SkeletonGcn& l);
   Tensor forward(const Tensor& x);  // [..., J, F]
   Tensor adjacency;                 // [J, J] buffer
   std::vector<torch::nn::Linear> layers;
@@ -129,7 +133,7 @@ TORCH_MODULE(SkeletonGcn);
 // the query / key positions, -inf outside the window (or in the future when causal).
 class RelativeBiasImpl : public torch::nn::Module {
  public:
-  RelativeBiasImpl(const NetConfig& cfg, int heads, bool causal);
+  RelativeBiasImpl(const NetConfig& cfg, const model::layout::RelativeBias& l);
   // Positions q_pos0 .. q_pos0+Tq-1 and k_pos0 .. k_pos0+Tk-1 (absolute steps; only their
   // difference matters).
   Tensor bias(int64_t q_pos0, int64_t tq, int64_t k_pos0, int64_t tk, const at::TensorOptions& o);
@@ -157,7 +161,7 @@ Tensor attend(const Tensor& q, const Tensor& k, const Tensor& v, const Tensor& b
 // Standard multi-head attention (encoder, and the kLinear decoder) on [B, T, d].
 class MultiHeadAttentionImpl : public torch::nn::Module {
  public:
-  MultiHeadAttentionImpl(const NetConfig& cfg, int d, int heads, bool causal);
+  MultiHeadAttentionImpl(const NetConfig& cfg, const model::layout::MultiHeadAttention& l);
   // Projections kept apart so that incremental decoding can cache K, V.
   Tensor project_q(const Tensor& x);                           // [B, T, d] -> [B, H, T, dh]
   std::pair<Tensor, Tensor> project_kv(const Tensor& x);       // -> [B, H, T, dh] x 2
@@ -178,7 +182,7 @@ TORCH_MODULE(MultiHeadAttention);
 // Attention"). kv_dim = F (self-attention over the joint's own state) or d (SMAM).
 class StructuredAttentionImpl : public torch::nn::Module {
  public:
-  StructuredAttentionImpl(const NetConfig& cfg, int kv_dim, bool self_attention, bool causal);
+  StructuredAttentionImpl(const NetConfig& cfg, const model::layout::StructuredAttention& l);
   Tensor project_q(const Tensor& x);                      // [B, T, J, F] -> [B, J, T, F]
   std::pair<Tensor, Tensor> project_kv(const Tensor& m);  // [B, T, J, F] or [B, T, d] -> [B, J, T, F] x 2
   Tensor attend_out(const Tensor& q, const Tensor& k, const Tensor& v, int64_t q_pos0,
@@ -195,7 +199,7 @@ TORCH_MODULE(StructuredAttention);
 // Layer norm over the F features of each joint, separate affine parameters per joint.
 class JointLayerNormImpl : public torch::nn::Module {
  public:
-  JointLayerNormImpl(int joints, int features);
+  explicit JointLayerNormImpl(const model::layout::JointLayerNorm& l);
   Tensor forward(const Tensor& x);  // [..., J, F]
   Tensor gamma, beta;
   int features;
@@ -205,7 +209,7 @@ TORCH_MODULE(JointLayerNorm);
 // Standard post-norm transformer encoder layer with a relative-bias mask (Vaswani 2017).
 class EncoderLayerImpl : public torch::nn::Module {
  public:
-  explicit EncoderLayerImpl(const NetConfig& cfg);
+  EncoderLayerImpl(const NetConfig& cfg, const model::layout::EncoderLayer& l);
   Tensor forward(const Tensor& x);  // [B, T, d]
   MultiHeadAttention attn{nullptr};
   torch::nn::Linear ff1{nullptr}, ff2{nullptr};
@@ -225,7 +229,7 @@ struct LayerCache {
 // One decoder layer; structured (kKpm, kGnn) or standard (kLinear) by config.
 class DecoderLayerImpl : public torch::nn::Module {
  public:
-  explicit DecoderLayerImpl(const NetConfig& cfg);
+  DecoderLayerImpl(const NetConfig& cfg, const model::layout::DecoderLayer& l);
   // Teacher-forced: x [B, T, J, F] (or [B, T, d]), mem [B, Tm, d] aligned with x's steps.
   Tensor forward(const Tensor& x, const Tensor& mem);
   // Sets the cross-attention K, V for encoder outputs `mem` that start at step mem_pos0.

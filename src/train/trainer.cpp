@@ -265,8 +265,27 @@ class CropSampler {
 
 // ---------------------------------------------------------------- options <-> JSON
 
+}  // namespace
+
+std::string to_string(Stages s) {
+  switch (s) {
+    case Stages::kFirst: return "1";
+    case Stages::kSecond: return "2";
+    case Stages::kBoth: return "both";
+  }
+  return "?";
+}
+
+Stages stages_from_string(const std::string& s) {
+  for (Stages v : {Stages::kFirst, Stages::kSecond, Stages::kBoth})
+    if (to_string(v) == s) return v;
+  throw usage_error("--stage must be 1, 2 or both (got '", s, "')");
+}
+
+namespace {
+
 nlohmann::json options_json(const TrainOptions& o, int64_t steps) {
-  return {{"size", o.size}, {"variant", o.variant}, {"attention", o.attention}, {"stage", o.stage},
+  return {{"size", o.size}, {"variant", o.variant}, {"attention", o.attention}, {"stage", to_string(o.stage)},
           {"steps", steps}, {"seed", std::to_string(o.seed)}, {"batch", o.batch}, {"crop", o.crop},
           {"lr", o.lr}, {"lambda_adv", o.lambda_adv}, {"checkpoint_every", o.checkpoint_every},
           {"val_every", o.val_every}, {"log_every", o.log_every}, {"free_running_val", o.free_running_val},
@@ -281,7 +300,7 @@ void apply_options_json(TrainOptions& o, int64_t& steps, const nlohmann::json& j
   o.size = j.at("size");
   o.variant = j.at("variant");
   o.attention = j.at("attention");
-  o.stage = j.at("stage");
+  o.stage = stages_from_string(j.at("stage"));
   steps = j.at("steps");
   o.seed = std::stoull(j.at("seed").get<std::string>());
   o.batch = j.at("batch");
@@ -358,7 +377,7 @@ ValLosses validate(nn::Model& m, const std::vector<Sequence>& val, int64_t t, bo
     // The whole song autoregressively (what `generate` does), scored on the same steps.
     double g1 = 0, g2 = 0, disp = 0, disp_data = 0;
     int n_disp = 0;
-    const bool key_poses = m.config.kind == "danceformer";
+    const bool key_poses = m.config.kind == model::ModelKind::kDanceformer;
     for (std::size_t i = 0; i < val.size(); ++i) {
       const Sequence& s = val[i];
       const int64_t covered = (s.n - 1) / t * t;
@@ -573,133 +592,139 @@ void compute_frame_stats(const std::vector<const std::vector<model::FrameFeature
   vector_stats(train_frames, stats);
 }
 
-TrainResult train(const TrainOptions& in) {
-  TrainOptions o = in;
-  TrainResult res;
-  auto comm = Communicator::from_environment();
-  const int rank = comm->rank(), world = comm->world_size();
-  const bool lead = rank == 0;
-  {
-    int threads = o.threads;
-    if (threads <= 0) {
-      const char* lw = std::getenv("LOCAL_WORLD_SIZE");
-      const int local = lw && *lw ? std::max(1, std::atoi(lw)) : world;
-      threads = std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / local);
-    }
-    at::set_num_threads(threads);
-  }
-  // The dataset first: a missing or corrupt one is refused before the output folder and its
-  // log are made (no output left behind, docs/HARDENING.md).
-  const data::Dataset ds = data::load_dataset(o.data);
-  std::error_code ec;
-  std::filesystem::create_directories(o.out_dir, ec);
-  if (ec) throw output_error(o.out_dir.string(), ": cannot create the output folder (", ec.message(), ")");
-  RunLog log(o.out_dir / "train.log", lead, o.progress);
+namespace {
 
-  // Resume: the newest checkpoint that verifies.
-  std::optional<LoadedCheckpoint> ck;
-  if (o.resume) {
-    for (const auto& p : list_checkpoints(o.out_dir)) {
-      try {
-        ck.emplace(load_checkpoint(p));
-        res.resumed_from = p.string();
-        break;
-      } catch (const df::Error& e) {
-        log.line(std::string("refused checkpoint: ") + e.what());
-      }
-    }
-    if (!ck && !list_checkpoints(o.out_dir).empty())
-      throw model_error(o.out_dir.string(), ": no checkpoint in the folder verifies; cannot resume");
-    if (!ck) log.line("resume: no checkpoint in " + o.out_dir.string() + ", starting a fresh run");
+// Intra-op threads: --threads, else the host's hardware threads shared by its processes.
+void set_threads(const TrainOptions& o, int world) {
+  int threads = o.threads;
+  if (threads <= 0) {
+    const char* lw = std::getenv("LOCAL_WORLD_SIZE");
+    const int local = lw && *lw ? std::max(1, std::atoi(lw)) : world;
+    threads = std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / local);
   }
-  int64_t steps = o.steps;
+  at::set_num_threads(threads);
+}
+
+// --resume: the newest checkpoint in the folder that verifies (none: a fresh run).
+std::optional<LoadedCheckpoint> resume_checkpoint(const TrainOptions& o, RunLog& log, TrainResult& res) {
+  std::optional<LoadedCheckpoint> ck;
+  if (!o.resume) return ck;
+  for (const auto& p : list_checkpoints(o.out_dir)) {
+    try {
+      ck.emplace(load_checkpoint(p));
+      res.resumed_from = p.string();
+      break;
+    } catch (const df::Error& e) {
+      log.line(std::string("refused checkpoint: ") + e.what());
+    }
+  }
+  if (!ck && !list_checkpoints(o.out_dir).empty())
+    throw model_error(o.out_dir.string(), ": no checkpoint in the folder verifies; cannot resume");
+  if (!ck) log.line("resume: no checkpoint in " + o.out_dir.string() + ", starting a fresh run");
+  return ck;
+}
+
+// What the options, the checkpoint and the config file decide together.
+struct RunPlan {
+  int64_t steps = 0;
+  bool c2f = false;       // Curve-to-Frames: one network, crops of frames
+  bool on1 = true, on2 = true;  // which stages' losses are trained
+  std::optional<model::ModelConfig> file_cfg;  // --config of a fresh run
+};
+
+RunPlan plan_run(TrainOptions& o, const std::optional<LoadedCheckpoint>& ck, int world, RunLog& log) {
+  RunPlan plan;
+  plan.steps = o.steps;
   if (ck) {
     int64_t stored = 0;
     apply_options_json(o, stored, nlohmann::json::parse(ck->state.options_json));
-    if (steps <= 0) steps = stored;
-    if (steps != stored) log.line("resume: --steps " + std::to_string(steps) + " replaces " +
-                                  std::to_string(stored) + " (the lr schedule rescales)");
+    if (plan.steps <= 0) plan.steps = stored;
+    if (plan.steps != stored)
+      log.line("resume: --steps " + std::to_string(plan.steps) + " replaces " + std::to_string(stored) +
+               " (the lr schedule rescales)");
   }
-  if (steps <= 0) steps = 3000;
-  if (o.stage != "1" && o.stage != "2" && o.stage != "both")
-    throw usage_error("--stage must be 1, 2 or both (got '", o.stage, "')");
-  // Curve-to-Frames (--variant curve_to_frames, or a config of kind "curve_to_frames"): one
+  if (plan.steps <= 0) plan.steps = 3000;
+  // Curve-to-Frames (--variant curve_to_frames, or a config of kind curve_to_frames): one
   // network from the 60 fps per-frame music windows to the 60 fps poses, trained with the same
   // losses as stage 1 (L2 + lambda_adv x adversarial); --crop counts frames.
-  std::optional<model::ModelConfig> file_cfg;
   if (!ck && !o.config_file.empty())
-    file_cfg = model::model_config_from_json_text(read_file_text(o.config_file), o.config_file.string());
-  if (file_cfg && file_cfg->kind == "curve_to_frames") o.variant = "curve_to_frames";
-  const bool c2f = ck ? ck->model.config.kind == "curve_to_frames" : o.variant == "curve_to_frames";
-  if (c2f) {
-    if (o.stage == "2") throw usage_error("--variant curve_to_frames has one network: --stage 2 does not apply");
-    o.stage = "1";
+    plan.file_cfg = model::model_config_from_json_text(read_file_text(o.config_file), o.config_file.string());
+  if (plan.file_cfg && plan.file_cfg->kind == model::ModelKind::kCurveToFrames) o.variant = "curve_to_frames";
+  plan.c2f = ck ? ck->model.config.kind == model::ModelKind::kCurveToFrames : o.variant == "curve_to_frames";
+  if (plan.c2f) {
+    if (o.stage == Stages::kSecond) throw usage_error("--variant curve_to_frames has one network: --stage 2 does not apply");
+    o.stage = Stages::kFirst;
   }
   if (o.batch < 1 || o.batch % world != 0)
     throw usage_error("--batch ", o.batch, " must be a positive multiple of WORLD_SIZE ", world);
   if (o.crop < 2) throw usage_error("--crop must be at least 2 beats");
-  const bool on1 = o.stage != "2", on2 = o.stage != "1";
+  plan.on1 = o.stage != Stages::kSecond;
+  plan.on2 = o.stage != Stages::kFirst;
+  return plan;
+}
 
-  for (const auto& p : ds.pairs) check_pair(p, o.data.string());
+using FramesOfPairs = std::vector<std::pair<const data::PairRecord*, PairFrames>>;
 
-  // The model: fresh (config + statistics of the train split) or the checkpoint's.
-  // Curve-to-Frames: every train / val pair's 60 fps frames, from its song (frame_data.h).
-  std::vector<std::pair<const data::PairRecord*, PairFrames>> frames;
-  if (c2f) {
-    const auto f0 = std::chrono::steady_clock::now();
-    for (const auto& p : ds.pairs)
-      if (p.split == "train" || p.split == "val") frames.emplace_back(&p, pair_frame_data(p, kCurveToFramesFps));
-    log.line("curve_to_frames: per-frame music windows of " + std::to_string(frames.size()) + " pairs at " +
-             fmt("%g", kCurveToFramesFps) + " fps from their songs in " +
-             fmt("%.1f", std::chrono::duration<double>(std::chrono::steady_clock::now() - f0).count()) + " s");
-  }
-  nn::Model m;
-  const bool resumed = ck.has_value();
-  if (ck) {
-    m = ck->model;
+// Curve-to-Frames: every train / val pair's 60 fps frames, from its song (frame_data.h).
+FramesOfPairs frames_of_pairs(const data::Dataset& ds, RunLog& log) {
+  FramesOfPairs frames;
+  const auto f0 = std::chrono::steady_clock::now();
+  for (const auto& p : ds.pairs)
+    if (p.split == "train" || p.split == "val") frames.emplace_back(&p, pair_frame_data(p, kCurveToFramesFps));
+  log.line("curve_to_frames: per-frame music windows of " + std::to_string(frames.size()) + " pairs at " +
+           fmt("%g", kCurveToFramesFps) + " fps from their songs in " +
+           fmt("%.1f", std::chrono::duration<double>(std::chrono::steady_clock::now() - f0).count()) + " s");
+  return frames;
+}
+
+// A fresh run's model: the config (--config, else --size / --variant / --attention) with the
+// input statistics of the train split, random-initialised on --seed.
+nn::Model fresh_model(const TrainOptions& o, const RunPlan& plan, const data::Dataset& ds, const FramesOfPairs& frames) {
+  model::ModelConfig cfg;
+  if (plan.file_cfg) {
+    cfg = *plan.file_cfg;
+  } else if (plan.c2f) {
+    cfg = model::default_model_config(o.size);
+    cfg.kind = model::ModelKind::kCurveToFrames;
+    cfg.stage1 = model::default_net_config(model::Task::kCurveToFrames, o.size);
+    cfg.stage1.attention = model::attention_from_string(o.attention);
   } else {
-    model::ModelConfig cfg;
-    if (file_cfg) {
-      cfg = *file_cfg;
-    } else if (c2f) {
-      cfg = model::default_model_config(o.size);
-      cfg.kind = "curve_to_frames";
-      cfg.stage1 = model::default_net_config(model::Task::kCurveToFrames, o.size);
-      cfg.stage1.attention = model::attention_from_string(o.attention);
-    } else {
-      cfg = model::default_model_config(o.size);
-      for (auto* n : {&cfg.stage1, &cfg.stage2}) {
-        n->variant = model::variant_from_string(o.variant);
-        n->attention = model::attention_from_string(o.attention);
-      }
+    cfg = model::default_model_config(o.size);
+    for (auto* n : {&cfg.stage1, &cfg.stage2}) {
+      n->variant = model::variant_from_string(o.variant);
+      n->attention = model::attention_from_string(o.attention);
     }
-    if (!file_cfg) {
-      cfg.stage1.feedback = o.stage1_feedback;
-      if (o.dropout >= 0) cfg.stage1.dropout = cfg.stage2.dropout = o.dropout;
-    }
-    if (c2f) {
-      std::vector<const std::vector<model::FrameFeatures>*> tf;
-      for (const auto& [p, fr] : frames)
-        if (p->split == "train") tf.push_back(&fr.features);
-      compute_frame_stats(tf, cfg.stats1);
-      cfg.stats2 = {};
-    } else {
-      compute_feature_stats(ds, cfg.stats1, cfg.stats2);
-    }
-    cfg.notes = "danceformer train: data " + o.data.filename().string() + " (" + ds.header.format +
-                ", train split), " + std::to_string(steps) + " steps, batch " + std::to_string(o.batch) +
-                ", crop " + std::to_string(o.crop) + (c2f ? " frames at 60 fps" : " beats") + ", seed " +
-                std::to_string(o.seed) + ", stage " + o.stage;
-    cfg.validate("model config");
-    m = nn::Model::create(cfg, true, o.seed);
   }
-  if (!m.has_discriminators()) throw model_error("checkpoint: no discriminators");
-  freeze_batchnorm(*m.stage1, o.freeze_batchnorm);
-  if (m.stage2) freeze_batchnorm(*m.stage2, o.freeze_batchnorm);
-  m.disc1->train();
-  if (m.disc2) m.disc2->train();
+  if (!plan.file_cfg) {
+    cfg.stage1.feedback = o.stage1_feedback;
+    if (o.dropout >= 0) cfg.stage1.dropout = cfg.stage2.dropout = o.dropout;
+  }
+  if (plan.c2f) {
+    std::vector<const std::vector<model::FrameFeatures>*> tf;
+    for (const auto& [p, fr] : frames)
+      if (p->split == "train") tf.push_back(&fr.features);
+    compute_frame_stats(tf, cfg.stats1);
+    cfg.stats2 = {};
+  } else {
+    compute_feature_stats(ds, cfg.stats1, cfg.stats2);
+  }
+  cfg.notes = "danceformer train: data " + o.data.filename().string() + " (" + ds.header.format +
+              ", train split), " + std::to_string(plan.steps) + " steps, batch " + std::to_string(o.batch) +
+              ", crop " + std::to_string(o.crop) + (plan.c2f ? " frames at 60 fps" : " beats") + ", seed " +
+              std::to_string(o.seed) + ", stage " + to_string(o.stage);
+  cfg.validate("model config");
+  return nn::Model::create(cfg, true, o.seed);
+}
 
-  std::vector<Sequence> train_seqs, val_seqs;
+struct Sequences {
+  std::vector<Sequence> train, val;
+};
+
+// The train (and mirrored) and val sequences long enough for a crop, their targets normalised
+// (a fresh run computes the target statistics on the train sequences into the model's config).
+Sequences make_sequences(const TrainOptions& o, const data::Dataset& ds, const FramesOfPairs& frames, bool c2f,
+                         bool resumed, nn::Model& m, RunLog& log) {
+  Sequences sq;
   const int64_t t = o.crop;
   for (const auto& p : ds.pairs) {
     if (c2f) break;
@@ -708,55 +733,181 @@ TrainResult train(const TrainOptions& in) {
       log.line("skipping pair " + p.name + ": " + std::to_string(p.key_poses.size()) + " beats < crop + 1");
       continue;
     }
-    (p.split == "train" ? train_seqs : val_seqs).push_back(make_sequence(p, m.config));
-    if (o.mirror && p.split == "train") train_seqs.push_back(make_sequence(p, m.config, true));
+    (p.split == "train" ? sq.train : sq.val).push_back(make_sequence(p, m.config));
+    if (o.mirror && p.split == "train") sq.train.push_back(make_sequence(p, m.config, true));
   }
   for (const auto& [p, fr] : frames) {
     if (static_cast<int64_t>(fr.poses.size()) < t + 1) {
       log.line("skipping pair " + p->name + ": " + std::to_string(fr.poses.size()) + " frames < crop + 1");
       continue;
     }
-    (p->split == "train" ? train_seqs : val_seqs).push_back(make_frame_sequence(p->name, fr, m.config));
+    (p->split == "train" ? sq.train : sq.val).push_back(make_frame_sequence(p->name, fr, m.config));
     if (o.mirror && p->split == "train") {
       PairFrames mf = fr;
       for (auto& pose : mf.poses) pose = motion::mirrored(pose);
-      train_seqs.push_back(make_frame_sequence(p->name + " (mirrored)", mf, m.config));
+      sq.train.push_back(make_frame_sequence(p->name + " (mirrored)", mf, m.config));
     }
   }
-  frames.clear();
   // Target statistics: fresh runs compute them on the train sequences (mirrored ones included);
   // a resumed run has them in its model's config.
-  if (!resumed && o.normalize_targets && !train_seqs.empty()) {
+  if (!resumed && o.normalize_targets && !sq.train.empty()) {
     std::vector<Tensor> ys1, ys2;
-    for (const auto& sq : train_seqs) {
-      ys1.push_back(sq.y1);
-      if (sq.y2.defined()) ys2.push_back(sq.y2);
+    for (const auto& s : sq.train) {
+      ys1.push_back(s.y1);
+      if (s.y2.defined()) ys2.push_back(s.y2);
     }
     m.config.targets1 = target_stats(ys1, false);
     if (!ys2.empty()) m.config.targets2 = target_stats(ys2, true);
     m.config.validate("model config");
   }
-  normalise_targets(train_seqs, m.config.targets1, m.config.targets2);
-  normalise_targets(val_seqs, m.config.targets1, m.config.targets2);
-  const TargetScale scale = TargetScale::of(m.config);
-  if (train_seqs.empty()) throw input_error(o.data.string(), ": no train pair has crop + 1 = ", t + 1, " beats");
-  const CropSampler sampler(train_seqs, t);
+  normalise_targets(sq.train, m.config.targets1, m.config.targets2);
+  normalise_targets(sq.val, m.config.targets1, m.config.targets2);
+  if (sq.train.empty()) throw input_error(o.data.string(), ": no train pair has crop + 1 = ", t + 1, " beats");
+  return sq;
+}
 
-  const auto g_params = params_of({m.stage1.get(), m.stage2 ? m.stage2.get() : nullptr});
-  const auto d_params = params_of({m.disc1.get(), m.disc2 ? m.disc2.get() : nullptr});
-  std::vector<Tensor> buffers;
-  for (const auto* mod : {m.stage1.get(), m.stage2 ? m.stage2.get() : nullptr})
-    if (mod)
-      for (const auto& b : mod->buffers()) buffers.push_back(b);
-  torch::optim::Adam opt_g(g_params, torch::optim::AdamOptions(o.lr).betas({0.5, 0.999}));
-  torch::optim::Adam opt_d(d_params, torch::optim::AdamOptions(o.lr).betas({0.5, 0.999}));
+// The networks' parameters and buffers, and the two optimisers.
+struct Optimisation {
+  std::vector<Tensor> g_params, d_params, buffers;
+  torch::optim::Adam opt_g, opt_d;
+  Optimisation(const nn::Model& m, double lr)
+      : g_params(params_of({m.stage1.get(), m.stage2 ? m.stage2.get() : nullptr})),
+        d_params(params_of({m.disc1.get(), m.disc2 ? m.disc2.get() : nullptr})),
+        opt_g(g_params, torch::optim::AdamOptions(lr).betas({0.5, 0.999})),
+        opt_d(d_params, torch::optim::AdamOptions(lr).betas({0.5, 0.999})) {
+    for (const auto* mod : {m.stage1.get(), m.stage2 ? m.stage2.get() : nullptr})
+      if (mod)
+        for (const auto& b : mod->buffers()) buffers.push_back(b);
+  }
+};
+
+// One training step on a local batch: the discriminators' step, then the generators' (L2 +
+// lambda_adv x adversarial + lambda_motion x motion), gradients and BatchNorm statistics
+// averaged over the ranks. -> the losses {l2_1, adv_1, d_1, l2_2, adv_2, d_2, motion_1}, averaged
+// over the ranks.
+Tensor train_step(nn::Model& m, Optimisation& opt, Communicator& comm, const Batch& b, const TrainOptions& o,
+                  const RunPlan& plan, int64_t step) {
+  Tensor zero = at::zeros({}, at::kFloat);
+  Tensor l2_1 = zero, l2_2 = zero, motion_1 = zero, p1, p2;
+  if (plan.on1) {
+    // Scheduled sampling (TrainOptions::sampled_passes): the decoder input mixes the ground
+    // truth with the network's own predictions, as it will see them when generating.
+    const bool feedback = m.config.stage1.feedback;
+    Tensor history = feedback ? b.y1 : at::zeros_like(b.y1);  // config.h NetConfig::feedback
+    const double p_sampled = feedback ? sampled_probability(o, step, plan.steps) : 0.0;
+    if (p_sampled > 0) {
+      at::NoGradGuard ng;
+      for (int k = 0; k < o.sampled_passes; ++k) {
+        const Tensor pred = m.stage1->forward(b.f1, m.stage1->decoder_input(nn::shift_right(history)), b.z1);
+        const Tensor use = at::rand({b.y1.size(0), b.y1.size(1), 1}) < p_sampled;
+        history = at::where(use, pred, b.y1);
+      }
+    }
+    p1 = m.stage1->forward(b.f1, m.stage1->decoder_input(nn::shift_right(history)), b.z1);
+    l2_1 = at::mse_loss(p1, b.y1);
+    // The change the network makes from the pose it was given (feedback), else from its own
+    // previous output.
+    if (o.lambda_motion > 0) motion_1 = motion_loss(p1, feedback ? history : p1, b.y1);
+  }
+  if (plan.on2) {
+    p2 = m.stage2->forward(b.f2, m.stage2->decoder_input(nn::shift_right(b.y2), b.kp), b.z2);
+    l2_2 = at::mse_loss(p2, b.y2);
+  }
+  // Discriminator step. ref: Goodfellow et al. 2014, the standard (non-saturating) GAN losses.
+  opt.opt_d.zero_grad();
+  Tensor d1 = zero, d2 = zero;
+  if (plan.on1)
+    d1 = at::softplus(-m.disc1->forward(b.f1, b.y1)).mean() + at::softplus(m.disc1->forward(b.f1, p1.detach())).mean();
+  if (plan.on2)
+    d2 = at::softplus(-m.disc2->forward(b.f2, b.y2)).mean() + at::softplus(m.disc2->forward(b.f2, p2.detach())).mean();
+  if (plan.on1 || plan.on2) (d1 + d2).backward();
+  comm.allreduce_mean(grads_of(opt.d_params));
+  opt.opt_d.step();
+  // Generator step: L2 + lambda_adv x softplus(-D(G(x))).
+  opt.opt_g.zero_grad();
+  Tensor a1 = zero, a2 = zero;
+  if (plan.on1) a1 = at::softplus(-m.disc1->forward(b.f1, p1)).mean();
+  if (plan.on2) a2 = at::softplus(-m.disc2->forward(b.f2, p2)).mean();
+  (l2_1 + l2_2 + o.lambda_adv * (a1 + a2) + o.lambda_motion * motion_1).backward();
+  comm.allreduce_mean(grads_of(opt.g_params));
+  opt.opt_g.step();
+  at::NoGradGuard ng;
+  comm.allreduce_mean(opt.buffers);  // BatchNorm running statistics: the mean over the ranks
+  Tensor l = at::stack({l2_1, a1, d1, l2_2, a2, d2, motion_1}).detach().to(at::kFloat);
+  comm.allreduce_mean({l});
+  return l;
+}
+
+// The progress line over the steps since the last one; `acc` holds the summed losses.
+std::string progress_line(int64_t step, int64_t steps, int64_t until, const Tensor& mean_losses, double lr,
+                          double steps_per_s, int batch) {
+  const auto* q = mean_losses.data_ptr<double>();
+  char line[480];
+  std::snprintf(line, sizeof line,
+                "step %lld/%lld  l2_1 %.5f adv_1 %.3f d_1 %.3f motion_1 %.4f  l2_2 %.5f adv_2 %.3f d_2 %.3f  lr %.1e  "
+                "%.2f steps/s %.1f samples/s  ETA %s",
+                static_cast<long long>(step), static_cast<long long>(steps), q[0], q[1], q[2], q[6], q[3], q[4], q[5],
+                lr, steps_per_s, steps_per_s * batch,
+                format_duration(steps_per_s > 0 ? (until - step) / steps_per_s : -1).c_str());
+  return line;
+}
+
+// The generators without the discriminators (what a model file holds).
+nn::Model generators_of(const nn::Model& m) {
+  nn::Model g = m;
+  g.disc1 = nn::Discriminator(nullptr);
+  g.disc2 = nn::Discriminator(nullptr);
+  return g;
+}
+
+}  // namespace
+
+TrainResult train(const TrainOptions& in) {
+  TrainOptions o = in;
+  TrainResult res;
+  auto comm = Communicator::from_environment();
+  const int rank = comm->rank(), world = comm->world_size();
+  const bool lead = rank == 0;
+  set_threads(o, world);
+  // The dataset first: a missing or corrupt one is refused before the output folder and its
+  // log are made (no output left behind, docs/HARDENING.md).
+  const data::Dataset ds = data::load_dataset(o.data);
+  std::error_code ec;
+  std::filesystem::create_directories(o.out_dir, ec);
+  if (ec) throw output_error(o.out_dir.string(), ": cannot create the output folder (", ec.message(), ")");
+  RunLog log(o.out_dir / "train.log", lead, o.progress);
+
+  std::optional<LoadedCheckpoint> ck = resume_checkpoint(o, log, res);
+  const RunPlan plan = plan_run(o, ck, world, log);
+  const int64_t steps = plan.steps;
+  const bool c2f = plan.c2f;
+  for (const auto& p : ds.pairs) check_pair(p, o.data.string());
+
+  // The model: fresh (config + statistics of the train split) or the checkpoint's.
+  FramesOfPairs frames = c2f ? frames_of_pairs(ds, log) : FramesOfPairs{};
+  const bool resumed = ck.has_value();
+  nn::Model m = ck ? ck->model : fresh_model(o, plan, ds, frames);
+  if (!m.has_discriminators()) throw model_error("checkpoint: no discriminators");
+  freeze_batchnorm(*m.stage1, o.freeze_batchnorm);
+  if (m.stage2) freeze_batchnorm(*m.stage2, o.freeze_batchnorm);
+  m.disc1->train();
+  if (m.disc2) m.disc2->train();
+
+  const int64_t t = o.crop;
+  const Sequences seqs = make_sequences(o, ds, frames, c2f, resumed, m, log);
+  const std::vector<Sequence>& train_seqs = seqs.train;
+  const std::vector<Sequence>& val_seqs = seqs.val;
+  frames.clear();
+  const TargetScale scale = TargetScale::of(m.config);
+  const CropSampler sampler(train_seqs, t);
+  Optimisation opt(m, o.lr);
 
   int64_t step = 0;
   std::uint64_t sampler_state = mix(o.seed, 0x5A17u);
   nlohmann::json val_history = nlohmann::json::array();
   if (ck) {
-    apply_optimizer_state(opt_g, ck->opt_g, res.resumed_from);
-    apply_optimizer_state(opt_d, ck->opt_d, res.resumed_from);
+    apply_optimizer_state(opt.opt_g, ck->opt_g, res.resumed_from);
+    apply_optimizer_state(opt.opt_d, ck->opt_d, res.resumed_from);
     apply_rng_state(ck->rng, res.resumed_from);
     step = ck->state.step;
     sampler_state = ck->state.sampler_state;
@@ -766,9 +917,9 @@ TrainResult train(const TrainOptions& in) {
   ck.reset();
   {
     at::NoGradGuard ng;
-    std::vector<Tensor> all = g_params;
-    all.insert(all.end(), d_params.begin(), d_params.end());
-    all.insert(all.end(), buffers.begin(), buffers.end());
+    std::vector<Tensor> all = opt.g_params;
+    all.insert(all.end(), opt.d_params.begin(), opt.d_params.end());
+    all.insert(all.end(), opt.buffers.begin(), opt.buffers.end());
     comm->broadcast(all, 0);
   }
   const int64_t until = o.until > 0 ? std::min(o.until, steps) : steps;
@@ -792,13 +943,13 @@ TrainResult train(const TrainOptions& in) {
   auto save = [&](int64_t at_step) {
     if (!lead) return;
     CheckpointState s{at_step, options_json(o, steps).dump(), sampler_state, val_history.dump()};
-    save_checkpoint(checkpoint_path(o.out_dir, at_step), s, m, opt_g, opt_d);
+    save_checkpoint(checkpoint_path(o.out_dir, at_step), s, m, opt.opt_g, opt.opt_d);
     const auto all = list_checkpoints(o.out_dir);
     for (std::size_t i = 2; i < all.size(); ++i) std::filesystem::remove(all[i], ec);  // keep the last two
   };
   auto run_val = [&](int64_t at_step) {
     if (!lead || val_seqs.empty()) return;
-    const ValLosses v = validate(m, val_seqs, t, on1, on2, o.free_running_val);
+    const ValLosses v = validate(m, val_seqs, t, plan.on1, plan.on2, o.free_running_val);
     freeze_batchnorm(*m.stage1, o.freeze_batchnorm);  // validate() set the networks back to train()
     if (m.stage2) freeze_batchnorm(*m.stage2, o.freeze_batchnorm);
     res.val.emplace_back(at_step, v);
@@ -814,65 +965,14 @@ TrainResult train(const TrainOptions& in) {
   int acc_n = 0;
   while (step < until) {
     const double lr = learning_rate(o.lr, step, steps);
-    set_lr(opt_g, lr);
-    set_lr(opt_d, lr);
+    set_lr(opt.opt_g, lr);
+    set_lr(opt.opt_d, lr);
     torch::manual_seed(mix(mix(o.seed, static_cast<std::uint64_t>(step)), static_cast<std::uint64_t>(rank)));  // dropout
     const auto crops_all = sampler.draw(o.batch, sampler_state);
     const std::vector<Crop> crops(crops_all.begin() + rank * local_b, crops_all.begin() + (rank + 1) * local_b);
     const Batch b = make_batch(train_seqs, crops, t, m.config);
-
-    Tensor zero = at::zeros({}, at::kFloat);
-    Tensor l2_1 = zero, l2_2 = zero, motion_1 = zero, p1, p2;
-    if (on1) {
-      // Scheduled sampling (TrainOptions::sampled_passes): the decoder input mixes the ground
-      // truth with the network's own predictions, as it will see them when generating.
-      const bool feedback = m.config.stage1.feedback;
-      Tensor history = feedback ? b.y1 : at::zeros_like(b.y1);  // config.h NetConfig::feedback
-      const double p_sampled = feedback ? sampled_probability(o, step, steps) : 0.0;
-      if (p_sampled > 0) {
-        at::NoGradGuard ng;
-        for (int k = 0; k < o.sampled_passes; ++k) {
-          const Tensor pred = m.stage1->forward(b.f1, m.stage1->decoder_input(nn::shift_right(history)), b.z1);
-          const Tensor use = at::rand({b.y1.size(0), b.y1.size(1), 1}) < p_sampled;
-          history = at::where(use, pred, b.y1);
-        }
-      }
-      p1 = m.stage1->forward(b.f1, m.stage1->decoder_input(nn::shift_right(history)), b.z1);
-      l2_1 = at::mse_loss(p1, b.y1);
-      // The change the network makes from the pose it was given (feedback), else from its own
-      // previous output.
-      if (o.lambda_motion > 0) motion_1 = motion_loss(p1, feedback ? history : p1, b.y1);
-    }
-    if (on2) {
-      p2 = m.stage2->forward(b.f2, m.stage2->decoder_input(nn::shift_right(b.y2), b.kp), b.z2);
-      l2_2 = at::mse_loss(p2, b.y2);
-    }
-    // Discriminator step. ref: Goodfellow et al. 2014, the standard (non-saturating) GAN losses.
-    opt_d.zero_grad();
-    Tensor d1 = zero, d2 = zero;
-    if (on1)
-      d1 = at::softplus(-m.disc1->forward(b.f1, b.y1)).mean() + at::softplus(m.disc1->forward(b.f1, p1.detach())).mean();
-    if (on2)
-      d2 = at::softplus(-m.disc2->forward(b.f2, b.y2)).mean() + at::softplus(m.disc2->forward(b.f2, p2.detach())).mean();
-    if (on1 || on2) (d1 + d2).backward();
-    comm->allreduce_mean(grads_of(d_params));
-    opt_d.step();
-    // Generator step: L2 + lambda_adv x softplus(-D(G(x))).
-    opt_g.zero_grad();
-    Tensor a1 = zero, a2 = zero;
-    if (on1) a1 = at::softplus(-m.disc1->forward(b.f1, p1)).mean();
-    if (on2) a2 = at::softplus(-m.disc2->forward(b.f2, p2)).mean();
-    (l2_1 + l2_2 + o.lambda_adv * (a1 + a2) + o.lambda_motion * motion_1).backward();
-    comm->allreduce_mean(grads_of(g_params));
-    opt_g.step();
-    {
-      at::NoGradGuard ng;
-      comm->allreduce_mean(buffers);  // BatchNorm running statistics: the mean over the ranks
-      Tensor l = at::stack({l2_1, a1, d1, l2_2, a2, d2, motion_1}).detach().to(at::kFloat);
-      comm->allreduce_mean({l});
-      acc += l.to(at::kDouble);
-      ++acc_n;
-    }
+    acc += train_step(m, opt, *comm, b, o, plan, step).to(at::kDouble);
+    ++acc_n;
     ++step;
     if (o.throttle_ms > 0) std::this_thread::sleep_for(std::chrono::milliseconds(o.throttle_ms));
 
@@ -880,15 +980,7 @@ TrainResult train(const TrainOptions& in) {
       const auto now = std::chrono::steady_clock::now();
       const double dt = std::chrono::duration<double>(now - last).count();
       const double sps = dt > 0 ? static_cast<double>(step - last_step) / dt : 0;
-      const Tensor mean = acc / std::max(1, acc_n);
-      const auto* q = mean.data_ptr<double>();
-      char line[480];
-      std::snprintf(line, sizeof line,
-                    "step %lld/%lld  l2_1 %.5f adv_1 %.3f d_1 %.3f motion_1 %.4f  l2_2 %.5f adv_2 %.3f d_2 %.3f  lr %.1e  "
-                    "%.2f steps/s %.1f samples/s  ETA %s",
-                    static_cast<long long>(step), static_cast<long long>(steps), q[0], q[1], q[2], q[6], q[3], q[4], q[5],
-                    lr, sps, sps * o.batch, format_duration(sps > 0 ? (until - step) / sps : -1).c_str());
-      log.line(line);
+      log.line(progress_line(step, steps, until, acc / std::max(1, acc_n), lr, sps, o.batch));
       acc.zero_();
       acc_n = 0;
       last = now;
@@ -907,18 +999,12 @@ TrainResult train(const TrainOptions& in) {
   }
   if (!o.dump_params.empty()) {
     // Test aid: every rank's generator weights and buffers after training.
-    nn::Model dm = m;
-    dm.disc1 = nn::Discriminator(nullptr);
-    dm.disc2 = nn::Discriminator(nullptr);
-    const auto bytes = nn::model_to_bytes(dm);
+    const auto bytes = nn::model_to_bytes(generators_of(m));
     write_file_atomic(o.dump_params.string() + ".rank" + std::to_string(rank), std::string(bytes.begin(), bytes.end()));
   }
   if (step == steps && lead) {
-    nn::Model fm = m;
-    fm.disc1 = nn::Discriminator(nullptr);
-    fm.disc2 = nn::Discriminator(nullptr);
     res.model_file = o.out_dir / "model.dfm";
-    save_model_file(res.model_file, fm);
+    save_model_file(res.model_file, generators_of(m));
     log.line("wrote " + res.model_file.string() + " (" + fmt("%.2f", res.steps_per_s) + " steps/s, " +
              fmt("%.1f", res.samples_per_s) + " samples/s over steps " + std::to_string(res.start_step) + ".." +
              std::to_string(step) + ")");

@@ -42,6 +42,12 @@
 
 namespace df::train {
 
+// Which stages' losses a run trains (--stage 1, 2 or both).
+enum class Stages { kFirst, kSecond, kBoth };
+std::string to_string(Stages s);  // "1", "2", "both"
+// Throws usage_error for anything but what to_string writes.
+Stages stages_from_string(const std::string& s);
+
 struct TrainOptions {
   std::filesystem::path data;         // prepared dataset (danceformer prepare)
   std::filesystem::path config_file;  // optional ModelConfig JSON (model/config.h); else size etc.
@@ -49,7 +55,7 @@ struct TrainOptions {
   std::string size = "default";       // tiny | default | paper (without config_file)
   std::string variant = "kpm";        // kpm | linear | gnn | curve_to_frames (the baseline, see train())
   std::string attention = "learned";  // global | local | gaussian | learned
-  std::string stage = "both";         // "1", "2" or "both": which losses are trained
+  Stages stage = Stages::kBoth;       // which losses are trained
   std::int64_t steps = 0;             // total steps (lr schedule scales to it); 0: 3000, or the checkpoint's
   std::int64_t until = -1;            // stop after this step (a chunk of the run), -1: steps
   bool resume = false;

@@ -202,6 +202,29 @@ TEST(prepare_test, bad_pairs_are_skipped_with_the_reason) {
   EXPECT_FALSE(fs::exists(o.output));
 }
 
+// Only input errors skip a pair: a bad option inside the per-pair work (here the fitter's
+// iteration limit) stops the run with its own error and writes nothing.
+TEST(prepare_test, errors_other_than_bad_input_are_not_skipped) {
+  test::TempDir tmp;
+  const fs::path src = tmp / "src";
+  fs::create_directories(src);
+  io::write_motion(src / "good.bvh", stepping_clip(30, 6));
+  write_click_wav(src / "good.wav", 7, 0.5);
+  data::PrepareOptions o;
+  o.format = data::SourceFormat::kBvh;
+  o.source_dir = src;
+  o.output = tmp / "out.dfdata";
+  o.fit.max_iterations = -1;
+  try {
+    warnings_during([&] { data::prepare_dataset(o); });
+    FAIL() << "prepared with max_iterations -1";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kUsage) << e.what();
+    EXPECT_NE(std::string(e.what()).find("max_iterations"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(o.output));
+}
+
 TEST(prepare_test, cache_is_reused_rebuilt_on_change_and_on_corruption) {
   test::TempDir tmp;
   const fs::path src = tmp / "src";

@@ -246,7 +246,7 @@ TEST(generator_test, plain_outputs_are_valid_poses_and_curve_parameters) {
 
 TEST(generator_test, curve_to_frames_baseline_predicts_one_pose_per_frame) {
   ModelConfig m;
-  m.kind = "curve_to_frames";
+  m.kind = ModelKind::kCurveToFrames;
   m.stage1 = tiny(Task::kCurveToFrames, Variant::kLinear);
   m.stage1.input_dim = audio::kFrameFeatureDim;
   Generator g(random_model_file(m, false, 19));

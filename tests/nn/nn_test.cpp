@@ -20,6 +20,7 @@
 #include "model/runtime.h"
 #include "nn/torch_model.h"
 #include "motion/skeleton.h"
+#include "golden_inputs.h"
 #include "model_fixtures.h"
 #include "test_util.h"
 
@@ -216,7 +217,9 @@ std::set<int> subtree(int j) {
 TEST(fkik_test, a_change_reaches_exactly_the_joints_the_tree_says) {
   const auto& sk = motion::smpl_skeleton();
   at::manual_seed(5);
-  FkIkBlock block(6);
+  NetConfig c = tiny(Task::kKeyPoses);
+  c.joint_features = 6;
+  FkIkBlock block(layout::net(c).embed_kpm->blocks.at(0));
   randomize_state(*block, 9);
   block->eval();
   Tensor x = at::randn({3, kNumJoints, 6});
@@ -366,7 +369,7 @@ TEST(runtime_equivalence_test, specs_match_the_libtorch_modules_for_every_varian
   for (const NetConfig& c : all_variants()) {
     for (Attention a : {Attention::kLearned, Attention::kGlobal, Attention::kGaussian, Attention::kLocal}) {
       ModelConfig m;
-      m.kind = c.task == Task::kCurveToFrames ? "curve_to_frames" : "danceformer";
+      m.kind = c.task == Task::kCurveToFrames ? ModelKind::kCurveToFrames : ModelKind::kDanceformer;
       m.stage1 = c.task == Task::kCurves ? tiny(Task::kKeyPoses, c.variant, a) : c;
       m.stage1.attention = a;
       m.stage2 = c.task == Task::kCurves ? c : tiny(Task::kCurves, c.variant, a);
@@ -397,7 +400,7 @@ TEST(runtime_equivalence_test, runtime_generation_equals_libtorch_generation) {
       Inputs in = random_inputs(c, 1, t, 8);
       const Tensor ref = net->generate(in.x, in.z, in.kp).contiguous();
       ModelConfig mc;
-      mc.kind = "curve_to_frames";  // one network, named stage1.
+      mc.kind = ModelKind::kCurveToFrames;  // one network, named stage1.
       mc.stage1 = c;
       Model holder;
       holder.config = mc;
@@ -423,6 +426,63 @@ TEST(runtime_equivalence_test, runtime_generation_equals_libtorch_generation) {
 
 // The shipped model: both engines give the same key poses and curve parameters for the same
 // song features and seed (Generator on the runtime vs the LibTorch modules).
+// LibTorch: features normalised as the generator does (model/generator.h), [1, T, 53].
+Tensor normalised(const std::vector<audio::StepFeatures>& v, const FeatureStats& st) {
+  Tensor x = at::empty({1, static_cast<int64_t>(v.size()), audio::kStepFeatureDim});
+  for (size_t i = 0; i < v.size(); ++i)
+    for (int d = 0; d < audio::kStepFeatureDim; ++d)
+      x[0][static_cast<int64_t>(i)][d] = st.mean.empty() ? v[i][d] : (v[i][d] - st.mean[d]) / st.std[d];
+  return x;
+}
+
+// The generator maps the networks' normalised outputs back (config.h targets1 / targets2) and
+// gives stage 2 normalised key poses: the statistics as tensors (identity when absent).
+Tensor stats(const FeatureStats& st, int dim, bool mean) {
+  if (st.mean.empty()) return mean ? at::zeros({dim}) : at::ones({dim});
+  const auto& v = mean ? st.mean : st.std;
+  return at::tensor(at::ArrayRef<float>(v.data(), v.size()));
+}
+
+double max_diff(const Tensor& y, const nlohmann::json& want) {
+  double worst = 0;
+  for (size_t i = 0; i < want.size(); ++i)
+    for (size_t k = 0; k < want[i].size(); ++k)
+      worst = std::max(worst, std::abs(y[static_cast<int64_t>(i)][static_cast<int64_t>(k)].item<double>() -
+                                       want[i][k].get<double>()));
+  return worst;
+}
+
+// The golden values of tests/model (the runtime's, committed) are LibTorch's values too.
+TEST(runtime_equivalence_test, golden_micro_model_values_are_the_libtorch_values) {
+  const auto dir = std::filesystem::path(test::source_dir()) / "tests" / "model" / "data";
+  Model m = load_model_file(dir / "micro.dfm");
+  const auto want = nlohmann::json::parse(read_file_text(dir / "micro_expected.json"));
+  const auto& c = m.config;
+  const Tensor m1 = stats(c.targets1, kKeyPoseDim, true), s1 = stats(c.targets1, kKeyPoseDim, false);
+  const Tensor m2 = stats(c.targets2, kCurveParamDim, true), s2 = stats(c.targets2, kCurveParamDim, false);
+  const Tensor z1 = noise_for_seed(test::kGoldenSeed, c.stage1.noise_dim);
+  const auto beats = test::golden_step_features(test::kGoldenBeats, 5);
+  const Tensor y1 = m.stage1->generate(normalised(beats, c.stats1), z1) * s1 + m1;
+  EXPECT_LT(max_diff(y1[0], want["key_poses"]), 1e-4) << "stage 1";
+  // Stage 2 on the committed key poses, as the generator feeds them (decoded, encoded, normalised).
+  Tensor kp = at::empty({1, test::kGoldenBeats, kKeyPoseDim});
+  for (int i = 0; i < test::kGoldenBeats; ++i) {
+    KeyPoseVector raw;
+    for (int k = 0; k < kKeyPoseDim; ++k) raw[k] = want["key_poses"][i][k].get<float>();
+    const KeyPoseVector v = encode_key_pose(decode_key_pose(raw));
+    for (int k = 0; k < kKeyPoseDim; ++k) kp[0][i][k] = v[k];
+  }
+  kp = (kp - m1) / s1;
+  const auto segs = test::golden_step_features(test::kGoldenBeats - 1, 6);
+  const Tensor z2 = noise_for_seed(stage2_seed(test::kGoldenSeed), c.stage2.noise_dim);
+  const Tensor y2 = m.stage2->generate(normalised(segs, c.stats2), z2, kp) * s2 + m2;
+  EXPECT_LT(max_diff(y2[0], want["curve_params"]), 1e-4) << "stage 2";
+  const auto long_beats = test::golden_step_features(test::kGoldenLongBeats, 8);
+  const Tensor yl = m.stage1->generate(normalised(long_beats, c.stats1), z1) * s1 + m1;
+  EXPECT_LT(max_diff(yl[0].narrow(0, test::kGoldenLongBeats - 1, 1), nlohmann::json::array({want["long_last_key_pose"]})), 1e-4)
+      << "stage 1, the last of " << test::kGoldenLongBeats << " steps";
+}
+
 TEST(runtime_equivalence_test, shipped_model_gives_the_same_dance_on_both_engines) {
   const auto path = std::filesystem::path(test::source_dir()) / "models" / "danceformer-default.dfm";
   if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " is absent";
@@ -430,21 +490,6 @@ TEST(runtime_equivalence_test, shipped_model_gives_the_same_dance_on_both_engine
   Model m = load_model_file(path);
   const auto beats = random_features(40, 21), segs = random_features(39, 22);
   const auto keys = gen.generate_key_poses(beats, 3);
-  // LibTorch: normalise as the generator does, then DanTrans::generate.
-  auto normalised = [](const std::vector<audio::StepFeatures>& v, const FeatureStats& st) {
-    Tensor x = at::empty({1, static_cast<int64_t>(v.size()), audio::kStepFeatureDim});
-    for (size_t i = 0; i < v.size(); ++i)
-      for (int d = 0; d < audio::kStepFeatureDim; ++d)
-        x[0][static_cast<int64_t>(i)][d] = (v[i][d] - st.mean[d]) / st.std[d];
-    return x;
-  };
-  // The generator maps the networks' normalised outputs back (config.h targets1 / targets2) and
-  // gives stage 2 normalised key poses: the same here.
-  auto stats = [](const FeatureStats& st, int dim, bool mean) {
-    if (st.mean.empty()) return mean ? at::zeros({dim}) : at::ones({dim});
-    const auto& v = mean ? st.mean : st.std;
-    return at::tensor(at::ArrayRef<float>(v.data(), v.size()));
-  };
   const Tensor m1 = stats(m.config.targets1, kKeyPoseDim, true), s1 = stats(m.config.targets1, kKeyPoseDim, false);
   const Tensor m2 = stats(m.config.targets2, kCurveParamDim, true), s2 = stats(m.config.targets2, kCurveParamDim, false);
   const Tensor y1 = (m.stage1->generate(normalised(beats, m.config.stats1), noise_for_seed(3, m.config.stage1.noise_dim)) * s1 + m1).contiguous();

@@ -458,7 +458,7 @@ TEST_F(TrainCli, CurveToFramesTrainsOnTheSongsAndItsModelGenerates) {
   for (const auto& l : l2) EXPECT_EQ(l[1], 0.0);  // no stage 2
   // The model file loads as a Curve-to-Frames model and generates one finite pose per frame.
   const model::Generator gen(dir_ / "c2f" / "model.dfm");
-  EXPECT_EQ(gen.config().kind, "curve_to_frames");
+  EXPECT_EQ(gen.config().kind, model::ModelKind::kCurveToFrames);
   EXPECT_EQ(gen.config().stats1.mean.size(), 52u);
   const data::Dataset ds = data::load_dataset(data);
   const PairFrames fr = pair_frame_data(ds.pairs[4], 60);
@@ -470,7 +470,7 @@ TEST_F(TrainCli, CurveToFramesTrainsOnTheSongsAndItsModelGenerates) {
   }
   // Its checkpoints hold the Curve-to-Frames network (what --resume continues).
   const auto c = load_checkpoint(list_checkpoints(dir_ / "c2f")[0]);
-  EXPECT_EQ(c.model.config.kind, "curve_to_frames");
+  EXPECT_EQ(c.model.config.kind, model::ModelKind::kCurveToFrames);
   EXPECT_FALSE(static_cast<bool>(c.model.stage2));
 }
 
