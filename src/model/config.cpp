@@ -228,7 +228,7 @@ void get_field(const json& j, const char* key, T& out, const std::string& what) 
     out = it->get<bool>();
   } else if constexpr (std::is_integral_v<T>) {
     // An integer field takes a JSON integer in T's range only: converting 1e10 or 5.9 would be
-    // undefined or silently truncating (found by review of the fuzz target, docs/HARDENING.md).
+    // undefined or silently truncating (docs/HARDENING.md).
     if (!it->is_number_integer() || (it->is_number_unsigned() && it->get<std::uint64_t>() > (1ull << 62)))
       throw model_error(what, ": field '", key, "' must be an integer, got ", it->dump());
     const auto v = it->get<std::int64_t>();

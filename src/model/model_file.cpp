@@ -218,7 +218,7 @@ ModelView ModelView::parse(std::span<const std::uint8_t> in, const std::string& 
   nlohmann::json header;
   try {
     // Nesting is limited: the config is serialised again (recursively) below, and a header of
-    // [[[[... 60 000 deep would overflow the stack there (found by review).
+    // [[[[... 60 000 deep would overflow the stack there.
     constexpr int kMaxDepth = 64;
     const nlohmann::json::parser_callback_t depth_guard = [&](int depth, nlohmann::json::parse_event_t,
                                                               nlohmann::json&) {
