@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "audio/features.h"
+#include "curves/tcb.h"
 #include "motion/skeleton.h"
 
 namespace df::model {
@@ -22,11 +23,11 @@ inline constexpr int kNumJoints = motion::kNumJoints;  // 24 SMPL joints
 inline constexpr int kKeyPosePerJoint = 7;
 inline constexpr int kKeyPoseDim = kNumJoints * kKeyPosePerJoint;  // 168
 // Stage 2 output: 7 TCB parameters (tension, continuity, bias, u1, d1, u2, d2; DESIGN.md §4)
-// for each of the 99 curves of a segment. Curve order: 0..2 = root translation x, y, z;
-// 3 + 4 j + c = joint j's rotation component c (x, y, z, w). Flat layout: curve k's
-// parameters at [7 k, 7 k + 7).
-inline constexpr int kParamsPerCurve = 7;
-inline constexpr int kNumCurves = 3 + 4 * kNumJoints;                    // 99
+// for each of the 99 curves of a segment, in curves/tcb.h's curve order (0..2 = root
+// translation x, y, z; 3 + 4 j + c = joint j's rotation component c (x, y, z, w)). Flat
+// layout: curve k's parameters at [7 k, 7 k + 7) (encode_curve_params, formats.h).
+inline constexpr int kParamsPerCurve = curves::kNumParams;                // 7
+inline constexpr int kNumCurves = curves::kNumCurves;                     // 99
 inline constexpr int kCurveParamDim = kNumCurves * kParamsPerCurve;       // 693
 inline constexpr int kRootExtraParams = 3 * kParamsPerCurve;              // 21
 inline constexpr int kCurveParamsPerJoint = 4 * kParamsPerCurve;          // 28
@@ -53,10 +54,19 @@ enum class Variant {
   kGnn,     // "KPM -> GNN": structured attention + 2 graph-convolution layers (skeleton adjacency)
 };
 
+// What a model file holds (its config's "kind").
+enum class ModelKind {
+  kDanceformer,    // "danceformer": stage 1 (key poses per beat) + stage 2 (curves per segment)
+  kCurveToFrames,  // "curve_to_frames": the ablation baseline, one network, a pose per frame
+};
+
+std::string to_string(ModelKind k);
 std::string to_string(Task t);
 std::string to_string(Attention a);
 std::string to_string(Variant v);
-// Parse the names to_string writes ("key_poses", "learned", "kpm", ...); throw model_error.
+// Parse the names to_string writes ("danceformer", "key_poses", "learned", "kpm", ...); throw
+// model_error.
+ModelKind model_kind_from_string(const std::string& s);
 Task task_from_string(const std::string& s);
 Attention attention_from_string(const std::string& s);
 Variant variant_from_string(const std::string& s);
@@ -116,12 +126,12 @@ struct FeatureStats {
 // regresses depends on which way the dancer happens to face (docs/MODEL.md "Key-pose frame").
 enum class KeyPoseFrame { kWorld, kHeading };
 
-// A whole model: kind "danceformer" (stage 1 + stage 2) or "curve_to_frames" (one network).
+// A whole model: two stages (ModelKind::kDanceformer) or one network (kCurveToFrames).
 struct ModelConfig {
-  std::string kind = "danceformer";
+  ModelKind kind = ModelKind::kDanceformer;
   KeyPoseFrame key_pose_frame = KeyPoseFrame::kWorld;  // of stage 1's outputs and stage 2's input
-  NetConfig stage1;          // kKeyPoses (or kCurveToFrames for kind "curve_to_frames")
-  NetConfig stage2;          // kCurves (unused for "curve_to_frames")
+  NetConfig stage1;          // kKeyPoses (or kCurveToFrames for ModelKind::kCurveToFrames)
+  NetConfig stage2;          // kCurves (unused for kCurveToFrames)
   FeatureStats stats1;       // stage 1 input statistics
   FeatureStats stats2;       // stage 2 input statistics
   // Output statistics (DESIGN.md §5 "Target normalisation"): per-dimension mean / std of the
@@ -133,7 +143,7 @@ struct ModelConfig {
   FeatureStats targets2;
   std::string notes;         // free text (training run, data), kept in the file
 
-  bool has_stage2() const { return kind == "danceformer"; }
+  bool has_stage2() const { return kind == ModelKind::kDanceformer; }
   void validate(const std::string& what = "model config") const;
 };
 

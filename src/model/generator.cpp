@@ -17,7 +17,7 @@ struct Generator::Impl {
   std::int64_t params1 = 0, params2 = 0;
   std::unique_ptr<NetRuntime> stage1, stage2;
 
-  void init(const ModelFile& f) {
+  void init(const ModelView& f) {
     config = f.config;
     params1 = df::model::parameter_count(net_tensor_specs(config.stage1, "stage1."));
     stage1 = std::make_unique<NetRuntime>(config.stage1, f, "stage1.");
@@ -70,13 +70,12 @@ void hold_offsets_to_labels(CurveParamVector& p, const FeatureStats& labels) {
 
 Generator::Generator(const std::filesystem::path& model_file) : impl_(std::make_unique<Impl>()) {
   impl_->source = model_file.string();
-  impl_->init(read_model_file(model_file));
+  impl_->init(ModelView::open(model_file));
 }
 
 Generator::Generator(const ModelFile& model, std::string source) : impl_(std::make_unique<Impl>()) {
   impl_->source = std::move(source);
-  model.validate(impl_->source);
-  impl_->init(model);
+  impl_->init(ModelView::of(model, impl_->source));
 }
 
 Generator::~Generator() = default;
@@ -92,8 +91,8 @@ std::int64_t Generator::parameter_count(int stage) const {
 KeyPoseResult Generator::generate_key_poses(const std::vector<audio::StepFeatures>& per_beat,
                                             std::uint64_t seed) const {
   const Impl& m = *impl_;
-  if (m.config.kind != "danceformer")
-    throw usage_error(m.source, ": a ", m.config.kind, " model has no key-pose stage");
+  if (m.config.kind != ModelKind::kDanceformer)
+    throw usage_error(m.source, ": a ", to_string(m.config.kind), " model has no key-pose stage");
   KeyPoseResult r;
   if (per_beat.empty()) return r;
   const auto n = static_cast<std::int64_t>(per_beat.size());
@@ -114,7 +113,7 @@ std::vector<CurveParamVector> Generator::generate_curve_params(
     const std::vector<audio::StepFeatures>& per_segment, const std::vector<motion::Pose>& key_poses,
     std::uint64_t seed, bool sanitize) const {
   const Impl& m = *impl_;
-  if (!m.stage2) throw usage_error(m.source, ": a ", m.config.kind, " model has no curve stage");
+  if (!m.stage2) throw usage_error(m.source, ": a ", to_string(m.config.kind), " model has no curve stage");
   if (key_poses.size() != per_segment.size() + 1)
     throw input_error(m.source, ": stage 2 needs one key pose more than segments (", key_poses.size(),
                       " key poses for ", per_segment.size(), " segments)");
@@ -128,7 +127,7 @@ std::vector<CurveParamVector> Generator::generate_curve_params(
     std::memcpy(kp.data() + i * kKeyPoseDim, v.data(), sizeof(v));
   }
   normalise(kp.data(), n + 1, kKeyPoseDim, m.config.targets1);
-  const std::uint64_t seed2 = seed ^ 0xD1B54A32D192ED03ull;
+  const std::uint64_t seed2 = stage2_seed(seed);
   const auto z = noise_values(seed2, m.config.stage2.noise_dim);
   auto y = m.stage2->generate(x.data(), n, z.data(), kp.data());
   denormalise(y.data(), n, kCurveParamDim, m.config.targets2);
@@ -146,8 +145,8 @@ std::vector<CurveParamVector> Generator::generate_curve_params(
 std::vector<motion::Pose> Generator::generate_frames(const std::vector<FrameFeatures>& per_frame,
                                                      std::uint64_t seed) const {
   const Impl& m = *impl_;
-  if (m.config.kind != "curve_to_frames")
-    throw usage_error(m.source, ": a ", m.config.kind, " model does not predict frames");
+  if (m.config.kind != ModelKind::kCurveToFrames)
+    throw usage_error(m.source, ": a ", to_string(m.config.kind), " model does not predict frames");
   std::vector<motion::Pose> out;
   if (per_frame.empty()) return out;
   const auto n = static_cast<std::int64_t>(per_frame.size());

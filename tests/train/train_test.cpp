@@ -176,7 +176,7 @@ struct Diff {
   double max_abs = 0, l2 = 0;
 };
 Diff param_diff(const fs::path& a, const fs::path& b) {
-  const model::Model ma = model::load_model_file(a), mb = model::load_model_file(b);
+  const nn::Model ma = nn::load_model_file(a), mb = nn::load_model_file(b);
   const auto na = ma.named_tensors(), nb = mb.named_tensors();
   Diff d;
   EXPECT_EQ(na.size(), nb.size());
@@ -304,10 +304,10 @@ TEST_F(TrainCli, TrainsBothStagesAndWritesALoadableModel) {
   EXPECT_EQ(cks[1].filename(), "ckpt-00000004.dfckpt");
   // The model file loads (model_file.h, what model::Generator reads) with the train split's
   // statistics, and stage 1 generates a val song.
-  model::Model m = model::load_model_file(dir_ / "run" / "model.dfm");
+  nn::Model m = nn::load_model_file(dir_ / "run" / "model.dfm");
   EXPECT_EQ(m.config.stats1.mean.size(), 53u);
   EXPECT_FALSE(m.has_discriminators());
-  const auto g = m.stage1->generate(at::randn({1, 20, 53}), model::noise_for_seed(3, m.config.stage1.noise_dim));
+  const auto g = m.stage1->generate(at::randn({1, 20, 53}), nn::noise_for_seed(3, m.config.stage1.noise_dim));
   EXPECT_EQ(g.size(1), 20);
   EXPECT_TRUE(g.isfinite().all().item<bool>());
   const auto c = load_checkpoint(cks[0]);
@@ -458,7 +458,7 @@ TEST_F(TrainCli, CurveToFramesTrainsOnTheSongsAndItsModelGenerates) {
   for (const auto& l : l2) EXPECT_EQ(l[1], 0.0);  // no stage 2
   // The model file loads as a Curve-to-Frames model and generates one finite pose per frame.
   const model::Generator gen(dir_ / "c2f" / "model.dfm");
-  EXPECT_EQ(gen.config().kind, "curve_to_frames");
+  EXPECT_EQ(gen.config().kind, model::ModelKind::kCurveToFrames);
   EXPECT_EQ(gen.config().stats1.mean.size(), 52u);
   const data::Dataset ds = data::load_dataset(data);
   const PairFrames fr = pair_frame_data(ds.pairs[4], 60);
@@ -470,7 +470,7 @@ TEST_F(TrainCli, CurveToFramesTrainsOnTheSongsAndItsModelGenerates) {
   }
   // Its checkpoints hold the Curve-to-Frames network (what --resume continues).
   const auto c = load_checkpoint(list_checkpoints(dir_ / "c2f")[0]);
-  EXPECT_EQ(c.model.config.kind, "curve_to_frames");
+  EXPECT_EQ(c.model.config.kind, model::ModelKind::kCurveToFrames);
   EXPECT_FALSE(static_cast<bool>(c.model.stage2));
 }
 
