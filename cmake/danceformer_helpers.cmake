@@ -2,6 +2,12 @@
 
 function(danceformer_target_defaults target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter)
+  # GCC 12 reports "literal" + std::string as overlapping memcpy at -O2/-O3 (a false positive
+  # inside libstdc++'s operator+, https://gcc.gnu.org/bugzilla/show_bug.cgi?id=105329): with
+  # warnings as errors it would fail ordinary string code.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    target_compile_options(${target} PRIVATE -Wno-restrict)
+  endif()
   # Sanitizers: every report is fatal (-fno-sanitize-recover), so that a UBSan finding fails the
   # test or the fuzz run instead of only printing. The fuzz build also adds libFuzzer's coverage
   # instrumentation (fuzzer-no-link) to every library; fuzz/ links the targets with -fsanitize=fuzzer.

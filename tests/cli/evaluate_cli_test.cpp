@@ -111,8 +111,7 @@ TEST(evaluate_cli_test, scores_generated_against_reference_folders) {
 TEST(evaluate_cli_test, states_the_fps_it_used) {
   Folders f;
   for (int i = 0; i < 2; ++i) {
-    std::string stem = "s";
-    stem += std::to_string(i);  // not "s" + to_string(i): GCC 12's -Wrestrict false positive
+    const std::string stem = "s" + std::to_string(i);
     df::io::write_motion(f.ref / (stem + ".json"), stopping_dance(60, 1.5, 0.3 * i));
     df::io::write_motion(f.gen / (stem + ".json"), stopping_dance(60, 1.5, 0.1 + 0.3 * i));
   }
@@ -195,8 +194,7 @@ struct PreparedFixture {
     fs::create_directories(dir / "src");
     std::string val;
     for (int i = 0; i < 4; ++i) {
-      std::string name = "p";
-      name += std::to_string(i);  // not "p" + to_string(i): GCC 12's -Wrestrict false positive
+      const std::string name = "p" + std::to_string(i);
       df::motion::MotionClip c = stopping_dance(30, 5.5, 0.15 + 0.1 * i);
       df::io::write_motion(dir / "src" / (name + ".bvh"), c);
       write_click_wav(dir / "src" / (name + ".wav"), 6.0, 0.5);

@@ -469,7 +469,7 @@ TEST(runtime_equivalence_test, golden_micro_model_values_are_the_libtorch_values
   for (int i = 0; i < test::kGoldenBeats; ++i) {
     KeyPoseVector raw;
     for (int k = 0; k < kKeyPoseDim; ++k) raw[k] = want["key_poses"][i][k].get<float>();
-    const KeyPoseVector v = encode_key_pose(decode_key_pose(raw));
+    const KeyPoseVector v = encode_key_pose(decode_key_pose(raw, c.key_pose_frame), c.key_pose_frame);
     for (int k = 0; k < kKeyPoseDim; ++k) kp[0][i][k] = v[k];
   }
   kp = (kp - m1) / s1;
