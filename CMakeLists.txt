@@ -36,6 +36,7 @@ endif()
 # One library per stage; dependencies point one way:
 # base <- motion <- curves <- io ; base <- audio ; eval -> motion, curves, audio ;
 # cleanup -> motion, curves ; data -> io, audio, curves ; model -> audio, motion, curves (Torch-free: file + runtime) ;
+# pipeline -> model, cleanup, io, eval (song -> dance: what generate, evaluate --data and the API share) ;
 # nn -> model (Torch) ; train -> nn, data ; cli -> everything (LibTorch only in danceformer-torch).
 add_subdirectory(src/base)
 add_subdirectory(src/motion)
@@ -47,6 +48,7 @@ add_subdirectory(src/render)
 add_subdirectory(src/eval)
 add_subdirectory(src/data)
 add_subdirectory(src/model)
+add_subdirectory(src/pipeline)
 if(danceformer_with_torch)
   add_subdirectory(src/nn)
   add_subdirectory(src/train)

@@ -17,14 +17,15 @@ add_executable(danceformer ${cli_main})
 target_include_directories(danceformer PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(danceformer PRIVATE danceformer::base danceformer::motion danceformer::audio
   danceformer::curves danceformer::cleanup danceformer::io danceformer::render danceformer::eval danceformer::data
-  danceformer::model CLI11::CLI11)
+  danceformer::model danceformer::pipeline CLI11::CLI11)
 target_compile_definitions(danceformer PRIVATE DANCEFORMER_FORWARD_TORCH=1)
 danceformer_target_defaults(danceformer)
 
 if(danceformer_with_torch)
   add_executable(danceformer-torch ${cli_common} ${cli_torch})
   target_include_directories(danceformer-torch PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/generated)
-  target_link_libraries(danceformer-torch PRIVATE danceformer::nn danceformer::train danceformer::cleanup CLI11::CLI11)
+  target_link_libraries(danceformer-torch PRIVATE danceformer::nn danceformer::train danceformer::cleanup
+    danceformer::pipeline CLI11::CLI11)
   danceformer_target_defaults(danceformer-torch)
   # `danceformer train` needs it: build it with danceformer.
   add_dependencies(danceformer danceformer-torch)

@@ -3,7 +3,8 @@
 //                      [--no-cleanup] [--rig smpl|mixamo|unreal|unity]
 // The main job (DESIGN.md §1, §7; docs/GENERATE.md): decode, beats, features, stage 1 (a key
 // pose per beat), stage 2 (TCB parameters per segment), curves, cleanup (docs/CLEANUP.md),
-// export. OUT's extension picks the format: .glb / .gltf (cleaned: LINEAR keys at every frame
+// export. The work is the pipeline's (src/pipeline, shared with the public API); this file
+// parses the command line, checks the outputs, reports and writes. OUT's extension picks the format: .glb / .gltf (cleaned: LINEAR keys at every frame
 // of --fps; --no-cleanup: CUBICSPLINE keys = the exact curves, --bake: LINEAR keys at --fps),
 // .bvh and .fbx (baked at --fps), .json (the curves JSON of io/curves_json.h: beats, key poses, curve
 // parameters, readable back by --keyposes). Every output is computed and written into a hidden
@@ -11,7 +12,6 @@
 // place, so a failure leaves no partial output.
 #include <unistd.h>
 
-#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -19,28 +19,21 @@
 #include <filesystem>
 #include <map>
 #include <memory>
-#include <optional>
 #include <set>
 #include <string>
 #include <vector>
 
 #include "audio/audio.h"
-#include "bundled.h"
-#include "audio/beats.h"
-#include "audio/features.h"
 #include "base/error.h"
 #include "base/file.h"
 #include "command.h"
-#include "curves/tcb.h"
-#include "eval/motion_metrics.h"
-#include "io/curves_json.h"
-#include "io/motion_io.h"
 #include "model/config.h"
-#include "model/formats.h"
 #include "model/generator.h"
 #include "model/model_file.h"
-#include "motion/keyframes.h"
 #include "motion/skeleton.h"
+#include "pipeline/bundled.h"
+#include "pipeline/export.h"
+#include "pipeline/pipeline.h"
 #include "render/render.h"
 
 namespace fs = std::filesystem;
@@ -75,27 +68,16 @@ double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-using df::cli::ground;
-using df::cli::resolve_model;
+using df::pipeline::resolve_model;
 
 // SONG, else the project's example song, samples/sectoid_metal_madness_excerpt.ogg (bundled.h).
 inline constexpr const char* kExampleSong = "sectoid_metal_madness_excerpt.ogg";
 fs::path resolve_song(const std::string& given) {
   if (!given.empty()) return given;
-  const fs::path song = df::cli::find_bundled(fs::path("samples") / kExampleSong);
+  const fs::path song = df::pipeline::find_bundled(fs::path("samples") / kExampleSong);
   if (!fs::exists(song))
     throw df::usage_error("no SONG given and the example song samples/", kExampleSong, " was not found");
   return song;
-}
-
-enum class OutKind { kGltf, kBvh, kFbx, kJson };
-OutKind out_kind(const fs::path& p) {
-  const std::string e = df::lower_extension(p);
-  if (e == "glb" || e == "gltf") return OutKind::kGltf;
-  if (e == "bvh") return OutKind::kBvh;
-  if (e == "fbx") return OutKind::kFbx;
-  if (e == "json") return OutKind::kJson;
-  throw df::usage_error("output '", p.string(), "': unknown extension (use .glb, .gltf, .fbx, .bvh or .json)");
 }
 
 // The directory a path's file goes in must exist and be writable (checked before any work).
@@ -156,89 +138,6 @@ class Staging {
   std::map<fs::path, fs::path> dirs_;
 };
 
-// The grid's step: the median interval of >= 2 beats (the upper one of an even count).
-double beat_step_s(const std::vector<double>& beats) {
-  std::vector<double> iv;
-  for (size_t i = 1; i < beats.size(); ++i) iv.push_back(beats[i] - beats[i - 1]);
-  std::nth_element(iv.begin(), iv.begin() + iv.size() / 2, iv.end());
-  return iv[iv.size() / 2];
-}
-
-// The key grid: the music's beats, or every k-th of them when their tempo is above
-// max_key_bpm (k the smallest with tempo / k <= max_key_bpm). The model learned from dances whose
-// beat grids lie at 84-130 BPM (all but 4 of the 28 train pairs; docs/DATA.md), and it moves
-// about as much per key as they do per beat, so a song tracked at 150-180 BPM would be danced at
-// twice a dancer's speed; dancers take such songs at half time. 0 = every beat.
-std::vector<double> key_grid(const std::vector<double>& beats, double max_key_bpm, int* every) {
-  *every = 1;
-  if (max_key_bpm <= 0 || beats.size() < 3) return beats;
-  const double tempo = 60.0 / beat_step_s(beats);
-  *every = std::max(1, static_cast<int>(std::ceil(tempo / max_key_bpm - 1e-9)));
-  if (*every == 1) return beats;
-  std::vector<double> out;
-  for (size_t i = 0; i < beats.size(); i += static_cast<size_t>(*every)) out.push_back(beats[i]);
-  return out.size() >= 2 ? out : beats;
-}
-
-// Extends the beat grid to the whole song so that the dance starts and ends with the music:
-// beats continue backwards from the first beat (and forwards from the last) at the median beat
-// interval while they stay at least half an interval inside the song, and a key is added at 0 s
-// and at the end (the duration minus 1 ms) when no beat is within 1 ms of it. So no added key is
-// closer than half an interval to its neighbour, except where the music's own first (last) beat
-// is within half an interval of the song's start (end): that added key is then a "hold", its
-// pose the neighbouring key's pose repeated and its segment without inner offsets, so the dance
-// starts (ends) still instead of jumping from an unrelated pose (docs/GENERATE.md).
-struct KeyTimes {
-  std::vector<double> times;
-  int added = 0;
-  bool hold_first = false, hold_last = false;
-};
-KeyTimes cover_song(const std::vector<double>& beats, double duration_s) {
-  const double step = beat_step_s(beats);
-  const double end = std::max(beats.back(), duration_s - 1e-3);
-  KeyTimes k;
-  std::vector<double> front, back;
-  for (double t = beats.front() - step; t >= 0.5 * step; t -= step) front.push_back(t);
-  const double earliest = front.empty() ? beats.front() : front.back();
-  if (earliest > 1e-3) {
-    front.push_back(0.0);
-    k.hold_first = earliest < 0.5 * step;
-  }
-  for (double t = beats.back() + step; t <= end - 0.5 * step; t += step) back.push_back(t);
-  const double latest = back.empty() ? beats.back() : back.back();
-  if (latest < end - 1e-3) {
-    back.push_back(end);
-    k.hold_last = end - latest < 0.5 * step;
-  }
-  k.times.assign(front.rbegin(), front.rend());
-  k.times.insert(k.times.end(), beats.begin(), beats.end());
-  k.times.insert(k.times.end(), back.begin(), back.end());
-  k.added = static_cast<int>(front.size() + back.size());
-  return k;
-}
-
-// Edited key poses whose root moves faster than any body can (kMaxRootSpeed, between two
-// keys) are refused with the key named: no cleanup can make a dance of a pelvis that jumps 100 m
-// between beats. Joint angles need no check: the cleanup limits the knees, and any rotation is a
-// pose.
-constexpr double kMaxRootSpeedMps = 20.0;  // a sprinter's top speed is about 12 m/s
-void check_root_speed(const df::curves::RawCurves& raw, const std::string& source) {
-  for (int k = 1; k < raw.num_keys(); ++k) {
-    const double dt = raw.beat_times_s[k] - raw.beat_times_s[k - 1];
-    const double d = df::motion::norm(raw.key_poses[k].root_translation_m - raw.key_poses[k - 1].root_translation_m);
-    if (d > kMaxRootSpeedMps * dt)
-      throw df::input_error(source, ": key pose ", k, " (", raw.beat_times_s[k], " s): the root moves ", d, " m in ",
-                            dt, " s since the previous key, more than ", kMaxRootSpeedMps,
-                            " m/s: not a motion a body can dance");
-  }
-}
-
-std::vector<df::model::FrameFeatures> framewise_arrays(const df::audio::FrameFeatures& f) {
-  std::vector<df::model::FrameFeatures> out(f.frames);
-  for (size_t t = 0; t < f.frames; ++t) std::copy_n(f.frame(t), df::audio::kFrameFeatureDim, out[t].begin());
-  return out;
-}
-
 void make_model(const GenerateOptions& o) {
   df::model::ModelConfig cfg = df::model::default_model_config(o.make_size);
   if (o.make_kind == "curve_to_frames") {
@@ -253,283 +152,150 @@ void make_model(const GenerateOptions& o) {
                o.make_model.c_str());
 }
 
-void run_generate(const GenerateOptions& o) {
-  const auto t_start = Clock::now();
-  if (!o.make_model.empty()) return make_model(o);
+// The pipeline's options from the command line's.
+df::pipeline::Options pipeline_options(const GenerateOptions& o) {
+  df::pipeline::Options p;
+  p.seed = o.seed;
+  p.fps = o.fps;
+  p.bpm = o.bpm;
+  p.beats_file = o.beats;
+  p.keyposes_file = o.keyposes;
+  p.cleanup = !o.no_cleanup;
+  p.max_key_bpm = o.max_key_bpm;
+  return p;
+}
+
+// Every file the command writes: -o, --also, and the preview with its key-pose strip.
+struct OutputPlan {
+  std::vector<fs::path> outputs;  // -o, --also..., [--preview, the strip]
+  size_t dance_files = 0;         // the first dance_files of outputs are the dance's formats
+  fs::path strip;                 // --preview's FILE.keyposes.png
+  df::motion::Rig rig = df::motion::Rig::kSmpl;
+};
+
+// Checks the command line before any work: the options, the rig, every output's extension, no
+// output named twice, every output's folder writable.
+OutputPlan check_command_line(const GenerateOptions& o, const df::pipeline::Options& po) {
   if (o.output.empty()) throw df::usage_error("generate: -o OUT is required");
-  if (!(o.fps > 0 && o.fps <= 1000)) throw df::usage_error("--fps must be in (0, 1000], got ", o.fps);
-  const df::motion::Rig rig = df::motion::rig_from_string(o.rig);  // before any work: no output
-  if (o.bpm != 0 && !(o.bpm > 0 && o.bpm <= 1000)) throw df::usage_error("--bpm must be in (0, 1000], got ", o.bpm);
-  if (o.bpm != 0 && !o.beats.empty()) throw df::usage_error("--bpm and --beats exclude each other");
-  if (!o.keyposes.empty() && (o.bpm != 0 || !o.beats.empty()))
-    throw df::usage_error("--keyposes brings its own beats: drop --bpm / --beats");
-  std::vector<fs::path> outputs = {o.output};
-  for (const auto& a : o.also) outputs.push_back(a);
+  df::pipeline::check_options(po);
+  OutputPlan plan;
+  plan.rig = df::motion::rig_from_string(o.rig);
+  plan.outputs = {o.output};
+  for (const auto& a : o.also) plan.outputs.push_back(a);
+  plan.dance_files = plan.outputs.size();
   std::set<fs::path> seen;
-  for (const auto& p : outputs) {
-    out_kind(p);
+  for (const auto& p : plan.outputs) {
+    df::pipeline::out_kind(p);
     if (!seen.insert(fs::weakly_canonical(fs::absolute(p))).second)
       throw df::usage_error("output '", p.string(), "' is named twice");
   }
-  fs::path strip_path;
   if (!o.preview.empty()) {
     if (df::lower_extension(o.preview) != "mp4") throw df::usage_error("--preview must name an .mp4 file, got '", o.preview, "'");
-    strip_path = fs::path(o.preview).replace_extension(".keyposes.png");
-    outputs.push_back(o.preview);
-    outputs.push_back(strip_path);
+    plan.strip = fs::path(o.preview).replace_extension(".keyposes.png");
+    plan.outputs.push_back(o.preview);
+    plan.outputs.push_back(plan.strip);
   }
-  for (const auto& p : outputs) check_writable_dir(p);
+  for (const auto& p : plan.outputs) check_writable_dir(p);
+  return plan;
+}
+
+// --preview: an MP4 of the figure with the song, and the strip of the key poses.
+void write_preview(const df::pipeline::Dance& d, const GenerateOptions& o, const fs::path& song,
+                   const OutputPlan& plan, Staging& staging) {
+  df::render::VideoOptions vo;
+  vo.fps = o.preview_fps;
+  vo.duration_s = d.song_duration_s;
+  vo.audio_path = song;
+  df::render::RenderOptions ro;
+  ro.width = o.preview_width;
+  ro.height = o.preview_height;
+  df::render::write_preview(staging.stage(o.preview), [&d](double t) { return d.pose_at(t); }, vo, ro);
+  df::write_file_atomic(staging.stage(plan.strip),
+                        df::render::encode_png_string(df::render::key_pose_strip(d.key_pose_strip())));
+}
+
+struct ReportTimes {
+  double model = 0, decode = 0, bc = 0, write = 0, preview = 0, total = 0;
+};
+
+// The summary on stderr: the dance, the cleanup, BC, the timing of every step.
+void report(const df::pipeline::Dance& d, const GenerateOptions& o, const fs::path& song, const fs::path& model_path,
+            const df::pipeline::BeatConsistency& bc, const df::pipeline::Timings& t, const ReportTimes& rt) {
+  if (d.frames_model) {
+    std::fprintf(stderr, "generate: %s (%.2f s) with the Curve-to-Frames model %s: %d frames at 60 fps\n",
+                 song.string().c_str(), d.song_duration_s, model_path.string().c_str(), d.frames60.num_frames());
+  } else {
+    const size_t n_keys = d.curves->raw().beat_times_s.size();
+    const std::string edit_note = !o.keyposes.empty() ? "; key poses from " + o.keyposes : std::string();
+    std::fprintf(stderr, "generate: %s (%.2f s%s) -> %zu key poses (%zu music beats%s, %d added to cover the song%s), model %s\n",
+                 song.string().c_str(), d.song_duration_s,
+                 d.tempo_bpm > 0 ? (", " + std::to_string(static_cast<int>(std::lround(d.tempo_bpm))) + " BPM").c_str() : "",
+                 n_keys, d.music_beats.size(),
+                 d.key_every > 1 ? (", a key on every " + std::to_string(d.key_every) + (d.key_every == 2 ? "nd" : "th") + " (--max-key-bpm)").c_str() : "",
+                 d.added_keys, edit_note.c_str(), model_path.string().c_str());
+  }
+  if (d.cleanup) {
+    const df::cleanup::CleanupReport& r = d.report;
+    std::fprintf(stderr,
+                 "cleanup: %zu foot contacts locked, grounding offset %.3f .. %.3f m, %d jump(s) kept, knees "
+                 "limited in %d frames, pelvis moved up to %.3f m (docs/CLEANUP.md)\n",
+                 r.contacts.size(), r.ground_offset_min_m, r.ground_offset_max_m, r.jumps, r.knee_frames_limited,
+                 r.max_pelvis_shift_m);
+  }
+  std::fprintf(stderr, "dance: BC %.3f against %zu music beats (paper Eq. 1, 60 fps; docs/METRICS.md)\n", bc.bc,
+               bc.beats);
+  std::fprintf(stderr,
+               "timing: model %.3f s | decode %.3f s | beats %.3f s | features %.3f s | stage 1 %.3f s | "
+               "stage 2 %.3f s | curves %.3f s | cleanup %.3f s | BC %.3f s | export %.3f s%s | total %.3f s\n",
+               rt.model, rt.decode, t.beats_s, t.features_s, t.stage1_s, t.stage2_s, t.curves_s, t.cleanup_s, rt.bc,
+               rt.write, o.preview.empty() ? "" : (" | preview " + std::to_string(rt.preview).substr(0, 5) + " s").c_str(),
+               rt.total);
+}
+
+void run_generate(const GenerateOptions& o) {
+  const auto t_start = Clock::now();
+  if (!o.make_model.empty()) return make_model(o);
+  const df::pipeline::Options po = pipeline_options(o);
+  const OutputPlan plan = check_command_line(o, po);  // before any work: no output
   const fs::path song = resolve_song(o.song);
+  ReportTimes rt;
 
   // Model first: a missing or corrupt model fails before any slow work.
   auto t0 = Clock::now();
   const fs::path model_path = resolve_model(o.model);
   const df::model::Generator gen(model_path);
-  const bool c2f = gen.config().kind == "curve_to_frames";
-  if (c2f && !o.keyposes.empty()) throw df::usage_error("--keyposes needs a two-stage (danceformer) model, not ", model_path.string());
-  const double t_model = seconds_since(t0);
+  df::pipeline::check_model(gen, po, model_path);
+  rt.model = seconds_since(t0);
 
-  std::optional<df::curves::RawCurves> edited;
-  if (!o.keyposes.empty()) {
-    edited = df::io::read_curves_json(o.keyposes);
-    check_root_speed(*edited, o.keyposes);
-  }
-  std::vector<double> file_beats;
-  if (!o.beats.empty()) {
-    file_beats = df::audio::read_beat_file(o.beats);
-    if (file_beats.size() < 2) throw df::input_error(o.beats, ": needs at least two beat times, got ", file_beats.size());
-  }
-
+  const df::pipeline::SideInputs side = df::pipeline::read_side_inputs(po);
   t0 = Clock::now();
   const df::audio::Audio audio = df::audio::load_audio(song);
-  const double t_decode = seconds_since(t0);
+  rt.decode = seconds_since(t0);
 
-  // One STFT analysis gives the onset envelope (beats) and the framewise features.
-  t0 = Clock::now();
-  const bool need_onset = !edited && o.beats.empty();
-  const df::audio::FrameAnalysis fa = df::audio::analyze_frames(audio, need_onset, true);
-  const double t_stft = seconds_since(t0);
+  df::pipeline::Timings timings;
+  const df::pipeline::Dance dance = df::pipeline::make_dance(gen, audio, po, side, song.string(), &timings);
 
   t0 = Clock::now();
-  std::vector<double> music_beats;  // the music's beats (BC reference), before padding
-  std::vector<double> beats;        // the key times
-  int padded = 0;
-  int key_every = 1;  // keys on every key_every-th music beat (key_grid)
-  bool hold_first = false, hold_last = false;
-  double tempo = 0;
-  if (edited) {
-    beats = edited->beat_times_s;
-    music_beats = beats;
-  } else {
-    if (!o.beats.empty()) {
-      music_beats = file_beats;
-    } else {
-      df::audio::BeatOptions bo;
-      if (o.bpm > 0) bo.bpm = o.bpm;
-      const df::audio::BeatResult br = df::audio::beats_from_onset(audio, fa.onset_envelope, bo);
-      music_beats = br.beat_times_s;
-      tempo = br.tempo_bpm;
-    }
-    std::vector<double> inside;
-    for (double b : music_beats)
-      if (b >= 0 && b <= audio.duration_s) inside.push_back(b);
-    if (inside.size() < 2)
-      throw df::input_error(o.beats.empty() ? song.string() : o.beats, ": fewer than two beats inside the song (",
-                            inside.size(), ")");
-    KeyTimes kt = cover_song(key_grid(inside, o.max_key_bpm, &key_every), audio.duration_s);
-    beats = std::move(kt.times);
-    padded = kt.added;
-    hold_first = kt.hold_first;
-    hold_last = kt.hold_last;
-  }
-  const double t_beats = seconds_since(t0);
-
-  t0 = Clock::now();
-  df::audio::MusicFeatures feats;
-  std::vector<df::model::FrameFeatures> c2f_in;
-  if (c2f) {
-    c2f_in = df::model::curve_to_frames_features(framewise_arrays(fa.features), fa.features.frame_rate_hz,
-                                                 audio.duration_s, 60.0);
-  } else {
-    feats = df::audio::features_from_frames(fa.features, audio.duration_s, beats);
-    if (feats.beat_times_s.size() != beats.size()) {
-      if (edited)
-        throw df::input_error(o.keyposes, ": ", beats.size() - feats.beat_times_s.size(),
-                              " of its beats lie outside the song ", song.string(), " (",
-                              audio.duration_s, " s)");
-      // A beat dropped at an end: no hold there (the end key is gone or moved).
-      if (feats.beat_times_s.empty() || feats.beat_times_s.front() != beats.front()) hold_first = false;
-      if (feats.beat_times_s.empty() || feats.beat_times_s.back() != beats.back()) hold_last = false;
-      beats = feats.beat_times_s;
-    }
-  }
-  const double t_features = t_stft + seconds_since(t0);
-
-  // Stage 1, stage 2 (or the Curve-to-Frames baseline).
-  double t_stage1 = 0, t_stage2 = 0, t_curves = 0;
-  std::optional<df::curves::Curves> curves;
-  df::motion::MotionClip c2f_clip;
-  if (c2f) {
-    t0 = Clock::now();
-    c2f_clip.fps = 60;
-    c2f_clip.frames = gen.generate_frames(c2f_in, o.seed);
-    ground(c2f_clip.frames);
-    c2f_clip.validate("Curve-to-Frames output");
-    t_stage1 = seconds_since(t0);
-  } else {
-    t0 = Clock::now();
-    std::vector<df::motion::Pose> keys;
-    if (edited) {
-      keys = edited->key_poses;
-    } else {
-      keys = gen.generate_key_poses(feats.per_beat, o.seed).poses;
-      ground(keys);
-      // Hold keys (cover_song): the neighbouring key pose repeated.
-      if (keys.size() > 2 && hold_first) keys.front() = keys[1];
-      if (keys.size() > 2 && hold_last) keys.back() = keys[keys.size() - 2];
-    }
-    t_stage1 = seconds_since(t0);
-    t0 = Clock::now();
-    auto params = gen.generate_curve_params(feats.per_segment, keys, o.seed);
-    // A hold segment has no inner offsets (d1 = d2 = 0): it stays at the held pose.
-    auto flatten = [](df::model::CurveParamVector& seg) {
-      for (int c = 0; c < df::curves::kNumCurves; ++c) {
-        seg[c * df::model::kParamsPerCurve + 4] = 0;
-        seg[c * df::model::kParamsPerCurve + 6] = 0;
-      }
-    };
-    if (keys.size() > 2 && hold_first && !params.empty()) flatten(params.front());
-    if (keys.size() > 2 && hold_last && !params.empty()) flatten(params.back());
-    t_stage2 = seconds_since(t0);
-    t0 = Clock::now();
-    // The edited keys of --keyposes are kept as given; a generated dance is grounded.
-    df::curves::RawCurves raw = df::cli::raw_curves(beats, keys, params, "generated curves");
-    if (edited)
-      curves.emplace(raw);
-    else
-      curves.emplace(df::cli::grounded_curves(std::move(raw)));
-    t_curves = seconds_since(t0);
-  }
-
-  // The dense motion at --fps, what every output holds: the curves (or the Curve-to-Frames frames)
-  // sampled and, unless --no-cleanup, cleaned (bundled.h dance_motion; docs/CLEANUP.md).
-  t0 = Clock::now();
-  const bool cleanup = !o.no_cleanup;
-  df::cleanup::CleanupReport report;
-  const df::motion::MotionClip baked =
-      c2f ? df::cli::dance_motion(o.fps == 60 ? c2f_clip : c2f_clip.resampled(o.fps), cleanup, &report)
-          : df::cli::dance_motion(*curves, o.fps, cleanup, &report);
-  auto dense = [&]() -> const df::motion::MotionClip& { return baked; };
-  auto pose_at = [&](double t) {
-    return (cleanup || c2f) ? baked.sample(t) : curves->pose_at(t);
-  };
-  const double t_cleanup = seconds_since(t0);
-
-  // BC (paper Eq. 1; eval/motion_metrics.h) of the dance against the music's beats, at 60 fps:
-  // how well its kinematic beats (minima of the mean joint speed) fall on the music's beats.
-  t0 = Clock::now();
-  double bc = std::nan("");
-  size_t bc_beats = 0;
-  {
-    std::vector<double> inside;
-    for (double b : music_beats)
-      if (b >= 0 && b <= audio.duration_s) inside.push_back(b);
-    std::optional<df::motion::MotionClip> other60;  // when --fps is not 60
-    const df::motion::MotionClip& at60 =
-        o.fps == 60 ? dense()
-                    : other60.emplace(c2f ? df::cli::dance_motion(c2f_clip, cleanup)
-                                          : df::cli::dance_motion(*curves, 60, cleanup));
-    const auto joints = df::eval::clip_joints(at60, 60, "generated dance");
-    bc = df::eval::beat_consistency(df::eval::kinematic_beats_s(joints), inside, df::eval::MetricsOptions{}.bc_sigma_s,
-                                    at60.duration_s());
-    bc_beats = inside.size();
-  }
-  const double t_bc = seconds_since(t0);
+  const df::pipeline::BeatConsistency bc = df::pipeline::beat_consistency(dance);
+  rt.bc = seconds_since(t0);
 
   // Export into the staging folders, then rename everything into place.
   t0 = Clock::now();
   Staging staging;
-  for (size_t i = 0; i < 1 + o.also.size(); ++i) {
-    const fs::path target = outputs[i];
-    const fs::path staged = staging.stage(target);
-    switch (out_kind(target)) {
-      case OutKind::kGltf:
-        // Exact for what is written: the curves' own CUBICSPLINE keys (--no-cleanup), or, for the
-        // cleaned motion (a dense motion: the cleaned samples at --fps), LINEAR keys at every
-        // frame, the same keys as --bake and the same frames as the .bvh (docs/CLEANUP.md).
-        if (c2f || o.bake || cleanup)
-          df::io::write_gltf(staged, df::motion::keyframes_from_clip(dense()), df::io::GltfOptions{rig});
-        else
-          df::io::write_gltf(staged, curves->to_keyframes(), df::io::GltfOptions{rig});
-        break;
-      case OutKind::kBvh:
-      case OutKind::kFbx: {  // LINEAR keys at every frame of --fps, the frames of the .bvh
-        df::io::WriteOptions w;
-        w.rig = rig;
-        df::io::write_motion(staged, dense(), w);
-        break;
-      }
-      case OutKind::kJson:
-        if (c2f)
-          df::io::write_motion(staged, dense());
-        else
-          df::io::write_curves_json(staged, curves->raw());
-        break;
-    }
-  }
-  const double t_export = seconds_since(t0);
-  double t_preview = 0;
+  for (size_t i = 0; i < plan.dance_files; ++i)
+    df::pipeline::write_output(dance, staging.stage(plan.outputs[i]), df::pipeline::ExportOptions{plan.rig, o.bake});
+  rt.write = seconds_since(t0);
   if (!o.preview.empty()) {
     t0 = Clock::now();
-    df::render::VideoOptions vo;
-    vo.fps = o.preview_fps;
-    vo.duration_s = audio.duration_s;
-    vo.audio_path = song;
-    df::render::RenderOptions ro;
-    ro.width = o.preview_width;
-    ro.height = o.preview_height;
-    df::render::write_preview(staging.stage(o.preview), pose_at, vo, ro);
-    std::vector<df::motion::Pose> strip_poses;
-    if (c2f) {
-      for (double b : music_beats)
-        if (b >= 0 && b <= audio.duration_s) strip_poses.push_back(c2f_clip.sample(b));
-    } else {
-      strip_poses = curves->raw().key_poses;
-    }
-    if (strip_poses.empty()) strip_poses.push_back(pose_at(0));
-    df::write_file_atomic(staging.stage(strip_path), df::render::encode_png_string(df::render::key_pose_strip(strip_poses)));
-    t_preview = seconds_since(t0);
+    write_preview(dance, o, song, plan, staging);
+    rt.preview = seconds_since(t0);
   }
   t0 = Clock::now();
   const auto written = staging.commit();
-  const double t_commit = seconds_since(t0);
+  rt.write += seconds_since(t0);
+  rt.total = seconds_since(t_start);
 
-  const size_t n_keys = c2f ? 0 : curves->raw().beat_times_s.size();
-  const std::string edit_note = edited ? "; key poses from " + o.keyposes : std::string();
-  if (c2f)
-    std::fprintf(stderr, "generate: %s (%.2f s) with the Curve-to-Frames model %s: %d frames at 60 fps\n",
-                 song.string().c_str(), audio.duration_s, model_path.string().c_str(), c2f_clip.num_frames());
-  else
-    std::fprintf(stderr, "generate: %s (%.2f s%s) -> %zu key poses (%zu music beats%s, %d added to cover the song%s), model %s\n",
-                 song.string().c_str(), audio.duration_s,
-                 tempo > 0 ? (", " + std::to_string(static_cast<int>(std::lround(tempo))) + " BPM").c_str() : "",
-                 n_keys, music_beats.size(),
-                 key_every > 1 ? (", a key on every " + std::to_string(key_every) + (key_every == 2 ? "nd" : "th") + " (--max-key-bpm)").c_str() : "",
-                 padded, edit_note.c_str(), model_path.string().c_str());
-  if (cleanup)
-    std::fprintf(stderr,
-                 "cleanup: %zu foot contacts locked, grounding offset %.3f .. %.3f m, %d jump(s) kept, knees "
-                 "limited in %d frames, pelvis moved up to %.3f m (docs/CLEANUP.md)\n",
-                 report.contacts.size(), report.ground_offset_min_m, report.ground_offset_max_m, report.jumps,
-                 report.knee_frames_limited, report.max_pelvis_shift_m);
-  std::fprintf(stderr, "dance: BC %.3f against %zu music beats (paper Eq. 1, 60 fps; docs/METRICS.md)\n", bc,
-               bc_beats);
-  std::fprintf(stderr,
-               "timing: model %.3f s | decode %.3f s | beats %.3f s | features %.3f s | stage 1 %.3f s | "
-               "stage 2 %.3f s | curves %.3f s | cleanup %.3f s | BC %.3f s | export %.3f s%s | total %.3f s\n",
-               t_model, t_decode, t_beats, t_features, t_stage1, t_stage2, t_curves, t_cleanup, t_bc, t_export + t_commit,
-               o.preview.empty() ? "" : (" | preview " + std::to_string(t_preview).substr(0, 5) + " s").c_str(),
-               seconds_since(t_start));
+  report(dance, o, song, model_path, bc, timings, rt);
   for (const auto& w : written) std::printf("wrote %s\n", w.string().c_str());
 }
 

@@ -17,16 +17,12 @@
 #include "model/formats.h"
 #include "model/generator.h"
 #include "motion/skeleton.h"
-#include "bundled.h"
 #include "evaluate_data.h"
 #include "data/frame_data.h"
+#include "pipeline/steps.h"
 
 namespace df::cli {
 namespace {
-
-// `generate`'s grounding of the key poses and of the dense motion (bundled.h), so that the
-// evaluated dances are the ones `generate` makes from the same inputs.
-using df::cli::ground;
 
 // The evaluation window of a pair: times first beat + k / fps up to the last beat.
 struct Window {
@@ -50,24 +46,20 @@ motion::MotionClip sample_window(const Window& w, PoseAt&& pose_at) {
   return c;
 }
 
+// Both kinds run the pipeline's steps (src/pipeline/steps.h), so that the evaluated dances are
+// the ones `generate` makes from the same inputs.
 motion::MotionClip danceformer_clip(const model::Generator& gen, const data::PairRecord& p, const Window& w,
                                     std::uint64_t seed) {
-  std::vector<motion::Pose> keys = gen.generate_key_poses(p.per_beat, seed).poses;
-  ground(keys);
-  const auto params = gen.generate_curve_params(p.per_segment, keys, seed);
-  const curves::Curves curves = grounded_curves(raw_curves(p.beat_times_s, keys, params, "generated curves for " + p.name));
-  // What generate writes: the curves at 60 fps, cleaned (bundled.h dance_motion).
-  const motion::MotionClip dense = dance_motion(curves, 60);
+  const curves::Curves curves = pipeline::two_stage_curves(gen, p.beat_times_s, p.per_beat, p.per_segment, seed, {},
+                                                           "generated curves for " + p.name);
+  // What generate writes: the curves at 60 fps, cleaned (steps.h dance_motion).
+  const motion::MotionClip dense = pipeline::dance_motion(curves, 60);
   return sample_window(w, [&](double t) { return dense.sample(t); });
 }
 
 motion::MotionClip frames_clip(const model::Generator& gen, const std::vector<model::FrameFeatures>& features,
                                const Window& w, std::uint64_t seed) {
-  motion::MotionClip c60;
-  c60.fps = 60;
-  c60.frames = gen.generate_frames(features, seed);
-  ground(c60.frames);
-  const motion::MotionClip dense = dance_motion(c60);
+  const motion::MotionClip dense = pipeline::dance_motion(pipeline::frames_dance(gen, features, seed));
   return sample_window(w, [&](double t) { return dense.sample(t); });
 }
 

@@ -5,9 +5,9 @@
 // pair's music with the same seed, exactly as `generate` makes one, but from the prepared inputs:
 //   kind "danceformer": stage 1 on the pair's per-beat features (key poses, grounded as
 //     `generate` grounds them), stage 2 on its per-segment features, the TCB curves through the
-//     pair's beats, grounded on the dense motion as `generate` grounds them (bundled.h
-//     grounded_curves), then sampled at 60 fps and cleaned as `generate` cleans it (bundled.h
-//     dance_motion: knee limits, grounding, foot locking; docs/CLEANUP.md);
+//     pair's beats, grounded on the dense motion as `generate` grounds them (the pipeline's
+//     two_stage_curves, src/pipeline/steps.h), then sampled at 60 fps and cleaned as `generate`
+//     cleans it (steps.h dance_motion: knee limits, grounding, foot locking; docs/CLEANUP.md);
 //   kind "curve_to_frames": the 0.5 s per-frame music windows recomputed from the pair's song
 //     (data/frame_data.h), 60 fps poses (grounded and cleaned the same way).
 // Every clip, the ground truth's included, is then sampled at the pair's own frame rate (the

@@ -1,6 +1,7 @@
 #include "curves/tcb.h"
 
 #include <algorithm>
+#include <cstring>
 #include <sstream>
 
 #include "base/error.h"
@@ -50,6 +51,10 @@ std::string RawCurves::validation_error() const {
     os << num_segments() << " segments for " << n << " beats (needs " << n - 1 << ")";
     return os.str();
   }
+  if (!segment_keys.empty() && static_cast<int>(segment_keys.size()) != n - 1) {
+    os << segment_keys.size() << " segment keys for " << n - 1 << " segments";
+    return os.str();
+  }
   for (int k = 0; k < n; ++k) {
     const auto& p = key_poses[k];
     if (!motion::is_finite(p.root_translation_m)) {
@@ -93,6 +98,35 @@ std::string RawCurves::validation_error() const {
 void RawCurves::validate(const std::string& source) const {
   const std::string e = validation_error();
   if (!e.empty()) throw input_error(source, ": invalid curves: ", e);
+}
+
+std::uint64_t segment_fingerprint(const RawCurves& raw, int segment) {
+  std::uint64_t h = 0xcbf29ce484222325ull;  // FNV-1a 64 offset basis
+  auto add = [&h](double x) {
+    std::uint64_t bits;
+    static_assert(sizeof bits == sizeof x);
+    std::memcpy(&bits, &x, sizeof bits);
+    for (int b = 0; b < 8; ++b) {
+      h ^= (bits >> (8 * b)) & 0xffu;
+      h *= 0x100000001b3ull;  // FNV-1a 64 prime
+    }
+  };
+  const size_t s = static_cast<size_t>(segment);
+  add(raw.beat_times_s.at(s));
+  add(raw.beat_times_s.at(s + 1));
+  for (size_t k : {s, s + 1})
+    for (double v : pose_to_values(raw.key_poses.at(k))) add(v);
+  return h;
+}
+
+void stamp_segment_keys(RawCurves& raw) {
+  raw.segment_keys.resize(raw.segments.size());
+  for (int s = 0; s < raw.num_segments(); ++s) raw.segment_keys[static_cast<size_t>(s)] = segment_fingerprint(raw, s);
+}
+
+bool segment_unchanged(const RawCurves& raw, int segment) {
+  if (raw.segment_keys.size() != raw.segments.size() || segment < 0 || segment >= raw.num_segments()) return false;
+  return raw.segment_keys[static_cast<size_t>(segment)] == segment_fingerprint(raw, segment);
 }
 
 std::array<double, kNumCurves> pose_to_values(const motion::Pose& pose) {

@@ -35,6 +35,7 @@
 
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -79,18 +80,34 @@ struct RawCurves {
   std::vector<motion::Pose> key_poses;   // N; unit rotations (norm 1 within 1e-3)
   // N - 1 segments, each the parameters of the 99 curves (index as above).
   std::vector<std::array<TcbParams, kNumCurves>> segments;
+  // Optional (empty: unknown): per segment, the fingerprint (segment_fingerprint) of the two
+  // beat times and key poses its parameters were made for. `generate` stamps its dance
+  // (stamp_segment_keys); the JSON file carries them, so that `generate --keyposes` can tell the
+  // segments whose keys were edited since from those it can keep (segment_unchanged).
+  std::vector<std::uint64_t> segment_keys;
 
   int num_keys() const { return static_cast<int>(beat_times_s.size()); }
   int num_segments() const { return static_cast<int>(segments.size()); }
 
   // Empty when valid, else the first problem, naming the field: fewer than 2 beats, beat times
-  // not finite / negative / not increasing, key pose count or segment count mismatch, a
+  // not finite / negative / not increasing, key pose count or segment count mismatch (also of
+  // segment_keys when it is not empty), a
   // non-finite or non-unit key pose, tension / continuity / bias outside [-1, 1], u1 / u2 not
   // ordered in (0, 1) with the margin kKnotMargin, d1 / d2 not finite.
   std::string validation_error() const;
   // Throws df::input_error("<source>: <problem>") when invalid.
   void validate(const std::string& source) const;
 };
+
+// FNV-1a (64 bit) over the IEEE-754 bytes (little-endian) of segment s's beat times tau_s,
+// tau_{s+1}, then of key pose s and key pose s + 1, each as its 99 values (pose_to_values order:
+// root x, y, z, then per joint the quaternion x, y, z, w). Any change of those numbers changes it.
+std::uint64_t segment_fingerprint(const RawCurves& raw, int segment);
+// Sets raw.segment_keys to the fingerprints of its current keys (every segment "made for" them).
+void stamp_segment_keys(RawCurves& raw);
+// Whether segment s still joins the keys its parameters were made for: segment_keys is present
+// and its entry equals the fingerprint of the current keys.
+bool segment_unchanged(const RawCurves& raw, int segment);
 
 // ---- The segment maths, templated on the scalar (double or a forward-mode dual number). ----
 

@@ -2,8 +2,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cstdio>
+
 #include "base/error.h"
 #include "base/file.h"
+#include "base/log.h"
 
 namespace df::io {
 
@@ -77,6 +80,15 @@ std::string curves_to_json(const curves::RawCurves& raw) {
     segs.push_back(s);
   }
   j["segments"] = segs;
+  if (!raw.segment_keys.empty()) {
+    json keys_of = json::array();
+    for (std::uint64_t h : raw.segment_keys) {
+      char hex[17];
+      std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+      keys_of.push_back(hex);
+    }
+    j["segment_keys"] = keys_of;
+  }
   return j.dump() + "\n";
 }
 
@@ -131,6 +143,24 @@ curves::RawCurves curves_from_json(const std::string& text, const std::string& s
         seg[c] = {x[0], x[1], x[2], x[3], x[4], x[5], x[6]};
       }
       raw.segments.push_back(seg);
+    }
+    if (auto it = j.find("segment_keys"); it != j.end()) {
+      const json& keys_of = array_of(*it, -1, "segment_keys");
+      for (size_t k = 0; k < keys_of.size(); ++k) {
+        const std::string w = "segment_keys[" + std::to_string(k) + "]";
+        const json& v = keys_of[k];
+        const std::string hex = v.is_string() ? v.get<std::string>() : std::string();
+        if (hex.size() != 16 || hex.find_first_not_of("0123456789abcdefABCDEF") != std::string::npos)
+          throw std::runtime_error(w + " is not a string of 16 hex digits");
+        raw.segment_keys.push_back(std::stoull(hex, nullptr, 16));
+      }
+      if (raw.segment_keys.size() != raw.segments.size()) {
+        // Keys and segments deleted or added by hand: which segment was made for which keys is
+        // no longer known; every segment counts as edited.
+        log_warn(source, ": ", raw.segment_keys.size(), " segment_keys for ", raw.segments.size(),
+                 " segments: ignored (every segment is treated as edited)");
+        raw.segment_keys.clear();
+      }
     }
   } catch (const std::runtime_error& e) {
     throw input_error(source, ": ", e.what());

@@ -1,0 +1,145 @@
+#include "pipeline/steps.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "motion/skeleton.h"
+
+namespace df::pipeline {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// A hold segment has no inner offsets (d1 = d2 = 0): it stays at the held pose.
+void flatten(model::CurveParamVector& seg) {
+  for (int c = 0; c < curves::kNumCurves; ++c) {
+    seg[c * model::kParamsPerCurve + 4] = 0;
+    seg[c * model::kParamsPerCurve + 6] = 0;
+  }
+}
+
+}  // namespace
+
+double median_lowest_joint_m(const std::vector<motion::Pose>& poses) {
+  if (poses.empty()) return 0;
+  std::vector<double> low;
+  low.reserve(poses.size());
+  for (const auto& k : poses) {
+    const auto p = motion::forward_kinematics(motion::smpl_skeleton(), k).positions_m;
+    double m = p[0].y;
+    for (const auto& q : p) m = std::min(m, q.y);
+    low.push_back(m);
+  }
+  std::nth_element(low.begin(), low.begin() + low.size() / 2, low.end());
+  return low[low.size() / 2];
+}
+
+void ground(std::vector<motion::Pose>& poses) {
+  const double off = median_lowest_joint_m(poses);
+  if (!std::isfinite(off)) return;
+  for (auto& k : poses) k.root_translation_m.y -= off;
+}
+
+curves::RawCurves raw_curves(const std::vector<double>& beat_times_s, const std::vector<motion::Pose>& key_poses,
+                             const std::vector<model::CurveParamVector>& params, const std::string& what) {
+  curves::RawCurves raw;
+  raw.beat_times_s = beat_times_s;
+  raw.key_poses = key_poses;
+  raw.segments.resize(params.size());
+  for (size_t s = 0; s < params.size(); ++s)
+    for (int c = 0; c < curves::kNumCurves; ++c) {
+      const float* p = params[s].data() + c * model::kParamsPerCurve;
+      raw.segments[s][static_cast<size_t>(c)] = {p[0], p[1], p[2], p[3], p[4], p[5], p[6]};
+    }
+  raw.validate(what);
+  return raw;
+}
+
+curves::Curves grounded_curves(curves::RawCurves raw) {
+  curves::stamp_segment_keys(raw);
+  curves::Curves c(raw);
+  const double off = median_lowest_joint_m(c.sample(30).frames);
+  if (!std::isfinite(off) || std::abs(off) <= 1e-4) return c;
+  for (auto& k : raw.key_poses) k.root_translation_m.y -= off;
+  curves::stamp_segment_keys(raw);
+  return curves::Curves(raw);
+}
+
+motion::MotionClip dance_motion(const motion::MotionClip& dense, bool cleanup, cleanup::CleanupReport* report) {
+  if (!cleanup) return dense;
+  cleanup::CleanupResult r = cleanup::clean_motion(dense);
+  if (report) *report = std::move(r.report);
+  return std::move(r.clip);
+}
+
+motion::MotionClip dance_motion(const curves::Curves& curves, double fps, bool cleanup, cleanup::CleanupReport* report) {
+  return dance_motion(curves.sample(fps), cleanup, report);
+}
+
+curves::Curves two_stage_curves(const model::Generator& gen, const std::vector<double>& key_times,
+                                const std::vector<audio::StepFeatures>& per_beat,
+                                const std::vector<audio::StepFeatures>& per_segment, std::uint64_t seed, Holds holds,
+                                const std::string& what, StageTimes* times) {
+  StageTimes local;
+  StageTimes& t = times ? *times : local;
+  auto t0 = Clock::now();
+  std::vector<motion::Pose> keys = gen.generate_key_poses(per_beat, seed).poses;
+  ground(keys);
+  const bool hold_first = keys.size() > 2 && holds.first, hold_last = keys.size() > 2 && holds.last;
+  // Hold keys (cover_song): the neighbouring key pose repeated.
+  if (hold_first) keys.front() = keys[1];
+  if (hold_last) keys.back() = keys[keys.size() - 2];
+  t.stage1_s = seconds_since(t0);
+  t0 = Clock::now();
+  std::vector<model::CurveParamVector> params = gen.generate_curve_params(per_segment, keys, seed);
+  if (hold_first && !params.empty()) flatten(params.front());
+  if (hold_last && !params.empty()) flatten(params.back());
+  t.stage2_s = seconds_since(t0);
+  t0 = Clock::now();
+  curves::Curves c = grounded_curves(raw_curves(key_times, keys, params, what));
+  t.curves_s = seconds_since(t0);
+  return c;
+}
+
+curves::Curves refill_curves(const model::Generator& gen, const curves::RawCurves& edited,
+                             const std::vector<audio::StepFeatures>& per_segment, std::uint64_t seed, int* kept,
+                             StageTimes* times) {
+  StageTimes local;
+  StageTimes& t = times ? *times : local;
+  t.stage1_s = 0;  // the key poses are the file's
+  auto t0 = Clock::now();
+  std::vector<bool> keep(static_cast<size_t>(edited.num_segments()));
+  int n_kept = 0;
+  for (int s = 0; s < edited.num_segments(); ++s) n_kept += keep[static_cast<size_t>(s)] = curves::segment_unchanged(edited, s);
+  std::vector<model::CurveParamVector> params;
+  if (n_kept < edited.num_segments()) params = gen.generate_curve_params(per_segment, edited.key_poses, seed);
+  t.stage2_s = seconds_since(t0);
+  t0 = Clock::now();
+  curves::RawCurves raw;
+  if (params.empty()) {
+    raw = edited;
+  } else {
+    raw = raw_curves(edited.beat_times_s, edited.key_poses, params, "generated curves");
+    for (int s = 0; s < edited.num_segments(); ++s)
+      if (keep[static_cast<size_t>(s)]) raw.segments[static_cast<size_t>(s)] = edited.segments[static_cast<size_t>(s)];
+  }
+  curves::stamp_segment_keys(raw);
+  if (kept) *kept = n_kept;
+  curves::Curves c(raw);
+  t.curves_s = seconds_since(t0);
+  return c;
+}
+
+motion::MotionClip frames_dance(const model::Generator& gen, const std::vector<model::FrameFeatures>& per_frame,
+                                std::uint64_t seed) {
+  motion::MotionClip clip;
+  clip.fps = 60;
+  clip.frames = gen.generate_frames(per_frame, seed);
+  ground(clip.frames);
+  return clip;
+}
+
+}  // namespace df::pipeline
