@@ -2,6 +2,11 @@
 
 function(danceformer_target_defaults target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter)
+  # Position-independent code (CMAKE_POSITION_INDEPENDENT_CODE, for libdanceformer.so) without
+  # giving up inlining across functions: nothing of ours is interposed.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(${target} PRIVATE -fno-semantic-interposition)
+  endif()
   # Sanitizers: every report is fatal (-fno-sanitize-recover), so that a UBSan finding fails the
   # test or the fuzz run instead of only printing. The fuzz build also adds libFuzzer's coverage
   # instrumentation (fuzzer-no-link) to every library; fuzz/ links the targets with -fsanitize=fuzzer.

@@ -7,9 +7,10 @@ set -euo pipefail
 PKGS_BUILD=(build-essential cmake ninja-build ccache pkg-config clang
   libtorch-dev libopenblas0-openmp
   libsndfile1-dev libsamplerate0-dev libsoxr-dev nlohmann-json3-dev libtinygltf-dev libcli11-dev
-  libgtest-dev libgmock-dev libbenchmark-dev libgloo-dev zlib1g-dev)
+  libgtest-dev libgmock-dev libbenchmark-dev libgloo-dev zlib1g-dev
+  pybind11-dev python3-pybind11 python3-dev python3-numpy)
 # Tools the tests use as real clients / references.
-PKGS_TEST=(ffmpeg python3 python3-numpy python3-scipy aubio-tools blender xvfb chromium bc time)
+PKGS_TEST=(ffmpeg python3 python3-numpy python3-scipy python3-pytest aubio-tools blender xvfb chromium bc time)
 
 want=("${PKGS_BUILD[@]}")
 if [[ "${DANCEFORMER_SETUP_MINIMAL:-0}" != 1 ]]; then

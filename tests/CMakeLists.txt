@@ -30,3 +30,45 @@ if(danceformer_with_torch)
 endif()
 # The CLI tested as a product: these spawn build/bin/danceformer.
 danceformer_add_test(cli LIBS danceformer::io danceformer::data)
+# The public C++ API in process (tests/api): libdanceformer.so against the command.
+danceformer_add_test(api LIBS danceformer::danceformer danceformer::io)
+
+# The installed package (issue 17): one `cmake --install` into build/test-install (the fixture
+# install.prefix), then from there a separate CMake project with find_package(danceformer)
+# (tests/consumer), the same program through pkg-config, the library's exported symbols
+# (tests/install), and the Python module under pytest (tests/python).
+set(df_test_prefix ${PROJECT_BINARY_DIR}/test-install)
+add_test(NAME install.prefix
+  COMMAND ${CMAKE_COMMAND} -DBUILD=${PROJECT_BINARY_DIR} -DPREFIX=${df_test_prefix}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/install/install_prefix.cmake)
+set_tests_properties(install.prefix PROPERTIES FIXTURES_SETUP df_install LABELS install)
+add_executable(test_install install/install_test.cpp)
+target_link_libraries(test_install PRIVATE danceformer::io danceformer_test_support GTest::gtest_main)
+danceformer_target_defaults(test_install)
+add_dependencies(test_install danceformer danceformer_api)
+gtest_discover_tests(test_install
+  DISCOVERY_MODE PRE_TEST
+  PROPERTIES ENVIRONMENT "DANCEFORMER_TEST_PREFIX=${df_test_prefix}" FIXTURES_REQUIRED df_install
+  TEST_PREFIX "install."
+  LABELS install)
+
+set(df_pytest_ok OFF)
+if(danceformer_python_built)
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c "import pytest, numpy" RESULT_VARIABLE df_pytest_rc
+                  OUTPUT_QUIET ERROR_QUIET)
+  if(df_pytest_rc EQUAL 0)
+    set(df_pytest_ok ON)
+  endif()
+endif()
+if(df_pytest_ok)
+  add_test(NAME python.pytest
+    COMMAND ${Python3_EXECUTABLE} -m pytest -v -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python.pytest PROPERTIES FIXTURES_REQUIRED df_install LABELS python
+    ENVIRONMENT "PYTHONPATH=${df_test_prefix}/${danceformer_python_install_dir};DANCEFORMER_TEST_PREFIX=${df_test_prefix};DANCEFORMER_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  add_dependencies(test_install danceformer_python)
+else()
+  # Reported as skipped (not passed): the module or pytest is missing here.
+  add_test(NAME python.pytest
+    COMMAND sh -c "echo 'SKIPPED: the Python module needs pybind11 (pybind11-dev) and python3-dev, its test pytest and numpy (python3-pytest, python3-numpy) for ${Python3_EXECUTABLE}; scripts/setup.sh installs them'; exit 77")
+  set_tests_properties(python.pytest PROPERTIES SKIP_RETURN_CODE 77 LABELS python)
+endif()

@@ -4,8 +4,9 @@
 // The main job (DESIGN.md §1, §7; docs/GENERATE.md): decode, beats, features, stage 1 (a key
 // pose per beat), stage 2 (TCB parameters per segment), curves, cleanup (docs/CLEANUP.md),
 // export. The work is the pipeline's (src/pipeline, shared with the public API); this file
-// parses the command line, checks the outputs, reports and writes. OUT's extension picks the format: .glb / .gltf (cleaned: LINEAR keys at every frame
-// of --fps; --no-cleanup: CUBICSPLINE keys = the exact curves, --bake: LINEAR keys at --fps),
+// parses the command line, checks the outputs, reports and writes. OUT's extension picks the
+// format: .glb / .gltf (cleaned: LINEAR keys at every frame of --fps; --no-cleanup:
+// CUBICSPLINE keys = the exact curves, --bake: LINEAR keys at --fps),
 // .bvh and .fbx (baked at --fps), .json (the curves JSON of io/curves_json.h: beats, key poses, curve
 // parameters, readable back by --keyposes). Every output is computed and written into a hidden
 // staging folder beside its target first; only when all of them succeeded are they renamed into
@@ -226,7 +227,10 @@ void report(const df::pipeline::Dance& d, const GenerateOptions& o, const fs::pa
                  song.string().c_str(), d.song_duration_s, model_path.string().c_str(), d.frames60.num_frames());
   } else {
     const size_t n_keys = d.curves->raw().beat_times_s.size();
-    const std::string edit_note = !o.keyposes.empty() ? "; key poses from " + o.keyposes : std::string();
+    const std::string edit_note =
+        !o.keyposes.empty() ? "; key poses from " + o.keyposes + " (" + std::to_string(d.kept_segments) + " of " +
+                                  std::to_string(n_keys - 1) + " segments' curves kept)"
+                            : std::string();
     std::fprintf(stderr, "generate: %s (%.2f s%s) -> %zu key poses (%zu music beats%s, %d added to cover the song%s), model %s\n",
                  song.string().c_str(), d.song_duration_s,
                  d.tempo_bpm > 0 ? (", " + std::to_string(static_cast<int>(std::lround(d.tempo_bpm))) + " BPM").c_str() : "",

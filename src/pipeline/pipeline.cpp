@@ -201,7 +201,7 @@ motion::Pose Dance::pose_at(double t) const {
   return (cleanup || frames_model) ? dense.sample(t) : curves->pose_at(t);
 }
 
-double Dance::end_s() const { return dense.duration_s(); }
+double Dance::end_s() const { return curves ? curves->end_s() : dense.duration_s(); }
 
 std::vector<motion::Pose> Dance::key_pose_strip() const {
   std::vector<motion::Pose> poses;

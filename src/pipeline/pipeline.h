@@ -87,7 +87,7 @@ struct Dance {
   // The dance's pose at any time: the dense (cleaned) motion interpolated, or with no cleanup
   // the exact curves (what the outputs play).
   motion::Pose pose_at(double t) const;
-  // The time of the dance's last frame (the end of the key times; the dense motion's end).
+  // The dance's end: its last key time (two-stage), the last frame's time (Curve-to-Frames).
   double end_s() const;
   // The key poses (two-stage), else the poses at the music's beats (the preview's strip).
   std::vector<motion::Pose> key_pose_strip() const;

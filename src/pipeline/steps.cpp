@@ -21,6 +21,36 @@ void flatten(model::CurveParamVector& seg) {
   }
 }
 
+// Makes each joint's key rotations sign-consecutive (dot >= 0 with the previous key: the signs
+// curves::Curves evaluates them with, canonical_key_values), so that the key poses written are
+// the values the curves interpolate. Where a segment's two keys are negated, the segments in
+// `negate` (when given) have that joint's inner offsets d1, d2 negated too: their parameters were
+// made for the keys' stored signs, and negating keys and offsets together gives the same
+// rotation curve. The others (stage 2's, already relative to the canonical keys) are untouched.
+void canonicalize_key_signs(curves::RawCurves& raw, const std::vector<bool>* negate = nullptr) {
+  const int n = raw.num_keys();
+  for (int j = 0; j < motion::kNumJoints; ++j) {
+    std::vector<bool> flipped(static_cast<size_t>(n), false);
+    for (int k = 1; k < n; ++k) {
+      motion::Quat& q = raw.key_poses[k].local_rotations[j];
+      if (motion::dot(raw.key_poses[k - 1].local_rotations[j], q) < 0) {
+        q = motion::negated(q);
+        flipped[static_cast<size_t>(k)] = true;
+      }
+    }
+    if (!negate) continue;
+    for (int s = 0; s + 1 < n; ++s) {
+      if (!(*negate)[static_cast<size_t>(s)] || !flipped[static_cast<size_t>(s)] || !flipped[static_cast<size_t>(s) + 1])
+        continue;
+      for (int c = 0; c < 4; ++c) {
+        curves::TcbParams& p = raw.segments[static_cast<size_t>(s)][static_cast<size_t>(curves::rotation_curve(j, c))];
+        p.d1 = -p.d1;
+        p.d2 = -p.d2;
+      }
+    }
+  }
+}
+
 }  // namespace
 
 double median_lowest_joint_m(const std::vector<motion::Pose>& poses) {
@@ -59,6 +89,7 @@ curves::RawCurves raw_curves(const std::vector<double>& beat_times_s, const std:
 }
 
 curves::Curves grounded_curves(curves::RawCurves raw) {
+  canonicalize_key_signs(raw);
   curves::stamp_segment_keys(raw);
   curves::Curves c(raw);
   const double off = median_lowest_joint_m(c.sample(30).frames);
@@ -126,6 +157,10 @@ curves::Curves refill_curves(const model::Generator& gen, const curves::RawCurve
     for (int s = 0; s < edited.num_segments(); ++s)
       if (keep[static_cast<size_t>(s)]) raw.segments[static_cast<size_t>(s)] = edited.segments[static_cast<size_t>(s)];
   }
+  // A kept segment's offsets are relative to its keys' stored signs (generate writes them
+  // sign-consecutive); an edit that turns a rotation past 180 degrees negates the keys after it
+  // in the curves' evaluation, and their kept segments' offsets with them.
+  canonicalize_key_signs(raw, &keep);
   curves::stamp_segment_keys(raw);
   if (kept) *kept = n_kept;
   curves::Curves c(raw);
