@@ -63,7 +63,10 @@ add_subdirectory(apps/cli)
 
 # The Python module (pybind11 from Debian: pybind11-dev; /usr/bin/python3, which has numpy).
 set(danceformer_python_built OFF)
-if(danceformer_python)
+if(danceformer_python AND (danceformer_sanitize OR danceformer_fuzz))
+  # A sanitized libdanceformer.so cannot be loaded into an uninstrumented python3.
+  message(STATUS "danceformer: the Python module is not built in a sanitizer build")
+elseif(danceformer_python)
   if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
     set(Python3_EXECUTABLE /usr/bin/python3)
   endif()

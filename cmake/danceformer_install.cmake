@@ -39,6 +39,7 @@ install(FILES ${PROJECT_BINARY_DIR}/danceformerConfig.cmake ${PROJECT_BINARY_DIR
   DESTINATION ${df_cmake_dir})
 
 file(RELATIVE_PATH df_pc_to_prefix /prefix/${CMAKE_INSTALL_LIBDIR}/pkgconfig /prefix)
+string(REGEX REPLACE "/$" "" df_pc_to_prefix "${df_pc_to_prefix}")
 configure_file(${PROJECT_SOURCE_DIR}/cmake/danceformer.pc.in ${PROJECT_BINARY_DIR}/danceformer.pc @ONLY)
 install(FILES ${PROJECT_BINARY_DIR}/danceformer.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # A 30 s dance, process start to file written, against `aubio beat` on the same file, in one run
 # (issue 17): scripts/bench_vs_aubio.sh [BUILD_DIR] [RUNS] [SONG]
-# The two commands alternate RUNS times (default 11); prints each one's median wall time and
-# the ratio, the Python module's time for the same dance (process start to file, and a second
-# dance in the same process, the model already loaded), the generate timing line and the load.
+# The commands alternate RUNS times (default 11); prints each one's median wall and CPU time
+# (/usr/bin/time) and the ratios, the Python module's time for the same dance (process start to
+# file; and in one process a first and a second dance, the model already loaded), the generate
+# timing line and the load.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$here/build}"
@@ -14,36 +15,37 @@ tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 command -v aubio >/dev/null || { echo "needs aubio (Debian aubio-tools)" >&2; exit 1; }
 
-now() { date +%s.%N; }
-declare -a tg ta tp
+# wall and CPU (user + sys) seconds of one run of a command, as "wall cpu"
+measure() { /usr/bin/time -f '%e %U %S' "$@" 2>&1 >/dev/null | tail -1 | awk '{printf "%s %.3f\n", $1, $2 + $3}'; }
+declare -a gw gc aw ac pw pc
 py=()
 if [[ -e "$build/python" ]] && /usr/bin/python3 -c "import numpy" 2>/dev/null; then
   py=(env PYTHONPATH="$build/python" /usr/bin/python3 -c "import danceformer, sys; danceformer.generate(sys.argv[1], seed=1).save(sys.argv[2])")
 fi
 for ((i = 0; i < runs; i++)); do
-  t0=$(now); "$bin" generate "$song" --seed 1 -o "$tmp/d.glb" >/dev/null 2>&1; t1=$(now)
-  aubio beat "$song" >/dev/null 2>&1; t2=$(now)
-  tg+=("$(echo "$t1 - $t0" | bc -l)"); ta+=("$(echo "$t2 - $t1" | bc -l)")
+  read -r w c < <(measure "$bin" generate "$song" --seed 1 -o "$tmp/d.glb"); gw+=("$w"); gc+=("$c")
+  read -r w c < <(measure aubio beat "$song"); aw+=("$w"); ac+=("$c")
   if ((${#py[@]})); then
-    t3=$(now); "${py[@]}" "$song" "$tmp/p.glb" >/dev/null 2>&1; t4=$(now)
-    tp+=("$(echo "$t4 - $t3" | bc -l)")
+    read -r w c < <(measure "${py[@]}" "$song" "$tmp/p.glb"); pw+=("$w"); pc+=("$c")
   fi
 done
 median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; }
-mg=$(median "${tg[@]}"); ma=$(median "${ta[@]}")
+mg=$(median "${gw[@]}"); ma=$(median "${aw[@]}"); cg=$(median "${gc[@]}"); ca=$(median "${ac[@]}")
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//'), load $(cut -d' ' -f1-3 /proc/loadavg)"
 echo "song: $song ($(ffprobe -v error -show_entries format=duration -of csv=p=0 "$song" 2>/dev/null || echo ?) s)"
-printf '| what | median wall s (%d runs, alternated) |\n|---|---|\n' "$runs"
-printf '| `danceformer generate SONG --seed 1 -o d.glb` (process start to file) | %.3f |\n' "$mg"
-printf '| `aubio beat SONG` | %.3f |\n' "$ma"
-printf '| ratio generate / aubio beat | %.2f |\n' "$(echo "$mg / $ma" | bc -l)"
-if ((${#tp[@]})); then
-  printf '| Python `danceformer.generate(SONG, seed=1).save("d.glb")` (process start to file) | %.3f |\n' "$(median "${tp[@]}")"
+printf '| what | median wall s | median CPU s (user + sys) |\n|---|---|---|\n'
+printf '| `danceformer generate SONG --seed 1 -o d.glb` (process start to file) | %.3f | %.3f |\n' "$mg" "$cg"
+printf '| `aubio beat SONG` | %.3f | %.3f |\n' "$ma" "$ca"
+printf '| ratio generate / aubio beat | %.2f | %.2f |\n' "$(echo "$mg / $ma" | bc -l)" "$(echo "$cg / $ca" | bc -l)"
+echo "($runs runs of each, alternated)"
+if ((${#pw[@]})); then
+  printf '| Python `danceformer.generate(SONG, seed=1).save("d.glb")` (process start to file) | %.3f | %.3f |\n' \
+    "$(median "${pw[@]}")" "$(median "${pc[@]}")"
   env PYTHONPATH="$build/python" /usr/bin/python3 - "$song" "$tmp/q.glb" <<'PY'
 import sys, time, danceformer
 t0 = time.perf_counter(); danceformer.generate(sys.argv[1], seed=1).save(sys.argv[2]); t1 = time.perf_counter()
 danceformer.generate(sys.argv[1], seed=2).save(sys.argv[2]); t2 = time.perf_counter()
-print(f"| Python, in process: first dance {t1 - t0:.3f} s, a second one (model kept) {t2 - t1:.3f} s | |")
+print(f"Python, in process: first dance {t1 - t0:.3f} s, a second one (model kept) {t2 - t1:.3f} s (wall)")
 PY
 fi
 "$bin" generate "$song" --seed 1 -o "$tmp/d.glb" 2>&1 | grep -i timing || true

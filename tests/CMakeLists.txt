@@ -45,6 +45,12 @@ set_tests_properties(install.prefix PROPERTIES FIXTURES_SETUP df_install LABELS 
 add_executable(test_install install/install_test.cpp)
 target_link_libraries(test_install PRIVATE danceformer::io danceformer_test_support GTest::gtest_main)
 danceformer_target_defaults(test_install)
+# A sanitized library needs its runtime in the consumer programs too.
+if(danceformer_sanitize)
+  target_compile_definitions(test_install PRIVATE DF_TEST_CONSUMER_FLAGS="-fsanitize=address,undefined")
+else()
+  target_compile_definitions(test_install PRIVATE DF_TEST_CONSUMER_FLAGS="")
+endif()
 add_dependencies(test_install danceformer danceformer_api)
 gtest_discover_tests(test_install
   DISCOVERY_MODE PRE_TEST

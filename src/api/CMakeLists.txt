@@ -19,7 +19,11 @@ target_include_directories(danceformer_api PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(danceformer_api PUBLIC cxx_std_17)
 target_link_libraries(danceformer_api PRIVATE danceformer::pipeline ${CMAKE_DL_LIBS})
-target_link_options(danceformer_api PRIVATE -Wl,--exclude-libs,ALL -Wl,--no-undefined)
+target_link_options(danceformer_api PRIVATE -Wl,--exclude-libs,ALL)
+if(NOT danceformer_sanitize AND NOT danceformer_fuzz)
+  # Every symbol resolved at link time (a sanitized library leaves the runtime's to the program).
+  target_link_options(danceformer_api PRIVATE -Wl,--no-undefined)
+endif()
 file(RELATIVE_PATH df_lib_to_data ${CMAKE_INSTALL_FULL_LIBDIR} ${CMAKE_INSTALL_FULL_DATADIR}/danceformer)
 target_compile_definitions(danceformer_api PRIVATE
   DANCEFORMER_LIB_TO_DATA="${df_lib_to_data}"

@@ -122,7 +122,8 @@ TEST(Install, ACMakeProjectFindsThePackageAndMakesTheSameDance) {
   TempDir d;
   const fs::path build = d / "build";
   auto c = run_program({"cmake", "-S", (df::test::source_dir() / "tests" / "consumer").string(), "-B", build.string(),
-                        "-DCMAKE_BUILD_TYPE=Release", "-DCMAKE_PREFIX_PATH=" + prefix().string()},
+                        "-DCMAKE_BUILD_TYPE=Release", "-DCMAKE_PREFIX_PATH=" + prefix().string(),
+                        std::string("-DCMAKE_CXX_FLAGS=") + DF_TEST_CONSUMER_FLAGS},
                        {}, 300);
   ASSERT_EQ(c.exit_code, 0) << c.out << c.err;
   c = run_program({"cmake", "--build", build.string(), "--verbose"}, {}, 300);
@@ -135,7 +136,7 @@ TEST(Install, PkgConfigBuildsTheSameProgram) {
   if (!df::test::have_program("pkg-config")) GTEST_SKIP() << "needs pkg-config";
   TempDir d;
   const fs::path pc = prefix() / "lib" / "pkgconfig";
-  const std::string cmd = "c++ -O1 -o '" + (d / "consumer").string() + "' '" +
+  const std::string cmd = std::string("c++ -O1 ") + DF_TEST_CONSUMER_FLAGS + " -o '" + (d / "consumer").string() + "' '" +
                           (df::test::source_dir() / "tests" / "consumer" / "main.cpp").string() +
                           "' $(PKG_CONFIG_PATH='" + pc.string() + "' pkg-config --cflags --libs danceformer)";
   const auto c = run_program({"sh", "-c", cmd});
