@@ -75,6 +75,6 @@ if(df_pytest_ok)
 else()
   # Reported as skipped (not passed): the module or pytest is missing here.
   add_test(NAME python.pytest
-    COMMAND sh -c "echo 'SKIPPED: the Python module needs pybind11 (pybind11-dev) and python3-dev, its test pytest and numpy (python3-pytest, python3-numpy) for ${Python3_EXECUTABLE}; scripts/setup.sh installs them'; exit 77")
+    COMMAND sh -c "echo 'SKIPPED: the Python module was not built (-Ddanceformer_python=OFF, a sanitizer build, or pybind11-dev / python3-dev missing) or pytest / numpy are missing (python3-pytest, python3-numpy; scripts/setup.sh installs them)'; exit 77")
   set_tests_properties(python.pytest PROPERTIES SKIP_RETURN_CODE 77 LABELS python)
 endif()

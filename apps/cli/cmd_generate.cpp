@@ -331,7 +331,8 @@ void setup_generate(CLI::App& app) {
   cmd->add_flag("--no-cleanup", o->no_cleanup,
                 "Write the model's raw motion: no knee limits, per-frame grounding or foot locking (docs/CLEANUP.md)");
   cmd->add_option("--keyposes", o->keyposes,
-                  "Keep the beats and key poses of this (edited) .json and let stage 2 refill the curves");
+                  "Keep the beats, key poses and unedited segments' curves of this (edited) .json; stage 2 "
+                  "refills the segments beside edited key poses");
   cmd->add_option("--preview-size", o->preview_width, "Preview width (height = 3/4 of it)")->group("")->each([o](const std::string&) {
     o->preview_height = (o->preview_width * 3 / 4) / 2 * 2;
   });
