@@ -17,6 +17,8 @@ struct Audio {
   std::vector<float> samples;   // mono, in [-1, 1]
   double sample_rate_hz = 0;    // after resampling
   double duration_s = 0;        // decoded duration of the source
+  double source_rate_hz = 0;    // the file's own sample rate (0: unknown, taken as sample_rate_hz);
+                                // the analysis ignores mel bands above its Nyquist frequency
   std::string source;           // the file it came from (for messages)
 };
 

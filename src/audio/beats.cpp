@@ -205,7 +205,7 @@ BeatResult track_beats(const Audio& audio, const BeatOptions& options) {
   if (audio.samples.empty() || !(audio.sample_rate_hz > 0)) {
     throw input_error(audio.source, ": no audio samples to track beats in");
   }
-  return beats_from_onset(audio, beat_onset_envelope(audio), options);
+  return beats_from_onset(audio, beat_onset_envelope(audio, options.source_bands_only), options);
 }
 
 BeatResult beats_from_onset(const Audio& audio, const std::vector<float>& onset, const BeatOptions& options) {

@@ -29,12 +29,16 @@ struct BeatOptions {
   bool trim = true;           // drop weak leading / trailing beats (librosa trim)
   bool fractional_tempo = true;     // refined tempo, fractional frames per beat (librosa: false)
   bool compensate_latency = true;   // onset flux at its own frame (librosa: false, +2 frames)
+  // Onset median over the mel bands below the song's own Nyquist frequency only (librosa: all
+  // 128 bands; an 8 kHz song then tracks at half its tempo: onset.h OnsetOptions::bands_used).
+  bool source_bands_only = true;
   // librosa 0.10.2 beat_track(y) defaults: tightness 100, whole-frame tempo, no compensation.
   static BeatOptions librosa() {
     BeatOptions o;
     o.tightness = 100.0;
     o.fractional_tempo = false;
     o.compensate_latency = false;
+    o.source_bands_only = false;
     return o;
   }
 };
@@ -59,7 +63,7 @@ std::vector<double> read_beat_file(const std::filesystem::path& path);
 // The onset strength envelope beat_track uses: 128-band Slaney mel power spectrogram
 // (n_fft 2048, hop 512, fmax sr/2), power_to_db (top_db 80), spectral flux with lag 1,
 // median over bands, centred. One value per STFT frame.
-std::vector<float> beat_onset_envelope(const Audio& audio);
+std::vector<float> beat_onset_envelope(const Audio& audio, bool source_bands_only = true);
 
 // ref: librosa 0.10.2 beat.__beat_tracker: beat frames from an onset envelope at the given
 // tempo. Returns no beats (rather than failing) for the degenerate cases of SPECS.md §8: an

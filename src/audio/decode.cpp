@@ -167,6 +167,7 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
   Audio a;
   a.source = src;
   a.sample_rate_hz = target_rate_hz;
+  a.source_rate_hz = in_rate;
   const bool resample = info.samplerate != static_cast<int>(std::lround(target_rate_hz)) ||
                         std::abs(in_rate - target_rate_hz) > 1e-9;
   if (info.frames > 0 && info.frames != SF_COUNT_MAX) {

@@ -17,6 +17,17 @@ namespace df::audio {
 
 namespace {
 constexpr int kOnsetMels = 128;
+
+// The onset bands that can hold content: those whose centre lies below the source's Nyquist
+// frequency (all of them when the song's own rate is at least the analysis rate).
+int bands_with_content(double sr, double source_rate_hz) {
+  if (!(source_rate_hz > 0) || source_rate_hz >= sr) return kOnsetMels;
+  // ref: librosa filters.mel: band b spans mel_frequencies(n_mels + 2)[b .. b + 2]
+  const std::vector<double> edges = mel_frequencies(kOnsetMels + 2, 0.0, sr / 2.0);
+  int n = 0;
+  while (n < kOnsetMels && edges[static_cast<std::size_t>(n) + 1] < 0.5 * source_rate_hz) ++n;
+  return std::max(n, 1);
+}
 }  // namespace
 
 void savgol_delta(const float* x, std::size_t n, std::size_t stride, int order, float* out) {
@@ -42,7 +53,7 @@ void savgol_delta(const float* x, std::size_t n, std::size_t stride, int order, 
   }
 }
 
-FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_features) {
+FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_features, bool source_bands_only) {
   if (audio.samples.empty() || !(audio.sample_rate_hz > 0)) {
     throw input_error(audio.source, ": no audio samples to analyse");
   }
@@ -86,6 +97,7 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
     clamp_top_db(onset_db.data(), onset_db.size(), 80.0);
     OnsetOptions o;
     o.aggregate = Aggregate::kMedian;  // ref: beat_track uses aggregate=np.median
+    o.bands_used = source_bands_only ? bands_with_content(sr, audio.source_rate_hz) : kOnsetMels;
     out.onset_envelope = onset_strength_from_db(onset_db.data(), frames, kOnsetMels, o);
     std::vector<float>().swap(onset_db);
   }
@@ -243,7 +255,7 @@ AnalysisResult analyze_music(const Audio& audio, const BeatOptions& options, con
   const double duration = audio.sample_rate_hz > 0 ? static_cast<double>(audio.samples.size()) / audio.sample_rate_hz : 0.0;
   std::vector<double> beats;
   if (given) beats = beats_inside(audio, *given, duration);  // fail before the analysis
-  const FrameAnalysis fa = analyze_frames(audio, given == nullptr, true);
+  const FrameAnalysis fa = analyze_frames(audio, given == nullptr, true, options.source_bands_only);
   if (given) {
     r.beats.beat_times_s = beats;
     if (beats.size() >= 2) r.beats.tempo_bpm = 60.0 * (beats.size() - 1) / (beats.back() - beats.front());
@@ -255,8 +267,8 @@ AnalysisResult analyze_music(const Audio& audio, const BeatOptions& options, con
   return r;
 }
 
-std::vector<float> beat_onset_envelope(const Audio& audio) {
-  return analyze_frames(audio, true, false).onset_envelope;
+std::vector<float> beat_onset_envelope(const Audio& audio, bool source_bands_only) {
+  return analyze_frames(audio, true, false, source_bands_only).onset_envelope;
 }
 
 }  // namespace df::audio

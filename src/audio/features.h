@@ -69,7 +69,9 @@ struct FrameAnalysis {
   std::vector<float> onset_envelope;   // empty unless want_onset
   FrameFeatures features;              // empty unless want_features
 };
-FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_features);
+// source_bands_only: BeatOptions::source_bands_only.
+FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_features,
+                             bool source_bands_only = true);
 
 // Per-beat and per-segment vectors from framewise features (beats already validated).
 MusicFeatures features_from_frames(const FrameFeatures& frames, double duration_s,

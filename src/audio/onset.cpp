@@ -21,10 +21,12 @@ std::vector<float> onset_strength_from_db(const float* s, std::size_t frames, in
   const std::size_t pad = lag + (o.center ? static_cast<std::size_t>(o.n_fft / (2 * o.hop)) : 0);
   const std::size_t n_diff = frames > lag ? frames - lag : 0;
   std::vector<float> env(pad + n_diff, 0.0f);
+  const int stride = bands;
+  if (o.bands_used > 0 && o.bands_used < bands) bands = o.bands_used;
   std::vector<float> d(bands);
   for (std::size_t t = 0; t < n_diff; ++t) {
-    const float* cur = s + (t + lag) * bands;
-    const float* prev = s + t * bands;
+    const float* cur = s + (t + lag) * stride;
+    const float* prev = s + t * stride;
     for (int b = 0; b < bands; ++b) d[b] = std::max(0.0f, cur[b] - prev[b]);
     float v;
     if (o.aggregate == Aggregate::kMean) {

@@ -16,6 +16,11 @@ struct OnsetOptions {
   int hop = 512;
   bool detrend = false;        // y[n] = x[n] - x[n-1] + 0.99 y[n-1]
   Aggregate aggregate = Aggregate::kMedian;  // beat_track uses the median over bands
+  // Aggregate over the first `bands_used` bands only (0: all). A song recorded at a lower rate
+  // than the analysis's (8 kHz resampled to 22.05 kHz) has no content above its own Nyquist
+  // frequency: those bands are flat at -top_db, their flux is 0, and counted in the median they
+  // pull it to the few bands where the loudest onsets are (the tempo then halves).
+  int bands_used = 0;
 };
 
 // s_db: frames x bands (frame-major) dB spectrogram, already top_db-clamped (max_size = 1, so
