@@ -6,7 +6,8 @@ set -euo pipefail
 # Build toolchain and libraries.
 PKGS_BUILD=(build-essential cmake ninja-build ccache pkg-config clang
   libtorch-dev libopenblas0-openmp
-  libsndfile1-dev libsamplerate0-dev libsoxr-dev nlohmann-json3-dev libtinygltf-dev libcli11-dev
+  libsndfile1-dev libsamplerate0-dev libsoxr-dev
+  libavformat-dev libavcodec-dev libswresample-dev libavutil-dev nlohmann-json3-dev libtinygltf-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev libgloo-dev zlib1g-dev)
 # Tools the tests use as real clients / references.
 PKGS_TEST=(ffmpeg python3 python3-numpy python3-scipy aubio-tools blender xvfb chromium bc time)

@@ -1,5 +1,7 @@
-// Decoding and resampling (DESIGN.md §3): any file libsndfile opens (WAV, FLAC, OGG/Vorbis,
-// Opus, MP3), downmixed to mono and resampled to the analysis rate.
+// Decoding and resampling (docs/AUDIO.md): any file libsndfile opens (WAV, FLAC, OGG/Vorbis,
+// Opus, MP3) and, where it cannot or stops early, any file FFmpeg's libraries play (M4A/AAC,
+// ...), downmixed to mono and resampled to the analysis rate. A file that decodes only in part
+// (cut short) is used with a warning that says how much was decoded.
 //
 //   df::audio::Audio a = df::audio::load_audio("song.mp3");   // mono, 22050 Hz
 //   df::audio::BeatResult b = df::audio::track_beats(a);
@@ -21,6 +23,9 @@ struct Audio {
                                 // the analysis ignores mel bands above its Nyquist frequency
   std::string source;           // the file it came from (for messages)
 };
+
+// True when this build decodes through FFmpeg's libraries where libsndfile cannot.
+bool have_ffmpeg_decoder();
 
 // Decodes, downmixes to mono and resamples. Throws df::input_error naming the file for a
 // missing, empty, corrupt or unsupported file, or one longer than max_duration_s.

@@ -1,12 +1,18 @@
-// load_audio: libsndfile decoding, chunked downmix to mono and streaming resampling (soxr HQ,
-// as librosa 0.10's default soxr_hq; libsamplerate SINC_MEDIUM when soxr is not available).
+// load_audio: libsndfile decoding and, where libsndfile cannot open a file or stops early,
+// FFmpeg's libraries (libavformat / libavcodec / libswresample: M4A/AAC, the Opus files
+// libsndfile stops in, WMA, ...); chunked downmix to mono and streaming resampling (soxr HQ, as
+// librosa 0.10's default soxr_hq; libsamplerate SINC_MEDIUM when soxr is not available).
+// Decoding streams: only the resampled mono samples are kept (88 KB per second of audio).
 #include <sndfile.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
+#include <functional>
 #include <memory>
+#include <optional>
 #include <system_error>
 
 #include "audio/audio.h"
@@ -19,11 +25,24 @@
 #include <samplerate.h>
 #endif
 
+#if DANCEFORMER_HAVE_FFMPEG
+extern "C" {
+#include <libavcodec/avcodec.h>
+#include <libavformat/avformat.h>
+#include <libavutil/opt.h>
+#include <libswresample/swresample.h>
+}
+#endif
+
 namespace df::audio {
 
 namespace {
 
+#if DANCEFORMER_HAVE_FFMPEG
+constexpr const char* kFormats = "WAV, FLAC, OGG/Vorbis, Opus, MP3, M4A/AAC and whatever else FFmpeg plays";
+#else
 constexpr const char* kFormats = "WAV, FLAC, OGG/Vorbis, Opus, MP3";
+#endif
 constexpr sf_count_t kChunkFrames = 1 << 16;
 
 // True when the file holds fewer frames than its header says (cut off, e.g. a partial download):
@@ -126,7 +145,277 @@ class Resampler {
   std::vector<float> buf_;
 };
 
+
+// What a decoder made of a file.
+struct Decoded {
+  bool opened = false;
+  std::string open_error;     // why it could not open the file
+  double rate = 0;            // the source's sample rate
+  long long frames = 0;       // source frames decoded
+  std::string stopped;        // why decoding stopped before the end ("" = it reached the end)
+  bool truncated = false;     // libsndfile: fewer frames than the header says
+  double stated_s = 0;        // the duration the header states (0 = none, or only an estimate)
+};
+
+using ChunkSink = std::function<void(const float* mono, std::size_t n)>;
+
+// Decodes, downmixes (ref: librosa.to_mono = mean over channels) and passes mono chunks at the
+// source rate to `begin(rate)` / `sink`. Throws input_error for headers out of range.
+using Begin = std::function<void(double rate, double stated_s)>;
+
+void check_header(const std::string& src, int channels, double rate) {
+  if (channels < 1 || !(rate >= 1)) throw input_error(src, ": bad audio header (", channels, " channels, ", rate, " Hz)");
+  if (channels > 256) throw input_error(src, ": ", channels, " channels is more than the 256 supported");
+}
+
+void mix_down(const float* inter, long long frames, int ch, float* mono) {
+  for (long long i = 0; i < frames; ++i) {
+    const float* fr = inter + i * ch;
+    float s = 0.0f;
+    for (int c = 0; c < ch; ++c) s += fr[c];
+    s /= static_cast<float>(ch);
+    if (!std::isfinite(s)) s = 0.0f;  // a float file with NaN / Inf samples
+    mono[i] = std::clamp(s, -1.0f, 1.0f);
+  }
+}
+
+// The first bytes of the file.
+std::string head_bytes(const std::filesystem::path& p, std::size_t n) {
+  std::ifstream in(p, std::ios::binary);
+  std::string b(n, '\0');
+  in.read(b.data(), static_cast<std::streamsize>(n));
+  b.resize(static_cast<std::size_t>(std::max<std::streamsize>(0, in.gcount())));
+  return b;
+}
+
+// MPEG audio by content: an ID3v2 tag or an MPEG frame sync at the start.
+bool looks_like_mpeg(const std::string& h) {
+  if (h.rfind("ID3", 0) == 0) return true;
+  return h.size() >= 2 && static_cast<unsigned char>(h[0]) == 0xFF && (static_cast<unsigned char>(h[1]) & 0xE0) == 0xE0;
+}
+
+// libsndfile takes a file it does not recognise by content as MPEG when it is named so, and
+// its mpg123 then prints "Illegal Audio-MPEG-Header" notes: such a file goes to FFmpeg only.
+bool named_mpeg(const std::filesystem::path& p) {
+  std::string e = p.extension().string();
+  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return e == ".mp1" || e == ".mp2" || e == ".mp3" || e == ".mpeg" || e == ".mpg";
+}
+
+// A text file (no control bytes but tab / newline / carriage return in its first 512 bytes).
+bool looks_like_text(const std::string& h) {
+  if (h.empty()) return false;
+  for (unsigned char c : h)
+    if (c < 0x20 && c != '\t' && c != '\n' && c != '\r') return false;
+  return true;
+}
+
+// An Ogg stream (Vorbis, Opus, FLAC in Ogg) cut short: its last page is incomplete or is not
+// marked end-of-stream. ref: RFC 3533 §6 (page header: "OggS", version, header_type with 0x04 =
+// EOS, granule, serial, sequence, CRC, segment count, segment table).
+bool ogg_cut_short(const std::filesystem::path& p, const std::string& head) {
+  if (head.rfind("OggS", 0) != 0) return false;
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(p, ec);
+  if (ec) return false;
+  const std::uintmax_t tail_len = std::min<std::uintmax_t>(size, 256 * 1024);
+  std::ifstream in(p, std::ios::binary);
+  in.seekg(static_cast<std::streamoff>(size - tail_len));
+  std::string t(static_cast<std::size_t>(tail_len), '\0');
+  in.read(t.data(), static_cast<std::streamsize>(tail_len));
+  // Walk the complete pages from the first capture pattern found in the tail.
+  std::size_t pos = t.find("OggS");
+  bool any = false, last_eos = false;
+  while (pos != std::string::npos && pos + 27 <= t.size()) {
+    const auto u8 = [&](std::size_t i) { return static_cast<unsigned char>(t[pos + i]); };
+    const int segs = u8(26);
+    if (pos + 27 + segs > t.size()) return true;  // header cut
+    std::size_t body = 0;
+    for (int i = 0; i < segs; ++i) body += u8(27 + static_cast<std::size_t>(i));
+    const std::size_t end = pos + 27 + segs + body;
+    if (end > t.size()) return true;  // page body cut
+    any = true;
+    last_eos = (u8(5) & 0x04) != 0;
+    if (end == t.size()) break;
+    if (t.compare(end, 4, "OggS") != 0) {  // not at a page boundary: resynchronise
+      pos = t.find("OggS", end);
+      continue;
+    }
+    pos = end;
+  }
+  return any && !last_eos;
+}
+
+Decoded decode_sndfile(const std::string& src, bool quiet, const Begin& begin, const ChunkSink& sink,
+                       double max_duration_s) {
+  Decoded d;
+  std::optional<StderrSilencer> silence;  // mpg123's notes on stderr
+  if (quiet) silence.emplace();
+  SF_INFO info{};
+  std::unique_ptr<SNDFILE, SndfileCloser> f(sf_open(src.c_str(), SFM_READ, &info));
+  if (!f) {
+    d.open_error = sf_strerror(nullptr);
+    return d;
+  }
+  d.opened = true;
+  check_header(src, info.channels, info.samplerate);
+  d.rate = info.samplerate;
+  const bool exact_count = (info.format & SF_FORMAT_TYPEMASK) != SF_FORMAT_MPEG;
+  if (exact_count && info.frames > 0 && info.frames != SF_COUNT_MAX) d.stated_s = info.frames / d.rate;
+  if (info.frames > 0 && info.frames != SF_COUNT_MAX && info.frames / d.rate > max_duration_s) {
+    throw input_error(src, ": ", info.frames / d.rate, " s of audio is longer than the ", max_duration_s,
+                      " s supported");
+  }
+  begin(d.rate, info.frames > 0 && info.frames != SF_COUNT_MAX ? info.frames / d.rate : 0.0);
+  const int ch = info.channels;
+  std::vector<float> inter(static_cast<std::size_t>(kChunkFrames) * ch), mono(kChunkFrames);
+  while (true) {
+    const sf_count_t got = sf_readf_float(f.get(), inter.data(), kChunkFrames);
+    if (got <= 0) break;
+    mix_down(inter.data(), got, ch, mono.data());
+    d.frames += got;
+    sink(mono.data(), static_cast<std::size_t>(got));
+  }
+  if (const int err = sf_error(f.get())) {
+    d.stopped = sf_error_number(err);
+  } else if (shorter_than_header(f.get(), info, d.frames)) {
+    d.truncated = true;
+  }
+  return d;
+}
+
+#if DANCEFORMER_HAVE_FFMPEG
+std::string av_error_text(int e) {
+  char buf[AV_ERROR_MAX_STRING_SIZE] = {};
+  av_strerror(e, buf, sizeof buf);
+  return buf;
+}
+
+Decoded decode_ffmpeg(const std::string& src, const Begin& begin, const ChunkSink& sink, double max_duration_s) {
+  Decoded d;
+  av_log_set_level(AV_LOG_QUIET);  // FFmpeg's own notes: our messages say what matters
+  AVFormatContext* fmt = nullptr;
+  int e = avformat_open_input(&fmt, src.c_str(), nullptr, nullptr);
+  if (e < 0) {
+    d.open_error = av_error_text(e);
+    return d;
+  }
+  std::unique_ptr<AVFormatContext*, void (*)(AVFormatContext**)> fmt_guard(&fmt, avformat_close_input);
+  if ((e = avformat_find_stream_info(fmt, nullptr)) < 0) {
+    d.open_error = av_error_text(e);
+    return d;
+  }
+  const AVCodec* codec = nullptr;
+  const int stream = av_find_best_stream(fmt, AVMEDIA_TYPE_AUDIO, -1, -1, &codec, 0);
+  if (stream < 0 || !codec) {
+    d.open_error = stream == AVERROR_DECODER_NOT_FOUND ? "no decoder for its audio" : "no audio stream";
+    return d;
+  }
+  AVStream* st = fmt->streams[stream];
+  std::unique_ptr<AVCodecContext, void (*)(AVCodecContext*)> ctx(avcodec_alloc_context3(codec), [](AVCodecContext* c) {
+    avcodec_free_context(&c);
+  });
+  if (!ctx || avcodec_parameters_to_context(ctx.get(), st->codecpar) < 0 ||
+      (e = avcodec_open2(ctx.get(), codec, nullptr)) < 0) {
+    d.open_error = "cannot open the " + std::string(codec->name) + " decoder";
+    return d;
+  }
+  const int ch = ctx->ch_layout.nb_channels;
+  check_header(src, ch, ctx->sample_rate);
+  d.opened = true;
+  d.rate = ctx->sample_rate;
+  // The stated duration: the stream's, else the container's, unless FFmpeg only estimated it
+  // from the bit rate (a CBR MP3 without a Xing header).
+  if (fmt->duration_estimation_method != AVFMT_DURATION_FROM_BITRATE) {
+    if (st->duration > 0 && st->duration != AV_NOPTS_VALUE)
+      d.stated_s = static_cast<double>(st->duration) * av_q2d(st->time_base);
+    else if (fmt->duration > 0 && fmt->duration != AV_NOPTS_VALUE)
+      d.stated_s = static_cast<double>(fmt->duration) / AV_TIME_BASE;
+  }
+  const double estimate_s = fmt->duration > 0 && fmt->duration != AV_NOPTS_VALUE ? static_cast<double>(fmt->duration) / AV_TIME_BASE : 0.0;
+  if (estimate_s > max_duration_s * 1.01 + 1) {
+    throw input_error(src, ": ", estimate_s, " s of audio is longer than the ", max_duration_s, " s supported");
+  }
+  begin(d.rate, estimate_s);
+  // Interleaved float at the source rate and channel count (the downmix is ours, as for libsndfile).
+  SwrContext* swr = nullptr;
+  if (swr_alloc_set_opts2(&swr, &ctx->ch_layout, AV_SAMPLE_FMT_FLT, ctx->sample_rate, &ctx->ch_layout,
+                          ctx->sample_fmt, ctx->sample_rate, 0, nullptr) < 0 || swr_init(swr) < 0) {
+    swr_free(&swr);
+    throw internal_error(src, ": cannot set up FFmpeg's sample format conversion");
+  }
+  std::unique_ptr<SwrContext*, void (*)(SwrContext**)> swr_guard(&swr, swr_free);
+  AVPacket* pkt = av_packet_alloc();
+  AVFrame* frame = av_frame_alloc();
+  std::unique_ptr<AVPacket*, void (*)(AVPacket**)> pkt_guard(&pkt, av_packet_free);
+  std::unique_ptr<AVFrame*, void (*)(AVFrame**)> frame_guard(&frame, av_frame_free);
+  std::vector<float> inter, mono;
+  int bad_packets = 0;
+  auto drain = [&]() {
+    while (true) {
+      const int r = avcodec_receive_frame(ctx.get(), frame);
+      if (r == AVERROR(EAGAIN) || r == AVERROR_EOF) return;
+      if (r < 0) {
+        ++bad_packets;
+        return;
+      }
+      const int n = frame->nb_samples;
+      inter.resize(static_cast<std::size_t>(n) * ch);
+      mono.resize(static_cast<std::size_t>(n));
+      std::uint8_t* out[1] = {reinterpret_cast<std::uint8_t*>(inter.data())};
+      const int got = swr_convert(swr, out, n, const_cast<const std::uint8_t**>(frame->extended_data), n);
+      av_frame_unref(frame);
+      if (got <= 0) continue;
+      mix_down(inter.data(), got, ch, mono.data());
+      d.frames += got;
+      sink(mono.data(), static_cast<std::size_t>(got));
+    }
+  };
+  while (true) {
+    const int r = av_read_frame(fmt, pkt);
+    if (r == AVERROR_EOF) break;
+    if (r < 0) {
+      d.stopped = av_error_text(r);
+      break;
+    }
+    if (pkt->stream_index == stream) {
+      if (avcodec_send_packet(ctx.get(), pkt) < 0) ++bad_packets;
+      drain();
+    }
+    av_packet_unref(pkt);
+  }
+  avcodec_send_packet(ctx.get(), nullptr);  // flush
+  drain();
+  if (d.stopped.empty() && bad_packets > 0 && d.frames > 0 &&
+      static_cast<double>(bad_packets) > 0.01 * static_cast<double>(fmt->streams[stream]->nb_frames + 1))
+    d.stopped = std::to_string(bad_packets) + " packets could not be decoded";
+  return d;
+}
+// The duration an MPEG file's Xing / Info / VBRI header states (0 when it has none: FFmpeg then
+// only estimates it from the bit rate). libsndfile gives no such count for MPEG.
+double mpeg_stated_duration(const std::string& src) {
+  av_log_set_level(AV_LOG_QUIET);
+  AVFormatContext* fmt = nullptr;
+  if (avformat_open_input(&fmt, src.c_str(), nullptr, nullptr) < 0) return 0;
+  double s = 0;
+  if (avformat_find_stream_info(fmt, nullptr) >= 0 && fmt->duration_estimation_method != AVFMT_DURATION_FROM_BITRATE &&
+      fmt->duration > 0 && fmt->duration != AV_NOPTS_VALUE)
+    s = static_cast<double>(fmt->duration) / AV_TIME_BASE;
+  avformat_close_input(&fmt);
+  return s;
+}
+#endif
+
+// Ends the part of a decode that counts as whole: a stated duration beyond what was decoded by
+// more than 0.5 s and 1 %.
+bool short_of_stated(const Decoded& d) {
+  const double got = d.frames / d.rate;
+  return d.truncated || (d.stated_s > 0 && d.stated_s - got > std::max(0.5, 0.01 * d.stated_s));
+}
+
 }  // namespace
+
+bool have_ffmpeg_decoder() { return DANCEFORMER_HAVE_FFMPEG != 0; }
 
 Audio load_audio(const std::filesystem::path& path, double target_rate_hz, double max_duration_s) {
   const std::string src = path.string();
@@ -139,89 +428,109 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
   if (!(target_rate_hz >= 1000 && target_rate_hz <= 384000)) {
     throw usage_error("load_audio: target rate ", target_rate_hz, " Hz is outside [1000, 384000]");
   }
+  const std::string head = head_bytes(path, 512);
+  const bool mpeg_content = looks_like_mpeg(head);
 
-  SF_INFO info{};
-  std::unique_ptr<SNDFILE, SndfileCloser> f(sf_open(src.c_str(), SFM_READ, &info));
-  if (!f) {
-    // sf_strerror(nullptr) is libsndfile's last error, which for some broken files is off the
-    // mark (a 300-byte MP3 stump reads "File does not exist or is not a regular file"): quote it
-    // as libsndfile's, after our own description.
-    throw input_error(src, ": not a supported audio file, or a truncated / corrupt one (libsndfile: ",
-                      sf_strerror(nullptr), "; supported: ", kFormats, ")");
-  }
-  if (info.channels < 1 || info.samplerate < 1) {
-    throw input_error(src, ": bad audio header (", info.channels, " channels, ", info.samplerate, " Hz)");
-  }
-  if (info.channels > 256) throw input_error(src, ": ", info.channels, " channels is more than the 256 supported");
-  const double in_rate = info.samplerate;
-  const double ratio = target_rate_hz / in_rate;
-  if (ratio > 256.0 || ratio < 1.0 / 256.0) {
-    throw input_error(src, ": sample rate ", info.samplerate, " Hz cannot be resampled to ", target_rate_hz,
-                      " Hz (ratio beyond 1:256)");
-  }
-  if (info.frames > 0 && info.frames != SF_COUNT_MAX && info.frames / in_rate > max_duration_s) {
-    throw input_error(src, ": ", info.frames / in_rate, " s of audio is longer than the ", max_duration_s,
-                      " s supported");
-  }
-
+  // One decode into `a`: the resampler is made when the decoder knows the source rate.
   Audio a;
-  a.source = src;
-  a.sample_rate_hz = target_rate_hz;
-  a.source_rate_hz = in_rate;
-  const bool resample = info.samplerate != static_cast<int>(std::lround(target_rate_hz)) ||
-                        std::abs(in_rate - target_rate_hz) > 1e-9;
-  if (info.frames > 0 && info.frames != SF_COUNT_MAX) {
-    a.samples.reserve(static_cast<std::size_t>(std::ceil(static_cast<double>(info.frames) * ratio)) + 4096);
-  }
   std::unique_ptr<Resampler> rs;
-  if (resample) rs = std::make_unique<Resampler>(in_rate, target_rate_hz, src);
-
-  const int ch = info.channels;
-  std::vector<float> inter(static_cast<std::size_t>(kChunkFrames) * ch), mono(kChunkFrames);
-  sf_count_t total = 0;
-  const double max_frames = max_duration_s * in_rate;
-  while (true) {
-    const sf_count_t got = sf_readf_float(f.get(), inter.data(), kChunkFrames);
-    if (got <= 0) break;
-    for (sf_count_t i = 0; i < got; ++i) {
-      // ref: librosa.to_mono = mean over channels
-      const float* fr = inter.data() + i * ch;
-      float s = 0.0f;
-      for (int c = 0; c < ch; ++c) s += fr[c];
-      s /= static_cast<float>(ch);
-      if (!std::isfinite(s)) s = 0.0f;  // a float file with NaN / Inf samples
-      mono[i] = std::clamp(s, -1.0f, 1.0f);
+  double in_rate = 0, max_frames = 0;
+  auto begin = [&](double rate, double estimate_s) {
+    in_rate = rate;
+    const double ratio = target_rate_hz / rate;
+    if (ratio > 256.0 || ratio < 1.0 / 256.0) {
+      throw input_error(src, ": sample rate ", rate, " Hz cannot be resampled to ", target_rate_hz,
+                        " Hz (ratio beyond 1:256)");
     }
-    total += got;
-    if (static_cast<double>(total) > max_frames) {
-      throw input_error(src, ": longer than the ", max_duration_s, " s supported");
-    }
+    max_frames = max_duration_s * rate;
+    a = Audio{};
+    a.source = src;
+    a.sample_rate_hz = target_rate_hz;
+    a.source_rate_hz = rate;
+    if (estimate_s > 0) a.samples.reserve(static_cast<std::size_t>(std::ceil(estimate_s * target_rate_hz)) + 4096);
+    const bool resample = std::lround(rate) != std::lround(target_rate_hz) || std::abs(rate - target_rate_hz) > 1e-9;
+    rs.reset();
+    if (resample) rs = std::make_unique<Resampler>(rate, target_rate_hz, src);
+  };
+  long long pushed = 0;
+  auto sink = [&](const float* mono, std::size_t n) {
+    pushed += static_cast<long long>(n);
+    if (static_cast<double>(pushed) > max_frames) throw input_error(src, ": longer than the ", max_duration_s, " s supported");
+    if (rs)
+      rs->push(mono, n, false, a.samples);
+    else
+      a.samples.insert(a.samples.end(), mono, mono + n);
+  };
+  auto finish = [&](const Decoded& d) {
     if (rs) {
-      rs->push(mono.data(), static_cast<std::size_t>(got), false, a.samples);
+      rs->push(nullptr, 0, true, a.samples);
+      // ref: librosa 0.10 resample: output length ceil(n * ratio) (fix_length pads / trims)
+      const std::size_t want = static_cast<std::size_t>(std::ceil(static_cast<double>(d.frames) * target_rate_hz / in_rate));
+      a.samples.resize(want, 0.0f);
+    }
+    // Only give back a large slack: shrink_to_fit copies, which would double the peak memory.
+    if (a.samples.capacity() > a.samples.size() + a.samples.size() / 8 + 65536) a.samples.shrink_to_fit();
+    a.duration_s = static_cast<double>(d.frames) / in_rate;
+    rs.reset();
+  };
+
+  // libsndfile first (what every test reference was made with), FFmpeg where it cannot open the
+  // file or stops early; the longer decode wins.
+  Decoded sf;
+  const bool skip_sndfile = named_mpeg(path) && !mpeg_content;
+  if (!skip_sndfile) {
+    pushed = 0;
+    sf = decode_sndfile(src, mpeg_content, begin, sink, max_duration_s);
+    if (sf.opened) finish(sf);
+#if DANCEFORMER_HAVE_FFMPEG
+    if (sf.opened && mpeg_content) sf.stated_s = mpeg_stated_duration(src);
+#endif
+  }
+  const bool sf_whole = sf.opened && sf.frames > 0 && sf.stopped.empty() && !short_of_stated(sf);
+  Decoded used = sf;
+  std::string ff_error;
+#if DANCEFORMER_HAVE_FFMPEG
+  if (!sf_whole) {
+    Audio keep;
+    if (sf.opened && sf.frames > 0) keep = std::move(a);
+    pushed = 0;
+    const Decoded ff = decode_ffmpeg(src, begin, sink, max_duration_s);
+    if (ff.opened) finish(ff);
+    if (ff.opened && ff.frames / ff.rate > (sf.opened ? sf.frames / std::max(sf.rate, 1.0) : 0.0) + 1e-3) {
+      used = ff;
+      if (!sf.stopped.empty() && ff.stopped.empty() && !short_of_stated(ff)) used.stopped.clear();
     } else {
-      a.samples.insert(a.samples.end(), mono.begin(), mono.begin() + got);
+      if (!ff.opened) ff_error = ff.open_error;
+      if (sf.opened && sf.frames > 0) a = std::move(keep);
+      else if (ff.opened) used = ff;  // both empty: report FFmpeg's
     }
   }
-  const int err = sf_error(f.get());
-  if (total == 0) {
-    throw input_error(src, ": no audio could be decoded (", err ? sf_error_number(err) : "no samples",
+#endif
+  if ((!used.opened || used.frames == 0) && looks_like_text(head)) {
+    throw input_error(src, ": a text file, not audio (supported: ", kFormats, ")");
+  }
+  if (!used.opened) {
+    const std::string kind = "not a supported audio file, or a truncated / corrupt one";
+    std::string why;
+    if (!skip_sndfile) why = "libsndfile: " + sf.open_error;
+    if (!ff_error.empty()) why += (why.empty() ? "" : "; ") + std::string("FFmpeg: ") + ff_error;
+    throw input_error(src, ": ", kind, " (", why, why.empty() ? "" : "; ", "supported: ", kFormats, ")");
+  }
+  if (used.frames == 0) {
+    throw input_error(src, ": no audio could be decoded (", used.stopped.empty() ? "no samples" : used.stopped,
                       "; supported: ", kFormats, ")");
   }
-  if (err) {
-    log_warn(src, ": decoding stopped early (", sf_error_number(err), "); using the first ", total / in_rate, " s");
-  } else if (shorter_than_header(f.get(), info, total)) {
-    log_warn(src, ": the file is shorter than its header says (truncated?); using the ", total / in_rate,
-             " s it holds");
+  const double got_s = static_cast<double>(used.frames) / used.rate;
+  if (short_of_stated(used) && used.stated_s > got_s) {
+    log_warn(src, ": the file is shorter than its header says (truncated?): ", got_s, " s of the ", used.stated_s,
+             " s it states decode; using those ", got_s, " s");
+  } else if (short_of_stated(used)) {
+    log_warn(src, ": the file is shorter than its header says (truncated?); using the ", got_s, " s it holds");
+  } else if (!used.stopped.empty()) {
+    log_warn(src, ": decoding stopped early (", used.stopped, "); using the first ", got_s, " s");
+  } else if (ogg_cut_short(path, head)) {
+    log_warn(src, ": the Ogg stream ends without its last page (truncated?); using the ", got_s, " s it holds");
   }
-  if (rs) {
-    rs->push(nullptr, 0, true, a.samples);
-    // ref: librosa 0.10 resample: output length ceil(n * ratio) (fix_length pads / trims)
-    const std::size_t want = static_cast<std::size_t>(std::ceil(static_cast<double>(total) * ratio));
-    a.samples.resize(want, 0.0f);
-  }
-  // Only give back a large slack: shrink_to_fit copies, which would double the peak memory.
-  if (a.samples.capacity() > a.samples.size() + a.samples.size() / 8 + 65536) a.samples.shrink_to_fit();
-  a.duration_s = static_cast<double>(total) / in_rate;
   return a;
 }
 

@@ -1,5 +1,9 @@
 #include "base/log.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstdio>
 #include <mutex>
 
@@ -7,14 +11,56 @@ namespace df {
 
 namespace {
 std::mutex g_mutex;
+std::mutex g_silence_mutex;
+int g_silenced = 0;       // live StderrSilencers
+int g_saved_fd = -1;      // the original stderr while silenced
+
 LogCallback& callback() {
   static LogCallback cb = [](LogLevel level, const std::string& msg) {
     if (level < LogLevel::kWarn) return;
-    std::fprintf(stderr, "%s: %s\n", level == LogLevel::kWarn ? "warning" : "error", msg.c_str());
+    const std::string line = std::string(level == LogLevel::kWarn ? "warning" : "error") + ": " + msg + "\n";
+    write_stderr(line);
   };
   return cb;
 }
 }  // namespace
+
+StderrSilencer::StderrSilencer() {
+  std::lock_guard<std::mutex> lock(g_silence_mutex);
+  if (g_silenced++ > 0) return;
+  std::fflush(stderr);
+  const int null_fd = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
+  g_saved_fd = ::fcntl(2, F_DUPFD_CLOEXEC, 3);
+  if (null_fd < 0 || g_saved_fd < 0) {
+    if (null_fd >= 0) ::close(null_fd);
+    if (g_saved_fd >= 0) ::close(g_saved_fd);
+    g_saved_fd = -1;
+    return;
+  }
+  ::dup2(null_fd, 2);
+  ::close(null_fd);
+}
+
+StderrSilencer::~StderrSilencer() {
+  std::lock_guard<std::mutex> lock(g_silence_mutex);
+  if (--g_silenced > 0 || g_saved_fd < 0) return;
+  std::fflush(stderr);
+  ::dup2(g_saved_fd, 2);
+  ::close(g_saved_fd);
+  g_saved_fd = -1;
+}
+
+void write_stderr(const std::string& text) {
+  std::lock_guard<std::mutex> lock(g_silence_mutex);
+  std::fflush(stderr);
+  const int fd = g_saved_fd >= 0 ? g_saved_fd : 2;
+  for (size_t off = 0; off < text.size();) {
+    const ssize_t w = ::write(fd, text.data() + off, text.size() - off);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) break;
+    off += static_cast<size_t>(w);
+  }
+}
 
 void set_log_callback(LogCallback cb) {
   std::lock_guard<std::mutex> lock(g_mutex);

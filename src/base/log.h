@@ -16,6 +16,20 @@ using LogCallback = std::function<void(LogLevel, const std::string&)>;
 void set_log_callback(LogCallback cb);
 void log_message(LogLevel level, const std::string& msg);
 
+// While one is alive, file descriptor 2 goes to /dev/null: for third-party decoders that print
+// on stderr by themselves (libsndfile's mpg123). Nestable and usable from several threads (the
+// first one silences, the last one restores). Log messages and the progress line
+// (base/progress.h) still reach the terminal: they go through write_stderr.
+class StderrSilencer {
+ public:
+  StderrSilencer();
+  ~StderrSilencer();
+  StderrSilencer(const StderrSilencer&) = delete;
+  StderrSilencer& operator=(const StderrSilencer&) = delete;
+};
+// Writes the text to the original stderr (even while a StderrSilencer is alive).
+void write_stderr(const std::string& text);
+
 template <typename... Args>
 void log_warn(const Args&... args) { log_message(LogLevel::kWarn, detail::concat(args...)); }
 template <typename... Args>

@@ -8,6 +8,7 @@
 
 #include "audio/audio.h"
 #include "base/error.h"
+#include "base/log.h"
 #include "test_util.h"
 #include "wav_writer.h"
 
@@ -40,8 +41,13 @@ TEST(Decode, MissingEmptyTextAndDirectory) {
   test::write_text(dir / "empty.wav", "");
   expect_input_error(dir / "empty.wav", "empty");
   test::write_text(dir / "text.wav", "this is not audio, just text in a file named .wav\n");
-  expect_input_error(dir / "text.wav", "not a supported audio file");
+  expect_input_error(dir / "text.wav", "a text file, not audio");
   expect_input_error(dir / "text.wav", "MP3");  // the message lists the supported formats
+  // Binary junk: neither decoder opens it.
+  std::string junk(4096, '\0');
+  for (std::size_t i = 0; i < junk.size(); ++i) junk[i] = static_cast<char>((i * 2654435761u) >> 13);
+  test::write_text(dir / "junk.wav", junk);
+  expect_input_error(dir / "junk.wav", "not a supported audio file");
   expect_input_error(dir.path(), "directory");
 }
 
@@ -119,6 +125,83 @@ TEST(Decode, CompressedFormatsAndATruncatedMp3) {
     EXPECT_EQ(e.kind(), df::ErrorKind::kInput);
     EXPECT_NE(std::string(e.what()).find("stump.mp3"), std::string::npos) << e.what();
   }
+}
+
+// Makes `out` from `src` with the ffmpeg CLI (the test's fixtures are made, not committed).
+void ffmpeg_make(const std::filesystem::path& src, const std::filesystem::path& out, std::vector<std::string> args) {
+  std::vector<std::string> cmd = {"ffmpeg", "-v", "error", "-y", "-i", src.string()};
+  cmd.insert(cmd.end(), args.begin(), args.end());
+  cmd.push_back(out.string());
+  const auto r = test::run_program(cmd);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+}
+
+// Captures what load_audio logs.
+struct LogCapture {
+  std::vector<std::string> lines;
+  LogCapture() {
+    df::set_log_callback([this](df::LogLevel, const std::string& m) { lines.push_back(m); });
+  }
+  ~LogCapture() {
+    df::set_log_callback([](df::LogLevel l, const std::string& m) {
+      if (l >= df::LogLevel::kWarn) df::write_stderr(std::string(l == df::LogLevel::kWarn ? "warning: " : "error: ") + m + "\n");
+    });
+  }
+  std::string all() const {
+    std::string s;
+    for (const auto& l : lines) s += l + "\n";
+    return s;
+  }
+};
+
+// The issue 18 rows: what libsndfile cannot open (M4A/AAC) or stops in (its Opus decoder ends
+// early on some files) is decoded whole through FFmpeg; a file cut short is used with a warning
+// that says how much decoded.
+TEST(Decode, FfmpegDecodesM4aAndOpusWhole) {
+  if (!test::have_program("ffmpeg")) GTEST_SKIP() << "needs ffmpeg to make the fixtures";
+  if (!have_ffmpeg_decoder()) GTEST_SKIP() << "this build has no FFmpeg libraries (libavformat-dev ...)";
+  TempDir dir;
+  test::write_wav16(dir / "src.wav", test::interleave(tone(20.0, 44100), 2), 44100, 2);
+  for (const char* ext : {"m4a", "opus", "aac", "wma"}) {
+    const auto out = dir / (std::string("song.") + ext);
+    ffmpeg_make(dir / "src.wav", out, {});
+    LogCapture log;
+    const Audio a = load_audio(out);
+    EXPECT_NEAR(a.duration_s, 20.0, 0.1) << ext;
+    EXPECT_TRUE(log.lines.empty()) << ext << ": " << log.all();
+    double rms = 0;
+    for (std::size_t i = 22050; i < 22050 * 19; ++i) rms += a.samples[i] * a.samples[i];
+    EXPECT_NEAR(std::sqrt(rms / (22050.0 * 18)), 0.5 / std::sqrt(2.0), 0.02) << ext;
+  }
+}
+
+TEST(Decode, CutShortFilesWarnHowMuchWasUsed) {
+  if (!test::have_program("ffmpeg")) GTEST_SKIP() << "needs ffmpeg to make the fixtures";
+  TempDir dir;
+  test::write_wav16(dir / "src.wav", test::interleave(tone(20.0, 44100), 2), 44100, 2);
+  for (const char* ext : {"ogg", "opus", "mp3", "flac"}) {
+    const auto out = dir / (std::string("song.") + ext);
+    ffmpeg_make(dir / "src.wav", out, {});
+    const auto full = test::read_text(out);
+    const auto half = dir / (std::string("half.") + ext);
+    test::write_text(half, full.substr(0, full.size() / 2));
+    LogCapture log;
+    const Audio a = load_audio(half);
+    EXPECT_GT(a.duration_s, 5.0) << ext;
+    EXPECT_LT(a.duration_s, 15.0) << ext;
+    ASSERT_EQ(log.lines.size(), 1u) << ext << ": " << log.all();
+    EXPECT_NE(log.lines[0].find(half.string()), std::string::npos) << log.lines[0];
+    EXPECT_NE(log.lines[0].find("truncated?"), std::string::npos) << log.lines[0];
+    char used[32];
+    std::snprintf(used, sizeof used, "%g s", a.duration_s);
+    EXPECT_NE(log.lines[0].find(used), std::string::npos) << log.lines[0] << " (want " << used << ")";
+  }
+}
+
+TEST(Decode, TextNamedMp3IsOneClearError) {
+  TempDir dir;
+  test::write_text(dir / "notes.mp3", "# Some notes\nThis file is text, renamed .mp3 by mistake.\n");
+  expect_input_error(dir / "notes.mp3", "a text file, not audio");
 }
 
 }  // namespace
