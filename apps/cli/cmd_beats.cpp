@@ -4,6 +4,7 @@
 // against a reference beat file with the mir_eval metrics (printed on stderr);
 // `beats --estimate EST --reference REF` scores another tracker's beat file the same way.
 #include <cstdio>
+#include <string>
 #include <memory>
 #include <sstream>
 
@@ -60,6 +61,15 @@ void run_beats(const BeatsOptions& o) {
     std::snprintf(buf, sizeof buf, "%.6f\n", t);
     text << buf;
   }
+  if (r.sections.size() > 1) {
+    std::string list;
+    for (const auto& sec : r.sections) {
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "%s%.2f BPM from %.1f s", list.empty() ? "" : ", ", sec.bpm, sec.start_s);
+      list += buf;
+    }
+    std::fprintf(stderr, "tempo changes: %s (docs/AUDIO.md \"Tempo changes\")\n", list.c_str());
+  }
   std::fprintf(stderr, "tempo: %.2f BPM%s, %zu beats, %.2f s of audio\n", r.tempo_bpm, o.bpm > 0 ? " (given)" : "",
                r.beat_times_s.size(), audio.duration_s);
   if (!o.reference.empty()) {
@@ -78,7 +88,7 @@ void run_beats(const BeatsOptions& o) {
 void setup_beats(CLI::App& app) {
   auto o = std::make_shared<BeatsOptions>();
   CLI::App* cmd = app.add_subcommand("beats", "Track the beats of a song (tempo on stderr, beat times in seconds)");
-  cmd->add_option("song", o->song, "Audio file (WAV, FLAC, OGG/Vorbis, Opus, MP3)");
+  cmd->add_option("song", o->song, "Audio file (WAV, FLAC, OGG/Vorbis, Opus, MP3, M4A/AAC, or any other FFmpeg plays)");
   cmd->add_option("-o,--output", o->output, "Write the beat times here (one per line) instead of stdout");
   cmd->add_option("--bpm", o->bpm, "Use this tempo instead of estimating it (the beats are still placed by the tracker)");
   cmd->add_option("--reference", o->reference, "Reference beat file: print the mir_eval beat scores");

@@ -63,7 +63,7 @@ void run_features(const FeaturesOptions& o) {
 void setup_features(CLI::App& app) {
   auto o = std::make_shared<FeaturesOptions>();
   CLI::App* cmd = app.add_subcommand("features", "Beats and the per-beat / per-segment music features of a song (JSON)");
-  cmd->add_option("song", o->song, "Audio file (WAV, FLAC, OGG/Vorbis, Opus, MP3)")->required();
+  cmd->add_option("song", o->song, "Audio file (WAV, FLAC, OGG/Vorbis, Opus, MP3, M4A/AAC, or any other FFmpeg plays)")->required();
   cmd->add_option("-o,--output", o->output, "Output .json file")->required();
   auto* bpm = cmd->add_option("--bpm", o->bpm, "Use this tempo instead of estimating it");
   auto* beats = cmd->add_option("--beats", o->beats, "Use these beat times (one per line, seconds) instead of tracking");

@@ -216,10 +216,10 @@ void setup_fit(CLI::App& app) {
                 "With --report: also linear interpolation and Catmull-Rom (t = c = b = 0)");
   cmd->add_option("--threads", o->threads, "Fitting threads (0: all cores)");
   cmd->add_option("--max-iterations", o->max_iterations,
-                  "Levenberg-Marquardt iterations per curve [40]");
+                  "Levenberg-Marquardt iterations per curve (default 40)");
   cmd->add_option("--huber", o->huber_k,
                   "Robust (Huber) loss at this many robust standard deviations of each curve's "
-                  "start residuals; 0: least squares [2]")
+                  "start residuals; 0: least squares (default 2)")
       ->check(CLI::Range(0.0, 1e6));
   cmd->add_option("--offset", o->offset_s,
                   "Seconds subtracted from the beat times to get motion times (default 0; for a "

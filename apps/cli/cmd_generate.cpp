@@ -30,6 +30,7 @@
 #include "audio/features.h"
 #include "base/error.h"
 #include "base/file.h"
+#include "base/progress.h"
 #include "command.h"
 #include "curves/tcb.h"
 #include "eval/motion_metrics.h"
@@ -49,7 +50,7 @@ namespace {
 
 struct GenerateOptions {
   std::string song;
-  std::string output;
+  std::string output = "dance.glb";
   std::string model;
   std::uint64_t seed = 1;
   double fps = 60;
@@ -274,6 +275,10 @@ void run_generate(const GenerateOptions& o) {
   fs::path strip_path;
   if (!o.preview.empty()) {
     if (df::lower_extension(o.preview) != "mp4") throw df::usage_error("--preview must name an .mp4 file, got '", o.preview, "'");
+    // ffmpeg before any work: without it nothing is written (not the .glb either).
+    if (df::render::find_program("ffmpeg").empty())
+      throw df::output_error(o.preview, ": --preview needs ffmpeg, which is not on the PATH (Debian: apt-get install "
+                             "ffmpeg); nothing was written");
     strip_path = fs::path(o.preview).replace_extension(".keyposes.png");
     outputs.push_back(o.preview);
     outputs.push_back(strip_path);
@@ -501,6 +506,7 @@ void run_generate(const GenerateOptions& o) {
     t_preview = seconds_since(t0);
   }
   t0 = Clock::now();
+  df::check_interrupt();  // a SIGINT / SIGTERM that came during the last steps: nothing is moved into place
   const auto written = staging.commit();
   const double t_commit = seconds_since(t0);
 
@@ -538,8 +544,9 @@ void setup_generate(CLI::App& app) {
   auto* cmd = app.add_subcommand("generate",
                                  "Generate a dance for a song: beats, features, key poses (stage 1), curves "
                                  "(stage 2), export to .glb/.gltf/.fbx/.bvh/.json (docs/GENERATE.md)");
-  cmd->add_option("song", o->song, "Audio file (WAV, FLAC, OGG, MP3; default: the example song samples/sectoid_metal_madness_excerpt.ogg)");
-  cmd->add_option("-o,--output", o->output, "Output file: .glb, .gltf, .fbx, .bvh or .json (the format comes from the extension)");
+  cmd->add_option("song", o->song, "Audio file (WAV, FLAC, OGG/Vorbis, Opus, MP3, M4A/AAC, or any other FFmpeg plays; default: the example song samples/sectoid_metal_madness_excerpt.ogg)");
+  cmd->add_option("-o,--output", o->output, "Output file: .glb, .gltf, .fbx, .bvh or .json (the format comes from the extension)")
+      ->capture_default_str();
   cmd->add_option("--model", o->model,
                   "Model file (default: $DANCEFORMER_MODEL, else models/danceformer-default.dfm of the checkout)");
   cmd->add_option("--seed", o->seed, "Seed of the dance's noise: the same seed gives the same dance")->capture_default_str();
@@ -548,7 +555,10 @@ void setup_generate(CLI::App& app) {
   cmd->add_option("--beats", o->beats, "Use these beat times (one per line, seconds) instead of tracking");
   cmd->add_flag("--bake", o->bake, "glTF: LINEAR keys at --fps instead of the exact CUBICSPLINE curves");
   cmd->add_option("--preview", o->preview, "Also render an MP4 preview with the song (and FILE.keyposes.png)");
-  cmd->add_option("--also", o->also, "More outputs of the same dance (any of the formats)");
+  cmd->add_option("--also", o->also, "One more output of the same dance (any of the formats); repeat for more")
+      ->expected(1)
+      ->allow_extra_args(false)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   cmd->add_option("--rig", o->rig,
                   "Joint names of the .glb/.gltf/.fbx/.bvh skeleton, for the retargeters of other tools: smpl "
                   "(Pelvis, L_Hip, ...), mixamo (mixamorig:Hips, ...), unreal (pelvis, thigh_l, ...) or unity "
@@ -562,10 +572,10 @@ void setup_generate(CLI::App& app) {
                 "Write the model's raw motion: no knee limits, per-frame grounding or foot locking (docs/CLEANUP.md)");
   cmd->add_option("--keyposes", o->keyposes,
                   "Keep the beats and key poses of this (edited) .json and let stage 2 refill the curves");
-  cmd->add_option("--preview-size", o->preview_width, "Preview width (height = 3/4 of it)")->group("")->each([o](const std::string&) {
-    o->preview_height = (o->preview_width * 3 / 4) / 2 * 2;
-  });
-  cmd->add_option("--preview-fps", o->preview_fps, "Preview frame rate")->group("");
+  cmd->add_option("--preview-size", o->preview_width, "Preview width in pixels, even (height = 3/4 of it)")
+      ->capture_default_str()
+      ->each([o](const std::string&) { o->preview_height = (o->preview_width * 3 / 4) / 2 * 2; });
+  cmd->add_option("--preview-fps", o->preview_fps, "Preview frame rate")->capture_default_str();
   cmd->add_option("--make-model", o->make_model, "Test aid: write a random-initialised model file and exit")->group("");
   cmd->add_option("--make-kind", o->make_kind, "Test aid: danceformer or curve_to_frames")->group("");
   cmd->add_option("--make-size", o->make_size, "Test aid: tiny, default, paper or micro")->group("");

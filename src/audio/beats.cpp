@@ -42,15 +42,43 @@ double median(std::vector<double> v) {
 
 }  // namespace
 
-std::vector<long long> beat_track_frames(const std::vector<float>& onset, double frame_rate,
-                                         double bpm, double tightness, bool trim, bool fractional) {
-  const std::size_t n = onset.size();
-  if (n < 2 || !(bpm > 0) || !(tightness > 0)) return {};
-  if (std::none_of(onset.begin(), onset.end(), [](float v) { return v != 0.0f; })) return {};
+namespace {
 
-  // ref: librosa 0.10.2 __beat_tracker: frames_per_beat = np.round(frame_rate * 60 / bpm)
-  //   (fractional: unrounded, not below 1)
-  const double fpb = std::max(1.0, fractional ? frame_rate * 60.0 / bpm : round_half_even(frame_rate * 60.0 / bpm));
+// The period-dependent parts of the tracker for one frames-per-beat value: the local-score
+// kernel and the transition costs.
+struct PeriodTables {
+  double fpb = 0;
+  long long P = 0, K = 0, near_off = 0, far_off = 0;
+  double log_p = 0;
+  std::vector<double> window, txcost;
+  PeriodTables(double fpb_, float tight) : fpb(fpb_) {
+    // ref: __beat_local_score (static tempo): window = exp(-0.5 (arange(-P, P+1) * 32 / P)^2)
+    P = static_cast<long long>(round_half_even(fpb));  // kernel half-width
+    K = 2 * P + 1;
+    window.resize(static_cast<std::size_t>(K));
+    for (long long k = 0; k < K; ++k) {
+      const double z = static_cast<double>(k - P) * 32.0 / fpb;
+      window[static_cast<std::size_t>(k)] = std::exp(-0.5 * z * z);
+    }
+    // ref: __beat_track_dp (0.10.2): predecessors from i - round(P/2) down to i - round(2P);
+    // the transition cost only depends on i - loc: precomputed for d in [round(P/2), far].
+    near_off = static_cast<long long>(round_half_even(fpb / 2.0));
+    far_off = static_cast<long long>(round_half_even(2.0 * fpb));
+    log_p = std::log(fpb);
+    txcost.assign(static_cast<std::size_t>(far_off) + 1, 0.0);
+    for (long long d = std::max<long long>(near_off, 1); d <= far_off; ++d) {
+      const double z = std::log(static_cast<double>(d)) - log_p;
+      txcost[static_cast<std::size_t>(d)] = tight * z * z;
+    }
+  }
+};
+
+// The tracker with a period per frame (`period[i]` indexes `tables`): a constant one is
+// librosa 0.10.2's static tempo; several follow a tempo that changes (track_beats' segments).
+std::vector<long long> track_with_periods(const std::vector<float>& onset, const std::vector<PeriodTables>& tables,
+                                          const std::vector<int>& period, double tightness, bool trim) {
+  const std::size_t n = onset.size();
+  const float tight = static_cast<float>(tightness);  // numba signature takes float32
 
   // ref: __normalize_onsets: onsets / (std(ddof=1) + tiny(float32))
   double mean = 0;
@@ -63,61 +91,48 @@ std::vector<long long> beat_track_frames(const std::vector<float>& onset, double
   std::vector<double> x(n);
   for (std::size_t i = 0; i < n; ++i) x[i] = onset[i] / norm;
 
-  // ref: __beat_local_score (static tempo): window = exp(-0.5 (arange(-P, P+1) * 32 / P)^2);
-  //   localscore[i] = sum_{k = max(0, i+K//2-N+1)}^{min(i+K//2, K) - 1} window[k] x[i+K//2-k]
-  //   (0.10.2's loop bound, which leaves x[0] out of every sum; harmless since x[0] is padding).
-  const long long P = static_cast<long long>(round_half_even(fpb));  // kernel half-width
-  const long long K = 2 * P + 1;
-  std::vector<double> window(K);
-  for (long long k = 0; k < K; ++k) {
-    const double z = static_cast<double>(k - P) * 32.0 / fpb;
-    window[k] = std::exp(-0.5 * z * z);
-  }
+  // ref: __beat_local_score: localscore[i] = sum_{k = max(0, i+K//2-N+1)}^{min(i+K//2, K) - 1}
+  //   window[k] x[i+K//2-k] (0.10.2's loop bound, which leaves x[0] out of every sum; harmless
+  //   since x[0] is padding).
   const long long N = static_cast<long long>(n);
   std::vector<double> localscore(n, 0.0);
   for (long long i = 0; i < N; ++i) {
+    const PeriodTables& pt = tables[static_cast<std::size_t>(period[static_cast<std::size_t>(i)])];
+    const long long K = pt.K;
     double acc = 0;
     const long long k0 = std::max<long long>(0, i + K / 2 - N + 1);
     const long long k1 = std::min<long long>(i + K / 2, K);
-    for (long long k = k0; k < k1; ++k) acc += window[k] * x[i + K / 2 - k];
-    localscore[i] = acc;
+    for (long long k = k0; k < k1; ++k) acc += pt.window[static_cast<std::size_t>(k)] * x[static_cast<std::size_t>(i + K / 2 - k)];
+    localscore[static_cast<std::size_t>(i)] = acc;
   }
 
-  // ref: __beat_track_dp (0.10.2): predecessors loc from i - round(P/2) down to i - 2P
-  //   (fractional P: i - round(2P)),
-  //   score = cumscore[loc] - tightness (ln(i - loc) - ln P)^2, strictly greater wins (nearest).
+  // ref: __beat_track_dp (0.10.2): score = cumscore[loc] - tightness (ln(i - loc) - ln P)^2,
+  //   strictly greater wins (nearest).
   const double score_thresh = 0.01 * *std::max_element(localscore.begin(), localscore.end());
-  const float tight = static_cast<float>(tightness);  // numba signature takes float32
   std::vector<double> cumscore(n, 0.0);
   std::vector<long long> backlink(n, -1);
-  const long long near_off = static_cast<long long>(round_half_even(fpb / 2.0));
-  const long long far_off = static_cast<long long>(round_half_even(2.0 * fpb));
-  const double log_p = std::log(fpb);
-  // The transition cost only depends on i - loc: precompute it for d in [round(P/2), far].
-  std::vector<double> txcost(far_off + 1, 0.0);
-  for (long long d = std::max<long long>(near_off, 1); d <= far_off; ++d) {
-    const double z = std::log(static_cast<double>(d)) - log_p;
-    txcost[d] = tight * z * z;
-  }
   bool first_beat = true;
   for (long long i = 0; i < N; ++i) {
+    const PeriodTables& pt = tables[static_cast<std::size_t>(period[static_cast<std::size_t>(i)])];
     double best_score = -std::numeric_limits<double>::infinity();
     long long beat_location = -1;
-    for (long long loc = i - near_off; loc > i - far_off - 1; --loc) {
+    for (long long loc = i - pt.near_off; loc > i - pt.far_off - 1; --loc) {
       if (loc < 0) break;
       const long long d = i - loc;
-      const double score = d >= 1 ? cumscore[loc] - txcost[d]
-                                  : cumscore[loc] - tight * (std::log(0.0) - log_p) * (std::log(0.0) - log_p);
+      const double score = d >= 1 ? cumscore[static_cast<std::size_t>(loc)] - pt.txcost[static_cast<std::size_t>(d)]
+                                  : cumscore[static_cast<std::size_t>(loc)] -
+                                        tight * (std::log(0.0) - pt.log_p) * (std::log(0.0) - pt.log_p);
       if (score > best_score) {
         best_score = score;
         beat_location = loc;
       }
     }
-    cumscore[i] = beat_location >= 0 ? localscore[i] + best_score : localscore[i];
-    if (first_beat && localscore[i] < score_thresh) {
-      backlink[i] = -1;
+    const std::size_t u = static_cast<std::size_t>(i);
+    cumscore[u] = beat_location >= 0 ? localscore[u] + best_score : localscore[u];
+    if (first_beat && localscore[u] < score_thresh) {
+      backlink[u] = -1;
     } else {
-      backlink[i] = beat_location;
+      backlink[u] = beat_location;
       first_beat = false;
     }
   }
@@ -131,7 +146,7 @@ std::vector<long long> beat_track_frames(const std::vector<float>& onset, double
   const double threshold_last = 0.5 * median(peak_scores);
   long long tail = -1;
   for (long long i = N - 1; i >= 0; --i) {
-    if (maxes[i] && cumscore[i] >= threshold_last) {
+    if (maxes[static_cast<std::size_t>(i)] && cumscore[static_cast<std::size_t>(i)] >= threshold_last) {
       tail = i;
       break;
     }
@@ -140,7 +155,7 @@ std::vector<long long> beat_track_frames(const std::vector<float>& onset, double
 
   // ref: __dp_backtrack into a boolean mask
   std::vector<char> beats(n, 0);
-  for (long long b = tail; b >= 0; b = backlink[b]) beats[b] = 1;
+  for (long long b = tail; b >= 0; b = backlink[static_cast<std::size_t>(b)]) beats[static_cast<std::size_t>(b)] = 1;
 
   // ref: __trim_beats (0.10.2): smooth_boe = np.convolve(localscore[beats], hanning(5))
   //   [2 : len(localscore) + 2]; threshold = 0.5 * sqrt(mean(smooth_boe^2)) (0 if not trim);
@@ -159,7 +174,7 @@ std::vector<long long> beat_track_frames(const std::vector<float>& onset, double
       double c = 0;
       for (int k = 0; k < 5; ++k) {
         const long long src = j - k;
-        if (src >= 0 && src < nb) c += sel[src] * w[k];
+        if (src >= 0 && src < nb) c += sel[static_cast<std::size_t>(src)] * w[k];
       }
       acc += c * c;
       ++count;
@@ -167,31 +182,147 @@ std::vector<long long> beat_track_frames(const std::vector<float>& onset, double
     threshold = count > 0 ? 0.5 * std::sqrt(acc / static_cast<double>(count)) : 0.0;
   }
   long long a = 0;
-  while (a < N && localscore[a] <= threshold) beats[a++] = 0;  // guard: bounds (SPECS §8)
+  while (a < N && localscore[static_cast<std::size_t>(a)] <= threshold) beats[static_cast<std::size_t>(a++)] = 0;  // guard: bounds (SPECS §8)
   long long b = N - 1;
-  while (b >= 0 && localscore[b] <= threshold) beats[b--] = 0;
+  while (b >= 0 && localscore[static_cast<std::size_t>(b)] <= threshold) beats[static_cast<std::size_t>(b--)] = 0;
 
   std::vector<long long> out;
-  for (long long i = 0; i < N; ++i) if (beats[i]) out.push_back(i);
+  for (long long i = 0; i < N; ++i) if (beats[static_cast<std::size_t>(i)]) out.push_back(i);
+  return out;
+}
+
+bool usable_envelope(const std::vector<float>& onset) {
+  return onset.size() >= 2 && std::any_of(onset.begin(), onset.end(), [](float v) { return v != 0.0f; });
+}
+
+}  // namespace
+
+std::vector<long long> beat_track_frames(const std::vector<float>& onset, double frame_rate,
+                                         double bpm, double tightness, bool trim, bool fractional) {
+  if (!usable_envelope(onset) || !(bpm > 0) || !(tightness > 0)) return {};
+  // ref: librosa 0.10.2 __beat_tracker: frames_per_beat = np.round(frame_rate * 60 / bpm)
+  //   (fractional: unrounded, not below 1)
+  const double fpb = std::max(1.0, fractional ? frame_rate * 60.0 / bpm : round_half_even(frame_rate * 60.0 / bpm));
+  const std::vector<PeriodTables> tables = {PeriodTables(fpb, static_cast<float>(tightness))};
+  return track_with_periods(onset, tables, std::vector<int>(onset.size(), 0), tightness, trim);
+}
+
+std::vector<long long> beat_track_frames_sections(const std::vector<float>& onset, double frame_rate,
+                                                  const std::vector<TempoSection>& sections, double tightness,
+                                                  bool trim) {
+  if (!usable_envelope(onset) || sections.empty() || !(tightness > 0)) return {};
+  std::vector<PeriodTables> tables;
+  std::vector<int> period(onset.size(), 0);
+  for (std::size_t s = 0; s < sections.size(); ++s) {
+    if (!(sections[s].bpm > 0)) return {};
+    tables.emplace_back(std::max(1.0, frame_rate * 60.0 / sections[s].bpm), static_cast<float>(tightness));
+    const auto from = static_cast<std::size_t>(std::clamp<long long>(std::llround(sections[s].start_s * frame_rate), 0,
+                                                                    static_cast<long long>(onset.size())));
+    std::fill(period.begin() + static_cast<long>(from), period.end(), static_cast<int>(s));
+  }
+  return track_with_periods(onset, tables, period, tightness, trim);
+}
+
+namespace {
+
+// True when a and b are the same tempo or metrically related (one a multiple of the other by
+// 2, 3, 3/2, 4/3, or their inverses): a tracker's octave choice, not a change of tempo.
+bool same_or_metrical(double a, double b, double same_tol = 0.08, double ratio_tol = 0.04) {
+  const double r = a / b;
+  if (std::abs(std::log(r)) < std::log(1 + same_tol)) return true;
+  for (double m : {2.0, 0.5, 3.0, 1.0 / 3.0, 1.5, 2.0 / 3.0, 4.0 / 3.0, 3.0 / 4.0})
+    if (std::abs(std::log(r / m)) < std::log(1 + ratio_tol)) return true;
+  return false;
+}
+
+TempoOptions tempo_options(const BeatOptions& o) {
+  TempoOptions t;
+  t.start_bpm = o.start_bpm;
+  t.refine = o.fractional_tempo;
+  return t;
+}
+
+}  // namespace
+
+std::vector<TempoSection> tempo_sections(const std::vector<float>& onset, double sr, int hop, double global_bpm,
+                                         const BeatOptions& o) {
+  const std::vector<TempoSection> one = {{0.0, global_bpm}};
+  const double rate = sr / hop;
+  const double duration = static_cast<double>(onset.size()) / rate;
+  if (!(global_bpm > 0) || duration < 2 * o.min_section_s) return one;
+  const TempoOptions t = tempo_options(o);
+  // ref: the local tempo over 12 s windows every second (onset.h local_tempo).
+  const std::vector<double> local = local_tempo(onset, sr, hop, t, 1.0, 12.0);
+  // Runs of seconds whose local tempo is neither the global one nor metrically related to it;
+  // gaps of up to 2 s inside a run are bridged.
+  std::vector<std::pair<std::size_t, std::size_t>> runs;  // [first, last] seconds
+  for (std::size_t b = 0; b < local.size(); ++b) {
+    const bool differs = local[b] > 0 && !same_or_metrical(local[b], global_bpm);
+    if (!differs) continue;
+    if (!runs.empty() && b - runs.back().second <= 3)
+      runs.back().second = b;
+    else
+      runs.push_back({b, b});
+  }
+  std::vector<double> cuts;  // section starts (s) after the first
+  for (const auto& [first, last] : runs) {
+    if (static_cast<double>(last - first + 1) < o.min_section_s) continue;
+    // A steady other tempo: most of the run's local tempi within 4 % of their median.
+    std::vector<double> v(local.begin() + static_cast<long>(first), local.begin() + static_cast<long>(last) + 1);
+    std::vector<double> sorted = v;
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
+    const double med = sorted[sorted.size() / 2];
+    const auto steady = std::count_if(v.begin(), v.end(), [&](double x) { return std::abs(x / med - 1) < 0.04; });
+    if (static_cast<double>(steady) < 0.8 * static_cast<double>(v.size())) continue;
+    // ... that the run's envelope repeats at clearly more than at the global tempo (or any
+    // metrical relative of it).
+    const auto from = static_cast<std::size_t>(static_cast<double>(first) * rate);
+    const auto to = std::min(onset.size(), static_cast<std::size_t>(static_cast<double>(last + 1) * rate));
+    const std::vector<float> part(onset.begin() + static_cast<long>(from), onset.begin() + static_cast<long>(to));
+    double other = 0;
+    for (double m : {1.0, 2.0, 0.5, 3.0, 1.0 / 3.0, 1.5, 2.0 / 3.0, 4.0 / 3.0, 3.0 / 4.0})
+      other = std::max(other, tempo_strength(part, sr, hop, global_bpm * m, t));
+    if (tempo_strength(part, sr, hop, med, t) < 1.5 * other) continue;
+    const double start = static_cast<double>(first), end = static_cast<double>(last + 1);
+    if (start > 1.0) cuts.push_back(start);
+    if (end < duration - 1.0) cuts.push_back(end);
+  }
+  if (cuts.empty()) return one;
+  std::sort(cuts.begin(), cuts.end());
+  // Each section's tempo from its own part of the envelope; neighbours that agree are merged.
+  std::vector<TempoSection> out;
+  std::vector<double> bounds = {0.0};
+  bounds.insert(bounds.end(), cuts.begin(), cuts.end());
+  bounds.push_back(duration);
+  for (std::size_t i = 0; i + 1 < bounds.size(); ++i) {
+    const auto from = static_cast<std::size_t>(bounds[i] * rate), to = std::min(onset.size(), static_cast<std::size_t>(bounds[i + 1] * rate));
+    if (to <= from + 2) continue;
+    const std::vector<float> part(onset.begin() + static_cast<long>(from), onset.begin() + static_cast<long>(to));
+    const double bpm = estimate_tempo(part, sr, hop, t);
+    if (!(bpm > 0)) continue;
+    if (!out.empty() && same_or_metrical(bpm, out.back().bpm)) continue;
+    out.push_back({out.empty() ? 0.0 : bounds[i], bpm});
+  }
+  if (out.size() < 2) return one;
   return out;
 }
 
 BeatResult beat_track_onset(const std::vector<float>& onset, double sr, int hop, const BeatOptions& o) {
   BeatResult r;
   if (std::none_of(onset.begin(), onset.end(), [](float v) { return v != 0.0f; })) return r;
-  double bpm;
-  if (o.bpm) {
-    bpm = *o.bpm;
-  } else {
-    TempoOptions t;
-    t.start_bpm = o.start_bpm;
-    t.refine = o.fractional_tempo;
-    bpm = estimate_tempo(onset, sr, hop, t);
-  }
+  const double bpm = o.bpm ? *o.bpm : estimate_tempo(onset, sr, hop, tempo_options(o));
   r.tempo_bpm = bpm;
   if (!(bpm > 0)) return r;
+  if (!o.bpm && o.follow_tempo_changes) {
+    std::vector<TempoSection> sections = tempo_sections(onset, sr, hop, bpm, o);
+    if (sections.size() > 1) {
+      r.tempo_bpm = sections.front().bpm;
+      r.sections = std::move(sections);
+    }
+  }
   const std::vector<long long> frames =
-      beat_track_frames(onset, sr / hop, bpm, o.tightness, o.trim, o.fractional_tempo);
+      r.sections.empty() ? beat_track_frames(onset, sr / hop, bpm, o.tightness, o.trim, o.fractional_tempo)
+                         : beat_track_frames_sections(onset, sr / hop, r.sections, o.tightness, o.trim);
   r.beat_times_s.reserve(frames.size());
   // ref: librosa frames_to_time: frames * hop / sr
   for (long long f : frames) r.beat_times_s.push_back(static_cast<double>(f) * hop / sr);

@@ -32,6 +32,11 @@ struct BeatOptions {
   // Onset median over the mel bands below the song's own Nyquist frequency only (librosa: all
   // 128 bands; an 8 kHz song then tracks at half its tempo: onset.h OnsetOptions::bands_used).
   bool source_bands_only = true;
+  // Follow a tempo that changes (docs/AUDIO.md "Tempo changes"): sections of at least
+  // min_section_s whose tempo differs from the rest by more than 8 % (and not by a metrical
+  // ratio: 2, 3/2, ...) get their own beat period. librosa: one tempo for the whole file.
+  bool follow_tempo_changes = true;
+  double min_section_s = 16.0;
   // librosa 0.10.2 beat_track(y) defaults: tightness 100, whole-frame tempo, no compensation.
   static BeatOptions librosa() {
     BeatOptions o;
@@ -39,13 +44,21 @@ struct BeatOptions {
     o.fractional_tempo = false;
     o.compensate_latency = false;
     o.source_bands_only = false;
+    o.follow_tempo_changes = false;
     return o;
   }
 };
 
+// A stretch of the song at one tempo, from start_s to the next section's start.
+struct TempoSection {
+  double start_s = 0;
+  double bpm = 0;
+};
+
 struct BeatResult {
-  double tempo_bpm = 0;
-  std::vector<double> beat_times_s;  // strictly increasing
+  double tempo_bpm = 0;                // the whole file's (the first section's when it changes)
+  std::vector<double> beat_times_s;    // strictly increasing
+  std::vector<TempoSection> sections;  // two or more when the tempo changes; else empty
 };
 
 // Throws df::input_error naming audio.source when no beat can be found (silence, or under 1 s
@@ -75,6 +88,16 @@ std::vector<long long> beat_track_frames(const std::vector<float>& onset_envelop
                                          double frame_rate_hz, double bpm,
                                          double tightness = 100.0, bool trim = true,
                                          bool fractional_period = false);
+
+// The DP with a tempo per section (sections sorted by start; the first starts at 0).
+std::vector<long long> beat_track_frames_sections(const std::vector<float>& onset_envelope, double frame_rate_hz,
+                                                  const std::vector<TempoSection>& sections,
+                                                  double tightness = 400.0, bool trim = true);
+
+// The sections of a song whose tempo changes (BeatOptions::follow_tempo_changes), found with
+// local_tempo (onset.h); one section at `global_bpm` when it does not change.
+std::vector<TempoSection> tempo_sections(const std::vector<float>& onset_envelope, double sr_hz, int hop,
+                                         double global_bpm, const BeatOptions& options = {});
 
 // track_beats from an onset envelope already computed from `audio` by beat_onset_envelope /
 // analyze_frames (librosa's centred envelope; the latency compensation is applied here). Same

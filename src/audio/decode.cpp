@@ -18,6 +18,7 @@
 #include "audio/audio.h"
 #include "base/error.h"
 #include "base/log.h"
+#include "base/progress.h"
 
 #if DANCEFORMER_HAVE_SOXR
 #include <soxr.h>
@@ -39,7 +40,7 @@ namespace df::audio {
 namespace {
 
 #if DANCEFORMER_HAVE_FFMPEG
-constexpr const char* kFormats = "WAV, FLAC, OGG/Vorbis, Opus, MP3, M4A/AAC and whatever else FFmpeg plays";
+constexpr const char* kFormats = "WAV, FLAC, OGG/Vorbis, Opus, MP3, M4A/AAC or any other format FFmpeg plays";
 #else
 constexpr const char* kFormats = "WAV, FLAC, OGG/Vorbis, Opus, MP3";
 #endif
@@ -435,6 +436,7 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
   Audio a;
   std::unique_ptr<Resampler> rs;
   double in_rate = 0, max_frames = 0;
+  double expect_frames = 0;  // the decoder's estimate, for the progress line
   auto begin = [&](double rate, double estimate_s) {
     in_rate = rate;
     const double ratio = target_rate_hz / rate;
@@ -443,6 +445,7 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
                         " Hz (ratio beyond 1:256)");
     }
     max_frames = max_duration_s * rate;
+    expect_frames = estimate_s * rate;
     a = Audio{};
     a.source = src;
     a.sample_rate_hz = target_rate_hz;
@@ -455,6 +458,7 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
   long long pushed = 0;
   auto sink = [&](const float* mono, std::size_t n) {
     pushed += static_cast<long long>(n);
+    report_progress("decode", static_cast<double>(pushed), std::max(expect_frames, static_cast<double>(pushed) + 1));
     if (static_cast<double>(pushed) > max_frames) throw input_error(src, ": longer than the ", max_duration_s, " s supported");
     if (rs)
       rs->push(mono, n, false, a.samples);
@@ -509,6 +513,7 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
   if ((!used.opened || used.frames == 0) && looks_like_text(head)) {
     throw input_error(src, ": a text file, not audio (supported: ", kFormats, ")");
   }
+  report_progress("decode", 1, 1);
   if (!used.opened) {
     const std::string kind = "not a supported audio file, or a truncated / corrupt one";
     std::string why;

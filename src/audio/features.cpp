@@ -12,6 +12,7 @@
 #include "audio/stft.h"
 #include "base/error.h"
 #include "base/log.h"
+#include "base/progress.h"
 
 namespace df::audio {
 
@@ -79,6 +80,7 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
 
   // Pass 1: mel spectrograms, energy, piptrack peaks.
   for (std::size_t t = 0; t < frames; ++t) {
+    if (t % 4096 == 0) report_progress("analysis", static_cast<double>(t), static_cast<double>(frames) * (want_features ? 2 : 1));
     stft.power(x, n, t, power.data());
     if (want_onset) mel_onset.apply(power.data(), onset_db.data() + t * kOnsetMels);
     if (want_features) {
@@ -142,6 +144,7 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
   const Filterbank chroma_fb = chroma_filterbank(sr, kNfft, 12, ff.tuning);
   float chroma[12];
   for (std::size_t t = 0; t < frames; ++t) {
+    if (t % 4096 == 0) report_progress("analysis", static_cast<double>(frames + t), 2.0 * static_cast<double>(frames));
     stft.power(x, n, t, power.data());
     chroma_fb.apply(power.data(), chroma);
     float mx = 0;

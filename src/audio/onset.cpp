@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <numbers>
 
 #include "audio/fft.h"
@@ -66,61 +67,69 @@ long long time_to_frames(double t, double sr, int hop) {
   return static_cast<long long>(std::floor(static_cast<double>(samples) / hop));
 }
 
-double estimate_tempo(const std::vector<float>& onset, double sr, int hop, const TempoOptions& o) {
-  const std::size_t n = onset.size();
-  if (n == 0) return 0.0;
-  if (o.start_bpm <= 0) throw internal_error("estimate_tempo: start_bpm must be positive");
-  const long long wl = time_to_frames(o.ac_size_s, sr, hop);
-  if (wl < 1) throw internal_error("estimate_tempo: ac_size gives an empty window");
-  const std::size_t win = static_cast<std::size_t>(wl);
-  // ref: librosa 0.10 tempogram(center=True, window='hann', norm=inf):
-  //   pad win//2 each side with np.pad(mode='linear_ramp', end_values=0); frames of win at hop 1,
-  //   the first n kept; Hann (periodic) window; autocorrelate (FFT of 2 win - 1, |.|^2, inverse,
-  //   lags 0..win-1); normalise each frame by its max |.| (frames below tiny left alone).
-  const std::size_t half = win / 2;
-  std::vector<double> padded(n + 2 * half);
-  const double first = onset.front(), last = onset.back();
-  for (std::size_t i = 0; i < half; ++i) {
-    padded[i] = first * static_cast<double>(i) / static_cast<double>(half);                 // ref: linspace(0, x[0], half, endpoint=False)
-    padded[n + 2 * half - 1 - i] = last * static_cast<double>(i) / static_cast<double>(half);  // reversed ramp
+namespace {
+
+// The tempogram's frames (ref: librosa 0.10 tempogram(center=True, window='hann', norm=inf)):
+// the envelope padded by win/2 each side (np.pad mode='linear_ramp', end_values=0), frames of
+// win at hop 1, a periodic Hann window, the autocorrelation (FFT of 2 win - 1, |.|^2, inverse,
+// lags 0..win-1), each frame normalised by its max |.| (frames below tiny left alone).
+class Tempogram {
+ public:
+  Tempogram(const std::vector<float>& onset, std::size_t win) : n_(onset.size()), win_(win), half_(win / 2) {
+    padded_.resize(n_ + 2 * half_);
+    const double first = onset.front(), last = onset.back();
+    for (std::size_t i = 0; i < half_; ++i) {
+      padded_[i] = first * static_cast<double>(i) / static_cast<double>(half_);                  // ref: linspace(0, x[0], half, endpoint=False)
+      padded_[n_ + 2 * half_ - 1 - i] = last * static_cast<double>(i) / static_cast<double>(half_);  // reversed ramp
+    }
+    // numpy's linear_ramp works in the array's dtype (float32 here): round like it
+    for (std::size_t i = 0; i < half_; ++i) {
+      padded_[i] = static_cast<float>(padded_[i]);
+      padded_[n_ + 2 * half_ - 1 - i] = static_cast<float>(padded_[n_ + 2 * half_ - 1 - i]);
+    }
+    for (std::size_t i = 0; i < n_; ++i) padded_[half_ + i] = onset[i];
+    nfft_ = 1;
+    while (nfft_ < 2 * win_ - 1) nfft_ <<= 1;
+    fft_ = std::make_unique<RealFft<double>>(nfft_);
+    hann_.resize(win_);
+    for (std::size_t j = 0; j < win_; ++j) hann_[j] = 0.5 - 0.5 * std::cos(2.0 * std::numbers::pi * j / win_);
+    buf_.resize(nfft_), re_.resize(nfft_ / 2 + 1), im_.resize(nfft_ / 2 + 1), ac_.resize(nfft_);
+    frames_ = std::min(n_, padded_.size() >= win_ ? padded_.size() - win_ + 1 : 0);
   }
-  // numpy's linear_ramp works in the array's dtype (float32 here): round like it
-  for (std::size_t i = 0; i < half; ++i) {
-    padded[i] = static_cast<float>(padded[i]);
-    padded[n + 2 * half - 1 - i] = static_cast<float>(padded[n + 2 * half - 1 - i]);
-  }
-  for (std::size_t i = 0; i < n; ++i) padded[half + i] = onset[i];
-  std::size_t nfft = 1;
-  while (nfft < 2 * win - 1) nfft <<= 1;
-  RealFft<double> fft(nfft);
-  std::vector<double> hann(win);
-  for (std::size_t j = 0; j < win; ++j) hann[j] = 0.5 - 0.5 * std::cos(2.0 * std::numbers::pi * j / win);
-  std::vector<double> buf(nfft), re(nfft / 2 + 1), im(nfft / 2 + 1), ac(nfft), mean_ac(win, 0.0);
-  const std::size_t n_frames = std::min(n, padded.size() >= win ? padded.size() - win + 1 : 0);
-  for (std::size_t t = 0; t < n_frames; ++t) {
-    std::fill(buf.begin(), buf.end(), 0.0);
+  std::size_t frames() const { return frames_; }
+  // Adds frame t's normalised autocorrelation (win lags) to acc; false for an all-zero frame.
+  bool add_frame(std::size_t t, std::vector<double>& acc) {
+    std::fill(buf_.begin(), buf_.end(), 0.0);
     bool nonzero = false;
-    for (std::size_t j = 0; j < win; ++j) {
-      buf[j] = padded[t + j] * hann[j];
-      nonzero |= buf[j] != 0.0;
+    for (std::size_t j = 0; j < win_; ++j) {
+      buf_[j] = padded_[t + j] * hann_[j];
+      nonzero |= buf_[j] != 0.0;
     }
-    if (!nonzero) continue;  // an all-zero frame adds zeros to the mean
-    fft.forward(buf.data(), re.data(), im.data());
-    for (std::size_t k = 0; k < re.size(); ++k) {
-      re[k] = re[k] * re[k] + im[k] * im[k];
-      im[k] = 0.0;
+    if (!nonzero) return false;  // an all-zero frame adds zeros to the mean
+    fft_->forward(buf_.data(), re_.data(), im_.data());
+    for (std::size_t k = 0; k < re_.size(); ++k) {
+      re_[k] = re_[k] * re_[k] + im_[k] * im_[k];
+      im_[k] = 0.0;
     }
-    fft.inverse(re.data(), im.data(), ac.data());
+    fft_->inverse(re_.data(), im_.data(), ac_.data());
     double mx = 0.0;
-    for (std::size_t k = 0; k < win; ++k) mx = std::max(mx, std::abs(ac[k]));
+    for (std::size_t k = 0; k < win_; ++k) mx = std::max(mx, std::abs(ac_[k]));
     const double scale = mx < std::numeric_limits<float>::min() ? 1.0 : 1.0 / mx;
-    for (std::size_t k = 0; k < win; ++k) mean_ac[k] += ac[k] * scale;
+    for (std::size_t k = 0; k < win_; ++k) acc[k] += ac_[k] * scale;
+    return true;
   }
-  // ref: aggregate = np.mean over frames
-  for (double& v : mean_ac) v /= static_cast<double>(n);
-  // ref: tempo_frequencies: bpm[k] = 60 sr / (hop k), bpm[0] = inf;
-  //   logprior = -0.5 ((log2 bpm - log2 start_bpm) / std_bpm)^2; lags before the first
-  //   bpm < max_tempo get -inf; best = argmax(log1p(1e6 ac) + logprior)
+
+ private:
+  std::size_t n_, win_, half_, nfft_ = 0, frames_ = 0;
+  std::vector<double> padded_, hann_, buf_, re_, im_, ac_;
+  std::unique_ptr<RealFft<double>> fft_;
+};
+
+// The tempo of a mean autocorrelation (win lags): ref: tempo_frequencies: bpm[k] = 60 sr / (hop k),
+// bpm[0] = inf; logprior = -0.5 ((log2 bpm - log2 start_bpm) / std_bpm)^2; lags before the
+// first bpm < max_tempo get -inf; best = argmax(log1p(1e6 ac) + logprior). 0 when none.
+double tempo_of(const std::vector<double>& mean_ac, double sr, int hop, const TempoOptions& o) {
+  const std::size_t win = mean_ac.size();
   std::size_t max_idx = 0;
   if (o.max_tempo_bpm > 0) {
     max_idx = win;  // np.argmax of an all-False mask is 0
@@ -166,6 +175,75 @@ double estimate_tempo(const std::vector<float>& onset, double sr, int hop, const
     if (den < 0 && y1 >= y0 && y1 >= y2) lag += std::clamp(0.5 * (y0 - y2) / den, -0.5, 0.5);
   }
   return 60.0 * sr / (hop * lag);
+}
+
+std::size_t window_frames(double ac_size_s, double sr, int hop) {
+  const long long wl = time_to_frames(ac_size_s, sr, hop);
+  if (wl < 1) throw internal_error("estimate_tempo: ac_size gives an empty window");
+  return static_cast<std::size_t>(wl);
+}
+
+}  // namespace
+
+double estimate_tempo(const std::vector<float>& onset, double sr, int hop, const TempoOptions& o) {
+  const std::size_t n = onset.size();
+  if (n == 0) return 0.0;
+  if (o.start_bpm <= 0) throw internal_error("estimate_tempo: start_bpm must be positive");
+  const std::size_t win = window_frames(o.ac_size_s, sr, hop);
+  Tempogram tg(onset, win);
+  std::vector<double> mean_ac(win, 0.0);
+  for (std::size_t t = 0; t < tg.frames(); ++t) tg.add_frame(t, mean_ac);
+  // ref: aggregate = np.mean over frames
+  for (double& v : mean_ac) v /= static_cast<double>(n);
+  return tempo_of(mean_ac, sr, hop, o);
+}
+
+double tempo_strength(const std::vector<float>& onset, double sr, int hop, double bpm, const TempoOptions& o) {
+  const std::size_t n = onset.size();
+  if (n == 0 || !(bpm > 0)) return 0.0;
+  const std::size_t win = window_frames(o.ac_size_s, sr, hop);
+  Tempogram tg(onset, win);
+  std::vector<double> mean_ac(win, 0.0);
+  for (std::size_t t = 0; t < tg.frames(); ++t) tg.add_frame(t, mean_ac);
+  for (double& v : mean_ac) v /= static_cast<double>(n);
+  const double lag = 60.0 * sr / (hop * bpm);
+  const auto k = static_cast<std::size_t>(std::floor(lag));
+  if (k + 1 >= win) return 0.0;
+  const double f = lag - static_cast<double>(k);
+  return (1 - f) * mean_ac[k] + f * mean_ac[k + 1];
+}
+
+std::vector<double> local_tempo(const std::vector<float>& onset, double sr, int hop, const TempoOptions& o,
+                                double step_s, double span_s) {
+  const std::size_t n = onset.size();
+  if (n == 0) return {};
+  if (o.start_bpm <= 0) throw internal_error("local_tempo: start_bpm must be positive");
+  const std::size_t win = window_frames(o.ac_size_s, sr, hop);
+  const double rate = sr / hop;
+  const std::size_t step = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(step_s * rate)));
+  const long long reach = std::max<long long>(0, std::llround(0.5 * span_s * rate / static_cast<double>(step)));
+  Tempogram tg(onset, win);
+  // One autocorrelation per step (the frame at its centre), then the mean over the span.
+  const std::size_t blocks = (tg.frames() + step - 1) / step;
+  std::vector<std::vector<double>> ac(blocks, std::vector<double>(win, 0.0));
+  std::vector<char> nonzero(blocks, 0);
+  for (std::size_t b = 0; b < blocks; ++b) nonzero[b] = tg.add_frame(std::min(tg.frames() - 1, b * step + step / 2), ac[b]);
+  std::vector<double> out(blocks, 0.0), mean(win);
+  for (std::size_t b = 0; b < blocks; ++b) {
+    std::fill(mean.begin(), mean.end(), 0.0);
+    const long long lo = std::max<long long>(0, static_cast<long long>(b) - reach);
+    const long long hi = std::min<long long>(static_cast<long long>(blocks) - 1, static_cast<long long>(b) + reach);
+    int count = 0;
+    for (long long i = lo; i <= hi; ++i) {
+      if (!nonzero[static_cast<std::size_t>(i)]) continue;
+      for (std::size_t k = 0; k < win; ++k) mean[k] += ac[static_cast<std::size_t>(i)][k];
+      ++count;
+    }
+    if (count == 0) continue;
+    for (double& v : mean) v /= count;
+    out[b] = tempo_of(mean, sr, hop, o);
+  }
+  return out;
 }
 
 }  // namespace df::audio

@@ -44,6 +44,17 @@ struct TempoOptions {
 double estimate_tempo(const std::vector<float>& onset_envelope, double sr_hz, int hop,
                       const TempoOptions& options = {});
 
+// The tempo over time: one estimate every step_s, from the mean tempogram frame of the span_s
+// around it (estimate_tempo's lag pick with its prior and refinement). Element b is the tempo at
+// about (b + 0.5) step_s; 0 where the envelope is silent.
+std::vector<double> local_tempo(const std::vector<float>& onset_envelope, double sr_hz, int hop,
+                                const TempoOptions& options, double step_s = 1.0, double span_s = 12.0);
+
+// The mean normalised autocorrelation of the envelope (estimate_tempo's tempogram) at the lag of
+// `bpm` (linearly interpolated): how strongly the envelope repeats at that tempo, in [0, 1].
+double tempo_strength(const std::vector<float>& onset_envelope, double sr_hz, int hop, double bpm,
+                      const TempoOptions& options = {});
+
 // ref: librosa 0.10 core.convert.time_to_frames: floor(floor(t * sr) / hop).
 long long time_to_frames(double t_s, double sr_hz, int hop);
 

@@ -14,7 +14,8 @@ enum class ErrorKind : int {
   kInput = 2,   // unreadable, malformed or unsupported input file
   kModel = 3,   // missing, wrong or truncated model / checkpoint
   kOutput = 4,  // cannot write the output
-  kInternal = 5 // a bug: an invariant did not hold
+  kInternal = 5, // a bug: an invariant did not hold
+  kInterrupted = 130  // stopped by SIGINT / SIGTERM (base/progress.h); the CLI exits 128 + signal
 };
 
 class Error : public std::runtime_error {

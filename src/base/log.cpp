@@ -14,11 +14,18 @@ std::mutex g_mutex;
 std::mutex g_silence_mutex;
 int g_silenced = 0;       // live StderrSilencers
 int g_saved_fd = -1;      // the original stderr while silenced
+std::size_t g_status_width = 0;
 
 LogCallback& callback() {
   static LogCallback cb = [](LogLevel level, const std::string& msg) {
     if (level < LogLevel::kWarn) return;
-    const std::string line = std::string(level == LogLevel::kWarn ? "warning" : "error") + ": " + msg + "\n";
+    std::string line = std::string(level == LogLevel::kWarn ? "warning" : "error") + ": " + msg + "\n";
+    std::size_t status = 0;
+    {
+      std::lock_guard<std::mutex> lock(g_silence_mutex);
+      status = g_status_width;
+    }
+    if (status > 0) line = "\r" + std::string(status, ' ') + "\r" + line;
     write_stderr(line);
   };
   return cb;
@@ -48,6 +55,11 @@ StderrSilencer::~StderrSilencer() {
   ::dup2(g_saved_fd, 2);
   ::close(g_saved_fd);
   g_saved_fd = -1;
+}
+
+void set_status_line_width(std::size_t width) {
+  std::lock_guard<std::mutex> lock(g_silence_mutex);
+  g_status_width = width;
 }
 
 void write_stderr(const std::string& text) {

@@ -1,6 +1,7 @@
 // Logging through a settable callback: the library never prints by itself (whisper.cpp style).
 #pragma once
 
+#include <cstddef>
 #include <functional>
 #include <string>
 
@@ -29,6 +30,9 @@ class StderrSilencer {
 };
 // Writes the text to the original stderr (even while a StderrSilencer is alive).
 void write_stderr(const std::string& text);
+// The width of a status line (base/progress.h ProgressLine) now shown on stderr, 0 for none:
+// the default log callback clears it before it writes a message.
+void set_status_line_width(std::size_t width);
 
 template <typename... Args>
 void log_warn(const Args&... args) { log_message(LogLevel::kWarn, detail::concat(args...)); }

@@ -1,1 +1,1 @@
-danceformer_add_stage(data DEPS base motion audio curves io model)
+danceformer_add_stage(data DEPS base motion audio curves io model render)

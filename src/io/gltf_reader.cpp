@@ -199,8 +199,9 @@ motion::MotionClip read_gltf(const std::filesystem::path& path) {
   for (int j = 0; j < kNumJoints; ++j) check(rot_sampler[j], 4, "rotation");
   if (all_times.empty()) throw input_error(src, ": the animation does not animate the SMPL joints");
 
-  // The frame rate: the keys' rate when every key lies on a uniform grid, else 30 fps.
-  double fps = 30.0;
+  // The frame rate: the keys' rate when every key lies on a uniform grid, else (the exact curves
+  // of `generate --no-cleanup`: a key per beat) 60 fps, generate's default.
+  double fps = 60.0;
   if (all_times.size() >= 2) {
     const double t0 = *all_times.begin(), t1 = *all_times.rbegin();
     const double dt = (t1 - t0) / (all_times.size() - 1);

@@ -5,6 +5,7 @@
 
 #include "base/error.h"
 #include "base/file.h"
+#include "io/curves_json.h"
 #include "io/formats.h"
 
 namespace df::io {
@@ -36,6 +37,10 @@ MotionFormat format_from_path(const std::filesystem::path& path) {
                     "\" (use .json, .bvh, .glb, .gltf or .pkl, or --from)");
 }
 
+bool is_curves_json(const std::string& text) {
+  return text.substr(0, 4096).find(std::string("\"") + kCurvesFormat + "\"") != std::string::npos;
+}
+
 namespace {
 // Our JSON and PhantomDance's JSON share the extension: ours names itself in "format".
 bool looks_like_phantomdance(const std::string& text) {
@@ -50,6 +55,8 @@ motion::MotionClip read_motion(const std::filesystem::path& path, MotionFormat f
   switch (format) {
     case MotionFormat::kJson: {
       const std::string text = read_file_text(path, 1ull << 31);
+      // generate's curves (io/curves_json.h): sampled at generate's default 60 fps.
+      if (is_curves_json(text)) return curves::Curves(curves_from_json(text, path.string())).sample(kCurvesSampleFps);
       return looks_like_phantomdance(text) ? parse_phantomdance(text, path.string())
                                            : parse_json_motion(text, path.string());
     }

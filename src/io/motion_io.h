@@ -21,8 +21,13 @@ MotionFormat parse_motion_format(std::string_view name);
 // From the extension (.json, .bvh, .glb, .gltf, .pkl); a folder is Dance with Melody.
 MotionFormat format_from_path(const std::filesystem::path& path);
 
+// A .json may also be generate's curves (io/curves_json.h, "danceformer.curves"): sampled at
+// kCurvesSampleFps, generate's default frame rate.
 motion::MotionClip read_motion(const std::filesystem::path& path,
                                MotionFormat format = MotionFormat::kAuto);
+inline constexpr double kCurvesSampleFps = 60.0;
+// True when the text is a curves JSON (names "danceformer.curves" near its start).
+bool is_curves_json(const std::string& text);
 
 struct WriteOptions {
   double fps = 0;  // resample to this rate before writing; 0 keeps the clip's rate

@@ -1,6 +1,6 @@
 #include "render/render.h"
 
-#include "base/crc32.h"
+#include <zlib.h>
 
 #include <fcntl.h>
 #include <spawn.h>
@@ -13,11 +13,14 @@
 #include <cerrno>
 #include <csignal>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
+#include <exception>
 #include <fstream>
 #include <sstream>
 
 #include "base/error.h"
+#include "base/progress.h"
 
 extern char** environ;
 
@@ -333,7 +336,9 @@ void render_pose(const Camera& cam, const Pose& pose, Image& img) {
   }
 }
 
-std::uint32_t png_crc32(const std::uint8_t* data, size_t n, std::uint32_t crc) { return df::crc32(data, n, crc); }
+std::uint32_t png_crc32(const std::uint8_t* data, size_t n, std::uint32_t crc) {
+  return static_cast<std::uint32_t>(::crc32(crc, data, static_cast<uInt>(n)));
+}
 
 std::string encode_png_string(const Image& img) {
   if (img.width <= 0 || img.height <= 0 || img.rgb.size() != static_cast<size_t>(img.width) * img.height * 3)
@@ -344,9 +349,10 @@ std::string encode_png_string(const Image& img) {
   };
   auto chunk = [&](const char* type, const std::string& data) {
     be32(out, static_cast<std::uint32_t>(data.size()));
-    std::string td = std::string(type, 4) + data;
-    out += td;
-    be32(out, png_crc32(reinterpret_cast<const std::uint8_t*>(td.data()), td.size()));
+    const size_t start = out.size();
+    out.append(type, 4);
+    out += data;
+    be32(out, png_crc32(reinterpret_cast<const std::uint8_t*>(out.data() + start), out.size() - start));
   };
   std::string ihdr;
   be32(ihdr, static_cast<std::uint32_t>(img.width));
@@ -361,30 +367,39 @@ std::string encode_png_string(const Image& img) {
     raw.push_back('\0');
     raw.append(reinterpret_cast<const char*>(img.at(0, y)), row);
   }
-  // zlib stream of stored blocks. ref: RFC 1950 §2.2 (CMF 0x78, FLG 0x01), RFC 1951 §3.2.4.
-  std::string z = "\x78\x01";
-  size_t pos = 0;
-  do {
-    const size_t len = std::min<size_t>(65535, raw.size() - pos);
-    const bool last = pos + len == raw.size();
-    z.push_back(last ? '\x01' : '\x00');
-    z.push_back(static_cast<char>(len & 0xFF));
-    z.push_back(static_cast<char>(len >> 8));
-    z.push_back(static_cast<char>(~len & 0xFF));
-    z.push_back(static_cast<char>((~len >> 8) & 0xFF));
-    z.append(raw, pos, len);
-    pos += len;
-  } while (pos < raw.size());
-  // Adler-32 of the uncompressed data. ref: RFC 1950 §8.
-  std::uint32_t a = 1, b = 0;
-  for (unsigned char ch : raw) {
-    a = (a + ch) % 65521u;
-    b = (b + a) % 65521u;
-  }
-  be32(z, (b << 16) | a);
+  uLongf zlen = compressBound(static_cast<uLong>(raw.size()));
+  std::string z(zlen, '\0');
+  if (compress2(reinterpret_cast<Bytef*>(z.data()), &zlen, reinterpret_cast<const Bytef*>(raw.data()),
+                static_cast<uLong>(raw.size()), 6) != Z_OK)
+    throw internal_error("png: zlib compress2 failed");
+  z.resize(zlen);
   chunk("IDAT", z);
   chunk("IEND", "");
   return out;
+}
+
+void fill(Image& img, Rgb8 c) {
+  for (size_t i = 0; i + 2 < img.rgb.size(); i += 3) img.rgb[i] = c[0], img.rgb[i + 1] = c[1], img.rgb[i + 2] = c[2];
+}
+
+void put_pixel(Image& img, int x, int y, Rgb8 c) {
+  if (x < 0 || y < 0 || x >= img.width || y >= img.height) return;
+  std::uint8_t* p = img.at(x, y);
+  p[0] = c[0], p[1] = c[1], p[2] = c[2];
+}
+
+void draw_dot(Image& img, int x, int y, int r, Rgb8 c) {
+  for (int dy = -r; dy <= r; ++dy)
+    for (int dx = -r; dx <= r; ++dx)
+      if (dx * dx + dy * dy <= r * r) put_pixel(img, x + dx, y + dy, c);
+}
+
+void draw_line(Image& img, double x0, double y0, double x1, double y1, Rgb8 c) {
+  const int n = static_cast<int>(std::max(std::abs(x1 - x0), std::abs(y1 - y0))) + 1;
+  for (int i = 0; i <= n; ++i) {
+    const double a = static_cast<double>(i) / n;
+    draw_dot(img, static_cast<int>(std::lround(x0 + (x1 - x0) * a)), static_cast<int>(std::lround(y0 + (y1 - y0) * a)), 1, c);
+  }
 }
 
 Image key_pose_strip(const std::vector<Pose>& poses, int thumb_w, int thumb_h, int max_poses, int per_row) {
@@ -412,6 +427,25 @@ Image key_pose_strip(const std::vector<Pose>& poses, int thumb_w, int thumb_h, i
     }
   }
   return strip;
+}
+
+std::string find_program(const std::string& program) {
+  if (program.empty()) return "";
+  auto runnable = [](const std::filesystem::path& p) {
+    std::error_code ec;
+    return std::filesystem::is_regular_file(p, ec) && ::access(p.c_str(), X_OK) == 0;
+  };
+  if (program.find('/') != std::string::npos) return runnable(program) ? program : "";
+  const char* env = std::getenv("PATH");
+  const std::string path = env ? env : "/usr/local/bin:/usr/bin:/bin";
+  for (std::size_t a = 0; a <= path.size();) {
+    std::size_t b = path.find(':', a);
+    if (b == std::string::npos) b = path.size();
+    const std::filesystem::path dir = b > a ? path.substr(a, b - a) : ".";
+    if (runnable(dir / program)) return (dir / program).string();
+    a = b + 1;
+  }
+  return "";
 }
 
 void write_video(const std::filesystem::path& path, int width, int height,
@@ -469,6 +503,7 @@ void write_video(const std::filesystem::path& path, int width, int height,
     cleanup();
     throw output_error(path.string(), ": cannot run ", o.ffmpeg, ": ", spawn_error_text(rc));
   }
+  register_child(pid);  // SIGINT / SIGTERM stop it too (base/progress.h)
   // A dead ffmpeg must not kill us with SIGPIPE: ignore it while writing, restore after.
   struct sigaction ign{}, old{};
   ign.sa_handler = SIG_IGN;
@@ -476,9 +511,11 @@ void write_video(const std::filesystem::path& path, int width, int height,
   ::sigaction(SIGPIPE, &ign, &old);
   bool write_failed = false;
   std::string failure;
+  std::exception_ptr stop;  // an interrupt (or another df::Error) thrown by a frame: rethrown as it is
   try {
     Image img(width, height);
     for (long long k = 0; k < frames && !write_failed; ++k) {
+      report_progress("preview", static_cast<double>(k), static_cast<double>(frames));
       frame(k, img);
       const std::uint8_t* p = img.rgb.data();
       size_t left = img.rgb.size();
@@ -493,14 +530,30 @@ void write_video(const std::filesystem::path& path, int width, int height,
         left -= static_cast<size_t>(w);
       }
     }
+  } catch (const Error& e) {
+    failure = e.what();
+    stop = std::current_exception();
   } catch (const std::exception& e) {
     failure = e.what();
   }
+  if (!failure.empty()) ::kill(pid, SIGTERM);  // no half video: ffmpeg stops instead of finishing it
   ::close(fds[1]);
   int status = 0;
   while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
   }
+  unregister_child(pid);
   ::sigaction(SIGPIPE, &old, nullptr);
+  if (!stop && interrupt_signal() != 0) {
+    try {
+      check_interrupt();
+    } catch (const Error&) {
+      stop = std::current_exception();
+    }
+  }
+  if (stop) {
+    cleanup();
+    std::rethrow_exception(stop);
+  }
   const bool ok = failure.empty() && !write_failed && WIFEXITED(status) && WEXITSTATUS(status) == 0;
   if (!ok) {
     std::string msg;

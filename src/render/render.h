@@ -1,6 +1,7 @@
 // Software renderer for previews (DESIGN.md §7 "Preview"): a capsule figure of the SMPL
 // skeleton with depth sorting and a floor shadow, a checker-free floor grid, a camera that
-// follows the dance and keeps the whole body and the floor around it in view; PNG encoding; and
+// follows the dance and keeps the whole body and the floor around it in view; PNG encoding and
+// simple drawing (dots, lines); and
 // an MP4 writer that pipes raw RGB frames to ffmpeg (libx264 + the song as an AAC track).
 //
 //   df::render::RenderOptions opt;                      // 640 x 480
@@ -14,6 +15,7 @@
 // when a file cannot be written or ffmpeg fails).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -76,11 +78,19 @@ Camera pose_camera(const motion::Pose& pose, const RenderOptions& opt);
 // blue, right limbs red) into `img`, which must have the camera's size.
 void render_pose(const Camera& camera, const motion::Pose& pose, Image& img);
 
-// PNG (8-bit RGB, zlib stored blocks: no compression library needed). ref: RFC 2083 (PNG 1.2),
-// RFC 1950 (zlib, Adler-32), RFC 1951 §3.2.4 (stored blocks).
+// PNG (8-bit RGB, filter 0, zlib's deflate). ref: RFC 2083 (PNG 1.2), RFC 1950 (zlib).
 std::string encode_png_string(const Image& img);
-// CRC-32 as PNG uses it (ISO 3309 / ITU-T V.42, polynomial 0xEDB88320). ref: RFC 2083 §15.
+// CRC-32 as PNG uses it (ISO 3309 / ITU-T V.42, polynomial 0xEDB88320): zlib's crc32.
+// ref: RFC 2083 §15.
 std::uint32_t png_crc32(const std::uint8_t* data, size_t n, std::uint32_t crc = 0);
+
+// Drawing on an Image (the retargeting pictures of data/preview.h); pixels outside are skipped.
+using Rgb8 = std::array<std::uint8_t, 3>;
+void fill(Image& img, Rgb8 c);
+void put_pixel(Image& img, int x, int y, Rgb8 c);
+void draw_dot(Image& img, int x, int y, int radius, Rgb8 c);
+// A line of dots of radius 1 (3 px wide).
+void draw_line(Image& img, double x0, double y0, double x1, double y1, Rgb8 c);
 
 // The key poses side by side, at most `max_poses` of them chosen evenly over the list (all when
 // there are fewer), `per_row` per row, each thumb_w x thumb_h with its own camera. Throws
@@ -96,10 +106,16 @@ struct VideoOptions {
   int crf = 23;                       // libx264 quality
 };
 
+// The path of `program` (looked up on the PATH when it has no '/'), or "" when there is no
+// executable file of that name: write_video's ffmpeg, checked before any work.
+std::string find_program(const std::string& program);
+
 // Renders `frame(k, img)` for k = 0 .. ceil(duration * fps) - 1 into an MP4 (H.264 yuv420p +
 // AAC), ffmpeg spawned with posix_spawn (no shell) and fed raw RGB frames through a pipe. The
 // file is written to a temp file beside `path` and renamed when ffmpeg succeeded; on any failure
-// nothing is left at `path` and output_error names the file and ffmpeg's message.
+// nothing is left at `path` and output_error names the file and ffmpeg's message. Reports
+// progress ("preview", base/progress.h); an interrupt stops ffmpeg, removes the temp file and is
+// rethrown as it is.
 void write_video(const std::filesystem::path& path, int width, int height,
                  const std::function<void(long long frame, Image& img)>& frame,
                  const VideoOptions& options);

@@ -175,3 +175,50 @@ TEST(Beats, ReadBeatFile) {
 
 }  // namespace
 }  // namespace df::audio
+
+namespace df::audio {
+namespace {
+
+// Issue 18: a song at 95 BPM, then at 171 BPM. One tempo for the whole file puts the beats of
+// one half off its clicks; the sections follow the change (docs/AUDIO.md "Tempo changes").
+TEST(Beats, TheGridFollowsATempoChange) {
+  const double change_s = 40.0, end_s = 80.0;
+  std::vector<double> slow = test::grid(0.5, 60.0 / 95, change_s - 0.1), fast = test::grid(change_s, 60.0 / 171, end_s - 0.5);
+  std::vector<double> clicks = slow;
+  clicks.insert(clicks.end(), fast.begin(), fast.end());
+  const Audio a = make_audio(test::click_track(end_s, 22050, clicks), "two_tempi.wav");
+  const BeatResult r = track_beats(a);
+  ASSERT_EQ(r.sections.size(), 2u) << "tempo " << r.tempo_bpm;
+  EXPECT_NEAR(r.sections[0].bpm, 95, 95 * 0.02);
+  EXPECT_NEAR(r.sections[1].bpm, 171, 171 * 0.02);
+  EXPECT_NEAR(r.sections[1].start_s, change_s, 4.0);
+  EXPECT_DOUBLE_EQ(r.tempo_bpm, r.sections[0].bpm);
+  // Each half: its clicks found (recall) and its beats on clicks (precision).
+  auto within = [](const std::vector<double>& t, double lo, double hi) {
+    std::vector<double> out;
+    for (double x : t) if (x >= lo && x < hi) out.push_back(x);
+    return out;
+  };
+  const auto b1 = within(r.beat_times_s, 0, change_s - 1), b2 = within(r.beat_times_s, change_s + 1, end_s);
+  EXPECT_GT(hit_rate(slow, r.beat_times_s), 0.9);
+  EXPECT_GT(hit_rate(fast, r.beat_times_s), 0.9);
+  EXPECT_GT(hit_rate(b1, clicks), 0.9);
+  EXPECT_GT(hit_rate(b2, clicks), 0.9);
+  // librosa's one tempo: the beats of one half are not on its clicks (or not one per click).
+  const BeatResult one = track_beats(a, BeatOptions::librosa());
+  EXPECT_TRUE(one.sections.empty());
+  const auto o1 = within(one.beat_times_s, 0, change_s - 1), o2 = within(one.beat_times_s, change_s + 1, end_s);
+  EXPECT_LT(std::min(hit_rate(o1, clicks), hit_rate(o2, clicks)), 0.8)
+      << one.tempo_bpm << " BPM: " << o1.size() << " and " << o2.size() << " beats";
+}
+
+TEST(Beats, ASteadyTempoIsOneSection) {
+  const auto clicks = test::grid(0.5, 60.0 / 128, 59.5);
+  const Audio a = make_audio(test::click_track(60.0, 22050, clicks));
+  EXPECT_TRUE(track_beats(a).sections.empty());
+  // Half-time and 3:2 stretches are the same tempo read another way, not a change.
+  EXPECT_EQ(tempo_sections(std::vector<float>(2584 * 60 / 60, 0.0f), 22050, 512, 128).size(), 1u);
+}
+
+}  // namespace
+}  // namespace df::audio

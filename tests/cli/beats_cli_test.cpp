@@ -82,7 +82,7 @@ TEST(BeatsCli, BadInputFailsClearlyAndLeavesNoOutput) {
   test::write_text(dir / "text.wav", "just some text\n");
   test::write_text(dir / "empty.mp3", "");
   test::write_wav16(dir / "silence.wav", std::vector<float>(22050 * 4, 0.0f), 22050, 1);
-  for (const Case& c : {Case{"missing.wav", "no such file"}, Case{"text.wav", "not a supported audio file"},
+  for (const Case& c : {Case{"missing.wav", "no such file"}, Case{"text.wav", "a text file, not audio"},
                         Case{"empty.mp3", "empty"}, Case{"silence.wav", "silent"}}) {
     const auto p = dir / c.file;
     const auto r = run_cli({"beats", p.string(), "-o", out.string()});

@@ -1,6 +1,7 @@
 #include "render/render.h"
 
 #include <gtest/gtest.h>
+#include <zlib.h>
 
 #include <cmath>
 #include <cstring>
@@ -35,8 +36,8 @@ int count_figure(const Image& img) {
   return n;
 }
 
-// Decodes our own stored-block PNG: checks the signature, chunk CRCs and Adler-32, returns RGB.
-Image decode_stored_png(const std::string& s) {
+// Decodes our own PNG: checks the signature and chunk CRCs, inflates with zlib, returns RGB.
+Image decode_png(const std::string& s) {
   Image out;
   EXPECT_EQ(s.substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
   size_t pos = 8;
@@ -59,24 +60,13 @@ Image decode_stored_png(const std::string& s) {
     pos += 12 + len;
   }
   EXPECT_EQ(pos, s.size());
-  std::string raw;
-  size_t p = 2;
-  for (;;) {
-    const bool last = z[p] & 1;
-    const size_t len = std::uint8_t(z[p + 1]) | (std::uint8_t(z[p + 2]) << 8);
-    const size_t nlen = std::uint8_t(z[p + 3]) | (std::uint8_t(z[p + 4]) << 8);
-    EXPECT_EQ(len ^ 0xFFFF, nlen);
-    raw += z.substr(p + 5, len);
-    p += 5 + len;
-    if (last) break;
-  }
-  std::uint32_t a = 1, b = 0;
-  for (unsigned char c : raw) {
-    a = (a + c) % 65521;
-    b = (b + a) % 65521;
-  }
-  EXPECT_EQ(((b << 16) | a), (std::uint32_t(std::uint8_t(z[p])) << 24) | (std::uint32_t(std::uint8_t(z[p + 1])) << 16) |
-                                 (std::uint32_t(std::uint8_t(z[p + 2])) << 8) | std::uint32_t(std::uint8_t(z[p + 3])));
+  const size_t row_bytes = static_cast<size_t>(out.width) * 3 + 1;
+  std::string raw(row_bytes * out.height, '\0');
+  uLongf raw_len = static_cast<uLongf>(raw.size());
+  EXPECT_EQ(uncompress(reinterpret_cast<Bytef*>(raw.data()), &raw_len, reinterpret_cast<const Bytef*>(z.data()),
+                       static_cast<uLong>(z.size())),
+            Z_OK);  // zlib checks the Adler-32
+  raw.resize(raw_len);
   out.rgb.resize(static_cast<size_t>(out.width) * out.height * 3);
   const size_t row = static_cast<size_t>(out.width) * 3;
   EXPECT_EQ(raw.size(), (row + 1) * out.height);
@@ -92,15 +82,15 @@ TEST(Png, Crc32MatchesTheKnownCheckValue) {
   EXPECT_EQ(png_crc32(reinterpret_cast<const std::uint8_t*>(s), 9), 0xCBF43926u);
 }
 
-TEST(Png, RoundTripsPixelsIncludingMultipleStoredBlocks) {
-  Image img(300, 200);  // 180,200 bytes of scanlines: three stored blocks
+TEST(Png, RoundTripsPixels) {
+  Image img(300, 200);
   for (int y = 0; y < img.height; ++y)
     for (int x = 0; x < img.width; ++x) {
       img.at(x, y)[0] = static_cast<std::uint8_t>(x);
       img.at(x, y)[1] = static_cast<std::uint8_t>(y);
       img.at(x, y)[2] = static_cast<std::uint8_t>(x ^ y);
     }
-  const Image back = decode_stored_png(encode_png_string(img));
+  const Image back = decode_png(encode_png_string(img));
   EXPECT_EQ(back.width, 300);
   EXPECT_EQ(back.height, 200);
   EXPECT_EQ(back.rgb, img.rgb);
