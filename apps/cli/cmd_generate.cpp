@@ -306,13 +306,13 @@ void run_generate(const GenerateOptions& o) {
   }
 
   t0 = Clock::now();
-  const df::audio::Audio audio = df::audio::load_audio(song);
+  df::audio::Audio audio = df::audio::load_audio(song);
   const double t_decode = seconds_since(t0);
 
   // One STFT analysis gives the onset envelope (beats) and the framewise features.
   t0 = Clock::now();
   const bool need_onset = !edited && o.beats.empty();
-  const df::audio::FrameAnalysis fa = df::audio::analyze_frames(audio, need_onset, true);
+  df::audio::FrameAnalysis fa = df::audio::analyze_frames(audio, need_onset, true);
   const double t_stft = seconds_since(t0);
 
   t0 = Clock::now();
@@ -369,6 +369,10 @@ void run_generate(const GenerateOptions& o) {
     }
   }
   const double t_features = t_stft + seconds_since(t0);
+  // The samples and the framewise features are not needed any more: their memory goes back
+  // before the dense motion is made (a 1-hour song: 320 MB of samples).
+  std::vector<float>().swap(audio.samples);
+  fa = df::audio::FrameAnalysis{};
 
   // Stage 1, stage 2 (or the Curve-to-Frames baseline).
   double t_stage1 = 0, t_stage2 = 0, t_curves = 0;

@@ -181,7 +181,7 @@ void explain_extras(const CLI::App& app) {
   const CLI::App* cmd = &app;
   for (const CLI::App* sub : app.get_subcommands()) cmd = sub;
   const std::string where = cmd == &app ? std::string("danceformer") : "danceformer " + cmd->get_name();
-  for (const std::string& raw : cmd->remaining()) {
+  for (const std::string& raw : app.remaining(true)) {
     if (raw.size() > 1 && raw[0] == '-') {
       const std::string name = raw.substr(0, raw.find('='));
       const std::string guess = nearest(name, option_names(cmd));

@@ -13,6 +13,7 @@
 // write into read-only folders, so permissions would not test anything when run as root).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <fstream>
 #include <functional>
@@ -39,6 +40,8 @@ struct Row {
   std::string names;                   // the path the message must name
   std::string out_dir;                 // must be left empty ("" = none)
   bool allow_empty_log = false;        // train: an empty train.log may stay (see docs/HARDENING.md)
+  std::string expect;                  // stderr must contain this too ("" = nothing more)
+  int expect_lines = 0;                // stderr must have exactly this many lines (0 = any)
   // filled in by running it
   int got_exit = -1;
   std::string message;                 // first "error:" (else "warning:") line of stderr
@@ -187,6 +190,37 @@ TEST_F(BadInputTable, every_command_refuses_bad_input_clearly_and_leaves_no_outp
     add("features", "song", c.name, {"features", c.file, "-o", o + "/f.json"}, c.exit, c.file, c.exit ? o : "");
   }
   add("beats", "-o", "unwritable output", {"beats", "in/song.wav", "-o", "notdir/beats.txt"}, 4, "notdir/beats.txt");
+
+  // Issue 18: what libsndfile cannot open or stops in is decoded whole through FFmpeg (the
+  // duration on the tempo line is the song's, 40 s, with no warning); a cut-short file is used
+  // with a warning that says how much decoded; a text file named .mp3 is one line; an 8 kHz
+  // WAV tracks at its tempo (150 BPM, not half). Fixtures made with the ffmpeg CLI.
+  if (df::test::have_program("ffmpeg")) {
+    df::test::write_click_wav(work / "in/long_clicks.wav", 40.0, 0.4);
+    const std::pair<const char*, const char*> whole[] = {{"m4a", "M4A/AAC"}, {"opus", "Opus"}};
+    for (const auto& [ext, name] : whole) {
+      const std::string f = std::string("in/song.") + ext;
+      df::test::run_program({"ffmpeg", "-v", "error", "-y", "-i", (work / "in/long_clicks.wav").string(), (work / f).string()});
+      add("beats", "song", std::string(name) + " (FFmpeg)", {"beats", f, "-o", "/dev/null"}, 0, "s of audio");
+      rows.back().expect = "beats, 40.0";
+      rows.back().expect_lines = 1;
+    }
+    for (const char* ext : {"ogg", "mp3"}) {
+      const std::string full = std::string("in/full.") + ext, cut = std::string("in/cut.") + ext;
+      df::test::run_program({"ffmpeg", "-v", "error", "-y", "-i", (work / "in/long_clicks.wav").string(), (work / full).string()});
+      truncated(work / full, work / cut);
+      add("beats", "song", std::string("cut short (") + ext + ")", {"beats", cut, "-o", "/dev/null"}, 0, cut);
+      rows.back().expect = "truncated?";
+      rows.back().expect_lines = 2;  // the warning and the tempo line
+    }
+    df::test::write_text(work / "in/notes.mp3", "# Notes\nA text file renamed .mp3 by mistake.\n");
+    add("beats", "song", "text named .mp3", {"beats", "in/notes.mp3", "-o", "/dev/null"}, 2, "in/notes.mp3");
+    rows.back().expect = "a text file, not audio";
+    rows.back().expect_lines = 1;
+    df::test::run_program({"ffmpeg", "-v", "error", "-y", "-i", (df::test::source_dir() / "samples/sectoid_metal_madness_excerpt.ogg").string(),
+                           "-ar", "8000", "-ac", "1", (work / "in/song_8k.wav").string()});
+    add("beats", "song", "8 kHz WAV (150 BPM)", {"beats", "in/song_8k.wav", "-o", "/dev/null"}, 0, "tempo: 150.");
+  }
   add("features", "-o", "unwritable output", {"features", "in/song.wav", "-o", "notdir/f.json"}, 4, "notdir/f.json");
   {
     empty(work / "in/empty.txt");
@@ -352,6 +386,9 @@ TEST_F(BadInputTable, every_command_refuses_bad_input_clearly_and_leaves_no_outp
     EXPECT_NE(res.err.find(r.names), std::string::npos) << what << cmd << ": the message does not name " << r.names
                                                         << "\n" << res.err;
     EXPECT_EQ(r.left.find("[!]"), std::string::npos) << what << cmd << ": left " << r.left;
+    if (!r.expect.empty()) EXPECT_NE(res.err.find(r.expect), std::string::npos) << what << cmd << "\n" << res.err;
+    if (r.expect_lines > 0)
+      EXPECT_EQ(std::count(res.err.begin(), res.err.end(), '\n'), r.expect_lines) << what << cmd << "\n" << res.err;
     if (r.want_exit != 0) {
       EXPECT_FALSE(r.message.empty()) << what << cmd << ": no error line\n" << res.err;
     }

@@ -128,7 +128,7 @@ TEST(GenerateCli, OneDanceInEveryFormatCoveringTheSong) {
   TempDir d;
   // --no-cleanup: the outputs are the curves of the .json themselves (the cleaned ones: below).
   const auto r = run_cli(gen_args({"-o", (d / "dance.glb").string(), "--also", (d / "dance.json").string(),
-                                   (d / "dance.bvh").string(), "--seed", "3", "--no-cleanup"}));
+                                   "--also", (d / "dance.bvh").string(), "--seed", "3", "--no-cleanup"}));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   for (const char* stage : {"timing:", "decode", "beats", "features", "stage 1", "stage 2", "cleanup", "export", "total"})
     EXPECT_NE(r.err.find(stage), std::string::npos) << stage << " missing from: " << r.err;
