@@ -86,7 +86,11 @@ motion::MotionClip dance_motion(const motion::MotionClip& dense, bool cleanup, c
 }
 
 motion::MotionClip dance_motion(const curves::Curves& curves, double fps, bool cleanup, cleanup::CleanupReport* report) {
-  return dance_motion(curves.sample(fps), cleanup, report);
+  motion::MotionClip dense = curves.sample(fps);
+  if (!cleanup) return dense;
+  cleanup::CleanupResult r = cleanup::clean_motion(std::move(dense));  // in place: one clip in memory
+  if (report) *report = std::move(r.report);
+  return std::move(r.clip);
 }
 
 }  // namespace df::cli

@@ -316,10 +316,12 @@ std::vector<FootContact> detect_contacts(const FootTrack& track, int foot, doubl
   return detect_contacts(track, FootTrack{}, still, foot, fps, o);
 }
 
-CleanupResult clean_motion(const MotionClip& in, const CleanupOptions& o) {
+CleanupResult clean_motion(const MotionClip& in, const CleanupOptions& o) { return clean_motion(MotionClip(in), o); }
+
+CleanupResult clean_motion(MotionClip&& in, const CleanupOptions& o) {
   o.validate();
   in.validate("cleanup input");
-  CleanupResult r{in, {}};
+  CleanupResult r{std::move(in), {}};
   MotionClip& c = r.clip;
   const int n = c.num_frames();
   if (n < 3) return r;

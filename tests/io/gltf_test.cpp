@@ -133,10 +133,10 @@ TEST(gltf_test, cubicspline_tracks_store_three_outputs_per_key_and_read_back_exa
     }
   }
   const auto back = io::read_motion(dir / "c.glb");
-  EXPECT_DOUBLE_EQ(back.fps, 30.0);  // uneven keys: sampled at 30 fps
-  ASSERT_EQ(back.num_frames(), 61);
+  EXPECT_DOUBLE_EQ(back.fps, 60.0);  // uneven keys: sampled at 60 fps, generate's default
+  ASSERT_EQ(back.num_frames(), 121);
   for (int f = 0; f < back.num_frames(); ++f) {
-    const double t = f / 30.0;
+    const double t = f / 60.0;
     EXPECT_TRUE(test::near(back.frames[f].root_translation_m, poly(t), 1e-6)) << t;
     const Quat want{0, std::sin(w * t / 2), 0, std::cos(w * t / 2)};
     EXPECT_TRUE(test::same_rotation(back.frames[f].local_rotations[5], want, 2e-3)) << t;
