@@ -448,7 +448,7 @@ void run_generate(const GenerateOptions& o) {
         o.fps == 60 ? dense()
                     : other60.emplace(c2f ? df::cli::dance_motion(c2f_clip, cleanup)
                                           : df::cli::dance_motion(*curves, 60, cleanup));
-    const auto joints = df::eval::clip_joints(at60, 60, "generated dance");
+    const auto joints = df::eval::clip_joints(at60, 60, "generated dance", false);
     bc = df::eval::beat_consistency(df::eval::kinematic_beats_s(joints), inside, df::eval::MetricsOptions{}.bc_sigma_s,
                                     at60.duration_s());
     bc_beats = inside.size();

@@ -7,6 +7,7 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <numbers>
+#include <optional>
 #include <sstream>
 
 #include "base/error.h"
@@ -237,11 +238,13 @@ void MetricsOptions::validate() const {
   if (!std::isfinite(fd_eps) || fd_eps <= 0) throw usage_error("metrics: fd eps must be > 0");
 }
 
-ClipJoints clip_joints(const motion::MotionClip& clip, double fps, const std::string& source) {
+ClipJoints clip_joints(const motion::MotionClip& clip, double fps, const std::string& source, bool with_rotations) {
   clip.validate(source);
   if (!std::isfinite(fps) || fps <= 0) throw usage_error("metrics: fps must be > 0, got ", fps);
-  motion::MotionClip c = std::abs(clip.fps - fps) > 1e-9 ? clip.resampled(fps) : clip;
-  c.fps = fps;
+  // No copy of a clip already at fps (a 1-hour dance at 60 fps is 170 MB).
+  std::optional<motion::MotionClip> resampled;
+  if (std::abs(clip.fps - fps) > 1e-9) resampled.emplace(clip.resampled(fps));
+  const motion::MotionClip& c = resampled ? *resampled : clip;
   if (c.num_frames() < kMinFrames) {
     throw input_error(source, ": ", c.num_frames(), " frames at ", fps,
                       " fps; the metrics need at least ", kMinFrames);
@@ -249,6 +252,7 @@ ClipJoints clip_joints(const motion::MotionClip& clip, double fps, const std::st
   ClipJoints j;
   j.fps = fps;
   j.positions_m = motion::joint_positions(motion::smpl_skeleton(), c);
+  if (!with_rotations) return j;
   j.rotations.reserve(c.frames.size());
   for (const auto& f : c.frames) j.rotations.push_back(f.local_rotations);
   // Canonical signs: frame 0 with w >= 0, then dot >= 0 with the previous frame (DESIGN.md §2).

@@ -122,7 +122,9 @@ struct ClipJoints {
   int num_frames() const { return static_cast<int>(positions_m.size()); }
 };
 // Validates (input_error naming `source`), resamples to fps when it differs, runs FK.
-ClipJoints clip_joints(const motion::MotionClip& clip, double fps, const std::string& source);
+// with_rotations = false: positions only (what kinematic_beats_s needs; half the memory).
+ClipJoints clip_joints(const motion::MotionClip& clip, double fps, const std::string& source,
+                       bool with_rotations = true);
 
 using FeatureSequence = std::vector<std::vector<double>>;  // T x D
 

@@ -265,15 +265,18 @@ void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyf
   auto u32 = [](std::string& s, std::uint32_t v) {
     for (int i = 0; i < 4; ++i) s += static_cast<char>((v >> (8 * i)) & 0xff);
   };
-  std::string out;
   const std::uint32_t total = 12 + 8 + static_cast<std::uint32_t>(js.size()) + 8 + static_cast<std::uint32_t>(bin.size());
-  out.reserve(total);
-  u32(out, 0x46546C67); u32(out, 2); u32(out, total);
-  u32(out, static_cast<std::uint32_t>(js.size())); u32(out, 0x4E4F534A);
-  out += js;
-  u32(out, static_cast<std::uint32_t>(bin.size())); u32(out, 0x004E4942);
-  out.append(reinterpret_cast<const char*>(bin.data()), bin.size());
-  write_file_atomic(path, out);
+  std::string head, bin_head;
+  u32(head, 0x46546C67); u32(head, 2); u32(head, total);
+  u32(head, static_cast<std::uint32_t>(js.size())); u32(head, 0x4E4F534A);
+  u32(bin_head, static_cast<std::uint32_t>(bin.size())); u32(bin_head, 0x004E4942);
+  // Written in parts: no second copy of the binary chunk in memory (a 1-hour dance: 100 MB).
+  write_file_atomic(path, [&](std::ostream& os) {
+    os.write(head.data(), static_cast<std::streamsize>(head.size()));
+    os.write(js.data(), static_cast<std::streamsize>(js.size()));
+    os.write(bin_head.data(), static_cast<std::streamsize>(bin_head.size()));
+    os.write(reinterpret_cast<const char*>(bin.data()), static_cast<std::streamsize>(bin.size()));
+  });
 }
 
 }  // namespace df::io
