@@ -6,7 +6,7 @@
 #include <memory>
 #include <numbers>
 
-#include "audio/fft.h"
+#include "base/fft.h"
 #include "audio/stft.h"
 #include "base/error.h"
 

@@ -5,7 +5,7 @@
 #include <cstddef>
 #include <vector>
 
-#include "audio/fft.h"
+#include "base/fft.h"
 
 namespace df::audio {
 

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "base/error.h"
+#include "base/fft.h"
 #include "base/file.h"
 #include "base/log.h"
 #include "eval/frechet.h"
@@ -26,121 +27,7 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// ---------------------------------------------------------------------------------------------
-// FFT of any length: iterative radix-2, and Bluestein's chirp-z for other lengths.
-// ref: Cooley & Tukey 1965; Bluestein 1970 ("A linear filtering approach to the computation of
-// the discrete Fourier transform"); the same result as numpy.fft.fft (unnormalised forward).
 using cd = std::complex<double>;
-
-// Plain complex product (std::complex's operator* checks for NaN / inf recovery, which is
-// several times slower without -ffast-math).
-inline cd mul(const cd& a, const cd& b) {
-  return {a.real() * b.real() - a.imag() * b.imag(), a.real() * b.imag() + a.imag() * b.real()};
-}
-
-// A plan for one power-of-two size: bit-reversal permutation and twiddle table.
-class Pow2Fft {
- public:
-  explicit Pow2Fft(size_t n) : n_(n), rev_(n), tw_(n / 2) {
-    int bits = 0;
-    while ((size_t{1} << bits) < n) ++bits;
-    for (size_t i = 0; i < n; ++i) {
-      size_t r = 0;
-      for (int b = 0; b < bits; ++b) r |= ((i >> b) & 1) << (bits - 1 - b);
-      rev_[i] = r;
-    }
-    for (size_t k = 0; k < n / 2; ++k)
-      tw_[k] = std::polar(1.0, -2 * std::numbers::pi * static_cast<double>(k) / static_cast<double>(n));
-  }
-  size_t size() const { return n_; }
-  // In place; forward = exp(-i...), inverse unnormalised.
-  void run(std::vector<cd>& a, bool inverse) const {
-    for (size_t i = 0; i < n_; ++i)
-      if (i < rev_[i]) std::swap(a[i], a[rev_[i]]);
-    for (size_t len = 2; len <= n_; len <<= 1) {
-      const size_t half = len / 2, step = n_ / len;
-      for (size_t i = 0; i < n_; i += len) {
-        for (size_t k = 0; k < half; ++k) {
-          const cd w = inverse ? std::conj(tw_[k * step]) : tw_[k * step];
-          const cd u = a[i + k];
-          const cd v = mul(a[i + k + half], w);
-          a[i + k] = u + v;
-          a[i + k + half] = u - v;
-        }
-      }
-    }
-  }
-
- private:
-  size_t n_;
-  std::vector<size_t> rev_;
-  std::vector<cd> tw_;
-};
-
-// The unnormalised forward DFT of real sequences of one length n (numpy.fft.fft): radix-2 for
-// powers of two, Bluestein's chirp-z otherwise, with the chirp and its transform computed once.
-class RealFft {
- public:
-  explicit RealFft(size_t n) : n_(n), pow2_((n & (n - 1)) == 0), plan_(pow2_ ? n : padded(n)) {
-    if (pow2_) return;
-    const size_t m = plan_.size();
-    w_.resize(n);
-    for (size_t i = 0; i < n; ++i) {
-      const unsigned long long sq = (static_cast<unsigned long long>(i) * i) % (2ull * n);
-      w_[i] = std::polar(1.0, -std::numbers::pi * static_cast<double>(sq) / static_cast<double>(n));
-    }
-    fb_.assign(m, 0.0);
-    fb_[0] = std::conj(w_[0]);
-    for (size_t i = 1; i < n; ++i) fb_[i] = fb_[m - i] = std::conj(w_[i]);
-    plan_.run(fb_, false);
-  }
-  // The DFT of the complex sequence x (length n).
-  std::vector<cd> complex_dft(const std::vector<cd>& x) const {
-    if (pow2_) {
-      std::vector<cd> out = x;
-      plan_.run(out, false);
-      return out;
-    }
-    // X_k = w_k sum_n (x_n w_n) conj(w_{k-n}), w_m = exp(-i pi m^2 / n).
-    const size_t m = plan_.size();
-    std::vector<cd> a(m, 0.0);
-    for (size_t i = 0; i < n_; ++i) a[i] = mul(x[i], w_[i]);
-    plan_.run(a, false);
-    for (size_t i = 0; i < m; ++i) a[i] = mul(a[i], fb_[i]);
-    plan_.run(a, true);
-    const double inv = 1.0 / static_cast<double>(m);
-    std::vector<cd> out(n_);
-    for (size_t k = 0; k < n_; ++k) out[k] = mul(a[k], w_[k]) * inv;
-    return out;
-  }
-  // The DFTs of two real sequences with one complex transform: z = x + i y, then
-  // X_k = (Z_k + conj(Z_{n-k})) / 2, Y_k = (Z_k - conj(Z_{n-k})) / (2i).
-  void pair(const std::vector<double>& x, const std::vector<double>& y, std::vector<cd>& fx,
-            std::vector<cd>& fy) const {
-    std::vector<cd> z(n_);
-    for (size_t i = 0; i < n_; ++i) z[i] = {x[i], y[i]};
-    const std::vector<cd> f = complex_dft(z);
-    fx.resize(n_);
-    fy.resize(n_);
-    for (size_t k = 0; k < n_; ++k) {
-      const cd a = f[k], b = std::conj(f[(n_ - k) % n_]);
-      fx[k] = 0.5 * (a + b);
-      const cd d = a - b;  // = 2i Y_k
-      fy[k] = {0.5 * d.imag(), -0.5 * d.real()};
-    }
-  }
-
- private:
-  static size_t padded(size_t n) {
-    size_t m = 1;
-    while (m < 2 * n - 1) m <<= 1;
-    return m;
-  }
-  size_t n_;
-  bool pow2_;
-  Pow2Fft plan_;
-  std::vector<cd> w_, fb_;
-};
 
 // ---------------------------------------------------------------------------------------------
 
@@ -285,14 +172,14 @@ void npss_accumulate(const FeatureSequence& gt, const FeatureSequence& pred, boo
       throw input_error("npss: sequence ", s, " frame ", t, " has the wrong dimension");
   }
   std::vector<double> xg(t_len), xp(t_len), pg(t_len), pp(t_len);
-  const RealFft fft(t_len);
+  const Dft fft(t_len);  // base/fft.h: any length
   for (size_t d = 0; d < dims; ++d) {
     for (size_t t = 0; t < t_len; ++t) {
       xg[t] = gt[t][d];
       xp[t] = pred[t][d];
     }
     std::vector<cd> fg, fp;
-    fft.pair(xg, xp, fg, fp);
+    fft.real_pair(xg, xp, fg, fp);
     double tg = 0, tp = 0;
     for (size_t f = 0; f < t_len; ++f) {
       // The official code stores the FFT in a real array: Re(X)^2 (the quirk).

@@ -8,7 +8,7 @@
 
 #include "audio/chroma.h"
 #include "audio/features.h"
-#include "audio/fft.h"
+#include "base/fft.h"
 #include "audio/mel.h"
 #include "audio/onset.h"
 #include "audio/stft.h"

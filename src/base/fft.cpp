@@ -1,15 +1,23 @@
-#include "audio/fft.h"
+#include "base/fft.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
 #include "base/error.h"
 
-namespace df::audio {
+namespace df {
+
+namespace {
+std::size_t checked_real_size(std::size_t n) {
+  if (n < 4 || (n & (n - 1)) != 0) throw internal_error("RealFft: size ", n, " is not a power of two >= 4");
+  return n;
+}
+}  // namespace
 
 template <typename T>
-RealFft<T>::RealFft(std::size_t n) : n_(n), m_(n / 2) {
-  if (n < 4 || (n & (n - 1)) != 0) throw internal_error("RealFft: size ", n, " is not a power of two >= 4");
+ComplexFft<T>::ComplexFft(std::size_t m) : m_(m) {
+  if (m < 1 || (m & (m - 1)) != 0) throw internal_error("ComplexFft: size ", m, " is not a power of two");
   bitrev_.resize(m_);
   int bits = 0;
   while ((std::size_t{1} << bits) < m_) ++bits;
@@ -27,6 +35,10 @@ RealFft<T>::RealFft(std::size_t n) : n_(n), m_(n / 2) {
       tw_im_[h + j] = static_cast<T>(std::sin(a));
     }
   }
+}
+
+template <typename T>
+RealFft<T>::RealFft(std::size_t n) : n_(checked_real_size(n)), m_(n / 2), fft_(n / 2) {
   post_re_.resize(m_);
   post_im_.resize(m_);
   for (std::size_t k = 0; k < m_; ++k) {
@@ -39,7 +51,7 @@ RealFft<T>::RealFft(std::size_t n) : n_(n), m_(n / 2) {
 }
 
 template <typename T>
-void RealFft<T>::complex_fft(T* re, T* im, bool inverse) const {
+void ComplexFft<T>::run(T* re, T* im, bool inverse) const {
   // ref: iterative radix-2 decimation-in-time Cooley-Tukey (bit-reversed input order).
   for (std::size_t i = 0; i < m_; ++i) {
     const std::size_t r = bitrev_[i];
@@ -80,7 +92,7 @@ void RealFft<T>::forward(const T* in, T* re, T* im) {
     zr[j] = in[2 * j];
     zi[j] = in[2 * j + 1];
   }
-  complex_fft(zr, zi, false);
+  fft_.run(zr, zi, false);
   re[0] = zr[0] + zi[0];
   im[0] = 0;
   re[m_] = zr[0] - zi[0];
@@ -115,14 +127,90 @@ void RealFft<T>::inverse(const T* re, const T* im, T* out) {
     zr[k] = er - oi;
     zi[k] = ei + orr;
   }
-  complex_fft(zr, zi, true);
+  fft_.run(zr, zi, true);
   for (std::size_t j = 0; j < m_; ++j) {
     out[2 * j] = zr[j];
     out[2 * j + 1] = zi[j];
   }
 }
 
+template class ComplexFft<float>;
+template class ComplexFft<double>;
 template class RealFft<float>;
 template class RealFft<double>;
 
-}  // namespace df::audio
+namespace {
+std::size_t bluestein_size(std::size_t n) {
+  std::size_t m = 1;
+  while (m < 2 * n - 1) m <<= 1;
+  return m;
+}
+}  // namespace
+
+Dft::Dft(std::size_t n)
+    : n_(n), pow2_(n >= 1 && (n & (n - 1)) == 0), plan_(pow2_ ? std::max<std::size_t>(n, 1) : bluestein_size(n)) {
+  if (pow2_) return;
+  const std::size_t m = plan_.size();
+  w_re_.resize(n);
+  w_im_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const unsigned long long sq = (static_cast<unsigned long long>(i) * i) % (2ull * n);
+    const double a = -std::numbers::pi * static_cast<double>(sq) / static_cast<double>(n);
+    w_re_[i] = std::cos(a);
+    w_im_[i] = std::sin(a);
+  }
+  fb_re_.assign(m, 0.0);
+  fb_im_.assign(m, 0.0);
+  fb_re_[0] = w_re_[0];
+  fb_im_[0] = -w_im_[0];
+  for (std::size_t i = 1; i < n; ++i) {
+    fb_re_[i] = fb_re_[m - i] = w_re_[i];
+    fb_im_[i] = fb_im_[m - i] = -w_im_[i];
+  }
+  plan_.run(fb_re_.data(), fb_im_.data(), false);
+}
+
+std::vector<std::complex<double>> Dft::complex_dft(const std::vector<std::complex<double>>& x) const {
+  const std::size_t m = plan_.size();
+  std::vector<double> re(m, 0.0), im(m, 0.0);
+  std::vector<std::complex<double>> out(n_);
+  if (pow2_) {
+    for (std::size_t i = 0; i < n_; ++i) re[i] = x[i].real(), im[i] = x[i].imag();
+    plan_.run(re.data(), im.data(), false);
+    for (std::size_t k = 0; k < n_; ++k) out[k] = {re[k], im[k]};
+    return out;
+  }
+  // X_k = w_k sum_n (x_n w_n) conj(w_{k-n}), w_m = exp(-i pi m^2 / n).
+  for (std::size_t i = 0; i < n_; ++i) {
+    re[i] = x[i].real() * w_re_[i] - x[i].imag() * w_im_[i];
+    im[i] = x[i].real() * w_im_[i] + x[i].imag() * w_re_[i];
+  }
+  plan_.run(re.data(), im.data(), false);
+  for (std::size_t i = 0; i < m; ++i) {
+    const double r = re[i] * fb_re_[i] - im[i] * fb_im_[i];
+    im[i] = re[i] * fb_im_[i] + im[i] * fb_re_[i];
+    re[i] = r;
+  }
+  plan_.run(re.data(), im.data(), true);
+  const double inv = 1.0 / static_cast<double>(m);
+  for (std::size_t k = 0; k < n_; ++k)
+    out[k] = {(re[k] * w_re_[k] - im[k] * w_im_[k]) * inv, (re[k] * w_im_[k] + im[k] * w_re_[k]) * inv};
+  return out;
+}
+
+void Dft::real_pair(const std::vector<double>& x, const std::vector<double>& y, std::vector<std::complex<double>>& fx,
+                    std::vector<std::complex<double>>& fy) const {
+  std::vector<std::complex<double>> z(n_);
+  for (std::size_t i = 0; i < n_; ++i) z[i] = {x[i], y[i]};
+  const std::vector<std::complex<double>> f = complex_dft(z);
+  fx.resize(n_);
+  fy.resize(n_);
+  for (std::size_t k = 0; k < n_; ++k) {
+    const std::complex<double> a = f[k], b = std::conj(f[(n_ - k) % n_]);
+    fx[k] = 0.5 * (a + b);
+    const std::complex<double> d = a - b;  // = 2i Y_k
+    fy[k] = {0.5 * d.imag(), -0.5 * d.real()};
+  }
+}
+
+}  // namespace df
