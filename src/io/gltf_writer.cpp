@@ -223,6 +223,16 @@ void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyf
     channels.push_back({{"sampler", samplers.size() - 1},
                         {"target", {{"node", node}, {"path", target_path}}}});
   };
+  {
+    // The binary chunk's final size (an upper bound: shared key times counted per track),
+    // reserved: growing it by doubling would hold up to three copies of it at a reallocation
+    // (a 1-hour dance at 60 fps: 90 MB each).
+    std::size_t bytes = g.bin().size() + 64;
+    auto add = [&](const auto& tr, std::size_t comps) { bytes += 4 * (tr.times_s.size() + comps * tr.values.size()) + 8; };
+    add(keyframes.root_translation_m, 3);
+    for (int j = 0; j < kNumJoints; ++j) add(keyframes.rotations[j], 4);
+    g.bin().reserve(bytes);
+  }
   add_track(keyframes.root_translation_m, kFirstJointNode, "translation", "VEC3");
   for (int j = 0; j < kNumJoints; ++j) add_track(keyframes.rotations[j], kFirstJointNode + j, "rotation", "VEC4");
 
