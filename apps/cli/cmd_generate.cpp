@@ -374,6 +374,7 @@ void run_generate(const GenerateOptions& o) {
   std::vector<float>().swap(audio.samples);
   fa = df::audio::FrameAnalysis{};
 
+  df::report_progress("dance (stages 1 and 2)", 0, 0);  // the progress line: a stage name, no fraction
   // Stage 1, stage 2 (or the Curve-to-Frames baseline).
   double t_stage1 = 0, t_stage2 = 0, t_curves = 0;
   std::optional<df::curves::Curves> curves;
@@ -420,6 +421,7 @@ void run_generate(const GenerateOptions& o) {
     t_curves = seconds_since(t0);
   }
 
+  df::report_progress("motion and cleanup", 0, 0);
   // The dense motion at --fps, what every output holds: the curves (or the Curve-to-Frames frames)
   // sampled and, unless --no-cleanup, cleaned (bundled.h dance_motion; docs/CLEANUP.md).
   t0 = Clock::now();
@@ -455,6 +457,7 @@ void run_generate(const GenerateOptions& o) {
   }
   const double t_bc = seconds_since(t0);
 
+  df::report_progress("export", 0, 0);
   // Export into the staging folders, then rename everything into place.
   t0 = Clock::now();
   Staging staging;
@@ -510,7 +513,7 @@ void run_generate(const GenerateOptions& o) {
     t_preview = seconds_since(t0);
   }
   t0 = Clock::now();
-  df::check_interrupt();  // a SIGINT / SIGTERM that came during the last steps: nothing is moved into place
+  df::report_progress("export", 1, 1);  // clears the progress line; an interrupt stops here: nothing is moved into place
   const auto written = staging.commit();
   const double t_commit = seconds_since(t0);
 

@@ -103,7 +103,10 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
     out.onset_envelope = onset_strength_from_db(onset_db.data(), frames, kOnsetMels, o);
     std::vector<float>().swap(onset_db);
   }
-  if (!want_features) return out;
+  if (!want_features) {
+    report_progress("analysis", 1, 1);
+    return out;
+  }
 
   FrameFeatures& ff = out.features;
   ff.frame_rate_hz = sr / kHop;
@@ -154,6 +157,7 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
     float* f = ff.values.data() + t * kFrameFeatureDim + kChromaOffset;
     for (int c = 0; c < 12; ++c) f[c] = chroma[c] * scale;
   }
+  report_progress("analysis", 1, 1);
   return out;
 }
 

@@ -530,6 +530,7 @@ void write_video(const std::filesystem::path& path, int width, int height,
         left -= static_cast<size_t>(w);
       }
     }
+    if (!write_failed) report_progress("preview", 1, 1);
   } catch (const Error& e) {
     failure = e.what();
     stop = std::current_exception();
