@@ -35,7 +35,7 @@ endif()
 
 # One library per stage; dependencies point one way:
 # base <- motion <- curves <- io ; base <- audio ; eval -> motion, curves, audio ;
-# cleanup -> motion, curves ; data -> io, audio, curves ; model -> audio, motion, curves (Torch-free: file + runtime) ;
+# cleanup -> motion, curves ; data -> io, audio, curves, render ; render -> motion ; model -> audio, motion, curves (Torch-free: file + runtime) ;
 # nn -> model (Torch) ; train -> nn, data ; cli -> everything (LibTorch only in danceformer-torch).
 add_subdirectory(src/base)
 add_subdirectory(src/motion)
