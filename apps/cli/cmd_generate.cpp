@@ -470,7 +470,7 @@ void run_generate(const GenerateOptions& o) {
         // cleaned motion (a dense motion: the cleaned samples at --fps), LINEAR keys at every
         // frame, the same keys as --bake and the same frames as the .bvh (docs/CLEANUP.md).
         if (c2f || o.bake || cleanup)
-          df::io::write_gltf(staged, df::motion::keyframes_from_clip(dense()), df::io::GltfOptions{rig});
+          df::io::write_gltf(staged, dense(), df::io::GltfOptions{rig});
         else
           df::io::write_gltf(staged, curves->to_keyframes(), df::io::GltfOptions{rig});
         break;

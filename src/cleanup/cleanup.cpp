@@ -418,7 +418,8 @@ CleanupResult clean_motion(MotionClip&& in, const CleanupOptions& o) {
         solve_leg(pose, kLegs[foot], target_of(foot, t, p[t]), &rot, ik);
       }
     }
-    p = positions(c);
+    // In place (a second array of positions would be 124 MB for a 1-hour dance).
+    for (int t = 0; t < n; ++t) p[t] = motion::forward_kinematics(motion::smpl_skeleton(), c.frames[t]).positions_m;
   }
 
   // 5. Floor pass: lift what the locking left below the floor.

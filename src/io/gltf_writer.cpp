@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <map>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -140,25 +141,41 @@ std::vector<float> track_outputs(motion::Track<T> tr) {
 
 }  // namespace
 
-void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyframes_in,
-                const GltfOptions& options) {
+namespace {
+
+void check_gltf_path(const std::filesystem::path& path) {
   const std::string ext = lower_extension(path);
   if (ext != "glb" && ext != "gltf") {
     throw usage_error(path.string(), ": a glTF file must end in .glb or .gltf");
   }
-  keyframes_in.validate(path.string());
-  motion::Keyframes keyframes = keyframes_in;
-  // A CUBICSPLINE sampler needs at least two keys (glTF 2.0 §3.11): a one-key cubic track is
-  // written as its LINEAR equivalent.
-  auto demote = [](auto& tr) {
-    if (tr.interpolation == Interpolation::kCubicSpline && tr.num_keys() < 2) {
-      tr.values = {tr.values[1]};
-      tr.interpolation = Interpolation::kLinear;
-    }
-  };
-  demote(keyframes.root_translation_m);
-  for (auto& r : keyframes.rotations) demote(r);
+}
 
+// The tracks of write_gltf_from: from keyframes, or built one at a time from a clip (LINEAR keys
+// at every frame, the tracks of motion::keyframes_from_clip, never all in memory at once).
+struct KeyframeSource {
+  const motion::Keyframes& k;
+  const motion::Track<Vec3>& root() const { return k.root_translation_m; }
+  const motion::Track<Quat>& rotation(int j) const { return k.rotations[j]; }
+  std::size_t bin_bytes() const {  // an upper bound of the tracks' floats (shared times counted per track)
+    std::size_t b = 4 * (k.root_translation_m.times_s.size() + 3 * k.root_translation_m.values.size()) + 8;
+    for (const auto& r : k.rotations) b += 4 * (r.times_s.size() + 4 * r.values.size()) + 8;
+    return b;
+  }
+};
+struct ClipSource {
+  const motion::MotionClip& clip;
+  motion::Track<Vec3> root_track = motion::root_track_from_clip(clip);
+  const motion::Track<Vec3>& root() const { return root_track; }
+  motion::Track<Quat> rotation(int j) const { return motion::rotation_track_from_clip(clip, j); }
+  std::size_t bin_bytes() const {
+    const std::size_t n = clip.frames.size();
+    return 4 * (n + 3 * n) + 8 + kNumJoints * (4 * (n + 4 * n) + 8);
+  }
+};
+
+template <typename Source>
+void write_gltf_from(const std::filesystem::path& path, const Source& src, const GltfOptions& options) {
+  const std::string ext = lower_extension(path);
   const auto& sk = motion::smpl_skeleton();
   GltfBuilder g;
   json nodes = json::array();
@@ -227,14 +244,10 @@ void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyf
     // The binary chunk's final size (an upper bound: shared key times counted per track),
     // reserved: growing it by doubling would hold up to three copies of it at a reallocation
     // (a 1-hour dance at 60 fps: 90 MB each).
-    std::size_t bytes = g.bin().size() + 64;
-    auto add = [&](const auto& tr, std::size_t comps) { bytes += 4 * (tr.times_s.size() + comps * tr.values.size()) + 8; };
-    add(keyframes.root_translation_m, 3);
-    for (int j = 0; j < kNumJoints; ++j) add(keyframes.rotations[j], 4);
-    g.bin().reserve(bytes);
+    g.bin().reserve(g.bin().size() + 64 + src.bin_bytes());
   }
-  add_track(keyframes.root_translation_m, kFirstJointNode, "translation", "VEC3");
-  for (int j = 0; j < kNumJoints; ++j) add_track(keyframes.rotations[j], kFirstJointNode + j, "rotation", "VEC4");
+  add_track(src.root(), kFirstJointNode, "translation", "VEC3");
+  for (int j = 0; j < kNumJoints; ++j) add_track(src.rotation(j), kFirstJointNode + j, "rotation", "VEC4");
 
   json doc = {
       {"asset", {{"version", "2.0"}, {"generator", "danceformer"}}},
@@ -287,6 +300,42 @@ void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyf
     os.write(bin_head.data(), static_cast<std::streamsize>(bin_head.size()));
     os.write(reinterpret_cast<const char*>(bin.data()), static_cast<std::streamsize>(bin.size()));
   });
+}
+
+}  // namespace
+
+void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyframes_in,
+                const GltfOptions& options) {
+  check_gltf_path(path);
+  keyframes_in.validate(path.string());
+  // A CUBICSPLINE sampler needs at least two keys (glTF 2.0 §3.11): a one-key cubic track is
+  // written as its LINEAR equivalent. Copied only then (a 1-hour dance's keys: 216 MB).
+  auto one_key_cubic = [](const auto& tr) { return tr.interpolation == Interpolation::kCubicSpline && tr.num_keys() < 2; };
+  bool demote_any = one_key_cubic(keyframes_in.root_translation_m);
+  for (const auto& r : keyframes_in.rotations) demote_any |= one_key_cubic(r);
+  std::optional<motion::Keyframes> demoted;
+  if (demote_any) {
+    demoted = keyframes_in;
+    auto demote = [&](auto& tr) {
+      if (one_key_cubic(tr)) {
+        tr.values = {tr.values[1]};
+        tr.interpolation = Interpolation::kLinear;
+      }
+    };
+    demote(demoted->root_translation_m);
+    for (auto& r : demoted->rotations) demote(r);
+  }
+  const motion::Keyframes& keyframes = demoted ? *demoted : keyframes_in;
+
+  KeyframeSource src{keyframes};
+  write_gltf_from(path, src, options);
+}
+
+void write_gltf(const std::filesystem::path& path, const motion::MotionClip& clip, const GltfOptions& options) {
+  check_gltf_path(path);
+  clip.validate(path.string());
+  ClipSource src{clip};
+  write_gltf_from(path, src, options);
 }
 
 }  // namespace df::io

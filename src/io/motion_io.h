@@ -45,5 +45,8 @@ struct GltfOptions {
 };
 void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyframes,
                 const GltfOptions& options = {});
+// The same bytes as write_gltf(path, motion::keyframes_from_clip(clip), options), one track in
+// memory at a time (a 1-hour dance at 60 fps: 216 MB of keyframes less).
+void write_gltf(const std::filesystem::path& path, const motion::MotionClip& clip, const GltfOptions& options = {});
 
 }  // namespace df::io

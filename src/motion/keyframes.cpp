@@ -54,20 +54,36 @@ void Keyframes::validate(const std::string& what) const {
   if (!e.empty()) throw internal_error(what, ": invalid keyframes: ", e);
 }
 
-Keyframes keyframes_from_clip(const MotionClip& clip) {
-  Keyframes k;
+namespace {
+std::vector<double> frame_times(const MotionClip& clip) {
   const int n = clip.num_frames();
   std::vector<double> times(n);
   for (int t = 0; t < n; ++t) times[t] = t / clip.fps;
-  k.root_translation_m.times_s = times;
-  for (const auto& f : clip.frames) k.root_translation_m.values.push_back(f.root_translation_m);
-  for (int j = 0; j < kNumJoints; ++j) {
-    auto& tr = k.rotations[j];
-    tr.times_s = times;
-    tr.values.reserve(n);
-    for (const auto& f : clip.frames) tr.values.push_back(normalized(f.local_rotations[j]));
-    canonicalize_signs(tr.values);
-  }
+  return times;
+}
+}  // namespace
+
+Track<Vec3> root_track_from_clip(const MotionClip& clip) {
+  Track<Vec3> tr;
+  tr.times_s = frame_times(clip);
+  tr.values.reserve(clip.frames.size());
+  for (const auto& f : clip.frames) tr.values.push_back(f.root_translation_m);
+  return tr;
+}
+
+Track<Quat> rotation_track_from_clip(const MotionClip& clip, int j) {
+  Track<Quat> tr;
+  tr.times_s = frame_times(clip);
+  tr.values.reserve(clip.frames.size());
+  for (const auto& f : clip.frames) tr.values.push_back(normalized(f.local_rotations[j]));
+  canonicalize_signs(tr.values);
+  return tr;
+}
+
+Keyframes keyframes_from_clip(const MotionClip& clip) {
+  Keyframes k;
+  k.root_translation_m = root_track_from_clip(clip);
+  for (int j = 0; j < kNumJoints; ++j) k.rotations[j] = rotation_track_from_clip(clip, j);
   return k;
 }
 

@@ -39,5 +39,9 @@ struct Keyframes {
 
 // LINEAR keys at every frame of the clip (rotations sign-canonicalised along time).
 Keyframes keyframes_from_clip(const MotionClip& clip);
+// Its tracks one at a time: the root translation, and joint j's rotation (normalised,
+// hemisphere-continuous), LINEAR keys at every frame.
+Track<Vec3> root_track_from_clip(const MotionClip& clip);
+Track<Quat> rotation_track_from_clip(const MotionClip& clip, int joint);
 
 }  // namespace df::motion
