@@ -172,13 +172,16 @@ struct FootLock {
   std::vector<double> step;       // 0..1: a re-plant in progress (the lift's shape)
 };
 
-Quat mean_rotation(const std::vector<Quat>& qs, const std::vector<double>& w) {
+Quat mean_rotation(const Quat* qs, const double* w, size_t count) {
   Quat s{0, 0, 0, 0};
-  for (size_t i = 0; i < qs.size(); ++i) {
-    const Quat q = motion::dot(qs[i], qs.front()) < 0 ? motion::negated(qs[i]) : qs[i];
+  for (size_t i = 0; i < count; ++i) {
+    const Quat q = motion::dot(qs[i], qs[0]) < 0 ? motion::negated(qs[i]) : qs[i];
     s = {s.x + w[i] * q.x, s.y + w[i] * q.y, s.z + w[i] * q.z, s.w + w[i] * q.w};
   }
   return motion::normalized(s);
+}
+Quat mean_rotation(const std::vector<Quat>& qs, const std::vector<double>& w) {
+  return mean_rotation(qs.data(), w.data(), qs.size());
 }
 
 // Contacts of one foot -> per-frame lock targets. Each contact holds the foot at its mean
@@ -194,8 +197,15 @@ FootLock plan_lock(const MotionClip& c, const std::vector<PerJoint<Vec3>>& p, co
   const int blend = std::max(1, static_cast<int>(std::lround(o.lock_blend_s * c.fps)));
   std::vector<double> wsum(n, 0.0), wmax2(n, 0.0), wmax(n, 0.0);
   std::vector<Vec3> psum(n);
-  std::vector<std::vector<Quat>> rots(n);
-  std::vector<std::vector<double>> rw(n);
+  // Each contact's held pose, then the per-frame (rotation, weight) lists in one flat array
+  // (frame t's at [start[t], start[t + 1]), in contact order): a 1-hour dance would otherwise
+  // hold 2 x 216 000 small vectors.
+  struct Held {
+    Quat rot;
+    Vec3 pos;
+    int first, last;
+  };
+  std::vector<Held> held;
   for (const FootContact& ct : contacts) {
     if (ct.foot != foot) continue;
     std::vector<Quat> qs;
@@ -210,16 +220,30 @@ FootLock plan_lock(const MotionClip& c, const std::vector<PerJoint<Vec3>>& p, co
     const Quat rot = mean_rotation(qs, ones);
     // The lowest point of the held foot on the floor.
     const Vec3 toe = motion::rotate(rot, sk.rest_offsets_m[leg.foot]);
-    const Vec3 pos{mean.x, o.floor_height_m + std::max(0.0, -toe.y), mean.z};
-    for (int t = std::max(0, ct.first_frame - blend); t <= std::min(n - 1, ct.last_frame + blend); ++t) {
-      double w = 1;
-      if (t < ct.first_frame) w = smoothstep(double(t - (ct.first_frame - blend)) / blend);
-      if (t > ct.last_frame) w = smoothstep(double(ct.last_frame + blend - t) / blend);
+    held.push_back({rot, Vec3{mean.x, o.floor_height_m + std::max(0.0, -toe.y), mean.z}, ct.first_frame, ct.last_frame});
+  }
+  auto weight = [&](const Held& h, int t) {
+    double w = 1;
+    if (t < h.first) w = smoothstep(double(t - (h.first - blend)) / blend);
+    if (t > h.last) w = smoothstep(double(h.last + blend - t) / blend);
+    return w;
+  };
+  std::vector<int> start(static_cast<size_t>(n) + 1, 0);
+  for (const Held& h : held)
+    for (int t = std::max(0, h.first - blend); t <= std::min(n - 1, h.last + blend); ++t)
+      if (weight(h, t) > 0) ++start[static_cast<size_t>(t) + 1];
+  for (int t = 0; t < n; ++t) start[static_cast<size_t>(t) + 1] += start[static_cast<size_t>(t)];
+  std::vector<Quat> rots(static_cast<size_t>(start[static_cast<size_t>(n)]));
+  std::vector<double> rw(rots.size());
+  std::vector<int> fill(start.begin(), start.end() - 1);
+  for (const Held& h : held) {
+    for (int t = std::max(0, h.first - blend); t <= std::min(n - 1, h.last + blend); ++t) {
+      const double w = weight(h, t);
       if (w <= 0) continue;
       wsum[t] += w;
-      psum[t] += pos * w;
-      rots[t].push_back(rot);
-      rw[t].push_back(w);
+      psum[t] += h.pos * w;
+      rots[static_cast<size_t>(fill[t])] = h.rot;
+      rw[static_cast<size_t>(fill[t]++)] = w;
       if (w > wmax[t]) wmax2[t] = wmax[t], wmax[t] = w;
       else if (w > wmax2[t]) wmax2[t] = w;
     }
@@ -230,7 +254,8 @@ FootLock plan_lock(const MotionClip& c, const std::vector<PerJoint<Vec3>>& p, co
     L.weight[t] = std::min(1.0, wsum[t]);
     L.position[t] = psum[t] / wsum[t];
     L.step[t] = std::min(1.0, 4 * wmax[t] * wmax2[t]);
-    L.rotation[t] = mean_rotation(rots[t], rw[t]);
+    const size_t a = static_cast<size_t>(start[static_cast<size_t>(t)]);
+    L.rotation[t] = mean_rotation(rots.data() + a, rw.data() + a, static_cast<size_t>(start[static_cast<size_t>(t) + 1]) - a);
   }
   return L;
 }
