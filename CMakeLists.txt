@@ -39,7 +39,7 @@ endif()
 
 # One library per stage; dependencies point one way:
 # base <- motion <- curves <- io ; base <- audio ; eval -> motion, curves, audio ;
-# cleanup -> motion, curves ; data -> io, audio, curves ; model -> audio, motion, curves (Torch-free: file + runtime) ;
+# cleanup -> motion, curves ; data -> io, audio, curves, render ; render -> motion ; model -> audio, motion, curves (Torch-free: file + runtime) ;
 # pipeline -> model, cleanup, io, eval (song -> dance: what generate, evaluate --data and the API share) ;
 # api -> pipeline (libdanceformer.so, the public C++ API; python/ -> api) ;
 # nn -> model (Torch) ; train -> nn, data ; cli -> everything (LibTorch only in danceformer-torch).

@@ -27,6 +27,7 @@
 #include "audio/audio.h"
 #include "base/error.h"
 #include "base/file.h"
+#include "base/progress.h"
 #include "command.h"
 #include "model/config.h"
 #include "model/generator.h"
@@ -43,7 +44,7 @@ namespace {
 
 struct GenerateOptions {
   std::string song;
-  std::string output;
+  std::string output = "dance.glb";
   std::string model;
   std::uint64_t seed = 1;
   double fps = 60;
@@ -192,6 +193,10 @@ OutputPlan check_command_line(const GenerateOptions& o, const df::pipeline::Opti
   }
   if (!o.preview.empty()) {
     if (df::lower_extension(o.preview) != "mp4") throw df::usage_error("--preview must name an .mp4 file, got '", o.preview, "'");
+    // ffmpeg before any work: without it nothing is written (not the .glb either).
+    if (df::render::find_program("ffmpeg").empty())
+      throw df::output_error(o.preview, ": --preview needs ffmpeg, which is not on the PATH (Debian: apt-get install "
+                             "ffmpeg); nothing was written");
     plan.strip = fs::path(o.preview).replace_extension(".keyposes.png");
     plan.outputs.push_back(o.preview);
     plan.outputs.push_back(plan.strip);
@@ -283,6 +288,7 @@ void run_generate(const GenerateOptions& o) {
   const df::pipeline::BeatConsistency bc = df::pipeline::beat_consistency(dance);
   rt.bc = seconds_since(t0);
 
+  df::report_progress("export", 0, 0);
   // Export into the staging folders, then rename everything into place.
   t0 = Clock::now();
   Staging staging;
@@ -295,6 +301,7 @@ void run_generate(const GenerateOptions& o) {
     rt.preview = seconds_since(t0);
   }
   t0 = Clock::now();
+  df::report_progress("export", 1, 1);  // clears the progress line; an interrupt stops here: nothing is moved into place
   const auto written = staging.commit();
   rt.write += seconds_since(t0);
   rt.total = seconds_since(t_start);
@@ -308,8 +315,9 @@ void setup_generate(CLI::App& app) {
   auto* cmd = app.add_subcommand("generate",
                                  "Generate a dance for a song: beats, features, key poses (stage 1), curves "
                                  "(stage 2), export to .glb/.gltf/.fbx/.bvh/.json (docs/GENERATE.md)");
-  cmd->add_option("song", o->song, "Audio file (WAV, FLAC, OGG, MP3; default: the example song samples/sectoid_metal_madness_excerpt.ogg)");
-  cmd->add_option("-o,--output", o->output, "Output file: .glb, .gltf, .fbx, .bvh or .json (the format comes from the extension)");
+  cmd->add_option("song", o->song, "Audio file (WAV, FLAC, OGG/Vorbis, Opus, MP3, M4A/AAC, or any other FFmpeg plays; default: the example song samples/sectoid_metal_madness_excerpt.ogg)");
+  cmd->add_option("-o,--output", o->output, "Output file: .glb, .gltf, .fbx, .bvh or .json (the format comes from the extension)")
+      ->capture_default_str();
   cmd->add_option("--model", o->model,
                   "Model file (default: $DANCEFORMER_MODEL, else models/danceformer-default.dfm of the checkout)");
   cmd->add_option("--seed", o->seed, "Seed of the dance's noise: the same seed gives the same dance")->capture_default_str();
@@ -318,7 +326,10 @@ void setup_generate(CLI::App& app) {
   cmd->add_option("--beats", o->beats, "Use these beat times (one per line, seconds) instead of tracking");
   cmd->add_flag("--bake", o->bake, "glTF: LINEAR keys at --fps instead of the exact CUBICSPLINE curves");
   cmd->add_option("--preview", o->preview, "Also render an MP4 preview with the song (and FILE.keyposes.png)");
-  cmd->add_option("--also", o->also, "More outputs of the same dance (any of the formats)");
+  cmd->add_option("--also", o->also, "One more output of the same dance (any of the formats); repeat for more")
+      ->expected(1)
+      ->allow_extra_args(false)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   cmd->add_option("--rig", o->rig,
                   "Joint names of the .glb/.gltf/.fbx/.bvh skeleton, for the retargeters of other tools: smpl "
                   "(Pelvis, L_Hip, ...), mixamo (mixamorig:Hips, ...), unreal (pelvis, thigh_l, ...) or unity "

@@ -16,6 +16,11 @@ struct OnsetOptions {
   int hop = 512;
   bool detrend = false;        // y[n] = x[n] - x[n-1] + 0.99 y[n-1]
   Aggregate aggregate = Aggregate::kMedian;  // beat_track uses the median over bands
+  // Aggregate over the first `bands_used` bands only (0: all). A song recorded at a lower rate
+  // than the analysis's (8 kHz resampled to 22.05 kHz) has no content above its own Nyquist
+  // frequency: those bands are flat at -top_db, their flux is 0, and counted in the median they
+  // pull it to the few bands where the loudest onsets are (the tempo then halves).
+  int bands_used = 0;
 };
 
 // s_db: frames x bands (frame-major) dB spectrogram, already top_db-clamped (max_size = 1, so
@@ -37,6 +42,17 @@ struct TempoOptions {
 // ref: librosa 0.10 feature.rhythm.tempo (aggregate=mean, prior=None). Returns the tempo in BPM,
 // quantised to 60 sr / (hop k) unless options.refine. 0 when the envelope is empty.
 double estimate_tempo(const std::vector<float>& onset_envelope, double sr_hz, int hop,
+                      const TempoOptions& options = {});
+
+// The tempo over time: one estimate every step_s, from the mean tempogram frame of the span_s
+// around it (estimate_tempo's lag pick with its prior and refinement). Element b is the tempo at
+// about (b + 0.5) step_s; 0 where the envelope is silent.
+std::vector<double> local_tempo(const std::vector<float>& onset_envelope, double sr_hz, int hop,
+                                const TempoOptions& options, double step_s = 1.0, double span_s = 12.0);
+
+// The mean normalised autocorrelation of the envelope (estimate_tempo's tempogram) at the lag of
+// `bpm` (linearly interpolated): how strongly the envelope repeats at that tempo, in [0, 1].
+double tempo_strength(const std::vector<float>& onset_envelope, double sr_hz, int hop, double bpm,
                       const TempoOptions& options = {});
 
 // ref: librosa 0.10 core.convert.time_to_frames: floor(floor(t * sr) / hop).

@@ -21,8 +21,13 @@ MotionFormat parse_motion_format(std::string_view name);
 // From the extension (.json, .bvh, .glb, .gltf, .pkl); a folder is Dance with Melody.
 MotionFormat format_from_path(const std::filesystem::path& path);
 
+// A .json may also be generate's curves (io/curves_json.h, "danceformer.curves"): sampled at
+// kCurvesSampleFps, generate's default frame rate.
 motion::MotionClip read_motion(const std::filesystem::path& path,
                                MotionFormat format = MotionFormat::kAuto);
+inline constexpr double kCurvesSampleFps = 60.0;
+// True when the text is a curves JSON (names "danceformer.curves" near its start).
+bool is_curves_json(const std::string& text);
 
 struct WriteOptions {
   double fps = 0;  // resample to this rate before writing; 0 keeps the clip's rate
@@ -40,5 +45,8 @@ struct GltfOptions {
 };
 void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyframes,
                 const GltfOptions& options = {});
+// The same bytes as write_gltf(path, motion::keyframes_from_clip(clip), options), one track in
+// memory at a time (a 1-hour dance at 60 fps: 216 MB of keyframes less).
+void write_gltf(const std::filesystem::path& path, const motion::MotionClip& clip, const GltfOptions& options = {});
 
 }  // namespace df::io

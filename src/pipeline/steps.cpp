@@ -103,7 +103,11 @@ motion::MotionClip dance_motion(const motion::MotionClip& dense, bool cleanup, c
 }
 
 motion::MotionClip dance_motion(const curves::Curves& curves, double fps, bool cleanup, cleanup::CleanupReport* report) {
-  return dance_motion(curves.sample(fps), cleanup, report);
+  motion::MotionClip dense = curves.sample(fps);
+  if (!cleanup) return dense;
+  cleanup::CleanupResult r = cleanup::clean_motion(std::move(dense));  // in place: one clip in memory
+  if (report) *report = std::move(r.report);
+  return std::move(r.clip);
 }
 
 curves::Curves two_stage_curves(const model::Generator& gen, const std::vector<double>& key_times,
