@@ -1,5 +1,5 @@
 // danceformer evaluate: the paper's metrics and the AIST++ protocol's on motion files
-// (docs/METRICS.md, DESIGN.md §9).
+// (docs/METRICS.md, docs/DESIGN.md §9).
 //
 //   danceformer evaluate --generated DIR --reference DIR [--music DIR | --beats DIR]
 //                        [--fps N] [--json OUT] [--name NAME] [corrected-form flags]

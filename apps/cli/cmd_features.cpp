@@ -1,6 +1,6 @@
 // danceformer features SONG -o FILE.json [--bpm X | --beats FILE]
 // The music front end as a product: beats (tracked, at a given tempo, or read from a file) and
-// the 53-d per-beat and per-segment feature vectors of DESIGN.md §3, as JSON (written atomically).
+// the 53-d per-beat and per-segment feature vectors of docs/DESIGN.md §3, as JSON (written atomically).
 #include <cstdio>
 #include <memory>
 #include <nlohmann/json.hpp>

@@ -1,7 +1,7 @@
 // danceformer generate [SONG] -o OUT [--model FILE] [--seed N] [--fps N] [--bpm X | --beats FILE]
 //                      [--bake] [--preview FILE.mp4] [--also FILE ...] [--keyposes EDITED.json]
 //                      [--no-cleanup] [--rig smpl|mixamo|unreal|unity]
-// The main job (DESIGN.md §1, §7; docs/GENERATE.md): decode, beats, features, stage 1 (a key
+// The main job (docs/DESIGN.md §1, §7; docs/GENERATE.md): decode, beats, features, stage 1 (a key
 // pose per beat), stage 2 (TCB parameters per segment), curves, cleanup (docs/CLEANUP.md),
 // export. The work is the pipeline's (src/pipeline, shared with the public API); this file
 // parses the command line, checks the outputs, reports and writes. OUT's extension picks the

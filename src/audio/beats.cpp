@@ -346,7 +346,7 @@ BeatResult beats_from_onset(const Audio& audio, const std::vector<float>& onset,
   const bool silent = std::none_of(onset.begin(), onset.end(), [](float v) { return v != 0.0f; });
   const double duration = static_cast<double>(audio.samples.size()) / audio.sample_rate_hz;
   if (silent && options.bpm) {
-    // DESIGN.md §3: with --bpm, silence gets a grid at that tempo.
+    // docs/DESIGN.md §3: with --bpm, silence gets a grid at that tempo.
     BeatResult r;
     r.tempo_bpm = *options.bpm;
     const double period = 60.0 / *options.bpm;

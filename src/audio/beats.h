@@ -1,5 +1,5 @@
 // Tempo estimation and the Ellis (2007) dynamic-programming beat tracker, built on librosa
-// 0.10.2's implementation (DESIGN.md §3, SPECS.md §1.2-1.5) with three changes that are on by
+// 0.10.2's implementation (docs/DESIGN.md §3, ../shared/docs/SPECS.md §1.2-1.5) with three changes that are on by
 // default (docs/AUDIO.md "Tracker changes" has the measurements behind each):
 //   - latency: librosa's centred onset envelope puts the flux between STFT frames t-1 and t at
 //     frame t + n_fft / (2 hop) = t + 2 although the frames are already centred, so its beats
@@ -79,7 +79,7 @@ std::vector<double> read_beat_file(const std::filesystem::path& path);
 std::vector<float> beat_onset_envelope(const Audio& audio, bool source_bands_only = true);
 
 // ref: librosa 0.10.2 beat.__beat_tracker: beat frames from an onset envelope at the given
-// tempo. Returns no beats (rather than failing) for the degenerate cases of SPECS.md §8: an
+// tempo. Returns no beats (rather than failing) for the degenerate cases of ../shared/docs/SPECS.md §8: an
 // all-zero envelope, fewer than 2 frames, no local maximum of the cumulative score, or no frame
 // above the trim threshold.
 // fractional_period: use frame_rate * 60 / bpm unrounded as the period in the local-score

@@ -1,5 +1,5 @@
 // Chroma filterbank and tuning estimation as librosa 0.10 filters.chroma, core.pitch.piptrack,
-// estimate_tuning and pitch_tuning do (SPECS.md §2.5).
+// estimate_tuning and pitch_tuning do (../shared/docs/SPECS.md §2.5).
 #pragma once
 
 #include <cstddef>

@@ -34,7 +34,7 @@ int bands_with_content(double sr, double source_rate_hz) {
 void savgol_delta(const float* x, std::size_t n, std::size_t stride, int order, float* out) {
   // ref: librosa 0.10 feature.delta = scipy.signal.savgol_filter(width 9, polyorder = deriv =
   //   order, mode='interp'). Interior taps (k = -4..4): order 1: k / 60; order 2:
-  //   (3k^2 - 20) / 462 (SPECS.md §2.4). 'interp' edges fit a polynomial of degree `order` to
+  //   (3k^2 - 20) / 462 (../shared/docs/SPECS.md §2.4). 'interp' edges fit a polynomial of degree `order` to
   //   the first / last 9 samples; its order-th derivative is constant, i.e. equal to the interior
   //   value at index 4 / n - 5.
   if (n < 9) {
@@ -132,7 +132,7 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
       for (int m = 0; m < kMfccMels; ++m) acc += dct[k * kMfccMels + m] * mdb[m];
       f[k] = acc;
     }
-    // DESIGN.md §3 log frame energy (dB of the windowed frame's energy)
+    // docs/DESIGN.md §3 log frame energy (dB of the windowed frame's energy)
     f[kEnergyIndex] = 10.0f * std::log10(std::max(1e-10f, energy[t]));
   }
   std::vector<float>().swap(mfcc_db);
@@ -176,7 +176,7 @@ MusicFeatures features_from_frames(const FrameFeatures& ff, double duration_s,
   mf.per_beat.resize(nb);
   const double half = kBeatWindowS / 2.0;
   for (std::size_t i = 0; i < nb; ++i) {
-    // DESIGN.md §3: Hamming-weighted mean over the 0.8 s window centred on the beat; frame f
+    // docs/DESIGN.md §3: Hamming-weighted mean over the 0.8 s window centred on the beat; frame f
     // (time f / fr) has weight 0.54 + 0.46 cos(2 pi (t_f - t_b) / 0.8) for |t_f - t_b| <= 0.4 s
     // (the Hamming window over the window's span); frames outside the audio do not count.
     const double tb = beats[i];
@@ -204,7 +204,7 @@ MusicFeatures features_from_frames(const FrameFeatures& ff, double duration_s,
   }
   if (nb >= 2) mf.per_segment.resize(nb - 1);
   for (std::size_t i = 0; i + 1 < nb; ++i) {
-    // DESIGN.md §3: the mean of the framewise features over [t_i, t_{i+1}) + the duration.
+    // docs/DESIGN.md §3: the mean of the framewise features over [t_i, t_{i+1}) + the duration.
     const double a = beats[i], b = beats[i + 1];
     const long long f0 = std::max<long long>(0, static_cast<long long>(std::ceil(a * fr - 1e-9)));
     const long long f1 = std::min<long long>(last_frame, static_cast<long long>(std::ceil(b * fr - 1e-9)) - 1);

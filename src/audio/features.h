@@ -1,4 +1,4 @@
-// The music features the networks read (DESIGN.md §3): 52-d framewise features (13 MFCC +
+// The music features the networks read (docs/DESIGN.md §3): 52-d framewise features (13 MFCC +
 // delta + delta-delta + log energy + 12 chroma), a 53-d vector per beat (Hamming-weighted
 // 0.8 s window + beat interval) and a 53-d vector per inter-beat segment (mean + duration).
 //

@@ -1,5 +1,5 @@
 // Mel filterbanks (Slaney and HTK scales, Slaney area norm) and power_to_db, as librosa 0.10
-// filters.mel / core.convert / core.spectrum do (SPECS.md §2.1-2.2).
+// filters.mel / core.convert / core.spectrum do (../shared/docs/SPECS.md §2.1-2.2).
 #pragma once
 
 #include <cstddef>

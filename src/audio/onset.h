@@ -1,5 +1,5 @@
 // Onset strength (spectral flux of a dB mel spectrogram) and tempo estimation as librosa 0.10
-// onset.onset_strength_multi and feature.rhythm.tempo / tempogram do (SPECS.md §1.2, §1.4).
+// onset.onset_strength_multi and feature.rhythm.tempo / tempogram do (../shared/docs/SPECS.md §1.2, §1.4).
 #pragma once
 
 #include <cstddef>

@@ -1,4 +1,4 @@
-// Short-time Fourier transform with librosa >= 0.9 conventions (SPECS.md §1.3): periodic Hann
+// Short-time Fourier transform with librosa >= 0.9 conventions (../shared/docs/SPECS.md §1.3): periodic Hann
 // window, centred frames with zero padding, one-sided spectrum without scaling.
 #pragma once
 

@@ -1,4 +1,4 @@
-// Curve fitting: the training labels of stage 2 (DESIGN.md §4, "Curve fitting").
+// Curve fitting: the training labels of stage 2 (docs/DESIGN.md §4, "Curve fitting").
 //
 //   df::curves::FitStats stats;
 //   df::curves::RawCurves raw = df::curves::fit_curves(clip, beat_times_s, {}, &stats);

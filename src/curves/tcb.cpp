@@ -166,7 +166,7 @@ std::vector<double> canonical_key_values(const std::vector<motion::Pose>& key_po
   }
   for (int j = 0; j < motion::kNumJoints; ++j) {
     for (int k = 0; k < n; ++k) q[k] = key_poses[k].local_rotations[j];
-    motion::canonicalize_signs(q);  // ref: DESIGN.md §2, SPECS.md §3.6
+    motion::canonicalize_signs(q);  // ref: docs/DESIGN.md §2, ../shared/docs/SPECS.md §3.6
     for (int k = 0; k < n; ++k) {
       out[static_cast<size_t>(rotation_curve(j, 0)) * n + k] = q[k].x;
       out[static_cast<size_t>(rotation_curve(j, 1)) * n + k] = q[k].y;

@@ -1,4 +1,4 @@
-// Kochanek-Bartels (TCB) segment curves: DanceFormer's stage 2 output family (DESIGN.md §4).
+// Kochanek-Bartels (TCB) segment curves: DanceFormer's stage 2 output family (docs/DESIGN.md §4).
 //
 //   df::curves::RawCurves raw = ...;            // beats, key poses, 7 parameters per curve/segment
 //   raw.validate("model output");               // throws df::input_error naming the problem
@@ -11,18 +11,18 @@
 // the local rotation quaternion components (x, y, z, w): curve 3 + 4 * joint + component.
 //
 // Between key poses at beat times tau_k and tau_{k+1} (D = tau_{k+1} - tau_k), each curve is one
-// 4-knot Kochanek-Bartels spline (ref: DESIGN.md §4; paper "Stage 2: Parametric Motion Curve
+// 4-knot Kochanek-Bartels spline (ref: docs/DESIGN.md §4; paper "Stage 2: Parametric Motion Curve
 // Prediction"):
 //   K0 = (tau_k, v_k), K1 = (tau_k + u1 D, w1), K2 = (tau_k + u2 D, w2), K3 = (tau_{k+1}, v_{k+1}),
 //   w1 = lerp(v_k, v_{k+1}, u1) + d1, w2 = lerp(v_k, v_{k+1}, u2) + d2, 0 < u1 < u2 < 1.
-// Tangents are the non-uniform velocity form (ref: SPECS.md §3.2a, splines.KochanekBartels):
+// Tangents are the non-uniform velocity form (ref: ../shared/docs/SPECS.md §3.2a, splines.KochanekBartels):
 //   with D- / D+ the time steps to the previous / next knot, v- / v+ the chord velocities,
 //   a = (1-T)(1+C)(1+B), b = (1-T)(1-C)(1-B), c = (1-T)(1-C)(1+B), d = (1-T)(1+C)(1-B):
 //   outgoing x'+ = (a D+ v- + b D- v+) / (D- + D+), incoming x'- = (c D+ v- + d D- v+) / (D- + D+).
 // At K1 and K2 the neighbours are the segment's own knots and its (T, C, B) apply. At a key shared
 // by segments k-1 and k the neighbours are K2 of segment k-1 and K1 of segment k; the incoming
 // tangent uses segment k-1's (T, C, B), the outgoing segment k's. At the first and last key the
-// natural end condition (zero second derivative, ref: SPECS.md §3.3):
+// natural end condition (zero second derivative, ref: ../shared/docs/SPECS.md §3.3):
 //   x'_end = 3 (x_1 - x_0) / (2 h) - x'_other / 2.
 // Each piece between adjacent knots is a cubic Hermite with tangents in units per second
 // (ref: glTF 2.0 Specification Appendix C):
@@ -30,7 +30,7 @@
 // Continuity: C1 at K1 and K2 whenever the segment's continuity is 0; at a shared key C1 when both
 // segments have continuity 0 and equal tension and bias (otherwise the tangent lengths differ).
 // Quaternion curves are evaluated per component on sign-canonicalised keys and normalised per
-// sample (ref: DESIGN.md §2, §4; SPECS.md §3.6), as glTF CUBICSPLINE playback does.
+// sample (ref: docs/DESIGN.md §2, §4; ../shared/docs/SPECS.md §3.6), as glTF CUBICSPLINE playback does.
 #pragma once
 
 #include <array>
@@ -135,7 +135,7 @@ T lerp_value(double a, double b, const T& u) {
 }
 
 // Velocity-form tangent at knot (t1, x1) with neighbours (t0, x0), (t2, x2).
-// ref: SPECS.md §3.2a (splines.KochanekBartels, non-uniform notebook).
+// ref: ../shared/docs/SPECS.md §3.2a (splines.KochanekBartels, non-uniform notebook).
 template <typename T>
 void tcb_tangents(const T& t0, const T& x0, const T& t1, const T& x1, const T& t2, const T& x2,
                   const T& tension, const T& continuity, const T& bias, T* out_tan, T* in_tan) {
@@ -143,7 +143,7 @@ void tcb_tangents(const T& t0, const T& x0, const T& t1, const T& x1, const T& t
   const T vp = (x1 - x0) / dp, vn = (x2 - x1) / dn;
   const T omt = 1.0 - tension;
   const T inv = 1.0 / (dp + dn);
-  const T wp = dn * vp * inv, wn = dp * vn * inv;  // ref: SPECS.md §3.2a weights
+  const T wp = dn * vp * inv, wn = dp * vn * inv;  // ref: ../shared/docs/SPECS.md §3.2a weights
   if (out_tan) {
     const T a = omt * (1.0 + continuity) * (1.0 + bias);
     const T b = omt * (1.0 - continuity) * (1.0 - bias);
@@ -168,7 +168,7 @@ SegmentKnotsT<T> segment_knots(double tau0, double tau1, double v0, double v1,
   s.time[2] = tau0 + dur * p.u2;
   s.time[3] = T(tau1);
   s.value[0] = T(v0);
-  s.value[1] = lerp_value(v0, v1, p.u1) + p.d1;  // ref: DESIGN.md §4, w = lerp + d
+  s.value[1] = lerp_value(v0, v1, p.u1) + p.d1;  // ref: docs/DESIGN.md §4, w = lerp + d
   s.value[2] = lerp_value(v0, v1, p.u2) + p.d2;
   s.value[3] = T(v1);
   // Inner knots: the segment's own neighbours and (T, C, B).
@@ -181,7 +181,7 @@ SegmentKnotsT<T> segment_knots(double tau0, double tau1, double v0, double v1,
     tcb_tangents(prev_k2.time, prev_k2.value, s.time[0], s.value[0], s.time[1], s.value[1],
                  p.tension, p.continuity, p.bias, &s.out_tan[0], static_cast<T*>(nullptr));
   } else {
-    // ref: SPECS.md §3.3 (splines _natural_tangent)
+    // ref: ../shared/docs/SPECS.md §3.3 (splines _natural_tangent)
     s.out_tan[0] = 1.5 * (s.value[1] - s.value[0]) / (s.time[1] - s.time[0]) - 0.5 * s.in_tan[0];
   }
   // K3: incoming tangent with this segment's (T, C, B), or the natural end condition.

@@ -44,7 +44,7 @@ std::vector<double> kinetic_velocity(const std::vector<motion::PerJoint<motion::
   if (!(fps > 0)) throw usage_error("kinetic_velocity: fps must be positive (got ", fps, ")");
   if (positions.size() < 2) return {};
   // ref: Bailando utils/beat_align_score.py: mean over joints of the per-frame displacement,
-  // then gaussian_filter (METRICS.md §6); here in m/s.
+  // then gaussian_filter (../shared/docs/METRICS.md §6); here in m/s.
   std::vector<double> v(positions.size() - 1);
   for (size_t k = 0; k + 1 < positions.size(); ++k) {
     double s = 0;

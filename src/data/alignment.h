@@ -1,4 +1,4 @@
-// Time alignment of a dance against its music (DESIGN.md §6; data/README.md: Dance with
+// Time alignment of a dance against its music (docs/DESIGN.md §6; ../shared/data/README.md: Dance with
 // Melody's motion runs about 1.4 % fast at its stated 25 fps). The motion's own time t (frame k
 // at k / fps) is mapped to song time
 //     song_s = nominal_start_s + offset_s + scale * t
@@ -15,15 +15,15 @@ namespace df::data {
 
 // Smoothing of the kinetic-velocity envelope before the minima are taken, seconds (Bailando's
 // gaussian_filter sigma = 5 frames at 60 fps, defined in seconds so it holds at any fps).
-// ref: METRICS.md §6 (Bailando utils/beat_align_score.py; the "Motius" seconds form).
+// ref: ../shared/docs/METRICS.md §6 (Bailando utils/beat_align_score.py; the "Motius" seconds form).
 inline constexpr double kKinematicSmoothingS = 5.0 / 60.0;
-// BC's alignment kernel, seconds (3 frames at 60 fps). ref: METRICS.md §0 (paper Eq. 1).
+// BC's alignment kernel, seconds (3 frames at 60 fps). ref: ../shared/docs/METRICS.md §0 (paper Eq. 1).
 inline constexpr double kBeatSigmaS = 0.05;
 
 // The kinematic beats: times (s, frame k at k / fps) of the strict local minima of the mean
 // joint speed v_k = mean_j |p_{k+1,j} - p_{k,j}| * fps (placed at (k + 0.5) / fps), after a
 // Gaussian smoothing of sigma smoothing_s (reflect mode, truncated at 4 sigma).
-// ref: METRICS.md §6, Bailando utils/beat_align_score.py (argrelextrema(v, np.less)).
+// ref: ../shared/docs/METRICS.md §6, Bailando utils/beat_align_score.py (argrelextrema(v, np.less)).
 // Fewer than 3 frames give no beats. fps must be > 0 (else usage_error).
 std::vector<double> kinematic_beats(const std::vector<motion::PerJoint<motion::Vec3>>& positions,
                                     double fps, double smoothing_s = kKinematicSmoothingS);
@@ -47,7 +47,7 @@ double beat_rate_energy(const std::vector<double>& velocity, double fps,
 // BC = (1/|B_m|) sum over music beats b of exp(-min_k (k - b)^2 / (2 sigma^2)), over the music
 // beats inside [window_start_s, window_end_s] (all when the window is empty or inverted);
 // 0 when there is no music beat in the window or no kinematic beat. Both lists sorted.
-// ref: METRICS.md §0 (DanceFormer paper Eq. 1; Bailando's direction: music -> kinematic).
+// ref: ../shared/docs/METRICS.md §0 (DanceFormer paper Eq. 1; Bailando's direction: music -> kinematic).
 double beat_consistency(const std::vector<double>& music_beats_s,
                         const std::vector<double>& kinematic_beats_s, double sigma_s = kBeatSigmaS,
                         double window_start_s = 0, double window_end_s = -1);

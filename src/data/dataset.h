@@ -1,5 +1,5 @@
 // The prepared training set: one versioned, checksummed binary file that `danceformer prepare`
-// writes and the trainer and evaluator read (DESIGN.md §6; layout in docs/DATA.md). Torch-free.
+// writes and the trainer and evaluator read (docs/DESIGN.md §6; layout in docs/DATA.md). Torch-free.
 //
 //   df::data::Dataset ds = df::data::load_dataset("dwm.dfdata");
 //   for (const auto& p : ds.pairs) if (p.split == "train") ...

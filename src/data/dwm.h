@@ -1,5 +1,5 @@
 // Dance with Melody (Tang, Jia, Mao, ACM MM 2018): the upstream folder layout and its
-// retargeting onto the unified SMPL skeleton (DESIGN.md §6, docs/DATA.md).
+// retargeting onto the unified SMPL skeleton (docs/DESIGN.md §6, docs/DATA.md).
 //
 // Upstream layout, one folder per pair:
 //   skeletons.json  {"length": T, "center": T x 3, "skeletons": T x 23 x 3}: joint positions in

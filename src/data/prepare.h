@@ -1,4 +1,4 @@
-// Dataset preparation: (motion, music) pairs -> training examples (DESIGN.md §6), cached in one
+// Dataset preparation: (motion, music) pairs -> training examples (docs/DESIGN.md §6), cached in one
 // checksummed file (data/dataset.h) that is rebuilt only when an input changed.
 //
 //   df::data::PrepareOptions o;

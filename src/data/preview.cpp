@@ -56,7 +56,7 @@ void write_retarget_preview(const std::filesystem::path& png, const DwmSequence&
     }
     std::array<Vec3, kDwmJoints> obs;
     for (int j = 0; j < kDwmJoints; ++j) obs[j] = seq.positions_cm[f][j] * 0.01;
-    // Upstream chains (data/README.md), side A = right, B = left.
+    // Upstream chains (../shared/data/README.md), side A = right, B = left.
     using namespace dwm;
     const Vec3 head_c = (obs[kHeadLeft] + obs[kHeadRight]) * 0.5;
     const Vec3 sh_mid = (obs[kLShoulder] + obs[kRShoulder]) * 0.5;

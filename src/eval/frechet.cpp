@@ -83,7 +83,7 @@ double nuclear_norm(std::vector<double> m, int d, int max_sweeps = 100) {
 }
 
 // Tr((S1 S2)^1/2) = Tr((S1^1/2 S2 S1^1/2)^1/2) (S1 S2 is similar to the symmetric PSD matrix
-// S1^1/2 S2 S1^1/2, SPECS.md §7) = the sum of the singular values of S2^1/2 S1^1/2, since
+// S1^1/2 S2 S1^1/2, ../shared/docs/SPECS.md §7) = the sum of the singular values of S2^1/2 S1^1/2, since
 // (S2^1/2 S1^1/2)^T (S2^1/2 S1^1/2) = S1^1/2 S2 S1^1/2. The square roots come from the Jacobi
 // eigen-decomposition; taking singular values of the product instead of eigenvalues of
 // S1^1/2 S2 S1^1/2 avoids squaring, so tiny eigenvalues do not turn rounding noise into
@@ -315,7 +315,7 @@ FrechetResult frechet_distance_detailed(const Gaussian& a, const Gaussian& b,
                       b.mean.size(), ")");
   }
   FrechetResult r;
-  // ref: ||mu1 - mu2||^2 + Tr(S1) + Tr(S2) - 2 Tr((S1 S2)^1/2) (SPECS.md §7).
+  // ref: ||mu1 - mu2||^2 + Tr(S1) + Tr(S2) - 2 Tr((S1 S2)^1/2) (../shared/docs/SPECS.md §7).
   for (int k = 0; k < d; ++k) r.mean_term += (a.mean[k] - b.mean[k]) * (a.mean[k] - b.mean[k]);
   double tr = trace_sqrt_product(a.cov, b.cov);
   double tr_a = trace(a.cov), tr_b = trace(b.cov);

@@ -1,5 +1,5 @@
 // Frechet distance between Gaussians fitted to feature sets (FID-style), Torch-free and
-// dependency-free (METRICS.md §4, SPECS.md §7).
+// dependency-free (../shared/docs/METRICS.md §4, ../shared/docs/SPECS.md §7).
 //
 //   df::eval::Gaussian g = df::eval::fit_gaussian(generated_features);   // N x d
 //   df::eval::Gaussian r = df::eval::fit_gaussian(reference_features);
@@ -83,7 +83,7 @@ struct FrechetResult {
 
 // ref: Dowson & Landau 1982 (Frechet distance of multivariate normals); pytorch-fid
 // calculate_frechet_distance as vendored in google-research/mint tools/calculate_fid_scores.py;
-// SPECS.md §7 (stable symmetric formulation). Throws df::Error (kInput) on mismatched
+// ../shared/docs/SPECS.md §7 (stable symmetric formulation). Throws df::Error (kInput) on mismatched
 // dimensions and (kInternal) when even the eps fallback gives a non-finite value.
 FrechetResult frechet_distance_detailed(const Gaussian& a, const Gaussian& b,
                                         const FrechetOptions& options = {});

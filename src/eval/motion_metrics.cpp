@@ -142,7 +142,7 @@ ClipJoints clip_joints(const motion::MotionClip& clip, double fps, const std::st
   if (!with_rotations) return j;
   j.rotations.reserve(c.frames.size());
   for (const auto& f : c.frames) j.rotations.push_back(f.local_rotations);
-  // Canonical signs: frame 0 with w >= 0, then dot >= 0 with the previous frame (DESIGN.md §2).
+  // Canonical signs: frame 0 with w >= 0, then dot >= 0 with the previous frame (docs/DESIGN.md §2).
   for (int k = 0; k < kNumJoints; ++k) {
     if (j.rotations[0][k].w < 0) j.rotations[0][k] = motion::negated(j.rotations[0][k]);
     for (size_t t = 1; t < j.rotations.size(); ++t) {
@@ -160,7 +160,7 @@ namespace {
 // One sequence pair's power-weighted EMD sum and weight (the official compute_npss loop body).
 void npss_accumulate(const FeatureSequence& gt, const FeatureSequence& pred, bool complex_power,
                      size_t s, double& weighted, double& total_weight) {
-  // ref: cr7anand/neural_temporal_models metrics.py compute_npss (METRICS.md §8).
+  // ref: cr7anand/neural_temporal_models metrics.py compute_npss (../shared/docs/METRICS.md §8).
   const size_t t_len = gt.size();
   if (pred.size() != t_len || t_len == 0) {
     throw input_error("npss: sequence ", s, " has ", t_len, " ground-truth frames and ",
@@ -345,7 +345,7 @@ std::vector<double> kinematic_beats_s(const ClipJoints& joints, double smoothing
 
 double beat_consistency(const std::vector<double>& kin, const std::vector<double>& music,
                         double sigma_s, double duration_s) {
-  // ref: DanceFormer (AAAI 2022) Eq. 1, averaged over the music beats (METRICS.md §0).
+  // ref: DanceFormer (AAAI 2022) Eq. 1, averaged over the music beats (../shared/docs/METRICS.md §0).
   double sum = 0;
   int n = 0;
   for (double ty : music) {
@@ -362,7 +362,7 @@ double beat_consistency(const std::vector<double>& kin, const std::vector<double
 
 std::vector<double> kinetic_features(const ClipJoints& joints, bool corrected) {
   // ref: google/aistplusplus_api aist_plusplus/features/kinetic.py + utils.py (the version with
-  // the energy-expenditure bug, as Bailando vendors it), METRICS.md §2.
+  // the energy-expenditure bug, as Bailando vendors it), ../shared/docs/METRICS.md §2.
   const auto p = zero_start(joints);
   const int T = static_cast<int>(p.size());
   if (T < 3) throw input_error("kinetic features need at least 3 frames, got ", T);
@@ -405,7 +405,7 @@ std::vector<double> kinetic_features(const ClipJoints& joints, bool corrected) {
 
 std::vector<double> geometric_features(const ClipJoints& joints, bool corrected) {
   // ref: google/aistplusplus_api aist_plusplus/features/manual.py (091f00b) + utils.py,
-  // METRICS.md §3.
+  // ../shared/docs/METRICS.md §3.
   const auto pos = zero_start(joints);
   const int T = static_cast<int>(pos.size());
   if (T < 2) throw input_error("geometric features need at least 2 frames, got ", T);
@@ -548,7 +548,7 @@ double standardized_diversity(const std::vector<std::vector<double>>& features,
 
 double beat_align_score(const ClipJoints& joints, const std::vector<double>& music_beats_s,
                         bool kernels_in_seconds) {
-  // ref: lisiyao21/Bailando utils/beat_align_score.py (calc_db, get_mb, BA), METRICS.md §6.
+  // ref: lisiyao21/Bailando utils/beat_align_score.py (calc_db, get_mb, BA), ../shared/docs/METRICS.md §6.
   const auto& p = joints.positions_m;
   std::vector<double> v;
   for (size_t t = 0; t + 1 < p.size(); ++t) {

@@ -1,6 +1,6 @@
 // The dance metrics of the DanceFormer paper (NPSS, PFD, VFD, PVar, BC) and of the AIST++
 // protocol (FID_k, FID_g, Div_k, Div_g, BAS), plus foot skating and mean jerk
-// (DESIGN.md §9, ../shared/docs/METRICS.md; every choice is written down in docs/METRICS.md).
+// (docs/DESIGN.md §9, ../shared/docs/METRICS.md; every choice is written down in docs/METRICS.md).
 //
 //   df::eval::MetricsOptions opt;            // fps 60, sigma 0.05 s, reference quirks on
 //   std::vector<df::eval::EvalClip> gen = ..., ref = ...;   // paired by index
@@ -59,7 +59,7 @@ struct MetricsOptions {
   // norm. The threshold is LODGE's 0.01 m per frame at its 30 fps, i.e. 0.3 m/s.
   bool foot_skating_corrected = false;
   double foot_skating_speed_m_per_s = 0.3;
-  // Frechet distance eps fallback (SPECS.md §7).
+  // Frechet distance eps fallback (../shared/docs/SPECS.md §7).
   double fd_eps = 1e-6;
 
   // Throws usage_error for a non-finite or non-positive fps / sigma, or a negative smoothing.

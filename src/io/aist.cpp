@@ -1,4 +1,4 @@
-// AIST++ motion .pkl (google/aistplusplus_api loader.py, SPECS.md §6.3): a pickled dict with
+// AIST++ motion .pkl (google/aistplusplus_api loader.py, ../shared/docs/SPECS.md §6.3): a pickled dict with
 // smpl_poses (N, 72) axis-angle radians (global orient + 23 body joints), smpl_trans (N, 3),
 // smpl_scaling (1,), 60 fps. A small, safe reader of Python's pickle protocols 2-5: only the
 // opcodes and the few globals that numpy arrays, numbers, strings, lists, tuples and dicts
@@ -504,8 +504,8 @@ motion::MotionClip parse_aist(std::span<const std::uint8_t> bytes, const std::st
   clip.frames.resize(poses.rows);
   for (size_t t = 0; t < poses.rows; ++t) {
     auto& f = clip.frames[t];
-    // ref: SPECS.md §6.3 (mint preprocessing, smpl2bvh): trans / scaling is in metres. The root
-    // translation is the pelvis position as in EDGE's FK (SPECS.md §6.2); SMPL's rest J_0 offset
+    // ref: ../shared/docs/SPECS.md §6.3 (mint preprocessing, smpl2bvh): trans / scaling is in metres. The root
+    // translation is the pelvis position as in EDGE's FK (../shared/docs/SPECS.md §6.2); SMPL's rest J_0 offset
     // is not added (docs/FORMATS.md).
     f.root_translation_m = motion::Vec3{trans.at(t, 0), trans.at(t, 1), trans.at(t, 2)} / scaling;
     for (int j = 0; j < motion::kNumJoints; ++j) {

@@ -1,4 +1,4 @@
-// BVH (SPECS.md §5): reader for any hierarchy whose joints map to SMPL by name, writer of the
+// BVH (../shared/docs/SPECS.md §5): reader for any hierarchy whose joints map to SMPL by name, writer of the
 // SMPL hierarchy (centimetres, ZYX Euler channels in degrees, baked at the clip's rate).
 #include <algorithm>
 #include <cctype>
@@ -33,7 +33,7 @@ std::string lower(std::string s) {
 }
 
 // Names other SMPL BVH exporters use (docs/FORMATS.md), beyond the SMPL / smplx names that
-// Skeleton::find accepts. ref: SPECS.md §5.3 (smpl2bvh names; google-research/mint
+// Skeleton::find accepts. ref: ../shared/docs/SPECS.md §5.3 (smpl2bvh names; google-research/mint
 // tools/templates/smpl_header.txt).
 const std::map<std::string, int>& aliases() {
   static const std::map<std::string, int> m = {
@@ -45,7 +45,7 @@ const std::map<std::string, int>& aliases() {
       {"lefttoe", 10}, {"righttoe", 11}, {"neck", 12}, {"leftinnershoulder", 13},
       {"rightinnershoulder", 14}, {"head", 15}, {"leftshoulder", 16}, {"rightshoulder", 17},
       {"leftelbow", 18}, {"rightelbow", 19}, {"leftwrist", 20}, {"rightwrist", 21},
-      // EDGE's nicknames (SPECS.md §6.1)
+      // EDGE's nicknames (../shared/docs/SPECS.md §6.1)
       {"root", 0}, {"lhip", 1}, {"rhip", 2}, {"belly", 3}, {"lknee", 4}, {"rknee", 5},
       {"lankle", 7}, {"rankle", 8}, {"ltoes", 10}, {"rtoes", 11}, {"linshoulder", 13},
       {"rinshoulder", 14}, {"lshoulder", 16}, {"rshoulder", 17}, {"lelbow", 18},
@@ -275,12 +275,12 @@ motion::MotionClip parse_bvh(const std::string& text, const std::string& source)
         const int kind = J.channels[c];
         if (kind < 3) {
           // ref: orangeduck/Motion-Matching resources/bvh.py: position channels replace the
-          // offset's components (SPECS.md §5.2).
+          // offset's components (../shared/docs/SPECS.md §5.2).
           (kind == 0 ? local_pos.x : kind == 1 ? local_pos.y : local_pos.z) = v;
         } else {
           Vec3 axis{};
           (kind == 3 ? axis.x : kind == 4 ? axis.y : axis.z) = 1;
-          // ref: SPECS.md §5.2: R = R_r1 * R_r2 * R_r3 in the listed order, degrees.
+          // ref: ../shared/docs/SPECS.md §5.2: R = R_r1 * R_r2 * R_r3 in the listed order, degrees.
           local_rot = local_rot * motion::from_axis_angle(axis, v * kDegToRad);
         }
       }

@@ -1,5 +1,5 @@
 // The individual readers and writers behind read_motion / write_motion (motion_io.h). Each
-// converts into / out of the project's conventions (DESIGN.md §2); docs/FORMATS.md describes
+// converts into / out of the project's conventions (docs/DESIGN.md §2); docs/FORMATS.md describes
 // every format and conversion. Readers throw input_error("<path>: <problem>"); writers write
 // atomically and throw output_error.
 #pragma once
@@ -18,19 +18,19 @@
 namespace df::io {
 
 inline constexpr int kJsonMotionVersion = 1;
-inline constexpr double kPhantomDanceFps = 30.0;  // ref: SPECS.md §6.4
-inline constexpr double kAistFps = 60.0;          // ref: SPECS.md §6.3
+inline constexpr double kPhantomDanceFps = 30.0;  // ref: ../shared/docs/SPECS.md §6.4
+inline constexpr double kAistFps = 60.0;          // ref: ../shared/docs/SPECS.md §6.3
 
 // Our JSON motion format (docs/FORMATS.md, "danceformer.motion" version 1).
 motion::MotionClip parse_json_motion(const std::string& text, const std::string& source);
 std::string json_motion_text(const motion::MotionClip& clip);
 void write_json_motion(const std::filesystem::path& path, const motion::MotionClip& clip);
 
-// PhantomDance JSON: Unity left-handed world rotations -> right-handed local (SPECS.md §6.4).
+// PhantomDance JSON: Unity left-handed world rotations -> right-handed local (../shared/docs/SPECS.md §6.4).
 motion::MotionClip read_phantomdance(const std::filesystem::path& path);
 motion::MotionClip parse_phantomdance(const std::string& text, const std::string& source);
 
-// AIST++ .pkl (pickle protocol 2-5 holding numpy arrays; SPECS.md §6.3).
+// AIST++ .pkl (pickle protocol 2-5 holding numpy arrays; ../shared/docs/SPECS.md §6.3).
 motion::MotionClip read_aist(const std::filesystem::path& path);
 motion::MotionClip parse_aist(std::span<const std::uint8_t> bytes, const std::string& source);
 

@@ -1,4 +1,4 @@
-// glTF 2.0 writer (SPECS.md §4, layout of §4.8): a non-joint "Armature" root, one node per SMPL
+// glTF 2.0 writer (../shared/docs/SPECS.md §4, layout of §4.8): a non-joint "Armature" root, one node per SMPL
 // joint (SMPL names, rest offsets as translations, identity rest rotations), a skin with inverse
 // bind matrices, a proxy mesh (a box per bone, each skinned rigidly to one joint) and one
 // animation with LINEAR or CUBICSPLINE samplers. .glb (one binary file) or .gltf + .bin.
@@ -193,7 +193,7 @@ void write_gltf_from(const std::filesystem::path& path, const Source& src, const
   nodes.push_back({{"name", "Body"}, {"mesh", 0}, {"skin", 0}});
 
   // Inverse bind matrices: the rest pose has identity rotations, so IBM_j = translate(-J_j^rest)
-  // (SPECS.md §4.4); column-major, the translation in elements 12-14. The node translations
+  // (../shared/docs/SPECS.md §4.4); column-major, the translation in elements 12-14. The node translations
   // are floats, so the matrices use the float-rounded rest positions (a tight bind).
   std::vector<float> ibm;
   {

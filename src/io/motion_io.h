@@ -1,4 +1,4 @@
-// Reading and writing motion in the formats of the field (DESIGN.md §6-7). Every reader
+// Reading and writing motion in the formats of the field (docs/DESIGN.md §6-7). Every reader
 // converts into the project's conventions (right-handed, y up, metres, SMPL skeleton, local
 // rotations); every writer converts out of them. Errors: df::input_error / df::output_error
 // naming the file and the problem; writers write atomically (no partial output on failure).

@@ -1,4 +1,4 @@
-// PhantomDance motion JSON (libuyu/PhantomDanceDataset README, SPECS.md §6.4): 30 fps,
+// PhantomDance motion JSON (libuyu/PhantomDanceDataset README, ../shared/docs/SPECS.md §6.4): 30 fps,
 // bone_name [N], root_positions T x 3 (metres), rotations T x N x 4 (X, Y, Z, W), all in Unity's
 // left-handed WORLD frame (x right, y up, z forward).
 #include <string>
@@ -49,7 +49,7 @@ motion::MotionClip parse_phantomdance(const std::string& text, const std::string
   for (size_t t = 0; t < pos.size(); ++t) {
     const std::string where = "frame " + std::to_string(t);
     const Vec3 p = detail::vec3(pos[t], source, where + " root position");
-    // ref: SPECS.md §6.4 (UnityGLTF CoordinateSpaceConversionScale (-1, 1, 1)):
+    // ref: ../shared/docs/SPECS.md §6.4 (UnityGLTF CoordinateSpaceConversionScale (-1, 1, 1)):
     // position (x, y, z) -> (-x, y, z); quaternion (x, y, z, w) -> (x, -y, -z, w).
     clip.frames[t].root_translation_m = {-p.x, p.y, p.z};
     detail::expect_array(rots[t], n_bones, source, where + " rotations");
@@ -60,7 +60,7 @@ motion::MotionClip parse_phantomdance(const std::string& text, const std::string
       // (Official_SMPL_bone_map.json), so G'_j = G_j (ref: Json2yaml.cs globalRotation2localRotation).
       world[bone_joint[b]] = Quat{u.x, -u.y, -u.z, u.w};
     }
-    // ref: SPECS.md §6.4: local_j = (G'_parent)^-1 * G'_j, the root keeps G'_0.
+    // ref: ../shared/docs/SPECS.md §6.4: local_j = (G'_parent)^-1 * G'_j, the root keeps G'_0.
     clip.frames[t].local_rotations = motion::world_to_local(sk, world);
   }
   clip.validate(source);

@@ -1,4 +1,4 @@
-// Configuration of the DanTrans networks (DESIGN.md §5) and of a model file. Torch-free: the
+// Configuration of the DanTrans networks (docs/DESIGN.md §5) and of a model file. Torch-free: the
 // CLI, the trainer and the generator read and write it without including LibTorch.
 //
 //   df::model::ModelConfig cfg = df::model::default_model_config("default");
@@ -19,10 +19,10 @@ namespace df::model {
 inline constexpr int kNumJoints = motion::kNumJoints;  // 24 SMPL joints
 // Stage 1 output per joint: 3 position + 4 quaternion (x, y, z, w). The root's 3 position
 // slots hold the root translation (pelvis world position, m); every other joint's hold its
-// position relative to the pelvis (world frame, m), an auxiliary target (DESIGN.md §5).
+// position relative to the pelvis (world frame, m), an auxiliary target (docs/DESIGN.md §5).
 inline constexpr int kKeyPosePerJoint = 7;
 inline constexpr int kKeyPoseDim = kNumJoints * kKeyPosePerJoint;  // 168
-// Stage 2 output: 7 TCB parameters (tension, continuity, bias, u1, d1, u2, d2; DESIGN.md §4)
+// Stage 2 output: 7 TCB parameters (tension, continuity, bias, u1, d1, u2, d2; docs/DESIGN.md §4)
 // for each of the 99 curves of a segment, in curves/tcb.h's curve order (0..2 = root
 // translation x, y, z; 3 + 4 j + c = joint j's rotation component c (x, y, z, w)). Flat
 // layout: curve k's parameters at [7 k, 7 k + 7) (encode_curve_params, formats.h).
@@ -110,7 +110,7 @@ struct NetConfig {
 };
 
 // Per-dimension feature statistics, applied as (x - mean) / std before the encoder
-// (DESIGN.md §3 "Feature normalisation"). Empty vectors mean "identity".
+// (docs/DESIGN.md §3 "Feature normalisation"). Empty vectors mean "identity".
 struct FeatureStats {
   std::vector<float> mean;
   std::vector<float> std;
@@ -134,7 +134,7 @@ struct ModelConfig {
   NetConfig stage2;          // kCurves (unused for kCurveToFrames)
   FeatureStats stats1;       // stage 1 input statistics
   FeatureStats stats2;       // stage 2 input statistics
-  // Output statistics (DESIGN.md §5 "Target normalisation"): per-dimension mean / std of the
+  // Output statistics (docs/DESIGN.md §5 "Target normalisation"): per-dimension mean / std of the
   // train split's stage 1 targets (168 key-pose values; frames for curve_to_frames) and stage 2
   // targets (693 curve parameters). When set, a network predicts and is fed (y - mean) / std,
   // stage 2's key-pose conditioning included, and the generator maps its outputs back. Empty

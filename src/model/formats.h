@@ -42,7 +42,7 @@ SegmentParams decode_curve_params(const CurveParamVector& v);
 // that the two stages' noise differ. The generator and the trainer's evaluation both use it.
 inline constexpr std::uint64_t stage2_seed(std::uint64_t seed) { return seed ^ 0xD1B54A32D192ED03ull; }
 
-// Makes network output usable as curve parameters (DESIGN.md §4): tension, continuity, bias
+// Makes network output usable as curve parameters (docs/DESIGN.md §4): tension, continuity, bias
 // clamped to [-1, 1]; u1, u2 clamped to [kMinU, 1 - kMinU] and ordered with u2 - u1 >= kMinU;
 // non-finite values replaced by the neutral value (0; u1 = 1/3, u2 = 2/3).
 inline constexpr float kMinU = 0.05f;
@@ -62,7 +62,7 @@ std::vector<float> skeleton_adjacency();
 // whose frame centres (i / frame_rate_hz) lie within the window_s window centred on it
 // (the frame nearest to it when none does). Frames before 0 or after the end are absent from
 // the mean. num_frames = floor(duration_s * out_fps) + 1. Throws input_error on bad arguments.
-// ref: DESIGN.md §3 (stage 1's Hamming-weighted window, here 0.5 s at a 1/60 s step).
+// ref: docs/DESIGN.md §3 (stage 1's Hamming-weighted window, here 0.5 s at a 1/60 s step).
 // The same windows centred on start_s + k / out_fps for k = 0 .. num_frames - 1 (no argument
 // checks: framewise non-empty, rates and window positive). The trainer's crops use it.
 std::vector<FrameFeatures> windowed_frame_features(const std::vector<FrameFeatures>& framewise,

@@ -27,7 +27,7 @@ struct Generator::Impl {
     }
   }
 
-  // Raw features -> normalised copies, (x - mean) / std per dimension (DESIGN.md §3).
+  // Raw features -> normalised copies, (x - mean) / std per dimension (docs/DESIGN.md §3).
   std::vector<float> features(const float* data, std::int64_t n, int dim, const FeatureStats& st) const {
     std::vector<float> x(data, data + n * dim);
     for (std::int64_t i = 0; i < n * dim; ++i) {
@@ -53,7 +53,7 @@ void normalise(float* y, std::int64_t n, int dim, const FeatureStats& st) {
   for (std::int64_t i = 0; i < n * dim; ++i) y[i] = (y[i] - st.mean[i % dim]) / st.std[i % dim];
 }
 // The inner-knot offsets d1, d2 held to the range of the curve fits the model learned from:
-// the train labels' mean +- kOffsetRangeStd std per curve (DESIGN.md §4; a network's offset
+// the train labels' mean +- kOffsetRangeStd std per curve (docs/DESIGN.md §4; a network's offset
 // far outside what any fitted dance has is noise that makes the limbs flail between keys).
 constexpr float kOffsetRangeStd = 3.0f;
 void hold_offsets_to_labels(CurveParamVector& p, const FeatureStats& labels) {

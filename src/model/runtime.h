@@ -1,5 +1,5 @@
-// The DanTrans networks' inference, Torch-free (DESIGN.md §5; the same arithmetic as
-// nn/dantrans.h in eval mode, checked against it by tests/train/runtime_equivalence_test.cpp).
+// The DanTrans networks' inference, Torch-free (docs/DESIGN.md §5; the same arithmetic as
+// nn/dantrans.h in eval mode, checked against it by the runtime_equivalence_test cases of tests/nn/nn_test.cpp).
 // This is what `danceformer generate` runs: plain float loops over the weights of a model file,
 // no LibTorch, so the CLI starts in milliseconds and one incremental step costs microseconds
 // instead of LibTorch's per-operator overhead (docs/MODEL.md "Inference runtime").

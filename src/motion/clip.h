@@ -1,4 +1,4 @@
-// A motion clip: the dense form of a dance (DESIGN.md §2). A pose is the root translation
+// A motion clip: the dense form of a dance (docs/DESIGN.md §2). A pose is the root translation
 // (the pelvis's world position, metres) and 24 local rotations; joint positions are derived by
 // forward kinematics.
 #pragma once
@@ -23,7 +23,7 @@ struct WorldPose {
 
 // Forward kinematics: world_rot_j = world_rot_parent * local_j,
 // world_pos_j = world_pos_parent + world_rot_parent * offset_j; the root is placed at the root
-// translation (ref: SPECS.md §6.2, EDGE's FK).
+// translation (ref: ../shared/docs/SPECS.md §6.2, EDGE's FK).
 WorldPose forward_kinematics(const Skeleton& skeleton, const Pose& pose);
 
 // The pose reflected in the x = 0 plane (the dancer's left and right exchanged): root x

@@ -31,7 +31,7 @@ Quat from_euler(const std::array<double, 3>& angles_rad, const EulerOrder& order
 std::array<double, 3> to_euler(const Quat& q, const EulerOrder& order) {
   // ref: derived from R = Ra(a0) Rb(a1) Rc(a2) with (a, b, c) = order and s = +1 for the even
   // permutations of xyz (XYZ, YZX, ZXY), -1 for the odd ones; for ZYX this is
-  // KosukeFukazawa/smpl2bvh utils/quat.py to_euler('zyx') (SPECS.md §5.2).
+  // KosukeFukazawa/smpl2bvh utils/quat.py to_euler('zyx') (../shared/docs/SPECS.md §5.2).
   const Mat3 m = to_matrix(normalized(q));
   const int i = order[0], j = order[1], k = order[2];
   const double s = ((j - i + 3) % 3 == 1) ? 1.0 : -1.0;

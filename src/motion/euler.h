@@ -1,5 +1,5 @@
 // Euler angles in any of the six Tait-Bryan orders, as BVH channels list them.
-// Convention (SPECS.md §5.2): for the order "ZYX" the rotation is R = Rz(a0) * Ry(a1) * Rx(a2),
+// Convention (../shared/docs/SPECS.md §5.2): for the order "ZYX" the rotation is R = Rz(a0) * Ry(a1) * Rx(a2),
 // axis rotations multiplied in the listed order with column vectors (intrinsic rotations in the
 // listed order). Angles in radians.
 #pragma once

@@ -1,5 +1,5 @@
 // Vectors and unit quaternions (x, y, z, w), the rotation maths animation needs.
-// Conventions (DESIGN.md §2): right-handed, y up, metres; q * v rotates v by q; the product
+// Conventions (docs/DESIGN.md §2): right-handed, y up, metres; q * v rotates v by q; the product
 // a * b applies b first, then a (world = parent_world * local).
 #pragma once
 
@@ -83,7 +83,7 @@ Quat from_matrix(const Mat3& m);
 // The rotation that takes unit direction `from` to unit direction `to` along the shortest arc.
 Quat rotation_between(const Vec3& from, const Vec3& to);
 
-// Sign canonicalisation along time (DESIGN.md §2): flips each quaternion so that its dot with
+// Sign canonicalisation along time (docs/DESIGN.md §2): flips each quaternion so that its dot with
 // the previous one is >= 0. The first keeps its sign (w >= 0 is not forced).
 void canonicalize_signs(std::span<Quat> sequence);
 

@@ -57,7 +57,7 @@ constexpr PerJoint<std::string_view> kSmplxNames = {
 constexpr PerJoint<int> kParents = {-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8,
                                     9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21};
 
-// ref: Stanford-TML/EDGE vis.py smpl_offsets (SPECS.md §6.2), metres.
+// ref: Stanford-TML/EDGE vis.py smpl_offsets (../shared/docs/SPECS.md §6.2), metres.
 constexpr PerJoint<Vec3> kOffsets = {{
     {0.0, 0.0, 0.0},
     {0.05858135, -0.08228004, -0.01766408},

@@ -1,5 +1,5 @@
-// The SMPL 24-joint skeleton: names, parents, rest offsets in metres (DESIGN.md §2,
-// SPECS.md §6.1-6.2). One subject-invariant skeleton with unified limb lengths.
+// The SMPL 24-joint skeleton: names, parents, rest offsets in metres (docs/DESIGN.md §2,
+// ../shared/docs/SPECS.md §6.1-6.2). One subject-invariant skeleton with unified limb lengths.
 #pragma once
 
 #include <array>
@@ -39,7 +39,7 @@ struct Skeleton {
 };
 
 // The unified SMPL skeleton: mean SMPL rest offsets (ref: Stanford-TML/EDGE vis.py smpl_offsets,
-// SPECS.md §6.2). The rest pelvis sits at the origin; a pose's root translation is the pelvis's
+// ../shared/docs/SPECS.md §6.2). The rest pelvis sits at the origin; a pose's root translation is the pelvis's
 // world position.
 const Skeleton& smpl_skeleton();
 

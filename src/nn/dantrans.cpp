@@ -177,7 +177,7 @@ FkIkBlockImpl::FkIkBlockImpl(const layout::FkIkBlock& l) {
 }
 
 std::pair<Tensor, Tensor> FkIkBlockImpl::forward_both(const Tensor& x) {
-  // ref: paper "Kinematic Propagation Module", Fig. 3; DESIGN.md §5 (fusion = addition).
+  // ref: paper "Kinematic Propagation Module", Fig. 3; docs/DESIGN.md §5 (fusion = addition).
   const TreeLevels& tree = TreeLevels::smpl();
   const size_t levels = tree.joints.size();
   std::vector<Tensor> fks(levels), iks(levels);
@@ -222,7 +222,7 @@ Tensor SkeletonGcnImpl::forward(const Tensor& x) {
 
 RelativeBiasImpl::RelativeBiasImpl(const NetConfig& cfg, const layout::RelativeBias& l)
     : kind(cfg.attention), causal(l.causal), sigma(cfg.gaussian_sigma) {
-  // ref: paper "Variants of Attention" (window 17, Gaussian sigma 4, learned mask); DESIGN.md §5.
+  // ref: paper "Variants of Attention" (window 17, Gaussian sigma 4, learned mask); docs/DESIGN.md §5.
   const int64_t w = cfg.window, half = (w - 1) / 2;
   if (kind == Attention::kGlobal) {
     rmin = std::numeric_limits<int64_t>::min() / 4;

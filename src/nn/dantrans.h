@@ -1,4 +1,4 @@
-// DanTrans in LibTorch (DESIGN.md §5; paper "Network Structure of DanTrans"): the wave encoder,
+// DanTrans in LibTorch (docs/DESIGN.md §5; paper "Network Structure of DanTrans"): the wave encoder,
 // the motion decoder with the output-embedding KPM, N_dec layers of structured masked
 // self-attention + SMAM cross-attention + KPM, per-joint output heads, the noise input, the
 // relative attention masks, the ablation variants, the discriminator, and incremental

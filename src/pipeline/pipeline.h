@@ -1,4 +1,4 @@
-// The song-to-dance pipeline (DESIGN.md §1, §7; docs/GENERATE.md) as a library stage: decoded
+// The song-to-dance pipeline (docs/DESIGN.md §1, §7; docs/GENERATE.md) as a library stage: decoded
 // audio + options -> a dance (beats, key times, key poses, curves, dense motion). `danceformer
 // generate` (apps/cli/cmd_generate.cpp), the public API (include/danceformer/danceformer.h,
 // src/api) and, through steps.h, `danceformer evaluate --data` run this same code; the command

@@ -30,7 +30,7 @@ curves::RawCurves raw_curves(const std::vector<double>& beat_times_s, const std:
 
 // generate's grounding of the continuous motion: between the keys the curves may rise or dip, so
 // the median over the dense motion (30 fps) of the lowest joint is put at y = 0 by one constant
-// shift of the root keys (the curves are translation-equivariant: DESIGN.md §4, inner knots
+// shift of the root keys (the curves are translation-equivariant: docs/DESIGN.md §4, inner knots
 // relative to the keys). `evaluate --data` grounds the same way, so it scores what generate writes.
 // The result's key rotations are sign-consecutive (the values the curves interpolate; the same
 // curves) and its segments stamped with the keys they were made for (curves::stamp_segment_keys).

@@ -1,4 +1,4 @@
-// Software renderer for previews (DESIGN.md §7 "Preview"): a capsule figure of the SMPL
+// Software renderer for previews (docs/DESIGN.md §7 "Preview"): a capsule figure of the SMPL
 // skeleton with depth sorting and a floor shadow, a checker-free floor grid, a camera that
 // follows the dance and keeps the whole body and the floor around it in view; PNG encoding and
 // simple drawing (dots, lines); and

@@ -1,4 +1,4 @@
-// Training checkpoints (DESIGN.md §8): everything needed to continue a run exactly.
+// Training checkpoints (docs/DESIGN.md §8): everything needed to continue a run exactly.
 //
 // Layout, version 1 (integers little-endian):
 //   [0, 8)   magic "DFCKPT\x1a\n"

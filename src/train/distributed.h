@@ -1,4 +1,4 @@
-// Data-parallel plumbing over torch.distributed's c10d (DESIGN.md §8): a process group from the
+// Data-parallel plumbing over torch.distributed's c10d (docs/DESIGN.md §8): a process group from the
 // launcher's environment (RANK, WORLD_SIZE, MASTER_ADDR, MASTER_PORT), bucketed gradient
 // averaging and broadcasts. World size 1 (or no RANK / WORLD_SIZE) needs no process group.
 // Backend: Gloo (CPU tensors). The rendezvous is a c10d TCPStore served by rank 0.

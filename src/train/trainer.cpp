@@ -69,7 +69,7 @@ Tensor feature_tensor(const std::vector<std::array<float, D>>& v, const model::F
   for (std::size_t i = 0; i < v.size(); ++i)
     for (int k = 0; k < d; ++k) {
       const float x = v[i][static_cast<std::size_t>(k)];
-      // ref: DESIGN.md §3 "Feature normalisation": (x - mean) / std
+      // ref: docs/DESIGN.md §3 "Feature normalisation": (x - mean) / std
       p[i * d + k] = st.mean.empty() ? x : (x - st.mean[k]) / st.std[k];
     }
   return t;

@@ -1,4 +1,4 @@
-// The DanceFormer trainer (DESIGN.md §5 "Loss", §8 "Training at scale").
+// The DanceFormer trainer (docs/DESIGN.md §5 "Loss", §8 "Training at scale").
 //
 //   df::train::TrainOptions o;
 //   o.data = "dwm.dfdata"; o.out_dir = "run"; o.steps = 3000;

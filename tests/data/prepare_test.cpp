@@ -40,7 +40,7 @@ MotionClip stepping_clip(double fps, double seconds) {
   return clip;
 }
 
-// PhantomDance JSON (SPECS.md §6.4): Unity world rotations; identity bones, moving root.
+// PhantomDance JSON (../shared/docs/SPECS.md §6.4): Unity world rotations; identity bones, moving root.
 void write_phantomdance(const fs::path& path, double seconds) {
   std::string s = "{\"bone_name\": [";
   for (int j = 0; j < kNumJoints; ++j) s += std::string(j ? "," : "") + "\"" + std::string(smpl_skeleton().names[j]) + "\"";

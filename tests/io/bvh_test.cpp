@@ -12,7 +12,7 @@ using namespace df::motion;
 
 namespace {
 
-// mint-style names (SPECS.md §5.3), centimetres, XYZ channel order, 25 fps, hands etc. absent.
+// mint-style names (../shared/docs/SPECS.md §5.3), centimetres, XYZ channel order, 25 fps, hands etc. absent.
 std::string foreign_bvh(const std::string& frames) {
   return "HIERARCHY\n"
          "ROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Xrotation Yrotation Zrotation\n"

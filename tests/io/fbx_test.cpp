@@ -168,7 +168,7 @@ TEST(Fbx, ThreeMinutesAt60FpsIsFast) {
   const auto bytes = df::read_file_bytes(d / "long.fbx").size();
   std::printf("fbx: 3 min at 60 fps (%d frames) written in %.3f s (best of 3), %zu bytes\n", clip.num_frames(), best,
               bytes);
-  EXPECT_LT(best, 1.0);  // loose here (a shared, possibly debug build); the figure is in PERFORMANCE.md
+  EXPECT_LT(best, 1.0);  // loose here (a shared, possibly debug build); the figure is in docs/PERFORMANCE.md
 }
 
 }  // namespace

@@ -33,7 +33,7 @@ TEST(euler_test, from_euler_multiplies_axis_rotations_in_listed_order) {
 }
 
 TEST(euler_test, zyx_matches_the_smpl2bvh_formula) {
-  // ref: SPECS.md §5.2: z = atan2(2(wz+xy), 1-2(y^2+z^2)), y = asin(2(wy-zx)),
+  // ref: ../shared/docs/SPECS.md §5.2: z = atan2(2(wz+xy), 1-2(y^2+z^2)), y = asin(2(wy-zx)),
   // x = atan2(2(wx+yz), 1-2(x^2+y^2)).
   std::mt19937 rng(4);
   std::normal_distribution<double> n;
