@@ -46,7 +46,8 @@ namespace {
     case df::ErrorKind::kInput: throw InputError(e.what());
     case df::ErrorKind::kModel: throw ModelError(e.what());
     case df::ErrorKind::kOutput: throw OutputError(e.what());
-    case df::ErrorKind::kInternal: break;
+    case df::ErrorKind::kInternal:
+    case df::ErrorKind::kInterrupted: break;
   }
   throw InternalError(e.what());
 }

@@ -386,9 +386,12 @@ TEST_F(BadInputTable, every_command_refuses_bad_input_clearly_and_leaves_no_outp
     EXPECT_NE(res.err.find(r.names), std::string::npos) << what << cmd << ": the message does not name " << r.names
                                                         << "\n" << res.err;
     EXPECT_EQ(r.left.find("[!]"), std::string::npos) << what << cmd << ": left " << r.left;
-    if (!r.expect.empty()) EXPECT_NE(res.err.find(r.expect), std::string::npos) << what << cmd << "\n" << res.err;
-    if (r.expect_lines > 0)
+    if (!r.expect.empty()) {
+      EXPECT_NE(res.err.find(r.expect), std::string::npos) << what << cmd << "\n" << res.err;
+    }
+    if (r.expect_lines > 0) {
       EXPECT_EQ(std::count(res.err.begin(), res.err.end(), '\n'), r.expect_lines) << what << cmd << "\n" << res.err;
+    }
     if (r.want_exit != 0) {
       EXPECT_FALSE(r.message.empty()) << what << cmd << ": no error line\n" << res.err;
     }

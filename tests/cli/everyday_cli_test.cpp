@@ -153,7 +153,9 @@ TEST(EverydayCli, HelpHasOneStyleOfDefaultsAndEveryOption) {
       // Options column: "--name TYPE" never followed by "=default"; no "[40]" defaults.
       const auto name_end = line.find("  ", 2);
       const std::string opts = line.substr(0, name_end);
-      if (opts.find("--") != std::string::npos) EXPECT_EQ(opts.find('='), std::string::npos) << cmd << ": " << line;
+      if (opts.find("--") != std::string::npos) {
+        EXPECT_EQ(opts.find('='), std::string::npos) << cmd << ": " << line;
+      }
       EXPECT_EQ(line.find(" [2]"), std::string::npos) << cmd << ": " << line;
       EXPECT_EQ(line.find(" [40]"), std::string::npos) << cmd << ": " << line;
     }
