@@ -344,10 +344,10 @@ void setup_generate(CLI::App& app) {
   cmd->add_option("--keyposes", o->keyposes,
                   "Keep the beats, key poses and unedited segments' curves of this (edited) .json; stage 2 "
                   "refills the segments beside edited key poses");
-  cmd->add_option("--preview-size", o->preview_width, "Preview width (height = 3/4 of it)")->group("")->each([o](const std::string&) {
-    o->preview_height = (o->preview_width * 3 / 4) / 2 * 2;
-  });
-  cmd->add_option("--preview-fps", o->preview_fps, "Preview frame rate")->group("");
+  cmd->add_option("--preview-size", o->preview_width, "Preview width in pixels, even (height = 3/4 of it)")
+      ->capture_default_str()
+      ->each([o](const std::string&) { o->preview_height = (o->preview_width * 3 / 4) / 2 * 2; });
+  cmd->add_option("--preview-fps", o->preview_fps, "Preview frame rate")->capture_default_str();
   cmd->add_option("--make-model", o->make_model, "Test aid: write a random-initialised model file and exit")->group("");
   cmd->add_option("--make-kind", o->make_kind, "Test aid: danceformer or curve_to_frames")->group("");
   cmd->add_option("--make-size", o->make_size, "Test aid: tiny, default, paper or micro")->group("");
