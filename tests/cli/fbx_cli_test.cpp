@@ -57,11 +57,11 @@ nlohmann::json expected_json(const df::motion::MotionClip& clip, const std::vect
 
 // Runs check_import.py on the files; returns its summary lines; `ok` = the lines saying OK.
 std::vector<std::string> blender_check(const fs::path& expected, const std::vector<fs::path>& files, int* ok) {
-  std::vector<std::string> argv = {"blender", "-b", "--factory-startup", "--python",
+  std::vector<std::string> argv = {"-b", "--factory-startup", "--python",
                                    (df::test::source_dir() / "tools/blender/check_import.py").string(), "--",
                                    "--expected", expected.string(), "--tol-mm", "1"};
   for (const auto& f : files) argv.push_back(f.string());
-  const auto r = run_program(argv, {}, 300);
+  const auto r = df::test::run_blender(argv, 300);
   EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
   std::vector<std::string> lines;
   *ok = 0;

@@ -498,10 +498,10 @@ TEST(GenerateCli, UnseenSongsPassTheValidatorBlenderAndThreejs) {
         e["positions_m"].push_back(fr);
       }
       df::test::write_text(d / "expected.json", e.dump());
-      r = run_program({"blender", "-b", "--factory-startup", "--python",
+      r = df::test::run_blender({"-b", "--factory-startup", "--python",
                        (df::test::source_dir() / "tools/blender/check_import.py").string(), "--", "--expected",
                        (d / "expected.json").string(), "--tol-mm", "2", baked.string(), bvh.string()},
-                      {}, 300);
+                      300);
       EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
       int ok = 0;
       for (size_t p = r.out.find("blender-check"); p != std::string::npos; p = r.out.find("blender-check", p + 1)) {

@@ -99,12 +99,12 @@ TEST(clients_test, blender_imports_glb_and_bvh_with_joints_within_1_mm) {
     io::write_motion(dir / (name + ".bvh"), clip);
     const std::vector<int> frames = {0, 1, 17, 45, clip.num_frames() - 1};
     write_file_atomic(dir / (name + ".expected.json"), test::expected_positions_json(clip, frames).dump());
-    const auto r = test::run_program(
-        {"blender", "-b", "--factory-startup", "--python",
+    const auto r = test::run_blender(
+        {"-b", "--factory-startup", "--python",
          (test::source_dir() / "tools/blender/check_import.py").string(), "--",
          "--expected", (dir / (name + ".expected.json")).string(),
          (dir / (name + ".glb")).string(), (dir / (name + ".bvh")).string()},
-        {}, 300);
+        300);
     EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
     // Both files were checked and passed.
     size_t ok = 0;

@@ -13,6 +13,7 @@
 #include <fstream>
 #include <random>
 #include <sstream>
+#include <string_view>
 #include <thread>
 
 extern char** environ;
@@ -63,7 +64,11 @@ std::vector<std::string> TempDir::files() const {
   return out;
 }
 
-CliResult run_program(const std::vector<std::string>& argv, const fs::path& cwd, double timeout_s) {
+namespace {
+
+// run_program with `path_env` as the child's PATH (empty: the parent's environment unchanged).
+CliResult spawn(const std::vector<std::string>& argv, const fs::path& cwd, double timeout_s,
+                const std::string& path_env) {
   TempDir io;
   const auto out_path = io / "stdout", err_path = io / "stderr";
   posix_spawn_file_actions_t fa;
@@ -78,9 +83,18 @@ CliResult run_program(const std::vector<std::string>& argv, const fs::path& cwd,
   std::vector<char*> args;
   for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
   args.push_back(nullptr);
+  std::vector<std::string> env_text;
+  for (char** e = environ; *e; ++e) {
+    if (!path_env.empty() && std::string_view(*e).starts_with("PATH=")) continue;
+    env_text.emplace_back(*e);
+  }
+  if (!path_env.empty()) env_text.push_back("PATH=" + path_env);
+  std::vector<char*> env;
+  for (auto& e : env_text) env.push_back(e.data());
+  env.push_back(nullptr);
   pid_t pid = 0;
   CliResult r;
-  if (posix_spawnp(&pid, args[0], &fa, nullptr, args.data(), environ) != 0) {
+  if (posix_spawnp(&pid, args[0], &fa, nullptr, args.data(), env.data()) != 0) {
     posix_spawn_file_actions_destroy(&fa);
     r.err = "cannot start " + argv[0];
     return r;
@@ -106,6 +120,37 @@ CliResult run_program(const std::vector<std::string>& argv, const fs::path& cwd,
   return r;
 }
 
+// The folder holding `program` on the PATH (empty when absent).
+fs::path program_dir(const std::string& program) {
+  const char* path = std::getenv("PATH");
+  if (!path) return {};
+  std::stringstream ss(path);
+  std::string dir;
+  while (std::getline(ss, dir, ':')) {
+    if (::access((fs::path(dir) / program).c_str(), X_OK) == 0) return dir;
+  }
+  return {};
+}
+
+}  // namespace
+
+CliResult run_program(const std::vector<std::string>& argv, const fs::path& cwd, double timeout_s) {
+  return spawn(argv, cwd, timeout_s, {});
+}
+
+CliResult run_blender(const std::vector<std::string>& args, double timeout_s) {
+  std::error_code ec;
+  const fs::path blender = fs::canonical(program_dir("blender") / "blender", ec);
+  if (ec) return CliResult{-1, "", "blender is not on the PATH"};
+  // Debian's Blender embeds the system Python and takes its home from the first python3 on
+  // the PATH: under pyenv or a venv that is another Python, without numpy, and the import
+  // script fails. The folder of the blender executable (/usr/bin) goes first.
+  const char* path = std::getenv("PATH");
+  std::vector<std::string> argv{blender.string()};
+  argv.insert(argv.end(), args.begin(), args.end());
+  return spawn(argv, {}, timeout_s, blender.parent_path().string() + ":" + (path ? path : ""));
+}
+
 CliResult run_cli(const std::vector<std::string>& args, const fs::path& cwd) {
   const char* bin = std::getenv("DANCEFORMER_BIN");
   std::vector<std::string> argv{bin ? bin : "danceformer"};
@@ -113,16 +158,7 @@ CliResult run_cli(const std::vector<std::string>& args, const fs::path& cwd) {
   return run_program(argv, cwd);
 }
 
-bool have_program(const std::string& program) {
-  const char* path = std::getenv("PATH");
-  if (!path) return false;
-  std::stringstream ss(path);
-  std::string dir;
-  while (std::getline(ss, dir, ':')) {
-    if (::access((fs::path(dir) / program).c_str(), X_OK) == 0) return true;
-  }
-  return false;
-}
+bool have_program(const std::string& program) { return !program_dir(program).empty(); }
 
 void write_text(const fs::path& path, const std::string& text) {
   std::ofstream(path, std::ios::binary) << text;

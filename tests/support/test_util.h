@@ -67,6 +67,8 @@ CliResult run_cli(const std::vector<std::string>& args, const std::filesystem::p
 // Runs any program the same way (used for python3, node, blender, ffprobe...).
 CliResult run_program(const std::vector<std::string>& argv, const std::filesystem::path& cwd = {},
                       double timeout_s = 600);
+// Runs Blender (found on the PATH) with `args`, its bundled system Python first on the PATH.
+CliResult run_blender(const std::vector<std::string>& args, double timeout_s = 600);
 // True when `program` is on the PATH.
 bool have_program(const std::string& program);
 
