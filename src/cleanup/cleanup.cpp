@@ -77,11 +77,22 @@ int limit_knees(MotionClip& c, const CleanupOptions& o) {
   int limited = 0;
   const double lo = o.knee_min_flexion_deg * kDeg, hi = o.knee_max_flexion_deg * kDeg;
   const double w = o.knee_soft_width_deg * kDeg, max_swing = o.knee_max_swing_deg * kDeg;
+  // The flexion of the previous frame, per leg, on the branch it was limited on.
+  double previous[2] = {0, 0};
+  bool have_previous = false;
   for (auto& f : c.frames) {
     bool any = false;
-    for (const Leg& leg : kLegs) {
+    for (int side = 0; side < 2; ++side) {
+      const Leg& leg = kLegs[side];
       Quat& q = f.local_rotations[leg.knee];
       KneeAngles k = knee_angles(q);
+      // Outside the limits the angle's branch is ambiguous near +-180 degrees (a knee bent
+      // 180 degrees backwards is also 180 forwards): keep the branch continuous with the previous
+      // frame, so that such a knee is limited to the same side in every frame instead of flipping
+      // between straight and folded.
+      if (have_previous && (k.flexion_rad < lo || k.flexion_rad > hi))
+        k.flexion_rad = previous[side] + std::remainder(k.flexion_rad - previous[side], 2 * M_PI);
+      previous[side] = k.flexion_rad;
       Quat s = k.swing.w < 0 ? motion::negated(k.swing) : k.swing;
       const double swing = 2 * std::acos(std::clamp(s.w, -1.0, 1.0));
       if (k.flexion_rad < lo || k.flexion_rad > hi || swing > max_swing) any = true;
@@ -96,6 +107,7 @@ int limit_knees(MotionClip& c, const CleanupOptions& o) {
       }
       q = knee_rotation(flex, s);
     }
+    have_previous = true;
     limited += any;
   }
   return limited;

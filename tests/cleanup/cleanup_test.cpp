@@ -146,6 +146,19 @@ TEST(KneeLimits, ClampFlexionAndSwing) {
     }
   // Frames far from the limits are untouched.
   EXPECT_TRUE(df::test::same_rotation(r.clip.frames[90].local_rotations[4], c.frames[90].local_rotations[4], 1e-12));
+  // The right knee's sweep past 180 degrees stays folded (no jump to the straight limit).
+  for (int f = 1; f < c.num_frames(); ++f) {
+    const auto flex = [&](int g) { return df::cleanup::knee_angles(r.clip.frames[g].local_rotations[5]).flexion_rad / kDeg; };
+    EXPECT_LT(std::abs(flex(f) - flex(f - 1)), 2.0) << f;
+  }
+
+  // A knee at 180 degrees that jitters across the +-180 wrap (backwards in the first frame) is
+  // limited to the same side, the first frame's, in every frame.
+  MotionClip jitter = c;
+  for (int f = 0; f < jitter.num_frames(); ++f)
+    for (int knee : {4, 5}) jitter.frames[f].local_rotations[knee] = axis_angle(1, 0, 0, f % 2 ? 179.5 : -179.5);
+  for (const auto& f : df::cleanup::clean_motion(jitter, o).clip.frames)
+    for (int knee : {4, 5}) EXPECT_NEAR(df::cleanup::knee_angles(f.local_rotations[knee]).flexion_rad / kDeg, -5, 0.5);
 }
 
 // A walking-in-place-ish clip: knees and hips swing, the root bobs and drifts.
