@@ -6,7 +6,7 @@
 The default model's recipe trains stage 2 in a run of its own (models/README.md: without the
 adversarial term, which raised stage 2's validation L2 from 0.064 to 0.093). Stage 1's network,
 feature and target statistics (stage1, stats1, targets1) come from STAGE1, stage 2's (stage2,
-stats2, targets2) from STAGE2; the notes name both. Both must be two-stage models without
+stats2, targets2, curve_offsets) from STAGE2; the notes name both. Both must be two-stage models without
 discriminators. Layout: src/model/model_file.h (header JSON with the config and the tensor
 list, float32 data in list order, CRC-32 of everything before it). Standard library only; the
 output is verified by `danceformer generate` loading it.
@@ -52,7 +52,7 @@ def main(p1, p2, out):
         if h1["config"].get(key, default) != h2["config"].get(key, default):
             sys.exit(f"{p1} and {p2}: '{key}' differs (stage 2 is conditioned on stage 1's key poses)")
     cfg = dict(h1["config"])
-    for key in ("stage2", "stats2", "targets2"):
+    for key in ("stage2", "stats2", "targets2", "curve_offsets"):
         if key in h2["config"]:
             cfg[key] = h2["config"][key]
         else:
@@ -70,6 +70,9 @@ def main(p1, p2, out):
         data.append(chunk)
     header = {"config": cfg, "tensors": names}
     h = json.dumps(header, separators=(",", ":")).encode("utf-8")
+    # Spaces after the JSON (still valid JSON) so that the weights start 64-byte aligned, as the
+    # project's own writer does (model_file_to_bytes): the loader then maps them without a copy.
+    h += b" " * ((-(24 + len(h))) % 64)
     body = b"DFMODEL\x1a" + struct.pack("<IIQ", v1, 0, len(h)) + h + b"".join(data)
     body += struct.pack("<I", zlib.crc32(body))
     open(out + ".tmp", "wb").write(body)

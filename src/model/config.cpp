@@ -193,6 +193,7 @@ ModelConfig default_model_config(const std::string& size) {
   m.stage1 = default_net_config(Task::kKeyPoses, size);
   m.stage2 = default_net_config(Task::kCurves, size);
   m.key_pose_frame = KeyPoseFrame::kHeading;
+  m.curve_offsets = CurveOffsetBase::kSpline;
   return m;
 }
 
@@ -320,6 +321,7 @@ std::string to_json_text(const ModelConfig& c) {
   if (!c.targets1.mean.empty()) j["targets1"] = stats_to_json(c.targets1);
   if (c.has_stage2()) {
     j["stage2"] = net_to_json(c.stage2);
+    j["curve_offsets"] = c.curve_offsets == CurveOffsetBase::kSpline ? "spline" : "line";
     j["stats2"] = stats_to_json(c.stats2);
     if (!c.targets2.mean.empty()) j["targets2"] = stats_to_json(c.targets2);
   }
@@ -334,7 +336,7 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
   json j = parse(text, what);
   if (!j.is_object()) throw model_error(what, ": model config must be a JSON object");
   for (auto it = j.begin(); it != j.end(); ++it) {
-    static const char* kKeys[] = {"kind", "key_pose_frame", "notes", "stage1", "stats1", "targets1", "stage2", "stats2", "targets2"};
+    static const char* kKeys[] = {"kind", "key_pose_frame", "curve_offsets", "notes", "stage1", "stats1", "targets1", "stage2", "stats2", "targets2"};
     bool known = false;
     for (const char* k : kKeys) known = known || it.key() == k;
     if (!known) throw model_error(what, ": unknown config field '", it.key(), "'");
@@ -362,6 +364,11 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
   if (m.has_stage2()) {
     if (!j.contains("stage2")) throw model_error(what, ": config has no 'stage2'");
     m.stage2 = net_from_json(j["stage2"], what + " stage2");
+    std::string offsets = "line";
+    get_field(j, "curve_offsets", offsets, what);
+    if (offsets != "line" && offsets != "spline")
+      throw model_error(what, ": 'curve_offsets' must be \"line\" or \"spline\", not \"", offsets, "\"");
+    m.curve_offsets = offsets == "spline" ? CurveOffsetBase::kSpline : CurveOffsetBase::kLine;
     if (j.contains("stats2")) m.stats2 = stats_from_json(j["stats2"], what + " stats2");
     if (j.contains("targets2")) m.targets2 = stats_from_json(j["targets2"], what + " targets2");
   } else if (j.contains("stage2") || j.contains("stats2") || j.contains("targets2")) {

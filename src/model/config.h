@@ -126,12 +126,19 @@ struct FeatureStats {
 // regresses depends on which way the dancer happens to face (docs/MODEL.md "Key-pose frame").
 enum class KeyPoseFrame { kWorld, kHeading };
 
+// What stage 2's inner-knot offsets d1, d2 are measured from (docs/MODEL.md "Curve offsets").
+// kLine: the straight line between the segment's keys, as the curves hold them (model files
+// without the field). kSpline: the natural cubic spline through the key poses
+// (curves/spline_offsets.h), so that a neutral prediction follows a smooth path through the keys.
+enum class CurveOffsetBase { kLine, kSpline };
+
 // A whole model: two stages (ModelKind::kDanceformer) or one network (kCurveToFrames).
 struct ModelConfig {
   ModelKind kind = ModelKind::kDanceformer;
   KeyPoseFrame key_pose_frame = KeyPoseFrame::kWorld;  // of stage 1's outputs and stage 2's input
   NetConfig stage1;          // kKeyPoses (or kCurveToFrames for ModelKind::kCurveToFrames)
   NetConfig stage2;          // kCurves (unused for kCurveToFrames)
+  CurveOffsetBase curve_offsets = CurveOffsetBase::kLine;  // of stage 2's outputs and inputs
   FeatureStats stats1;       // stage 1 input statistics
   FeatureStats stats2;       // stage 2 input statistics
   // Output statistics (docs/DESIGN.md §5 "Target normalisation"): per-dimension mean / std of the

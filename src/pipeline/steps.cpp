@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "curves/spline_offsets.h"
 #include "motion/skeleton.h"
 
 namespace df::pipeline {
@@ -13,12 +14,10 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// A hold segment has no inner offsets (d1 = d2 = 0): it stays at the held pose.
-void flatten(model::CurveParamVector& seg) {
-  for (int c = 0; c < curves::kNumCurves; ++c) {
-    seg[c * model::kParamsPerCurve + 4] = 0;
-    seg[c * model::kParamsPerCurve + 6] = 0;
-  }
+// A hold segment has no inner offsets from its (equal) keys' line (d1 = d2 = 0): it stays at the
+// held pose.
+void flatten(std::array<curves::TcbParams, curves::kNumCurves>& seg) {
+  for (auto& p : seg) p.d1 = p.d2 = 0;
 }
 
 // Makes each joint's key rotations sign-consecutive (dot >= 0 with the previous key: the signs
@@ -74,13 +73,18 @@ void ground(std::vector<motion::Pose>& poses) {
 }
 
 curves::RawCurves raw_curves(const std::vector<double>& beat_times_s, const std::vector<motion::Pose>& key_poses,
-                             const std::vector<model::CurveParamVector>& params, const std::string& what) {
+                             const std::vector<model::CurveParamVector>& params, model::CurveOffsetBase base,
+                             const std::string& what) {
   curves::RawCurves raw;
   raw.beat_times_s = beat_times_s;
   raw.key_poses = key_poses;
   raw.segments.reserve(params.size());
   for (const auto& p : params) raw.segments.push_back(model::decode_curve_params(p));
   raw.validate(what);
+  if (base == model::CurveOffsetBase::kSpline) {
+    curves::add_spline_offsets(raw, +1);
+    raw.validate(what);
+  }
   return raw;
 }
 
@@ -125,12 +129,13 @@ curves::Curves two_stage_curves(const model::Generator& gen, const std::vector<d
   if (hold_last) keys.back() = keys[keys.size() - 2];
   t.stage1_s = seconds_since(t0);
   t0 = Clock::now();
-  std::vector<model::CurveParamVector> params = gen.generate_curve_params(per_segment, keys, seed);
-  if (hold_first && !params.empty()) flatten(params.front());
-  if (hold_last && !params.empty()) flatten(params.back());
+  const std::vector<model::CurveParamVector> params = gen.generate_curve_params(per_segment, keys, seed);
   t.stage2_s = seconds_since(t0);
   t0 = Clock::now();
-  curves::Curves c = grounded_curves(raw_curves(key_times, keys, params, what));
+  curves::RawCurves raw = raw_curves(key_times, keys, params, gen.config().curve_offsets, what);
+  if (hold_first && !raw.segments.empty()) flatten(raw.segments.front());
+  if (hold_last && !raw.segments.empty()) flatten(raw.segments.back());
+  curves::Curves c = grounded_curves(std::move(raw));
   t.curves_s = seconds_since(t0);
   return c;
 }
@@ -153,7 +158,7 @@ curves::Curves refill_curves(const model::Generator& gen, const curves::RawCurve
   if (params.empty()) {
     raw = edited;
   } else {
-    raw = raw_curves(edited.beat_times_s, edited.key_poses, params, "generated curves");
+    raw = raw_curves(edited.beat_times_s, edited.key_poses, params, gen.config().curve_offsets, "generated curves");
     for (int s = 0; s < edited.num_segments(); ++s)
       if (keep[static_cast<size_t>(s)]) raw.segments[static_cast<size_t>(s)] = edited.segments[static_cast<size_t>(s)];
   }

@@ -24,9 +24,11 @@ double median_lowest_joint_m(const std::vector<motion::Pose>& poses);
 void ground(std::vector<motion::Pose>& poses);
 
 // A two-stage dance's curves from its beats, key poses and stage 2's parameters (formats.h
-// layout), validated (`what` names it in errors).
+// layout), their offsets measured from `base` (the model's config.curve_offsets; the result's
+// from the line, as RawCurves hold them), validated (`what` names it in errors).
 curves::RawCurves raw_curves(const std::vector<double>& beat_times_s, const std::vector<motion::Pose>& key_poses,
-                             const std::vector<model::CurveParamVector>& params, const std::string& what);
+                             const std::vector<model::CurveParamVector>& params, model::CurveOffsetBase base,
+                             const std::string& what);
 
 // generate's grounding of the continuous motion: between the keys the curves may rise or dip, so
 // the median over the dense motion (30 fps) of the lowest joint is put at y = 0 by one constant

@@ -17,6 +17,7 @@
 #include "base/error.h"
 #include "base/file.h"
 #include "base/log.h"
+#include "curves/spline_offsets.h"
 #include "nn/dantrans.h"
 #include "model/formats.h"
 #include "nn/torch_model.h"
@@ -102,12 +103,18 @@ Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg,
     const auto v = model::encode_key_pose(mirror ? motion::mirrored(pose) : pose, cfg.key_pose_frame);
     std::copy(v.begin(), v.end(), s.y1.data_ptr<float>() + i * model::kKeyPoseDim);
   }
-  const int64_t m = static_cast<int64_t>(r.segments.size());
+  // The fitted labels (line-relative offsets), for the mirrored dance mirrored, then measured
+  // from the spline through the pair's own key poses when the model's offsets are.
+  curves::RawCurves labels;
+  labels.beat_times_s = r.beat_times_s;
+  for (const auto& pose : r.key_poses) labels.key_poses.push_back(mirror ? motion::mirrored(pose) : pose);
+  for (const auto& seg : r.segments) labels.segments.push_back(mirror ? curves::mirrored(seg) : seg);
+  if (cfg.curve_offsets == model::CurveOffsetBase::kSpline) curves::add_spline_offsets(labels, -1);
+  const int64_t m = static_cast<int64_t>(labels.segments.size());
   s.y2 = at::empty({m, model::kCurveParamDim}, at::kFloat);
   float* q = s.y2.data_ptr<float>();
   for (int64_t i = 0; i < m; ++i) {
-    const auto& seg = r.segments[static_cast<std::size_t>(i)];
-    const auto v = model::encode_curve_params(mirror ? curves::mirrored(seg) : seg);
+    const auto v = model::encode_curve_params(labels.segments[static_cast<std::size_t>(i)]);
     std::copy(v.begin(), v.end(), q + i * model::kCurveParamDim);
   }
   return s;
@@ -292,7 +299,7 @@ nlohmann::json options_json(const TrainOptions& o, int64_t steps) {
           {"normalize_targets", o.normalize_targets}, {"mirror", o.mirror}, {"sampled_passes", o.sampled_passes},
           {"sampled_max", o.sampled_max}, {"lambda_motion", o.lambda_motion},
           {"stage1_feedback", o.stage1_feedback}, {"heading_key_poses", o.heading_key_poses},
-          {"freeze_batchnorm", o.freeze_batchnorm}};
+          {"spline_offsets", o.spline_offsets}, {"freeze_batchnorm", o.freeze_batchnorm}};
 }
 
 // The settings that shape the run's mathematics come from the checkpoint.
@@ -315,6 +322,7 @@ void apply_options_json(TrainOptions& o, int64_t& steps, const nlohmann::json& j
   o.lambda_motion = j.value("lambda_motion", 0.0);
   o.stage1_feedback = j.value("stage1_feedback", true);
   o.heading_key_poses = j.value("heading_key_poses", false);
+  o.spline_offsets = j.value("spline_offsets", false);
   o.freeze_batchnorm = j.value("freeze_batchnorm", false);
 }
 
@@ -699,6 +707,7 @@ nn::Model fresh_model(const TrainOptions& o, const RunPlan& plan, const data::Da
   if (!plan.file_cfg) {
     cfg.stage1.feedback = o.stage1_feedback;
     cfg.key_pose_frame = o.heading_key_poses ? model::KeyPoseFrame::kHeading : model::KeyPoseFrame::kWorld;
+    cfg.curve_offsets = o.spline_offsets ? model::CurveOffsetBase::kSpline : model::CurveOffsetBase::kLine;
     if (o.dropout >= 0) cfg.stage1.dropout = cfg.stage2.dropout = o.dropout;
   }
   if (plan.c2f) {

@@ -96,6 +96,10 @@ struct TrainOptions {
   // Key poses in the root's heading frame (config.h KeyPoseFrame::kHeading) for a fresh run
   // without --config; false: the world frame (`--world-key-poses`).
   bool heading_key_poses = true;
+  // Stage 2's offsets d1, d2 from the natural cubic spline through the keys (config.h
+  // CurveOffsetBase::kSpline) for a fresh run without --config; false: from the straight line
+  // (`--line-offsets`).
+  bool spline_offsets = true;
   // Keep the FK-IK blocks' BatchNorm layers in eval mode throughout (running statistics at their
   // initial 0 / 1: an affine layer). Batch statistics in training normalise differently from the
   // running statistics generation uses, and the generated dance then moves far less than the

@@ -361,6 +361,16 @@ TEST(config_test, json_round_trip_and_validation) {
   std::string bad = to_json_text(m);
   bad.replace(bad.find(field), field.size(), R"("key_pose_frame":"body",)");
   EXPECT_THROW(model_config_from_json_text(bad, "t"), Error);
+  // New models measure stage 2's offsets from the spline; a file without the field, the line.
+  EXPECT_EQ(back.curve_offsets, CurveOffsetBase::kSpline);
+  std::string line = to_json_text(m);
+  const std::string offsets = R"("curve_offsets":"spline",)";
+  ASSERT_NE(line.find(offsets), std::string::npos) << line;
+  line.erase(line.find(offsets), offsets.size());
+  EXPECT_EQ(model_config_from_json_text(line, "t").curve_offsets, CurveOffsetBase::kLine);
+  std::string bad_offsets = to_json_text(m);
+  bad_offsets.replace(bad_offsets.find(offsets), offsets.size(), R"("curve_offsets":"curvy",)");
+  EXPECT_THROW(model_config_from_json_text(bad_offsets, "t"), Error);
   NetConfig c = default_net_config(Task::kKeyPoses);
   c.enc_heads = 3;
   EXPECT_THROW(c.validate(), Error);
