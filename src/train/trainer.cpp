@@ -873,7 +873,29 @@ nn::Model generators_of(const nn::Model& m) {
 
 }  // namespace
 
+void TrainOptions::validate() const {
+  auto need = [](bool ok, const char* what) {
+    if (!ok) throw usage_error("train options: ", what);
+  };
+  need(steps >= 0, "--steps must be >= 0");
+  need(until >= -1, "--until must be >= -1");
+  need(batch >= 1, "--batch must be >= 1");
+  need(crop >= 2, "--crop must be at least 2 beats");
+  need(std::isfinite(lr) && lr > 0, "--lr must be a positive number");
+  need(std::isfinite(lambda_adv) && lambda_adv >= 0, "--lambda-adv must be >= 0");
+  need(std::isfinite(lambda_motion) && lambda_motion >= 0, "--lambda-motion must be >= 0");
+  need(checkpoint_every >= 0, "--checkpoint-every must be >= 0");
+  need(val_every >= 0, "--val-every must be >= 0");
+  need(log_every >= 1, "--log-every must be >= 1");
+  need(threads >= 0, "--threads must be >= 0");
+  need(throttle_ms >= 0, "throttle_ms must be >= 0");
+  need(sampled_passes >= 0, "scheduled sampling passes must be >= 0");
+  need(sampled_max >= 0 && sampled_max <= 1, "scheduled sampling p must be in [0, 1]");
+  need(std::isfinite(dropout) && dropout < 1, "--dropout must be < 1");
+}
+
 TrainResult train(const TrainOptions& in) {
+  in.validate();
   TrainOptions o = in;
   TrainResult res;
   auto comm = Communicator::from_environment();

@@ -109,6 +109,12 @@ struct TrainOptions {
   std::filesystem::path dump_params;  // test aid: every rank writes <this>.rank<r> (model bytes)
   // Receives every log line (rank 0), e.g. to print progress on stderr; the library never prints.
   std::function<void(const std::string&)> progress;
+
+  // Throws usage_error naming the option (as the command line spells it) for a value outside its
+  // range: --steps >= 0, --until >= -1, --batch >= 1, --crop >= 2, --lr > 0, --lambda-adv and
+  // --lambda-motion >= 0, --log-every >= 1, --checkpoint-every and --val-every >= 0,
+  // --threads >= 0, scheduled sampling passes >= 0 and p in [0, 1], --dropout < 1.
+  void validate() const;
 };
 
 // L2 in the targets' own units (metres / quaternion components / curve parameters), whatever

@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <functional>
 #include <sstream>
 
 #include <chrono>
@@ -203,6 +204,36 @@ int free_port() {
   const int port = ntohs(a.sin_port);
   close(s);
   return port;
+}
+
+TEST(TrainOptions, EachBadValueIsRefusedByName) {
+  using df::train::TrainOptions;
+  EXPECT_NO_THROW(TrainOptions{}.validate());
+  const std::vector<std::pair<std::function<void(TrainOptions&)>, std::string>> cases = {
+      {[](TrainOptions& o) { o.steps = -1; }, "--steps"},
+      {[](TrainOptions& o) { o.until = -2; }, "--until"},
+      {[](TrainOptions& o) { o.batch = 0; }, "--batch"},
+      {[](TrainOptions& o) { o.crop = 1; }, "--crop"},
+      {[](TrainOptions& o) { o.lr = 0; }, "--lr"},
+      {[](TrainOptions& o) { o.lr = std::nan(""); }, "--lr"},
+      {[](TrainOptions& o) { o.lambda_adv = -0.1; }, "--lambda-adv"},
+      {[](TrainOptions& o) { o.lambda_motion = -1; }, "--lambda-motion"},
+      {[](TrainOptions& o) { o.checkpoint_every = -1; }, "--checkpoint-every"},
+      {[](TrainOptions& o) { o.log_every = 0; }, "--log-every"},
+      {[](TrainOptions& o) { o.threads = -1; }, "--threads"},
+      {[](TrainOptions& o) { o.sampled_max = 1.5; }, "scheduled sampling p"},
+      {[](TrainOptions& o) { o.dropout = 1; }, "--dropout"},
+  };
+  for (const auto& [set, name] : cases) {
+    TrainOptions o;
+    set(o);
+    try {
+      o.validate();
+      ADD_FAILURE() << name << ": accepted";
+    } catch (const df::Error& e) {
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(Schedule, PaperStepScheduleScaledToTheRun) {
