@@ -21,6 +21,13 @@ function(danceformer_target_defaults target)
     if(danceformer_fuzz)
       list(APPEND df_san -fsanitize=fuzzer-no-link)
     endif()
+    # GCC's flow analysis under the sanitizers' instrumentation reports uninitialised reads that
+    # are not there (here inside libstdc++'s std::regex and std::function; GCC documents that
+    # -Wmaybe-uninitialized depends on optimisation and has false positives, and the sanitizers
+    # change both: https://gcc.gnu.org/bugzilla/show_bug.cgi?id=105562): the plain build keeps it.
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+      list(APPEND df_san -Wno-maybe-uninitialized)
+    endif()
     target_compile_options(${target} PRIVATE ${df_san})
     target_link_options(${target} PRIVATE -fsanitize=address,undefined)
   endif()
