@@ -22,9 +22,9 @@ function(danceformer_target_defaults target)
       list(APPEND df_san -fsanitize=fuzzer-no-link)
     endif()
     # GCC's flow analysis under the sanitizers' instrumentation reports uninitialised reads that
-    # are not there (here inside libstdc++'s std::regex and std::function; GCC documents that
-    # -Wmaybe-uninitialized depends on optimisation and has false positives, and the sanitizers
-    # change both: https://gcc.gnu.org/bugzilla/show_bug.cgi?id=105616, std::regex with -fsanitize=address, GCC 12-14): the plain build keeps it.
+    # are not there (inside libstdc++'s std::regex and std::function with -fsanitize=address,
+    # GCC 12-14: https://gcc.gnu.org/bugzilla/show_bug.cgi?id=105616); the plain build keeps the
+    # warning.
     if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
       list(APPEND df_san -Wno-maybe-uninitialized)
     endif()
