@@ -73,14 +73,9 @@ struct PeriodTables {
   }
 };
 
-// The tracker with a period per frame (`period[i]` indexes `tables`): a constant one is
-// librosa 0.10.2's static tempo; several follow a tempo that changes (track_beats' segments).
-std::vector<long long> track_with_periods(const std::vector<float>& onset, const std::vector<PeriodTables>& tables,
-                                          const std::vector<int>& period, double tightness, bool trim) {
+// ref: __normalize_onsets: onsets / (std(ddof=1) + tiny(float32))
+std::vector<double> normalized_onsets(const std::vector<float>& onset) {
   const std::size_t n = onset.size();
-  const float tight = static_cast<float>(tightness);  // numba signature takes float32
-
-  // ref: __normalize_onsets: onsets / (std(ddof=1) + tiny(float32))
   double mean = 0;
   for (float v : onset) mean += v;
   mean /= static_cast<double>(n);
@@ -90,12 +85,16 @@ std::vector<long long> track_with_periods(const std::vector<float>& onset, const
   const double norm = sd + std::numeric_limits<float>::min();
   std::vector<double> x(n);
   for (std::size_t i = 0; i < n; ++i) x[i] = onset[i] / norm;
+  return x;
+}
 
-  // ref: __beat_local_score: localscore[i] = sum_{k = max(0, i+K//2-N+1)}^{min(i+K//2, K) - 1}
-  //   window[k] x[i+K//2-k] (0.10.2's loop bound, which leaves x[0] out of every sum; harmless
-  //   since x[0] is padding).
-  const long long N = static_cast<long long>(n);
-  std::vector<double> localscore(n, 0.0);
+// ref: __beat_local_score: localscore[i] = sum_{k = max(0, i+K//2-N+1)}^{min(i+K//2, K) - 1}
+//   window[k] x[i+K//2-k] (0.10.2's loop bound, which leaves x[0] out of every sum; harmless
+//   since x[0] is padding), with frame i's own period's kernel.
+std::vector<double> local_score(const std::vector<double>& x, const std::vector<PeriodTables>& tables,
+                                const std::vector<int>& period) {
+  const long long N = static_cast<long long>(x.size());
+  std::vector<double> localscore(x.size(), 0.0);
   for (long long i = 0; i < N; ++i) {
     const PeriodTables& pt = tables[static_cast<std::size_t>(period[static_cast<std::size_t>(i)])];
     const long long K = pt.K;
@@ -105,12 +104,24 @@ std::vector<long long> track_with_periods(const std::vector<float>& onset, const
     for (long long k = k0; k < k1; ++k) acc += pt.window[static_cast<std::size_t>(k)] * x[static_cast<std::size_t>(i + K / 2 - k)];
     localscore[static_cast<std::size_t>(i)] = acc;
   }
+  return localscore;
+}
 
-  // ref: __beat_track_dp (0.10.2): score = cumscore[loc] - tightness (ln(i - loc) - ln P)^2,
-  //   strictly greater wins (nearest).
+// The DP's cumulative score and each frame's best predecessor (-1: none).
+struct DpResult {
+  std::vector<double> cumscore;
+  std::vector<long long> backlink;
+};
+
+// ref: __beat_track_dp (0.10.2): score = cumscore[loc] - tightness (ln(i - loc) - ln P)^2,
+//   strictly greater wins (nearest), with frame i's own period's costs.
+DpResult track_dp(const std::vector<double>& localscore, const std::vector<PeriodTables>& tables,
+                  const std::vector<int>& period, float tight) {
+  const std::size_t n = localscore.size();
+  const long long N = static_cast<long long>(n);
   const double score_thresh = 0.01 * *std::max_element(localscore.begin(), localscore.end());
-  std::vector<double> cumscore(n, 0.0);
-  std::vector<long long> backlink(n, -1);
+  DpResult r{std::vector<double>(n, 0.0), std::vector<long long>(n, -1)};
+  std::vector<double>& cumscore = r.cumscore;
   bool first_beat = true;
   for (long long i = 0; i < N; ++i) {
     const PeriodTables& pt = tables[static_cast<std::size_t>(period[static_cast<std::size_t>(i)])];
@@ -130,36 +141,34 @@ std::vector<long long> track_with_periods(const std::vector<float>& onset, const
     const std::size_t u = static_cast<std::size_t>(i);
     cumscore[u] = beat_location >= 0 ? localscore[u] + best_score : localscore[u];
     if (first_beat && localscore[u] < score_thresh) {
-      backlink[u] = -1;
+      r.backlink[u] = -1;
     } else {
-      backlink[u] = beat_location;
+      r.backlink[u] = beat_location;
       first_beat = false;
     }
   }
+  return r;
+}
 
-  // ref: __last_beat: threshold = 0.5 * median(cumscore at local maxima); the last local max
-  //   with cumscore >= threshold.
+// ref: __last_beat: threshold = 0.5 * median(cumscore at local maxima); the last local max
+//   with cumscore >= threshold. -1: none.
+long long last_beat(const std::vector<double>& cumscore) {
   const std::vector<char> maxes = localmax(cumscore);
   std::vector<double> peak_scores;
-  for (std::size_t i = 0; i < n; ++i) if (maxes[i]) peak_scores.push_back(cumscore[i]);
-  if (peak_scores.empty()) return {};  // guard: no local maximum (librosa: masked median)
+  for (std::size_t i = 0; i < cumscore.size(); ++i) if (maxes[i]) peak_scores.push_back(cumscore[i]);
+  if (peak_scores.empty()) return -1;  // guard: no local maximum (librosa: masked median)
   const double threshold_last = 0.5 * median(peak_scores);
-  long long tail = -1;
-  for (long long i = N - 1; i >= 0; --i) {
-    if (maxes[static_cast<std::size_t>(i)] && cumscore[static_cast<std::size_t>(i)] >= threshold_last) {
-      tail = i;
-      break;
-    }
-  }
-  if (tail < 0) return {};
+  for (long long i = static_cast<long long>(cumscore.size()) - 1; i >= 0; --i)
+    if (maxes[static_cast<std::size_t>(i)] && cumscore[static_cast<std::size_t>(i)] >= threshold_last) return i;
+  return -1;
+}
 
-  // ref: __dp_backtrack into a boolean mask
-  std::vector<char> beats(n, 0);
-  for (long long b = tail; b >= 0; b = backlink[static_cast<std::size_t>(b)]) beats[static_cast<std::size_t>(b)] = 1;
-
-  // ref: __trim_beats (0.10.2): smooth_boe = np.convolve(localscore[beats], hanning(5))
-  //   [2 : len(localscore) + 2]; threshold = 0.5 * sqrt(mean(smooth_boe^2)) (0 if not trim);
-  //   clear frames from the start while localscore <= threshold, and likewise from the end.
+// ref: __trim_beats (0.10.2): smooth_boe = np.convolve(localscore[beats], hanning(5))
+//   [2 : len(localscore) + 2]; threshold = 0.5 * sqrt(mean(smooth_boe^2)) (0 if not trim);
+//   clear frames from the start while localscore <= threshold, and likewise from the end.
+void trim_beats(const std::vector<double>& localscore, bool trim, std::vector<char>& beats) {
+  const std::size_t n = localscore.size();
+  const long long N = static_cast<long long>(n);
   double threshold = 0.0;
   if (trim) {
     std::vector<double> sel;
@@ -185,9 +194,25 @@ std::vector<long long> track_with_periods(const std::vector<float>& onset, const
   while (a < N && localscore[static_cast<std::size_t>(a)] <= threshold) beats[static_cast<std::size_t>(a++)] = 0;  // guard: bounds (SPECS §8)
   long long b = N - 1;
   while (b >= 0 && localscore[static_cast<std::size_t>(b)] <= threshold) beats[static_cast<std::size_t>(b--)] = 0;
+}
+
+// The tracker with a period per frame (`period[i]` indexes `tables`): a constant one is
+// librosa 0.10.2's static tempo; several follow a tempo that changes (track_beats' segments).
+std::vector<long long> track_with_periods(const std::vector<float>& onset, const std::vector<PeriodTables>& tables,
+                                          const std::vector<int>& period, double tightness, bool trim) {
+  const float tight = static_cast<float>(tightness);  // numba signature takes float32
+  const std::vector<double> localscore = local_score(normalized_onsets(onset), tables, period);
+  const DpResult dp = track_dp(localscore, tables, period, tight);
+  const long long tail = last_beat(dp.cumscore);
+  if (tail < 0) return {};
+
+  // ref: __dp_backtrack into a boolean mask
+  std::vector<char> beats(onset.size(), 0);
+  for (long long b = tail; b >= 0; b = dp.backlink[static_cast<std::size_t>(b)]) beats[static_cast<std::size_t>(b)] = 1;
+  trim_beats(localscore, trim, beats);
 
   std::vector<long long> out;
-  for (long long i = 0; i < N; ++i) if (beats[static_cast<std::size_t>(i)]) out.push_back(i);
+  for (std::size_t i = 0; i < beats.size(); ++i) if (beats[i]) out.push_back(static_cast<long long>(i));
   return out;
 }
 
