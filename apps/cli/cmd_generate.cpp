@@ -22,6 +22,7 @@
 #include <memory>
 #include <set>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "audio/audio.h"
@@ -278,11 +279,12 @@ void run_generate(const GenerateOptions& o) {
 
   const df::pipeline::SideInputs side = df::pipeline::read_side_inputs(po);
   t0 = Clock::now();
-  const df::audio::Audio audio = df::audio::load_audio(song);
+  df::audio::Audio audio = df::audio::load_audio(song);
   rt.decode = seconds_since(t0);
 
   df::pipeline::Timings timings;
-  const df::pipeline::Dance dance = df::pipeline::make_dance(gen, audio, po, side, song.string(), &timings);
+  // The audio given away: its samples are freed as soon as the beats are tracked (pipeline.h).
+  const df::pipeline::Dance dance = df::pipeline::make_dance(gen, std::move(audio), po, side, song.string(), &timings);
 
   t0 = Clock::now();
   const df::pipeline::BeatConsistency bc = df::pipeline::beat_consistency(dance);

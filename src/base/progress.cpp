@@ -139,7 +139,8 @@ std::string ProgressLine::line_text(std::string_view stage, double fraction, dou
 // Called with g_progress_mutex held.
 void ProgressLine::update(std::string_view stage, double done, double total) {
   const auto now = Clock::now();
-  if (stage != stage_) {
+  const bool new_stage = stage != stage_;
+  if (new_stage) {
     stage_ = std::string(stage);
     stage_start_ = now;
   }
@@ -151,7 +152,8 @@ void ProgressLine::update(std::string_view stage, double done, double total) {
   }
   const double since_start = std::chrono::duration<double>(now - start_).count();
   const double since_print = std::chrono::duration<double>(now - last_print_).count();
-  if (since_start < delay_s_ || (shown_ && since_print < 0.2)) return;
+  // A new stage is shown at once: a stage without a fraction reports only when it starts.
+  if (since_start < delay_s_ || (shown_ && since_print < 0.2 && !new_stage)) return;
   last_print_ = now;
   const double fraction = total > 0 ? done / total : -1;
   const std::string text = line_text(stage, fraction, std::chrono::duration<double>(now - stage_start_).count());

@@ -4,7 +4,8 @@
 // run at most: they may call it often, it is throttled); what happens with it is up to the
 // program: by default nothing. The CLI installs a ProgressLine, which prints one line on
 // stderr ("preview  45%  ETA 1 min 10 s"), rewritten in place, once work has taken longer than
-// a second and a half, and only when stderr is a terminal.
+// a second and a half, and only when stderr is a terminal; at most 5 times a second, but a new
+// stage at once.
 //
 // Every report_progress is also a point where an interrupted run stops: after
 // install_interrupt_handlers(), SIGINT / SIGTERM set a flag (and send SIGTERM to the child

@@ -26,7 +26,7 @@ void write_output(const Dance& d, const std::filesystem::path& path, const Expor
       // cleaned motion (a dense motion: the cleaned samples at --fps), LINEAR keys at every
       // frame, the same keys as --bake and the same frames as the .bvh (docs/CLEANUP.md).
       if (d.frames_model || options.bake || d.cleanup)
-        io::write_gltf(path, motion::keyframes_from_clip(d.dense), io::GltfOptions{options.rig});
+        io::write_gltf(path, d.dense, io::GltfOptions{options.rig});  // one track in memory at a time
       else
         io::write_gltf(path, d.curves->to_keyframes(), io::GltfOptions{options.rig});
       break;

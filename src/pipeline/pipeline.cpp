@@ -7,6 +7,7 @@
 #include "audio/beats.h"
 #include "audio/features.h"
 #include "base/error.h"
+#include "base/progress.h"
 #include "eval/motion_metrics.h"
 #include "io/curves_json.h"
 #include "model/config.h"
@@ -141,10 +142,14 @@ SideInputs read_side_inputs(const Options& o) {
   return in;
 }
 
-Dance make_dance(const model::Generator& gen, const audio::Audio& audio, const Options& o, const SideInputs& in,
-                 const std::string& song, Timings* timings) {
-  Timings local;
-  Timings& t = timings ? *timings : local;
+namespace {
+
+// make_dance's body. `owned`, when given, is `audio` itself, which the caller gave away: its
+// samples are freed once the beats are tracked, and the frame analysis once the features are
+// made, so that the dense motion and the cleanup (the peak of a long song) do not hold them
+// (a 1-hour song at 22 050 Hz: 318 MB of samples; docs/PERFORMANCE.md "Long work").
+Dance make_dance_from(const model::Generator& gen, const audio::Audio& audio, audio::Audio* owned, const Options& o,
+                      const SideInputs& in, const std::string& song, Timings& t) {
   Dance d;
   d.frames_model = is_frames_model(gen);
   d.song_duration_s = audio.duration_s;
@@ -154,31 +159,39 @@ Dance make_dance(const model::Generator& gen, const audio::Audio& audio, const O
   // One STFT analysis gives the onset envelope (beats) and the framewise features.
   auto t0 = Clock::now();
   const bool need_onset = !in.edited && !in.beats;
-  const audio::FrameAnalysis fa = audio::analyze_frames(audio, need_onset, true);
+  audio::FrameAnalysis fa = audio::analyze_frames(audio, need_onset, true);
   t.stft_s = seconds_since(t0);
 
   t0 = Clock::now();
+  report_progress("beats", 0, 0);
   BeatPlan plan = plan_beats(audio, fa, o, in, song);
   d.music_beats = plan.music_beats;
   d.tempo_bpm = plan.tempo;
   d.key_every = plan.every;
   d.added_keys = plan.added;
   t.beats_s = seconds_since(t0);
+  if (owned) std::vector<float>().swap(owned->samples);
+  std::vector<float>().swap(fa.onset_envelope);
 
   // Features, then stage 1 and 2 (or the Curve-to-Frames baseline).
   t0 = Clock::now();
+  report_progress("features", 0, 0);
   StageTimes st;
   if (d.frames_model) {
-    const auto per_frame = model::curve_to_frames_features(framewise_arrays(fa.features), fa.features.frame_rate_hz,
-                                                           audio.duration_s, 60.0);
+    auto per_frame = model::curve_to_frames_features(framewise_arrays(fa.features), fa.features.frame_rate_hz,
+                                                     audio.duration_s, 60.0);
+    fa = audio::FrameAnalysis{};
     t.features_s = t.stft_s + seconds_since(t0);
     t0 = Clock::now();
+    report_progress("dance (Curve-to-Frames)", 0, 0);
     d.frames60 = frames_dance(gen, per_frame, o.seed);
     d.frames60.validate("Curve-to-Frames output");
     st.stage1_s = seconds_since(t0);
   } else {
-    const audio::MusicFeatures feats = audio::features_from_frames(fa.features, audio.duration_s, plan.keys);
+    audio::MusicFeatures feats = audio::features_from_frames(fa.features, audio.duration_s, plan.keys);
+    fa = audio::FrameAnalysis{};
     t.features_s = t.stft_s + seconds_since(t0);
+    report_progress(in.edited ? "dance (stage 2)" : "dance (stages 1 and 2)", 0, 0);
     if (in.edited)
       d.curves.emplace(refill_curves(gen, *in.edited, feats.per_segment, o.seed, &d.kept_segments, &st));
     else
@@ -190,9 +203,24 @@ Dance make_dance(const model::Generator& gen, const audio::Audio& audio, const O
   t.curves_s = st.curves_s;
 
   t0 = Clock::now();
+  report_progress(d.cleanup ? "motion and cleanup" : "motion", 0, 0);
   make_dense(d);
   t.cleanup_s = seconds_since(t0);
   return d;
+}
+
+}  // namespace
+
+Dance make_dance(const model::Generator& gen, const audio::Audio& audio, const Options& o, const SideInputs& in,
+                 const std::string& song, Timings* timings) {
+  Timings local;
+  return make_dance_from(gen, audio, nullptr, o, in, song, timings ? *timings : local);
+}
+
+Dance make_dance(const model::Generator& gen, audio::Audio&& audio, const Options& o, const SideInputs& in,
+                 const std::string& song, Timings* timings) {
+  Timings local;
+  return make_dance_from(gen, audio, &audio, o, in, song, timings ? *timings : local);
 }
 
 std::vector<double> Dance::music_beats_inside() const { return inside_song(music_beats, song_duration_s); }
@@ -215,12 +243,14 @@ std::vector<motion::Pose> Dance::key_pose_strip() const {
 }
 
 BeatConsistency beat_consistency(const Dance& d) {
+  report_progress("beat consistency", 0, 0);
   const std::vector<double> inside = d.music_beats_inside();
   std::optional<motion::MotionClip> other60;  // when the dance's fps is not 60
   const motion::MotionClip& at60 =
       d.fps == 60 ? d.dense
                   : other60.emplace(d.frames_model ? dance_motion(d.frames60, d.cleanup) : dance_motion(*d.curves, 60, d.cleanup));
-  const auto joints = eval::clip_joints(at60, 60, "generated dance");
+  // Positions only: the kinematic beats need no rotations (a 1-hour dance: 124 MB less).
+  const auto joints = eval::clip_joints(at60, 60, "generated dance", false);
   BeatConsistency r;
   r.bc = eval::beat_consistency(eval::kinematic_beats_s(joints), inside, eval::MetricsOptions{}.bc_sigma_s,
                                 at60.duration_s());

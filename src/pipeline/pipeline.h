@@ -9,8 +9,8 @@
 //   const df::model::Generator gen(df::pipeline::resolve_model(""));  // bundled.h
 //   df::pipeline::check_model(gen, o, model_path);
 //   const df::pipeline::SideInputs in = df::pipeline::read_side_inputs(o);  // --beats, --keyposes
-//   const df::audio::Audio audio = df::audio::load_audio(song);
-//   const df::pipeline::Dance d = df::pipeline::make_dance(gen, audio, o, in, song.string());
+//   df::audio::Audio audio = df::audio::load_audio(song);
+//   const df::pipeline::Dance d = df::pipeline::make_dance(gen, std::move(audio), o, in, song.string());
 //   df::pipeline::write_output(d, "dance.glb");                    // export.h
 #pragma once
 
@@ -97,8 +97,14 @@ struct Dance {
 // the features), the beats and key times, the features, stage 1 and 2 (or the Curve-to-Frames
 // model), the curves and the dense motion at o.fps, cleaned unless o.cleanup is false.
 // `song` names the song in errors. Throws input_error (too few beats inside the song, edited
-// beats past the song's end), model_error.
+// beats past the song's end), model_error. Every step names itself to report_progress
+// (base/progress.h), where an interrupt stops it.
 Dance make_dance(const model::Generator& gen, const audio::Audio& audio, const Options& o, const SideInputs& in,
+                 const std::string& song, Timings* timings = nullptr);
+// The same dance from audio given away: its samples are freed once the beats are tracked and the
+// frame analysis once the features are made, before the dense motion and the cleanup, the peak
+// of a long song (`audio` is left with its duration and rate, no samples).
+Dance make_dance(const model::Generator& gen, audio::Audio&& audio, const Options& o, const SideInputs& in,
                  const std::string& song, Timings* timings = nullptr);
 
 // BC (paper Eq. 1; eval/motion_metrics.h) of the dance against the music's beats inside the

@@ -165,6 +165,29 @@ TEST(EverydayCli, HelpHasOneStyleOfDefaultsAndEveryOption) {
     EXPECT_NE(g.out.find(s), std::string::npos) << s;
 }
 
+// A long song on a terminal (script(1) gives generate a pty): the progress line names the stages
+// that come after its 1.5 s delay, those without a fraction too; --quiet prints no line. 15
+// minutes of clicks: the dance and the cleanup start well after 1.5 s on 2 cores.
+TEST(EverydayCli, ProgressOnATerminalNamesEveryLateStage) {
+  if (!df::test::have_program("script")) GTEST_SKIP() << "needs script(1) (util-linux) for a terminal";
+  TempDir d;
+  df::test::write_click_wav(d / "song.wav", 900, 60.0 / 128);
+  auto under_tty = [&](const std::string& extra) {
+    const std::string cmd = bin() + " generate " + (d / "song.wav").string() + " --model " + kModel.string() +
+                            " -o " + (d / "dance.glb").string() + extra;
+    return df::test::run_program({"script", "-qc", cmd, "/dev/null"});
+  };
+  const auto r = under_tty("");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  for (const char* stage : {"\ranalysis", "\rdance (stages 1 and 2)", "\rmotion and cleanup", "\rexport"})
+    EXPECT_NE(r.out.find(stage), std::string::npos) << stage + 1 << " not on the line:\n" << r.out;
+  EXPECT_NE(r.out.find("ETA"), std::string::npos) << r.out;
+  const auto q = under_tty(" --quiet");
+  ASSERT_EQ(q.exit_code, 0) << q.out;
+  EXPECT_EQ(q.out.find("ETA"), std::string::npos) << q.out;
+  EXPECT_EQ(q.out.find("\rexport"), std::string::npos) << q.out;
+}
+
 TEST(EverydayCli, ConvertReadsGeneratesCurvesAndKeepsTheFrameRate) {
   TempDir d;
   click_song(d / "song.wav", 8.0);
