@@ -262,6 +262,13 @@ bool same_or_metrical(double a, double b, double same_tol = 0.08, double ratio_t
   return false;
 }
 
+// The median (the upper one for an even count) of local[first..last].
+double run_median(const std::vector<double>& local, std::pair<std::size_t, std::size_t> run) {
+  std::vector<double> v(local.begin() + static_cast<long>(run.first), local.begin() + static_cast<long>(run.second) + 1);
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
 TempoOptions tempo_options(const BeatOptions& o) {
   TempoOptions t;
   t.start_bpm = o.start_bpm;
@@ -291,25 +298,46 @@ std::vector<TempoSection> tempo_sections(const std::vector<float>& onset, double
     else
       runs.push_back({b, b});
   }
+  // Runs at one tempo (medians within 4 %) parted by a gap no longer than the shorter of them
+  // are one run: a stretch of the other tempo can read as the global one for a few seconds (a
+  // break, a riff that fits both).
+  std::vector<std::pair<std::size_t, std::size_t>> merged;
+  for (const auto& r : runs) {
+    if (!merged.empty()) {
+      auto& p = merged.back();
+      const std::size_t gap = r.first - p.second - 1, shorter = std::min(p.second - p.first, r.second - r.first) + 1;
+      if (gap <= shorter && std::abs(run_median(local, r) / run_median(local, p) - 1) < 0.04) {
+        p.second = r.second;
+        continue;
+      }
+    }
+    merged.push_back(r);
+  }
   std::vector<double> cuts;  // section starts (s) after the first
-  for (const auto& [first, last] : runs) {
+  for (const auto& run : merged) {
+    const auto [first, last] = run;
     if (static_cast<double>(last - first + 1) < o.min_section_s) continue;
-    // A steady other tempo: most of the run's local tempi within 4 % of their median.
-    std::vector<double> v(local.begin() + static_cast<long>(first), local.begin() + static_cast<long>(last) + 1);
-    std::vector<double> sorted = v;
-    std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
-    const double med = sorted[sorted.size() / 2];
-    const auto steady = std::count_if(v.begin(), v.end(), [&](double x) { return std::abs(x / med - 1) < 0.04; });
+    // A steady other tempo: most of the run's local tempi within 4 % of their median or of a
+    // metrical relative of it (the same tempo read at another level).
+    const std::vector<double> v(local.begin() + static_cast<long>(first), local.begin() + static_cast<long>(last) + 1);
+    const double med = run_median(local, run);
+    const auto steady = std::count_if(v.begin(), v.end(), [&](double x) {
+      return std::abs(x / med - 1) < 0.04 || same_or_metrical(x, med, 0.04, 0.04);
+    });
     if (static_cast<double>(steady) < 0.8 * static_cast<double>(v.size())) continue;
-    // ... that the run's envelope repeats at clearly more than at the global tempo (or any
-    // metrical relative of it).
+    // ... that the run's envelope repeats clearly more strongly at it than at the global tempo
+    // (or any metrical relative of it).
     const auto from = static_cast<std::size_t>(static_cast<double>(first) * rate);
     const auto to = std::min(onset.size(), static_cast<std::size_t>(static_cast<double>(last + 1) * rate));
     const std::vector<float> part(onset.begin() + static_cast<long>(from), onset.begin() + static_cast<long>(to));
     double other = 0;
     for (double m : {1.0, 2.0, 0.5, 3.0, 1.0 / 3.0, 1.5, 2.0 / 3.0, 4.0 / 3.0, 3.0 / 4.0})
       other = std::max(other, tempo_strength(part, sr, hop, global_bpm * m, t));
-    if (tempo_strength(part, sr, hop, med, t) < 1.5 * other) continue;
+    // A run of twice the shortest section or more needs less: its strength is a mean over more
+    // beats (a medley of 135 and 170.7 BPM: 1.32 over 57 s; a waltz's 16 s stretch at 5:3 of
+    // its tempo: 1.32 too; docs/GENERATE.md "Tempo changes").
+    const double needed = static_cast<double>(last - first + 1) >= 2 * o.min_section_s ? 1.25 : 1.5;
+    if (tempo_strength(part, sr, hop, med, t) < needed * other) continue;
     const double start = static_cast<double>(first), end = static_cast<double>(last + 1);
     if (start > 1.0) cuts.push_back(start);
     if (end < duration - 1.0) cuts.push_back(end);

@@ -212,6 +212,34 @@ TEST(Beats, TheGridFollowsATempoChange) {
       << one.tempo_bpm << " BPM: " << o1.size() << " and " << o2.size() << " beats";
 }
 
+// 135 BPM then 170.7 BPM (a ratio of 1.26, near 5:4 but not a metrical relative): the two
+// Frets-on-Fire tempi of escape_from_chaosland and chaos_god, 30 s each, the first fast click
+// one slow beat after the last slow one. Every click of both halves gets a beat within 50 ms,
+// and the beats are on clicks.
+TEST(Beats, TheGridFollowsANearRatioTempoChange) {
+  const double change_s = 30.0, end_s = 60.0;
+  const std::vector<double> slow = test::grid(0.5, 60.0 / 135, change_s - 0.1);
+  const std::vector<double> fast = test::grid(slow.back() + 60.0 / 135, 60.0 / 170.7, end_s - 0.5);
+  std::vector<double> clicks = slow;
+  clicks.insert(clicks.end(), fast.begin(), fast.end());
+  const Audio a = make_audio(test::click_track(end_s, 22050, clicks), "135_then_170.wav");
+  const BeatResult r = track_beats(a);
+  ASSERT_EQ(r.sections.size(), 2u) << "tempo " << r.tempo_bpm;
+  EXPECT_NEAR(r.sections[0].bpm, 135, 135 * 0.02);
+  EXPECT_NEAR(r.sections[1].bpm, 170.7, 170.7 * 0.02);
+  EXPECT_NEAR(r.sections[1].start_s, change_s, 4.0);
+  // The tracker's trim may drop a weak click or two at the very ends (BeatTracking above).
+  auto inner = [](const std::vector<double>& t, double lo, double hi) {
+    std::vector<double> out;
+    for (double x : t) if (x >= lo && x < hi) out.push_back(x);
+    return out;
+  };
+  const auto slow_inner = inner(slow, 2.0, change_s), fast_inner = inner(fast, change_s, end_s - 2.0);
+  EXPECT_EQ(hit_rate(slow_inner, r.beat_times_s), 1.0);
+  EXPECT_EQ(hit_rate(fast_inner, r.beat_times_s), 1.0);
+  EXPECT_GT(hit_rate(inner(r.beat_times_s, 0, end_s), clicks), 0.95);
+}
+
 TEST(Beats, ASteadyTempoIsOneSection) {
   const auto clicks = test::grid(0.5, 60.0 / 128, 59.5);
   const Audio a = make_audio(test::click_track(60.0, 22050, clicks));
