@@ -178,8 +178,8 @@ Dance make_dance_from(const model::Generator& gen, const audio::Audio& audio, au
   report_progress("features", 0, 0);
   StageTimes st;
   if (d.frames_model) {
-    auto per_frame = model::curve_to_frames_features(framewise_arrays(fa.features), fa.features.frame_rate_hz,
-                                                     audio.duration_s, 60.0);
+    const auto per_frame = model::curve_to_frames_features(framewise_arrays(fa.features), fa.features.frame_rate_hz,
+                                                           audio.duration_s, 60.0);
     fa = audio::FrameAnalysis{};
     t.features_s = t.stft_s + seconds_since(t0);
     t0 = Clock::now();

@@ -179,36 +179,52 @@ TEST(Beats, ReadBeatFile) {
 namespace df::audio {
 namespace {
 
+// The times of t in [lo, hi).
+std::vector<double> within(const std::vector<double>& t, double lo, double hi) {
+  std::vector<double> out;
+  for (double x : t) if (x >= lo && x < hi) out.push_back(x);
+  return out;
+}
+
+// Clicks at `slow_bpm` from 0.5 s until change_s - 0.1, then at `fast_bpm` from fast_from_s
+// until end_s - 0.5, as a 22 050 Hz song.
+struct TwoTempi {
+  std::vector<double> slow, fast, clicks;
+  Audio audio;
+};
+TwoTempi two_tempi(double slow_bpm, double change_s, double fast_from_s, double fast_bpm, double end_s,
+                   const std::string& name) {
+  TwoTempi t;
+  t.slow = test::grid(0.5, 60.0 / slow_bpm, change_s - 0.1);
+  t.fast = test::grid(fast_from_s, 60.0 / fast_bpm, end_s - 0.5);
+  t.clicks = t.slow;
+  t.clicks.insert(t.clicks.end(), t.fast.begin(), t.fast.end());
+  t.audio = make_audio(test::click_track(end_s, 22050, t.clicks), name);
+  return t;
+}
+
 // Issue 18: a song at 95 BPM, then at 171 BPM. One tempo for the whole file puts the beats of
 // one half off its clicks; the sections follow the change (docs/AUDIO.md "Tempo changes").
 TEST(Beats, TheGridFollowsATempoChange) {
   const double change_s = 40.0, end_s = 80.0;
-  std::vector<double> slow = test::grid(0.5, 60.0 / 95, change_s - 0.1), fast = test::grid(change_s, 60.0 / 171, end_s - 0.5);
-  std::vector<double> clicks = slow;
-  clicks.insert(clicks.end(), fast.begin(), fast.end());
-  const Audio a = make_audio(test::click_track(end_s, 22050, clicks), "two_tempi.wav");
-  const BeatResult r = track_beats(a);
+  const TwoTempi c = two_tempi(95, change_s, change_s, 171, end_s, "two_tempi.wav");
+  const BeatResult r = track_beats(c.audio);
   ASSERT_EQ(r.sections.size(), 2u) << "tempo " << r.tempo_bpm;
   EXPECT_NEAR(r.sections[0].bpm, 95, 95 * 0.02);
   EXPECT_NEAR(r.sections[1].bpm, 171, 171 * 0.02);
   EXPECT_NEAR(r.sections[1].start_s, change_s, 4.0);
   EXPECT_DOUBLE_EQ(r.tempo_bpm, r.sections[0].bpm);
   // Each half: its clicks found (recall) and its beats on clicks (precision).
-  auto within = [](const std::vector<double>& t, double lo, double hi) {
-    std::vector<double> out;
-    for (double x : t) if (x >= lo && x < hi) out.push_back(x);
-    return out;
-  };
   const auto b1 = within(r.beat_times_s, 0, change_s - 1), b2 = within(r.beat_times_s, change_s + 1, end_s);
-  EXPECT_GT(hit_rate(slow, r.beat_times_s), 0.9);
-  EXPECT_GT(hit_rate(fast, r.beat_times_s), 0.9);
-  EXPECT_GT(hit_rate(b1, clicks), 0.9);
-  EXPECT_GT(hit_rate(b2, clicks), 0.9);
+  EXPECT_GT(hit_rate(c.slow, r.beat_times_s), 0.9);
+  EXPECT_GT(hit_rate(c.fast, r.beat_times_s), 0.9);
+  EXPECT_GT(hit_rate(b1, c.clicks), 0.9);
+  EXPECT_GT(hit_rate(b2, c.clicks), 0.9);
   // librosa's one tempo: the beats of one half are not on its clicks (or not one per click).
-  const BeatResult one = track_beats(a, BeatOptions::librosa());
+  const BeatResult one = track_beats(c.audio, BeatOptions::librosa());
   EXPECT_TRUE(one.sections.empty());
   const auto o1 = within(one.beat_times_s, 0, change_s - 1), o2 = within(one.beat_times_s, change_s + 1, end_s);
-  EXPECT_LT(std::min(hit_rate(o1, clicks), hit_rate(o2, clicks)), 0.8)
+  EXPECT_LT(std::min(hit_rate(o1, c.clicks), hit_rate(o2, c.clicks)), 0.8)
       << one.tempo_bpm << " BPM: " << o1.size() << " and " << o2.size() << " beats";
 }
 
@@ -218,26 +234,17 @@ TEST(Beats, TheGridFollowsATempoChange) {
 // and the beats are on clicks.
 TEST(Beats, TheGridFollowsANearRatioTempoChange) {
   const double change_s = 30.0, end_s = 60.0;
-  const std::vector<double> slow = test::grid(0.5, 60.0 / 135, change_s - 0.1);
-  const std::vector<double> fast = test::grid(slow.back() + 60.0 / 135, 60.0 / 170.7, end_s - 0.5);
-  std::vector<double> clicks = slow;
-  clicks.insert(clicks.end(), fast.begin(), fast.end());
-  const Audio a = make_audio(test::click_track(end_s, 22050, clicks), "135_then_170.wav");
-  const BeatResult r = track_beats(a);
+  const double last_slow_s = test::grid(0.5, 60.0 / 135, change_s - 0.1).back();
+  const TwoTempi c = two_tempi(135, change_s, last_slow_s + 60.0 / 135, 170.7, end_s, "135_then_170.wav");
+  const BeatResult r = track_beats(c.audio);
   ASSERT_EQ(r.sections.size(), 2u) << "tempo " << r.tempo_bpm;
   EXPECT_NEAR(r.sections[0].bpm, 135, 135 * 0.02);
   EXPECT_NEAR(r.sections[1].bpm, 170.7, 170.7 * 0.02);
   EXPECT_NEAR(r.sections[1].start_s, change_s, 4.0);
-  // The tracker's trim may drop a weak click or two at the very ends (BeatTracking above).
-  auto inner = [](const std::vector<double>& t, double lo, double hi) {
-    std::vector<double> out;
-    for (double x : t) if (x >= lo && x < hi) out.push_back(x);
-    return out;
-  };
-  const auto slow_inner = inner(slow, 2.0, change_s), fast_inner = inner(fast, change_s, end_s - 2.0);
-  EXPECT_EQ(hit_rate(slow_inner, r.beat_times_s), 1.0);
-  EXPECT_EQ(hit_rate(fast_inner, r.beat_times_s), 1.0);
-  EXPECT_GT(hit_rate(inner(r.beat_times_s, 0, end_s), clicks), 0.95);
+  // The tracker's trim may drop a weak click or two at the very ends (ClickTracksAtSeveralTempi).
+  EXPECT_EQ(hit_rate(within(c.slow, 2.0, change_s), r.beat_times_s), 1.0);
+  EXPECT_EQ(hit_rate(within(c.fast, change_s, end_s - 2.0), r.beat_times_s), 1.0);
+  EXPECT_GT(hit_rate(r.beat_times_s, c.clicks), 0.95);
 }
 
 TEST(Beats, ASteadyTempoIsOneSection) {
