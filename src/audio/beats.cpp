@@ -10,7 +10,6 @@
 #include "audio/onset.h"
 #include "audio/stft.h"
 #include "base/error.h"
-#include "base/progress.h"
 
 namespace df::audio {
 
@@ -125,7 +124,6 @@ DpResult track_dp(const std::vector<double>& localscore, const std::vector<Perio
   std::vector<double>& cumscore = r.cumscore;
   bool first_beat = true;
   for (long long i = 0; i < N; ++i) {
-    if (i % 8192 == 0) report_progress("beats", static_cast<double>(i), static_cast<double>(N));
     const PeriodTables& pt = tables[static_cast<std::size_t>(period[static_cast<std::size_t>(i)])];
     double best_score = -std::numeric_limits<double>::infinity();
     long long beat_location = -1;
