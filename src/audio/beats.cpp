@@ -73,14 +73,9 @@ struct PeriodTables {
   }
 };
 
-// The tracker with a period per frame (`period[i]` indexes `tables`): a constant one is
-// librosa 0.10.2's static tempo; several follow a tempo that changes (track_beats' segments).
-std::vector<long long> track_with_periods(const std::vector<float>& onset, const std::vector<PeriodTables>& tables,
-                                          const std::vector<int>& period, double tightness, bool trim) {
+// ref: __normalize_onsets: onsets / (std(ddof=1) + tiny(float32))
+std::vector<double> normalized_onsets(const std::vector<float>& onset) {
   const std::size_t n = onset.size();
-  const float tight = static_cast<float>(tightness);  // numba signature takes float32
-
-  // ref: __normalize_onsets: onsets / (std(ddof=1) + tiny(float32))
   double mean = 0;
   for (float v : onset) mean += v;
   mean /= static_cast<double>(n);
@@ -90,12 +85,16 @@ std::vector<long long> track_with_periods(const std::vector<float>& onset, const
   const double norm = sd + std::numeric_limits<float>::min();
   std::vector<double> x(n);
   for (std::size_t i = 0; i < n; ++i) x[i] = onset[i] / norm;
+  return x;
+}
 
-  // ref: __beat_local_score: localscore[i] = sum_{k = max(0, i+K//2-N+1)}^{min(i+K//2, K) - 1}
-  //   window[k] x[i+K//2-k] (0.10.2's loop bound, which leaves x[0] out of every sum; harmless
-  //   since x[0] is padding).
-  const long long N = static_cast<long long>(n);
-  std::vector<double> localscore(n, 0.0);
+// ref: __beat_local_score: localscore[i] = sum_{k = max(0, i+K//2-N+1)}^{min(i+K//2, K) - 1}
+//   window[k] x[i+K//2-k] (0.10.2's loop bound, which leaves x[0] out of every sum; harmless
+//   since x[0] is padding), with frame i's own period's kernel.
+std::vector<double> local_score(const std::vector<double>& x, const std::vector<PeriodTables>& tables,
+                                const std::vector<int>& period) {
+  const long long N = static_cast<long long>(x.size());
+  std::vector<double> localscore(x.size(), 0.0);
   for (long long i = 0; i < N; ++i) {
     const PeriodTables& pt = tables[static_cast<std::size_t>(period[static_cast<std::size_t>(i)])];
     const long long K = pt.K;
@@ -105,12 +104,24 @@ std::vector<long long> track_with_periods(const std::vector<float>& onset, const
     for (long long k = k0; k < k1; ++k) acc += pt.window[static_cast<std::size_t>(k)] * x[static_cast<std::size_t>(i + K / 2 - k)];
     localscore[static_cast<std::size_t>(i)] = acc;
   }
+  return localscore;
+}
 
-  // ref: __beat_track_dp (0.10.2): score = cumscore[loc] - tightness (ln(i - loc) - ln P)^2,
-  //   strictly greater wins (nearest).
+// The DP's cumulative score and each frame's best predecessor (-1: none).
+struct DpResult {
+  std::vector<double> cumscore;
+  std::vector<long long> backlink;
+};
+
+// ref: __beat_track_dp (0.10.2): score = cumscore[loc] - tightness (ln(i - loc) - ln P)^2,
+//   strictly greater wins (nearest), with frame i's own period's costs.
+DpResult track_dp(const std::vector<double>& localscore, const std::vector<PeriodTables>& tables,
+                  const std::vector<int>& period, float tight) {
+  const std::size_t n = localscore.size();
+  const long long N = static_cast<long long>(n);
   const double score_thresh = 0.01 * *std::max_element(localscore.begin(), localscore.end());
-  std::vector<double> cumscore(n, 0.0);
-  std::vector<long long> backlink(n, -1);
+  DpResult r{std::vector<double>(n, 0.0), std::vector<long long>(n, -1)};
+  std::vector<double>& cumscore = r.cumscore;
   bool first_beat = true;
   for (long long i = 0; i < N; ++i) {
     const PeriodTables& pt = tables[static_cast<std::size_t>(period[static_cast<std::size_t>(i)])];
@@ -130,36 +141,34 @@ std::vector<long long> track_with_periods(const std::vector<float>& onset, const
     const std::size_t u = static_cast<std::size_t>(i);
     cumscore[u] = beat_location >= 0 ? localscore[u] + best_score : localscore[u];
     if (first_beat && localscore[u] < score_thresh) {
-      backlink[u] = -1;
+      r.backlink[u] = -1;
     } else {
-      backlink[u] = beat_location;
+      r.backlink[u] = beat_location;
       first_beat = false;
     }
   }
+  return r;
+}
 
-  // ref: __last_beat: threshold = 0.5 * median(cumscore at local maxima); the last local max
-  //   with cumscore >= threshold.
+// ref: __last_beat: threshold = 0.5 * median(cumscore at local maxima); the last local max
+//   with cumscore >= threshold. -1: none.
+long long last_beat(const std::vector<double>& cumscore) {
   const std::vector<char> maxes = localmax(cumscore);
   std::vector<double> peak_scores;
-  for (std::size_t i = 0; i < n; ++i) if (maxes[i]) peak_scores.push_back(cumscore[i]);
-  if (peak_scores.empty()) return {};  // guard: no local maximum (librosa: masked median)
+  for (std::size_t i = 0; i < cumscore.size(); ++i) if (maxes[i]) peak_scores.push_back(cumscore[i]);
+  if (peak_scores.empty()) return -1;  // guard: no local maximum (librosa: masked median)
   const double threshold_last = 0.5 * median(peak_scores);
-  long long tail = -1;
-  for (long long i = N - 1; i >= 0; --i) {
-    if (maxes[static_cast<std::size_t>(i)] && cumscore[static_cast<std::size_t>(i)] >= threshold_last) {
-      tail = i;
-      break;
-    }
-  }
-  if (tail < 0) return {};
+  for (long long i = static_cast<long long>(cumscore.size()) - 1; i >= 0; --i)
+    if (maxes[static_cast<std::size_t>(i)] && cumscore[static_cast<std::size_t>(i)] >= threshold_last) return i;
+  return -1;
+}
 
-  // ref: __dp_backtrack into a boolean mask
-  std::vector<char> beats(n, 0);
-  for (long long b = tail; b >= 0; b = backlink[static_cast<std::size_t>(b)]) beats[static_cast<std::size_t>(b)] = 1;
-
-  // ref: __trim_beats (0.10.2): smooth_boe = np.convolve(localscore[beats], hanning(5))
-  //   [2 : len(localscore) + 2]; threshold = 0.5 * sqrt(mean(smooth_boe^2)) (0 if not trim);
-  //   clear frames from the start while localscore <= threshold, and likewise from the end.
+// ref: __trim_beats (0.10.2): smooth_boe = np.convolve(localscore[beats], hanning(5))
+//   [2 : len(localscore) + 2]; threshold = 0.5 * sqrt(mean(smooth_boe^2)) (0 if not trim);
+//   clear frames from the start while localscore <= threshold, and likewise from the end.
+void trim_beats(const std::vector<double>& localscore, bool trim, std::vector<char>& beats) {
+  const std::size_t n = localscore.size();
+  const long long N = static_cast<long long>(n);
   double threshold = 0.0;
   if (trim) {
     std::vector<double> sel;
@@ -185,9 +194,25 @@ std::vector<long long> track_with_periods(const std::vector<float>& onset, const
   while (a < N && localscore[static_cast<std::size_t>(a)] <= threshold) beats[static_cast<std::size_t>(a++)] = 0;  // guard: bounds (SPECS §8)
   long long b = N - 1;
   while (b >= 0 && localscore[static_cast<std::size_t>(b)] <= threshold) beats[static_cast<std::size_t>(b--)] = 0;
+}
+
+// The tracker with a period per frame (`period[i]` indexes `tables`): a constant one is
+// librosa 0.10.2's static tempo; several follow a tempo that changes (track_beats' segments).
+std::vector<long long> track_with_periods(const std::vector<float>& onset, const std::vector<PeriodTables>& tables,
+                                          const std::vector<int>& period, double tightness, bool trim) {
+  const float tight = static_cast<float>(tightness);  // numba signature takes float32
+  const std::vector<double> localscore = local_score(normalized_onsets(onset), tables, period);
+  const DpResult dp = track_dp(localscore, tables, period, tight);
+  const long long tail = last_beat(dp.cumscore);
+  if (tail < 0) return {};
+
+  // ref: __dp_backtrack into a boolean mask
+  std::vector<char> beats(onset.size(), 0);
+  for (long long b = tail; b >= 0; b = dp.backlink[static_cast<std::size_t>(b)]) beats[static_cast<std::size_t>(b)] = 1;
+  trim_beats(localscore, trim, beats);
 
   std::vector<long long> out;
-  for (long long i = 0; i < N; ++i) if (beats[static_cast<std::size_t>(i)]) out.push_back(i);
+  for (std::size_t i = 0; i < beats.size(); ++i) if (beats[i]) out.push_back(static_cast<long long>(i));
   return out;
 }
 
@@ -235,6 +260,13 @@ bool same_or_metrical(double a, double b, double same_tol = 0.08, double ratio_t
   return false;
 }
 
+// The median (the upper one for an even count) of local[first..last].
+double run_median(const std::vector<double>& local, std::pair<std::size_t, std::size_t> run) {
+  std::vector<double> v(local.begin() + static_cast<long>(run.first), local.begin() + static_cast<long>(run.second) + 1);
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
 TempoOptions tempo_options(const BeatOptions& o) {
   TempoOptions t;
   t.start_bpm = o.start_bpm;
@@ -264,25 +296,46 @@ std::vector<TempoSection> tempo_sections(const std::vector<float>& onset, double
     else
       runs.push_back({b, b});
   }
+  // Runs at one tempo (medians within 4 %) parted by a gap no longer than the shorter of them
+  // are one run: a stretch of the other tempo can read as the global one for a few seconds (a
+  // break, a riff that fits both).
+  std::vector<std::pair<std::size_t, std::size_t>> merged;
+  for (const auto& r : runs) {
+    if (!merged.empty()) {
+      auto& p = merged.back();
+      const std::size_t gap = r.first - p.second - 1, shorter = std::min(p.second - p.first, r.second - r.first) + 1;
+      if (gap <= shorter && std::abs(run_median(local, r) / run_median(local, p) - 1) < 0.04) {
+        p.second = r.second;
+        continue;
+      }
+    }
+    merged.push_back(r);
+  }
   std::vector<double> cuts;  // section starts (s) after the first
-  for (const auto& [first, last] : runs) {
+  for (const auto& run : merged) {
+    const auto [first, last] = run;
     if (static_cast<double>(last - first + 1) < o.min_section_s) continue;
-    // A steady other tempo: most of the run's local tempi within 4 % of their median.
-    std::vector<double> v(local.begin() + static_cast<long>(first), local.begin() + static_cast<long>(last) + 1);
-    std::vector<double> sorted = v;
-    std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
-    const double med = sorted[sorted.size() / 2];
-    const auto steady = std::count_if(v.begin(), v.end(), [&](double x) { return std::abs(x / med - 1) < 0.04; });
+    // A steady other tempo: most of the run's local tempi within 4 % of their median or of a
+    // metrical relative of it (the same tempo read at another level).
+    const std::vector<double> v(local.begin() + static_cast<long>(first), local.begin() + static_cast<long>(last) + 1);
+    const double med = run_median(local, run);
+    const auto steady = std::count_if(v.begin(), v.end(), [&](double x) {
+      return std::abs(x / med - 1) < 0.04 || same_or_metrical(x, med, 0.04, 0.04);
+    });
     if (static_cast<double>(steady) < 0.8 * static_cast<double>(v.size())) continue;
-    // ... that the run's envelope repeats at clearly more than at the global tempo (or any
-    // metrical relative of it).
+    // ... that the run's envelope repeats clearly more strongly at it than at the global tempo
+    // (or any metrical relative of it).
     const auto from = static_cast<std::size_t>(static_cast<double>(first) * rate);
     const auto to = std::min(onset.size(), static_cast<std::size_t>(static_cast<double>(last + 1) * rate));
     const std::vector<float> part(onset.begin() + static_cast<long>(from), onset.begin() + static_cast<long>(to));
     double other = 0;
     for (double m : {1.0, 2.0, 0.5, 3.0, 1.0 / 3.0, 1.5, 2.0 / 3.0, 4.0 / 3.0, 3.0 / 4.0})
       other = std::max(other, tempo_strength(part, sr, hop, global_bpm * m, t));
-    if (tempo_strength(part, sr, hop, med, t) < 1.5 * other) continue;
+    // A run of twice the shortest section or more needs less: its strength is a mean over more
+    // beats (a medley of 135 and 170.7 BPM: 1.32 over 57 s; a waltz's 16 s stretch at 5:3 of
+    // its tempo: 1.32 too; docs/GENERATE.md "Tempo changes").
+    const double needed = static_cast<double>(last - first + 1) >= 2 * o.min_section_s ? 1.25 : 1.5;
+    if (tempo_strength(part, sr, hop, med, t) < needed * other) continue;
     const double start = static_cast<double>(first), end = static_cast<double>(last + 1);
     if (start > 1.0) cuts.push_back(start);
     if (end < duration - 1.0) cuts.push_back(end);
