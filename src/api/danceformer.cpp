@@ -212,9 +212,10 @@ Dance generate(const fs::path& song, const GenerateOptions& options) {
     const std::shared_ptr<const df::model::Generator> gen = load_generator(model_path);
     df::pipeline::check_model(*gen, po, model_path);
     const df::pipeline::SideInputs side = df::pipeline::read_side_inputs(po);
-    const df::audio::Audio audio = df::audio::load_audio(song);
+    df::audio::Audio audio = df::audio::load_audio(song);
     auto impl = std::make_unique<Dance::Impl>();
-    impl->d = df::pipeline::make_dance(*gen, audio, po, side, song.string());
+    // Given away: make_dance frees the samples once the beats are tracked (docs/PERFORMANCE.md).
+    impl->d = df::pipeline::make_dance(*gen, std::move(audio), po, side, song.string());
     return Dance(std::move(impl));
   });
 }
