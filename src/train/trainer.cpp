@@ -881,7 +881,7 @@ void TrainOptions::validate() const {
   need(until >= -1, "--until must be >= -1");
   need(batch >= 1, "--batch must be >= 1");
   need(crop >= 2, "--crop must be at least 2 beats");
-  need(std::isfinite(lr) && lr > 0, "--lr must be a positive number");
+  need(std::isfinite(lr) && lr >= 0, "--lr must be >= 0");
   need(std::isfinite(lambda_adv) && lambda_adv >= 0, "--lambda-adv must be >= 0");
   need(std::isfinite(lambda_motion) && lambda_motion >= 0, "--lambda-motion must be >= 0");
   need(checkpoint_every >= 0, "--checkpoint-every must be >= 0");

@@ -111,7 +111,7 @@ struct TrainOptions {
   std::function<void(const std::string&)> progress;
 
   // Throws usage_error naming the option (as the command line spells it) for a value outside its
-  // range: --steps >= 0, --until >= -1, --batch >= 1, --crop >= 2, --lr > 0, --lambda-adv and
+  // range: --steps >= 0, --until >= -1, --batch >= 1, --crop >= 2, --lr >= 0, --lambda-adv and
   // --lambda-motion >= 0, --log-every >= 1, --checkpoint-every and --val-every >= 0,
   // --threads >= 0, scheduled sampling passes >= 0 and p in [0, 1], --dropout < 1.
   void validate() const;

@@ -214,7 +214,7 @@ TEST(TrainOptions, EachBadValueIsRefusedByName) {
       {[](TrainOptions& o) { o.until = -2; }, "--until"},
       {[](TrainOptions& o) { o.batch = 0; }, "--batch"},
       {[](TrainOptions& o) { o.crop = 1; }, "--crop"},
-      {[](TrainOptions& o) { o.lr = 0; }, "--lr"},
+      {[](TrainOptions& o) { o.lr = -1e-4; }, "--lr"},
       {[](TrainOptions& o) { o.lr = std::nan(""); }, "--lr"},
       {[](TrainOptions& o) { o.lambda_adv = -0.1; }, "--lambda-adv"},
       {[](TrainOptions& o) { o.lambda_motion = -1; }, "--lambda-motion"},
