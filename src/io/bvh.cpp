@@ -164,43 +164,50 @@ void parse_joint(Tokens& tk, std::vector<BvhJoint>& joints, int parent, int& n_c
   }
 }
 
-}  // namespace
-
-motion::MotionClip parse_bvh(const std::string& text, const std::string& source) {
-  const auto& sk = motion::smpl_skeleton();
-  Tokens tk(text, source);
-  if (tk.done()) throw input_error(source, ": the file is empty");
-  tk.expect("HIERARCHY");
-  tk.expect("ROOT");
+// HIERARCHY and the MOTION header, the tokens left at the first frame value.
+struct BvhHeader {
   std::vector<BvhJoint> joints;
   int n_channels = 0;
-  parse_joint(tk, joints, -1, n_channels, 0);
+  size_t n_frames = 0;
+  double frame_time_s = 0;
+};
+
+BvhHeader parse_header(Tokens& tk, const std::string& source) {
+  if (tk.done()) throw input_error(source, ": the file is empty");
+  BvhHeader h;
+  tk.expect("HIERARCHY");
+  tk.expect("ROOT");
+  parse_joint(tk, h.joints, -1, h.n_channels, 0);
   if (tk.peek() == "ROOT") tk.fail("several ROOT joints are not supported");
   tk.expect("MOTION");
   tk.expect("Frames:");
   const double n_frames_d = tk.number();
   tk.expect("Frame");
   tk.expect("Time:");
-  const double frame_time = tk.number();
+  h.frame_time_s = tk.number();
   if (n_frames_d < 1 || n_frames_d != std::floor(n_frames_d) || n_frames_d > 1e8) {
     tk.fail("\"Frames:\" must be a positive integer");
   }
-  if (!(frame_time > 0) || frame_time > 10) tk.fail("\"Frame Time:\" must be in (0, 10] seconds");
-  const size_t n_frames = static_cast<size_t>(n_frames_d);
+  if (!(h.frame_time_s > 0) || h.frame_time_s > 10) tk.fail("\"Frame Time:\" must be in (0, 10] seconds");
+  h.n_frames = static_cast<size_t>(n_frames_d);
   const size_t have = tk.size() - tk.pos();
-  if (have < n_frames * n_channels) {
-    throw input_error(source, ": truncated motion: ", n_frames, " frames of ", n_channels,
-                      " channels need ", n_frames * n_channels, " values, the file has ", have);
+  if (have < h.n_frames * h.n_channels) {
+    throw input_error(source, ": truncated motion: ", h.n_frames, " frames of ", h.n_channels,
+                      " channels need ", h.n_frames * h.n_channels, " values, the file has ", have);
   }
-  if (have > n_frames * n_channels) {
-    throw input_error(source, ": ", have - n_frames * n_channels,
+  if (have > h.n_frames * h.n_channels) {
+    throw input_error(source, ": ", have - h.n_frames * h.n_channels,
                       " values after the last frame (\"Frames:\" or the channel counts are wrong)");
   }
+  return h;
+}
 
-  // Map joints to SMPL and check the hierarchy agrees with SMPL's.
-  // A file written with --rig (Mixamo, Unreal, Unity names) is read by that rig's names when
-  // more of its joints carry them than the SMPL names and aliases; they clash otherwise
-  // (Mixamo's and Unity's "LeftShoulder" is the collar, mint's "leftshoulder" the shoulder).
+// The file joint of each SMPL joint (-1: absent); sets BvhJoint::smpl. A file written with --rig
+// (Mixamo, Unreal, Unity names) is read by that rig's names when more of its joints carry them
+// than the SMPL names and aliases; they clash otherwise (Mixamo's and Unity's "LeftShoulder" is
+// the collar, mint's "leftshoulder" the shoulder).
+std::array<int, kNumJoints> map_to_smpl(std::vector<BvhJoint>& joints, const std::string& source) {
+  const auto& sk = motion::smpl_skeleton();
   std::vector<std::string> names;
   int known = 0;
   for (const auto& J : joints) {
@@ -225,6 +232,14 @@ motion::MotionClip parse_bvh(const std::string& text, const std::string& source)
     joints[b].smpl = *j;
   }
   if (bvh_of[0] < 0) throw input_error(source, ": no joint maps to the SMPL root (Pelvis / Hips)");
+  return bvh_of;
+}
+
+// Throws unless the file's hierarchy agrees with SMPL's: the pelvis is the root and each joint's
+// parent in the file is an SMPL ancestor (joints absent from the file are skipped).
+void check_hierarchy(const std::vector<BvhJoint>& joints, const std::array<int, kNumJoints>& bvh_of,
+                     const std::string& source) {
+  const auto& sk = motion::smpl_skeleton();
   for (size_t b = 0; b < joints.size(); ++b) {
     const int j = joints[b].smpl;
     const int bp = joints[b].parent;
@@ -232,7 +247,6 @@ motion::MotionClip parse_bvh(const std::string& text, const std::string& source)
       if (bp >= 0) throw input_error(source, ": broken hierarchy: the pelvis \"", joints[b].name, "\" is not the root");
       continue;
     }
-    // Its parent in the file must be an SMPL ancestor (joints absent from the file are skipped).
     const int pj = bp >= 0 ? joints[bp].smpl : -1;
     bool ok = false;
     for (int a = sk.parents[j]; a >= 0; a = sk.parents[a]) {
@@ -245,53 +259,75 @@ motion::MotionClip parse_bvh(const std::string& text, const std::string& source)
                         sk.names[j], " under ", sk.names[sk.parents[j]]);
     }
   }
+}
 
-  // Units from the size of the rest skeleton: a body spans about 1 m, 100 cm or 1000 mm.
+// Metres per file unit from the size of the rest skeleton: a body spans about 1 m, 100 cm or
+// 1000 mm.
+double unit_scale(const std::vector<BvhJoint>& joints) {
   std::vector<Vec3> rest(joints.size());
   double extent = 0;
   for (size_t b = 0; b < joints.size(); ++b) {
     rest[b] = joints[b].parent >= 0 ? rest[joints[b].parent] + joints[b].offset : Vec3{};
     extent = std::max(extent, motion::norm(rest[b]));
   }
-  const double scale = extent < 5 ? 1.0 : extent < 500 ? 0.01 : 0.001;
+  return extent < 5 ? 1.0 : extent < 500 ? 0.01 : 0.001;
+}
+
+// One frame line's joint transforms in the file's hierarchy (world_rot, world_pos: per file
+// joint, file units).
+void frame_transforms(const std::vector<BvhJoint>& joints, const std::vector<double>& values,
+                      std::vector<Quat>& world_rot, std::vector<Vec3>& world_pos) {
+  for (size_t b = 0; b < joints.size(); ++b) {
+    const BvhJoint& J = joints[b];
+    Vec3 local_pos = J.offset;
+    Quat local_rot = Quat::identity();
+    for (size_t c = 0; c < J.channels.size(); ++c) {
+      const double v = values[J.first_channel + c];
+      const int kind = J.channels[c];
+      if (kind < 3) {
+        // ref: orangeduck/Motion-Matching resources/bvh.py: position channels replace the
+        // offset's components (../shared/docs/SPECS.md §5.2).
+        (kind == 0 ? local_pos.x : kind == 1 ? local_pos.y : local_pos.z) = v;
+      } else {
+        Vec3 axis{};
+        (kind == 3 ? axis.x : kind == 4 ? axis.y : axis.z) = 1;
+        // ref: ../shared/docs/SPECS.md §5.2: R = R_r1 * R_r2 * R_r3 in the listed order, degrees.
+        local_rot = local_rot * motion::from_axis_angle(axis, v * kDegToRad);
+      }
+    }
+    if (J.parent < 0) {
+      world_rot[b] = local_rot;
+      world_pos[b] = local_pos;
+    } else {
+      world_rot[b] = world_rot[J.parent] * local_rot;
+      world_pos[b] = world_pos[J.parent] + motion::rotate(world_rot[J.parent], local_pos);
+    }
+  }
+}
+
+}  // namespace
+
+motion::MotionClip parse_bvh(const std::string& text, const std::string& source) {
+  const auto& sk = motion::smpl_skeleton();
+  Tokens tk(text, source);
+  BvhHeader h = parse_header(tk, source);
+  std::vector<BvhJoint>& joints = h.joints;
+  const std::array<int, kNumJoints> bvh_of = map_to_smpl(joints, source);
+  check_hierarchy(joints, bvh_of, source);
+  const double scale = unit_scale(joints);
 
   motion::MotionClip clip;
-  const double fps = 1.0 / frame_time;
+  const double fps = 1.0 / h.frame_time_s;
   // Frame times are often printed with 6 decimals (0.033333): round to an integer rate within
   // 1e-4 relative (29.97 stays 29.97).
   clip.fps = std::abs(fps - std::round(fps)) < 1e-4 * fps ? std::round(fps) : fps;
-  clip.frames.resize(n_frames);
-  std::vector<double> values(n_channels);
+  clip.frames.resize(h.n_frames);
+  std::vector<double> values(h.n_channels);
   std::vector<Quat> world_rot(joints.size());
   std::vector<Vec3> world_pos(joints.size());
-  for (size_t t = 0; t < n_frames; ++t) {
-    for (int c = 0; c < n_channels; ++c) values[c] = tk.number();
-    for (size_t b = 0; b < joints.size(); ++b) {
-      const BvhJoint& J = joints[b];
-      Vec3 local_pos = J.offset;
-      Quat local_rot = Quat::identity();
-      for (size_t c = 0; c < J.channels.size(); ++c) {
-        const double v = values[J.first_channel + c];
-        const int kind = J.channels[c];
-        if (kind < 3) {
-          // ref: orangeduck/Motion-Matching resources/bvh.py: position channels replace the
-          // offset's components (../shared/docs/SPECS.md §5.2).
-          (kind == 0 ? local_pos.x : kind == 1 ? local_pos.y : local_pos.z) = v;
-        } else {
-          Vec3 axis{};
-          (kind == 3 ? axis.x : kind == 4 ? axis.y : axis.z) = 1;
-          // ref: ../shared/docs/SPECS.md §5.2: R = R_r1 * R_r2 * R_r3 in the listed order, degrees.
-          local_rot = local_rot * motion::from_axis_angle(axis, v * kDegToRad);
-        }
-      }
-      if (J.parent < 0) {
-        world_rot[b] = local_rot;
-        world_pos[b] = local_pos;
-      } else {
-        world_rot[b] = world_rot[J.parent] * local_rot;
-        world_pos[b] = world_pos[J.parent] + motion::rotate(world_rot[J.parent], local_pos);
-      }
-    }
+  for (size_t t = 0; t < h.n_frames; ++t) {
+    for (int c = 0; c < h.n_channels; ++c) values[c] = tk.number();
+    frame_transforms(joints, values, world_rot, world_pos);
     motion::PerJoint<Quat> world{};
     for (int j = 0; j < kNumJoints; ++j) {
       // An SMPL joint absent from the file keeps its parent's world rotation (identity local).
@@ -310,6 +346,7 @@ motion::MotionClip read_bvh(const std::filesystem::path& path) {
 }
 
 std::string bvh_text(const motion::MotionClip& clip, const BvhOptions& options) {
+  options.validate();
   const auto& sk = motion::smpl_skeleton();
   constexpr double kCm = 100.0;  // the file is in centimetres
   std::vector<std::vector<int>> children(kNumJoints);

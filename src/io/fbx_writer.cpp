@@ -215,6 +215,7 @@ std::vector<std::array<double, 3>> fbx_euler_degrees(const motion::MotionClip& c
 }
 
 std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options, const std::string& target) {
+  options.validate();
   {
     const auto err = clip.validation_error();
     if (!err.empty()) throw internal_error(target, ": refusing to write an invalid motion: ", err);

@@ -40,6 +40,9 @@ motion::MotionClip parse_bvh(const std::string& text, const std::string& source)
 // Reads the names of any rig of motion::Rig too (detect_rig: the rig most joint names belong to).
 struct BvhOptions {
   motion::Rig rig = motion::Rig::kSmpl;  // the JOINT names (motion::joint_name)
+
+  // Throws df::usage_error naming the first bad field and its allowed range.
+  void validate() const;
 };
 std::string bvh_text(const motion::MotionClip& clip, const BvhOptions& options = {});
 void write_bvh(const std::filesystem::path& path, const motion::MotionClip& clip,
@@ -54,6 +57,9 @@ struct FbxOptions {
   int zlib_level = 1;                  // deflate level of the key arrays (1 = fastest)
   bool mesh = true;                    // the proxy figure (io/proxy_mesh.h), skinned
   motion::Rig rig = motion::Rig::kSmpl;  // the LimbNode Model names (motion::joint_name)
+
+  // Throws df::usage_error naming the first bad field and its allowed range.
+  void validate() const;
 };
 // The file's bytes; errors name `target`.
 std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options = {},

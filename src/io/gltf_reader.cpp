@@ -107,11 +107,8 @@ std::vector<double> evaluate(const Sampler& s, double t, bool is_rotation) {
   return out;
 }
 
-}  // namespace
-
-motion::MotionClip read_gltf(const std::filesystem::path& path) {
+tinygltf::Model load_model(const std::filesystem::path& path) {
   const std::string src = path.string();
-  const auto& sk = motion::smpl_skeleton();
   const auto bytes = read_file_bytes(path, 1ull << 31);
   if (bytes.empty()) throw input_error(src, ": the file is empty");
   tinygltf::TinyGLTF loader;
@@ -129,10 +126,15 @@ motion::MotionClip read_gltf(const std::filesystem::path& path) {
     while (!err.empty() && (err.back() == '\n' || err.back() == ' ')) err.pop_back();
     throw input_error(src, ": not a readable glTF 2.0 file: ", err.empty() ? "unknown error" : err);
   }
-  // Joint nodes by SMPL name.
+  return model;
+}
+
+// The node of each SMPL joint. Written with --rig: the rig most node names belong to
+// (motion::detect_rig) names the joints.
+std::array<int, kNumJoints> joint_nodes(const tinygltf::Model& model, const std::string& src) {
+  const auto& sk = motion::smpl_skeleton();
   std::array<int, kNumJoints> node_of{};
   node_of.fill(-1);
-  // Written with --rig: the rig most node names belong to (motion::detect_rig) names the joints.
   std::vector<std::string> names;
   int known = 0;
   for (const auto& node : model.nodes) {
@@ -151,21 +153,13 @@ motion::MotionClip read_gltf(const std::filesystem::path& path) {
   for (int j = 0; j < kNumJoints; ++j) {
     if (node_of[j] < 0) throw input_error(src, ": no node named ", sk.names[j], " (not an SMPL glTF)");
   }
-  if (model.animations.empty()) throw input_error(src, ": the file has no animation");
-  const auto& anim = model.animations[0];
-  std::array<int, kNumJoints> rot_sampler{};
-  rot_sampler.fill(-1);
-  int trans_sampler = -1;
-  for (const auto& ch : anim.channels) {
-    for (int j = 0; j < kNumJoints; ++j) {
-      if (ch.target_node != node_of[j]) continue;
-      if (ch.target_path == "rotation") rot_sampler[j] = ch.sampler;
-      if (ch.target_path == "translation" && j == 0) trans_sampler = ch.sampler;
-    }
-  }
+  return node_of;
+}
+
+// The animation's samplers, their key times checked increasing and their outputs counted.
+std::vector<Sampler> read_samplers(const tinygltf::Model& model, const tinygltf::Animation& anim,
+                                   const std::string& src) {
   std::vector<Sampler> samplers(anim.samplers.size());
-  std::set<double> all_times;
-  double t_end = 0;
   for (size_t s = 0; s < anim.samplers.size(); ++s) {
     const auto& as = anim.samplers[s];
     Sampler& S = samplers[s];
@@ -185,22 +179,13 @@ motion::MotionClip read_gltf(const std::filesystem::path& path) {
     if (S.values.size() != per * S.times.size()) {
       throw input_error(src, ": sampler ", s, " has ", S.values.size(), " outputs for ", S.times.size(), " keys");
     }
-    t_end = std::max(t_end, S.times.back());
   }
-  auto check = [&](int s, int comps, const char* what) {
-    if (s < 0) return;
-    if (s >= static_cast<int>(samplers.size())) throw input_error(src, ": bad sampler index ", s);
-    if (samplers[s].values.empty() || static_cast<int>(samplers[s].values[0].size()) != comps) {
-      throw input_error(src, ": the ", what, " sampler has the wrong output type");
-    }
-    all_times.insert(samplers[s].times.begin(), samplers[s].times.end());
-  };
-  check(trans_sampler, 3, "translation");
-  for (int j = 0; j < kNumJoints; ++j) check(rot_sampler[j], 4, "rotation");
-  if (all_times.empty()) throw input_error(src, ": the animation does not animate the SMPL joints");
+  return samplers;
+}
 
-  // The frame rate: the keys' rate when every key lies on a uniform grid, else (the exact curves
-  // of `generate --no-cleanup`: a key per beat) 60 fps, generate's default.
+// The frame rate: the keys' rate when every key lies on a uniform grid, else (the exact curves
+// of `generate --no-cleanup`: a key per beat) 60 fps, generate's default.
+double frame_rate_of(const std::set<double>& all_times) {
   double fps = 60.0;
   if (all_times.size() >= 2) {
     const double t0 = *all_times.begin(), t1 = *all_times.rbegin();
@@ -217,37 +202,83 @@ motion::MotionClip read_gltf(const std::filesystem::path& path) {
       if (std::abs(fps - std::round(fps)) < 1e-3) fps = std::round(fps);
     }
   }
-  // Static transforms: the non-animated rotations and the rest translation of the pelvis.
-  auto node_rotation = [&](int n) {
-    const auto& r = model.nodes[n].rotation;
-    return r.size() == 4 ? motion::normalized(Quat{r[0], r[1], r[2], r[3]}) : Quat::identity();
-  };
-  auto node_translation = [&](int n) {
-    const auto& t = model.nodes[n].translation;
-    return t.size() == 3 ? Vec3{t[0], t[1], t[2]} : Vec3{};
-  };
-  // Ancestors of the pelvis that are not joints (e.g. "Armature") must be translations /
-  // rotations; they are folded into the root.
-  Quat parent_rot = Quat::identity();
-  Vec3 parent_pos{};
-  {
-    std::vector<int> parent(model.nodes.size(), -1);
-    for (size_t n = 0; n < model.nodes.size(); ++n) {
-      for (int c : model.nodes[n].children) {
-        if (c >= 0 && c < static_cast<int>(parent.size())) parent[c] = static_cast<int>(n);
-      }
-    }
-    std::vector<int> chain;
-    for (int a = parent[node_of[0]]; a >= 0 && chain.size() < model.nodes.size(); a = parent[a]) chain.push_back(a);
-    for (auto it = chain.rbegin(); it != chain.rend(); ++it) {
-      const auto& nd = model.nodes[*it];
-      if (!nd.matrix.empty() || (nd.scale.size() == 3 && (nd.scale[0] != 1 || nd.scale[1] != 1 || nd.scale[2] != 1))) {
-        throw input_error(src, ": node \"", nd.name, "\" above the pelvis has a matrix or scale (not supported)");
-      }
-      parent_pos = parent_pos + motion::rotate(parent_rot, node_translation(*it));
-      parent_rot = parent_rot * node_rotation(*it);
+  return fps;
+}
+
+Quat node_rotation(const tinygltf::Node& node) {
+  const auto& r = node.rotation;
+  return r.size() == 4 ? motion::normalized(Quat{r[0], r[1], r[2], r[3]}) : Quat::identity();
+}
+Vec3 node_translation(const tinygltf::Node& node) {
+  const auto& t = node.translation;
+  return t.size() == 3 ? Vec3{t[0], t[1], t[2]} : Vec3{};
+}
+
+// The transform of the pelvis's ancestors that are not joints (e.g. "Armature"): they must be
+// translations / rotations, and are folded into the root.
+struct ParentTransform {
+  Quat rotation = Quat::identity();
+  Vec3 position_m{};
+};
+
+ParentTransform pelvis_parent_transform(const tinygltf::Model& model, int pelvis_node, const std::string& src) {
+  ParentTransform p;
+  std::vector<int> parent(model.nodes.size(), -1);
+  for (size_t n = 0; n < model.nodes.size(); ++n) {
+    for (int c : model.nodes[n].children) {
+      if (c >= 0 && c < static_cast<int>(parent.size())) parent[c] = static_cast<int>(n);
     }
   }
+  std::vector<int> chain;
+  for (int a = parent[pelvis_node]; a >= 0 && chain.size() < model.nodes.size(); a = parent[a]) chain.push_back(a);
+  for (auto it = chain.rbegin(); it != chain.rend(); ++it) {
+    const auto& nd = model.nodes[*it];
+    if (!nd.matrix.empty() || (nd.scale.size() == 3 && (nd.scale[0] != 1 || nd.scale[1] != 1 || nd.scale[2] != 1))) {
+      throw input_error(src, ": node \"", nd.name, "\" above the pelvis has a matrix or scale (not supported)");
+    }
+    p.position_m = p.position_m + motion::rotate(p.rotation, node_translation(nd));
+    p.rotation = p.rotation * node_rotation(nd);
+  }
+  return p;
+}
+
+}  // namespace
+
+motion::MotionClip read_gltf(const std::filesystem::path& path) {
+  const std::string src = path.string();
+  const auto& sk = motion::smpl_skeleton();
+  const tinygltf::Model model = load_model(path);
+  const std::array<int, kNumJoints> node_of = joint_nodes(model, src);
+  if (model.animations.empty()) throw input_error(src, ": the file has no animation");
+  const auto& anim = model.animations[0];
+  std::array<int, kNumJoints> rot_sampler{};
+  rot_sampler.fill(-1);
+  int trans_sampler = -1;
+  for (const auto& ch : anim.channels) {
+    for (int j = 0; j < kNumJoints; ++j) {
+      if (ch.target_node != node_of[j]) continue;
+      if (ch.target_path == "rotation") rot_sampler[j] = ch.sampler;
+      if (ch.target_path == "translation" && j == 0) trans_sampler = ch.sampler;
+    }
+  }
+  const std::vector<Sampler> samplers = read_samplers(model, anim, src);
+  double t_end = 0;
+  for (const Sampler& S : samplers) t_end = std::max(t_end, S.times.back());
+  std::set<double> all_times;
+  auto check = [&](int s, int comps, const char* what) {
+    if (s < 0) return;
+    if (s >= static_cast<int>(samplers.size())) throw input_error(src, ": bad sampler index ", s);
+    if (samplers[s].values.empty() || static_cast<int>(samplers[s].values[0].size()) != comps) {
+      throw input_error(src, ": the ", what, " sampler has the wrong output type");
+    }
+    all_times.insert(samplers[s].times.begin(), samplers[s].times.end());
+  };
+  check(trans_sampler, 3, "translation");
+  for (int j = 0; j < kNumJoints; ++j) check(rot_sampler[j], 4, "rotation");
+  if (all_times.empty()) throw input_error(src, ": the animation does not animate the SMPL joints");
+  const double fps = frame_rate_of(all_times);
+  const ParentTransform parent = pelvis_parent_transform(model, node_of[0], src);
+
   // Key times are float32: the last key of a long 60 fps clip lies a few 1e-5 frames below its
   // frame (479 / 60 s is stored as 7.98333311 s); a thousandth of a frame keeps that frame.
   const int n_frames = static_cast<int>(std::floor(t_end * fps + 1e-3)) + 1;
@@ -258,21 +289,21 @@ motion::MotionClip read_gltf(const std::filesystem::path& path) {
   for (int f = 0; f < n_frames; ++f) {
     const double t = f / fps;
     auto& pose = clip.frames[f];
-    Vec3 root = node_translation(node_of[0]);
+    Vec3 root = node_translation(model.nodes[node_of[0]]);
     if (trans_sampler >= 0) {
       const auto v = evaluate(samplers[trans_sampler], t, false);
       root = {v[0], v[1], v[2]};
     }
-    pose.root_translation_m = parent_pos + motion::rotate(parent_rot, root);
+    pose.root_translation_m = parent.position_m + motion::rotate(parent.rotation, root);
     for (int j = 0; j < kNumJoints; ++j) {
-      Quat q = node_rotation(node_of[j]);
+      Quat q = node_rotation(model.nodes[node_of[j]]);
       if (rot_sampler[j] >= 0) {
         const auto v = evaluate(samplers[rot_sampler[j]], t, true);
         q = Quat{v[0], v[1], v[2], v[3]};
         if (motion::norm(q) < 1e-9) throw input_error(src, ": joint ", sk.names[j], " rotation is zero at ", t, " s");
         q = motion::normalized(q);
       }
-      pose.local_rotations[j] = j == 0 ? motion::normalized(parent_rot * q) : q;
+      pose.local_rotations[j] = j == 0 ? motion::normalized(parent.rotation * q) : q;
     }
   }
   clip.validate(src);

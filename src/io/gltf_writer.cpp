@@ -173,11 +173,9 @@ struct ClipSource {
   }
 };
 
-template <typename Source>
-void write_gltf_from(const std::filesystem::path& path, const Source& src, const GltfOptions& options) {
-  const std::string ext = lower_extension(path);
+// Node 0 "Armature", the joints (rest offsets as translations, --rig names), then "Body".
+json skeleton_nodes(const GltfOptions& options) {
   const auto& sk = motion::smpl_skeleton();
-  GltfBuilder g;
   json nodes = json::array();
   nodes.push_back({{"name", "Armature"}, {"children", {kFirstJointNode}}});
   std::vector<json> children(kNumJoints, json::array());
@@ -189,30 +187,32 @@ void write_gltf_from(const std::filesystem::path& path, const Source& src, const
     if (!children[j].empty()) n["children"] = children[j];
     nodes.push_back(n);
   }
-  const int body_node = static_cast<int>(nodes.size());
   nodes.push_back({{"name", "Body"}, {"mesh", 0}, {"skin", 0}});
+  return nodes;
+}
 
-  // Inverse bind matrices: the rest pose has identity rotations, so IBM_j = translate(-J_j^rest)
-  // (../shared/docs/SPECS.md §4.4); column-major, the translation in elements 12-14. The node translations
-  // are floats, so the matrices use the float-rounded rest positions (a tight bind).
+// Inverse bind matrices: the rest pose has identity rotations, so IBM_j = translate(-J_j^rest)
+// (../shared/docs/SPECS.md §4.4); column-major, the translation in elements 12-14. The node translations
+// are floats, so the matrices use the float-rounded rest positions (a tight bind).
+std::vector<float> inverse_bind_matrices() {
+  const auto& sk = motion::smpl_skeleton();
   std::vector<float> ibm;
-  {
-    std::array<std::array<float, 3>, kNumJoints> rest{};
-    for (int j = 0; j < kNumJoints; ++j) {
-      const Vec3& o = sk.rest_offsets_m[j];
-      std::array<float, 3> off = {float(o.x), float(o.y), float(o.z)};
-      if (j == 0) off = {0, 0, 0};
-      for (int c = 0; c < 3; ++c) rest[j][c] = (j ? rest[sk.parents[j]][c] : 0.f) + off[c];
-    }
-    for (int j = 0; j < kNumJoints; ++j) {
-      const float m[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, -rest[j][0], -rest[j][1], -rest[j][2], 1};
-      ibm.insert(ibm.end(), m, m + 16);
-    }
+  std::array<std::array<float, 3>, kNumJoints> rest{};
+  for (int j = 0; j < kNumJoints; ++j) {
+    const Vec3& o = sk.rest_offsets_m[j];
+    std::array<float, 3> off = {float(o.x), float(o.y), float(o.z)};
+    if (j == 0) off = {0, 0, 0};
+    for (int c = 0; c < 3; ++c) rest[j][c] = (j ? rest[sk.parents[j]][c] : 0.f) + off[c];
   }
-  const int ibm_acc = g.add_floats(ibm, kNumJoints, "MAT4");
-  json skin_joints = json::array();
-  for (int j = 0; j < kNumJoints; ++j) skin_joints.push_back(kFirstJointNode + j);
+  for (int j = 0; j < kNumJoints; ++j) {
+    const float m[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, -rest[j][0], -rest[j][1], -rest[j][2], 1};
+    ibm.insert(ibm.end(), m, m + 16);
+  }
+  return ibm;
+}
 
+// The proxy mesh's primitive (attributes and indices), its buffers appended to g.
+json add_proxy_mesh(GltfBuilder& g) {
   const ProxyMesh mesh = proxy_mesh();
   const size_t nv = mesh.positions.size() / 3;
   const int pos_acc = g.add_floats(mesh.positions, nv, "VEC3", kArrayBuffer, true);
@@ -223,8 +223,14 @@ void write_gltf_from(const std::filesystem::path& path, const Source& src, const
   const int idx_acc = g.add_accessor(
       g.add_view(mesh.indices.data(), mesh.indices.size() * sizeof(std::uint16_t), kElementArrayBuffer),
       kUnsignedShort, mesh.indices.size(), "SCALAR");
+  return {{"attributes", {{"POSITION", pos_acc}, {"NORMAL", nrm_acc}, {"JOINTS_0", jnt_acc}, {"WEIGHTS_0", wgt_acc}}},
+          {"indices", idx_acc}, {"mode", 4}};
+}
 
-  // Animation: one sampler per track; tracks with the same key times share the input accessor.
+// The animation "Dance": one sampler per track; tracks with the same key times share the input
+// accessor.
+template <typename Source>
+json add_animation(GltfBuilder& g, const Source& src, const std::filesystem::path& path) {
   json samplers = json::array(), channels = json::array();
   std::map<std::vector<float>, int> inputs;
   auto add_track = [&](const auto& tr, int node, const char* target_path, const char* type) {
@@ -240,34 +246,19 @@ void write_gltf_from(const std::filesystem::path& path, const Source& src, const
     channels.push_back({{"sampler", samplers.size() - 1},
                         {"target", {{"node", node}, {"path", target_path}}}});
   };
-  {
-    // The binary chunk's final size (an upper bound: shared key times counted per track),
-    // reserved: growing it by doubling would hold up to three copies of it at a reallocation
-    // (a 1-hour dance at 60 fps: 90 MB each).
-    g.bin().reserve(g.bin().size() + 64 + src.bin_bytes());
-  }
+  // The binary chunk's final size (an upper bound: shared key times counted per track),
+  // reserved: growing it by doubling would hold up to three copies of it at a reallocation
+  // (a 1-hour dance at 60 fps: 90 MB each).
+  g.bin().reserve(g.bin().size() + 64 + src.bin_bytes());
   add_track(src.root(), kFirstJointNode, "translation", "VEC3");
   for (int j = 0; j < kNumJoints; ++j) add_track(src.rotation(j), kFirstJointNode + j, "rotation", "VEC4");
+  return {{"name", "Dance"}, {"samplers", samplers}, {"channels", channels}};
+}
 
-  json doc = {
-      {"asset", {{"version", "2.0"}, {"generator", "danceformer"}}},
-      {"scene", 0},
-      {"scenes", {{{"name", "Scene"}, {"nodes", {0, body_node}}}}},
-      {"nodes", nodes},
-      {"skins", {{{"name", "SMPL"}, {"joints", skin_joints}, {"inverseBindMatrices", ibm_acc},
-                  {"skeleton", kFirstJointNode}}}},
-      {"meshes", {{{"name", "Body"},
-                   {"primitives", {{{"attributes", {{"POSITION", pos_acc}, {"NORMAL", nrm_acc},
-                                                    {"JOINTS_0", jnt_acc}, {"WEIGHTS_0", wgt_acc}}},
-                                    {"indices", idx_acc}, {"mode", 4}}}}}}},
-      {"animations", {{{"name", "Dance"}, {"samplers", samplers}, {"channels", channels}}}},
-      {"bufferViews", g.views()},
-      {"accessors", g.accessors()},
-  };
-  auto& bin = g.bin();
+// .gltf: the JSON beside a .bin (both or neither written); else .glb.
+void write_document(const std::filesystem::path& path, json& doc, std::vector<std::uint8_t>& bin) {
   while (bin.size() % 4) bin.push_back(0);
-
-  if (ext == "gltf") {
+  if (lower_extension(path) == "gltf") {
     std::filesystem::path bin_path = path;
     bin_path.replace_extension(".bin");
     doc["buffers"] = {{{"byteLength", bin.size()}, {"uri", bin_path.filename().string()}}};
@@ -302,10 +293,37 @@ void write_gltf_from(const std::filesystem::path& path, const Source& src, const
   });
 }
 
+template <typename Source>
+void write_gltf_from(const std::filesystem::path& path, const Source& src, const GltfOptions& options) {
+  GltfBuilder g;
+  const json nodes = skeleton_nodes(options);
+  const int body_node = static_cast<int>(nodes.size()) - 1;
+  const int ibm_acc = g.add_floats(inverse_bind_matrices(), kNumJoints, "MAT4");
+  json skin_joints = json::array();
+  for (int j = 0; j < kNumJoints; ++j) skin_joints.push_back(kFirstJointNode + j);
+  json primitives = json::array(), animations = json::array();
+  primitives.push_back(add_proxy_mesh(g));
+  animations.push_back(add_animation(g, src, path));
+  json doc = {
+      {"asset", {{"version", "2.0"}, {"generator", "danceformer"}}},
+      {"scene", 0},
+      {"scenes", {{{"name", "Scene"}, {"nodes", {0, body_node}}}}},
+      {"nodes", nodes},
+      {"skins", {{{"name", "SMPL"}, {"joints", skin_joints}, {"inverseBindMatrices", ibm_acc},
+                  {"skeleton", kFirstJointNode}}}},
+      {"meshes", {{{"name", "Body"}, {"primitives", primitives}}}},
+      {"animations", animations},
+      {"bufferViews", g.views()},
+      {"accessors", g.accessors()},
+  };
+  write_document(path, doc, g.bin());
+}
+
 }  // namespace
 
 void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyframes_in,
                 const GltfOptions& options) {
+  options.validate();
   check_gltf_path(path);
   keyframes_in.validate(path.string());
   // A CUBICSPLINE sampler needs at least two keys (glTF 2.0 §3.11): a one-key cubic track is
@@ -332,6 +350,7 @@ void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyf
 }
 
 void write_gltf(const std::filesystem::path& path, const motion::MotionClip& clip, const GltfOptions& options) {
+  options.validate();
   check_gltf_path(path);
   clip.validate(path.string());
   ClipSource src{clip};

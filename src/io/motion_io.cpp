@@ -73,6 +73,7 @@ motion::MotionClip read_motion(const std::filesystem::path& path, MotionFormat f
 
 void write_motion(const std::filesystem::path& path, const motion::MotionClip& clip_in,
                   const WriteOptions& options) {
+  options.validate();
   const std::string ext = lower_extension(path);
   if (ext != "json" && ext != "bvh" && ext != "glb" && ext != "gltf" && ext != "fbx") {
     throw usage_error(path.string(), ": cannot tell the output format from the extension \".", ext,
@@ -81,9 +82,6 @@ void write_motion(const std::filesystem::path& path, const motion::MotionClip& c
   {
     const auto err = clip_in.validation_error();
     if (!err.empty()) throw internal_error(path.string(), ": refusing to write an invalid motion: ", err);
-  }
-  if (options.fps != 0 && !(options.fps > 0 && options.fps <= 1000)) {
-    throw usage_error("--fps must be in (0, 1000] (got ", options.fps, ")");
   }
   const motion::MotionClip resampled =
       options.fps > 0 && options.fps != clip_in.fps ? clip_in.resampled(options.fps) : motion::MotionClip{};

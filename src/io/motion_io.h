@@ -32,6 +32,9 @@ bool is_curves_json(const std::string& text);
 struct WriteOptions {
   double fps = 0;  // resample to this rate before writing; 0 keeps the clip's rate
   motion::Rig rig = motion::Rig::kSmpl;  // joint names of .glb/.gltf/.fbx/.bvh (motion::joint_name)
+
+  // Throws df::usage_error naming the first bad field and its allowed range.
+  void validate() const;
 };
 
 // Format from the extension: .glb / .gltf (LINEAR keys at the frames), .fbx (LINEAR keys at the
@@ -42,6 +45,9 @@ void write_motion(const std::filesystem::path& path, const motion::MotionClip& c
 // glTF 2.0 from keyframes (LINEAR or CUBICSPLINE tracks): .glb (binary) or .gltf + .bin.
 struct GltfOptions {
   motion::Rig rig = motion::Rig::kSmpl;  // the joint node names (motion::joint_name)
+
+  // Throws df::usage_error naming the first bad field and its allowed range.
+  void validate() const;
 };
 void write_gltf(const std::filesystem::path& path, const motion::Keyframes& keyframes,
                 const GltfOptions& options = {});
