@@ -121,13 +121,21 @@ double beat_consistency(const std::vector<double>& music, const std::vector<doub
   return count == 0 ? 0 : sum / count;
 }
 
+void AlignmentOptions::validate() const {
+  auto need = [](bool ok, const char* what) {
+    if (!ok) throw usage_error("alignment options: ", what);
+  };
+  need(min_scale > 0 && min_scale <= max_scale && std::isfinite(max_scale),
+       "min_scale, max_scale must satisfy 0 < min_scale <= max_scale (finite)");
+  need(scale_step > 0 && std::isfinite(scale_step), "scale_step must be finite and > 0");
+  need(max_offset_s >= 0 && std::isfinite(max_offset_s), "max_offset_s must be finite and >= 0");
+  need(offset_step_s > 0 && std::isfinite(offset_step_s), "offset_step_s must be finite and > 0");
+  need(sigma_s > 0 && std::isfinite(sigma_s), "sigma_s must be finite and > 0");
+}
+
 Alignment estimate_alignment(const std::vector<double>& music, const std::vector<double>& velocity,
                              double fps, double nominal_start_s, const AlignmentOptions& o) {
-  if (!(o.scale_step > 0) || !(o.offset_step_s > 0) || o.min_scale > o.max_scale ||
-      !(o.min_scale > 0) || o.max_offset_s < 0) {
-    throw usage_error("alignment grid: need 0 < min_scale <= max_scale, positive steps, "
-                      "max_offset_s >= 0");
-  }
+  o.validate();
   if (!(fps > 0)) throw usage_error("estimate_alignment: fps must be positive (got ", fps, ")");
   const std::vector<double> kin_local = velocity_minima(velocity, fps);
   const double duration_s = static_cast<double>(velocity.size()) / fps;

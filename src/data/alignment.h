@@ -56,6 +56,9 @@ struct AlignmentOptions {
   double min_scale = 0.97, max_scale = 1.03, scale_step = 0.0005;
   double max_offset_s = 0.5, offset_step_s = 0.005;  // offsets in [-max, +max]
   double sigma_s = kBeatSigmaS;
+
+  // Throws df::usage_error naming the first bad field and its allowed range.
+  void validate() const;
 };
 
 struct Alignment {

@@ -171,27 +171,36 @@ enum : int {
 };
 }
 
-// Solves one frame on a skeleton (the unified one, or one scaled to the dancer: the rotations
-// do not depend on the bone lengths except through the synthesised neck position).
-// With aim = true the bones are aimed from the parent joint's solved position (on `sk`, the
-// dancer-scaled skeleton) at the observed child, so that bone-length jitter in the data does
-// not accumulate along the chains; with aim = false from the observed parent. The root
-// translation returned is for `out` (the unified skeleton).
-motion::Pose solve_frame(const motion::Skeleton& sk, const Targets& t, bool aim, const motion::Skeleton& out) {
+// Pelvis: the hip line exactly, the lower-spine point for the forward tilt. Sets g[pelvis];
+// returns the root translation on `sk`.
+Vec3 solve_pelvis(const motion::Skeleton& sk, const Targets& t, PerJoint<Quat>& g) {
   const auto& off = sk.rest_offsets_m;
   const PerJoint<Vec3> rest = sk.rest_positions_m();
-  PerJoint<Quat> g;  // world rotations
-  g.fill(Quat::identity());
-
-  // Pelvis: the hip line exactly, the lower-spine point for the forward tilt.
   const Vec3 rest_hip_mid = (off[J::kLHip] + off[J::kRHip]) * 0.5;
   g[J::kPelvis] = frame_rotation(off[J::kLHip] - off[J::kRHip], rest[J::kSpine1] - rest_hip_mid,
                                  t.hip_l - t.hip_r, t.lower_spine - t.hip_mid());
-  motion::Pose pose;
-  pose.root_translation_m = t.hip_mid() - motion::rotate(g[J::kPelvis], rest_hip_mid);
+  return t.hip_mid() - motion::rotate(g[J::kPelvis], rest_hip_mid);
+}
 
-  // Chest (spine3): the shoulder line exactly, lower-spine -> shoulder-mid for the tilt; the
-  // pelvis-to-chest rotation is shared equally by spine1, spine2, spine3.
+// The shoulder midpoint the spine rotations g place, spine1 at spine1_pos.
+Vec3 shoulder_mid_of(const motion::Skeleton& sk, const PerJoint<Quat>& g, const Vec3& spine1_pos) {
+  const auto& off = sk.rest_offsets_m;
+  const Vec3 rest_sh_from_spine3 = (off[J::kLCollar] + off[J::kLShoulder] + off[J::kRCollar] + off[J::kRShoulder]) * 0.5;
+  const Vec3 s2 = spine1_pos + motion::rotate(g[J::kSpine1], off[J::kSpine2]);
+  const Vec3 s3 = s2 + motion::rotate(g[J::kSpine2], off[J::kSpine3]);
+  return s3 + motion::rotate(g[J::kSpine3], rest_sh_from_spine3);
+}
+
+// Chest (spine3): the shoulder line exactly, lower-spine -> shoulder-mid for the tilt; the
+// pelvis-to-chest rotation is shared equally by spine1, spine2, spine3. The SMPL spine is not
+// straight, so the equal split leaves the shoulder midpoint off the observed hip-mid ->
+// shoulder-mid line. A few fixed-point steps swing spine1 about its own joint onto the observed
+// shoulder midpoint and re-split the rest between spine2 and spine3 (the chest keeps its
+// rotation), which converges geometrically (to 1e-9 m within the 30 steps allowed). Sets the
+// spine and collar rotations of g; returns spine1's position.
+Vec3 solve_spine(const motion::Skeleton& sk, const Targets& t, const Vec3& root_m, PerJoint<Quat>& g) {
+  const auto& off = sk.rest_offsets_m;
+  const PerJoint<Vec3> rest = sk.rest_positions_m();
   const Vec3 rest_sh_mid = (rest[J::kLShoulder] + rest[J::kRShoulder]) * 0.5;
   const Quat chest = frame_rotation(rest[J::kLShoulder] - rest[J::kRShoulder],
                                     rest_sh_mid - rest[J::kSpine1], t.sh_l - t.sh_r,
@@ -202,22 +211,12 @@ motion::Pose solve_frame(const motion::Skeleton& sk, const Targets& t, bool aim,
   g[J::kSpine1] = g[J::kPelvis] * third;
   g[J::kSpine2] = g[J::kSpine1] * third;
   g[J::kSpine3] = chest;
-  // The SMPL spine is not straight, so the equal split leaves the shoulder midpoint off the
-  // observed hip-mid -> shoulder-mid line. A few fixed-point steps swing spine1 about its own
-  // joint onto the observed shoulder midpoint and re-split the rest between spine2 and spine3
-  // (the chest keeps its rotation), which converges geometrically (to 1e-9 m within the 30 steps allowed).
-  const Vec3 spine1_pos = pose.root_translation_m + motion::rotate(g[J::kPelvis], off[J::kSpine1]);
-  const Vec3 rest_sh_from_spine3 = (off[J::kLCollar] + off[J::kLShoulder] + off[J::kRCollar] + off[J::kRShoulder]) * 0.5;
-  auto sh_mid_of = [&]() {
-    const Vec3 s2 = spine1_pos + motion::rotate(g[J::kSpine1], off[J::kSpine2]);
-    const Vec3 s3 = s2 + motion::rotate(g[J::kSpine2], off[J::kSpine3]);
-    return s3 + motion::rotate(g[J::kSpine3], rest_sh_from_spine3);
-  };
+  const Vec3 spine1_pos = root_m + motion::rotate(g[J::kPelvis], off[J::kSpine1]);
   // The observed shoulder midpoint relative to the observed hip midpoint, carried over to the
   // retargeted hip midpoint (= the observed one by construction of the root).
   const Vec3 target_sh_mid = t.sh_mid();
   for (int it = 0; it < 30; ++it) {
-    const Vec3 cur = sh_mid_of();
+    const Vec3 cur = shoulder_mid_of(sk, g, spine1_pos);
     if (motion::norm(cur - target_sh_mid) < 1e-9) break;
     const Quat swing = motion::rotation_between(cur - spine1_pos, target_sh_mid - spine1_pos);
     g[J::kSpine1] = motion::normalized(swing * g[J::kSpine1]);
@@ -228,65 +227,99 @@ motion::Pose solve_frame(const motion::Skeleton& sk, const Targets& t, bool aim,
   }
   g[J::kLCollar] = g[J::kSpine3];
   g[J::kRCollar] = g[J::kSpine3];
+  return spine1_pos;
+}
 
-  // Neck: aims the head joint along the observed shoulder-mid -> head-centre direction, twist
-  // from the two head points (right -> left = +x).
+// Neck: aims the head joint along the observed shoulder-mid -> head-centre direction, twist
+// from the two head points (right -> left = +x).
+void solve_neck(const motion::Skeleton& sk, const Targets& t, const Vec3& spine1_pos, const Vec3& spine3_pos,
+                PerJoint<Quat>& g) {
+  const auto& off = sk.rest_offsets_m;
+  const Vec3 neck_pos = spine3_pos + motion::rotate(g[J::kSpine3], off[J::kNeck]);
+  const Vec3 sh_mid = shoulder_mid_of(sk, g, spine1_pos);
+  const PerJoint<Vec3> restp = sk.rest_positions_m();
+  const double head_len =
+      motion::norm(restp[J::kHead] - (restp[J::kLShoulder] + restp[J::kRShoulder]) * 0.5);
+  const Vec3 head_target = sh_mid + motion::normalized(t.head_c - t.sh_mid()) * head_len;
+  g[J::kNeck] = frame_rotation(off[J::kHead], Vec3{1, 0, 0}, head_target - neck_pos, t.head_lateral);
+  g[J::kHead] = g[J::kNeck];
+}
+
+// The joints of one limb and their observed positions.
+struct LegJoints {
+  int hip, knee, ankle, foot;
+  Vec3 p_hip, p_knee, p_ankle, p_heel, p_toe;
+};
+struct ArmJoints {
+  int shoulder, elbow, wrist, hand;
+  double side;  // +1 left, -1 right
+  Vec3 p_sh, p_el, p_wr;
+};
+
+// Leg: thigh and shin directions exactly, the knee hinge (+x in the rest pose) from the leg
+// plane, falling back to the foot's forward direction for a straight leg; the ankle from
+// ankle->toe with the foot plane (heel, ankle, toe) for its roll.
+void solve_leg(const motion::Skeleton& sk, const LegJoints& l, bool aim, const Vec3& root_m, PerJoint<Quat>& g) {
+  const auto& off = sk.rest_offsets_m;
+  const Vec3 hip_pos = aim ? root_m + motion::rotate(g[J::kPelvis], off[l.hip]) : l.p_hip;
+  const Vec3 thigh = l.p_knee - hip_pos;
+  const Vec3 foot_fwd = l.p_toe - l.p_heel;
+  solve_limb(off[l.knee], off[l.ankle], Vec3{1, 0, 0}, thigh,
+             [&](const Vec3& knee_rel) { return l.p_ankle - (aim ? hip_pos + knee_rel : l.p_knee); },
+             l.p_knee - l.p_hip, l.p_ankle - l.p_knee, motion::cross(foot_fwd, l.p_knee - l.p_hip), &g[l.hip],
+             &g[l.knee]);
+  const Vec3 ankle_pos =
+      aim ? hip_pos + motion::rotate(g[l.hip], off[l.knee]) + motion::rotate(g[l.knee], off[l.ankle]) : l.p_ankle;
+  const Vec3 lateral = motion::cross(l.p_ankle - l.p_heel, l.p_toe - l.p_heel);
+  g[l.ankle] = frame_rotation(off[l.foot], Vec3{1, 0, 0}, l.p_toe - ankle_pos, lateral);
+  g[l.foot] = g[l.ankle];
+}
+
+// Arm: upper arm and forearm directions exactly; the elbow hinge from the arm plane (rest: -y
+// for the left arm, +y for the right, i.e. the forearm flexes forward from the T-pose), falling
+// back for a straight arm to the twist the parent (collar) frame carries.
+void solve_arm(const motion::Skeleton& sk, const ArmJoints& a, bool aim, const Vec3& spine3_pos, PerJoint<Quat>& g) {
+  const auto& off = sk.rest_offsets_m;
+  const int collar = sk.parents[a.shoulder];
+  const Vec3 sh_pos =
+      aim ? spine3_pos + motion::rotate(g[J::kSpine3], off[collar]) + motion::rotate(g[collar], off[a.shoulder])
+          : a.p_sh;
+  const Vec3 upper = a.p_el - sh_pos;
+  const Vec3 rest_hinge{0, -a.side, 0};
+  const Quat swing = motion::rotation_between(motion::rotate(g[collar], off[a.elbow]), upper);
+  const Vec3 fallback = motion::rotate(swing * g[collar], rest_hinge);
+  solve_limb(off[a.elbow], off[a.wrist], rest_hinge, upper,
+             [&](const Vec3& elbow_rel) { return a.p_wr - (aim ? sh_pos + elbow_rel : a.p_el); },
+             a.p_el - a.p_sh, a.p_wr - a.p_el, fallback, &g[a.shoulder], &g[a.elbow]);
+  g[a.wrist] = g[a.elbow];
+  g[a.hand] = g[a.elbow];
+}
+
+// Solves one frame on a skeleton (the unified one, or one scaled to the dancer: the rotations
+// do not depend on the bone lengths except through the synthesised neck position).
+// With aim = true the bones are aimed from the parent joint's solved position (on `sk`, the
+// dancer-scaled skeleton) at the observed child, so that bone-length jitter in the data does
+// not accumulate along the chains; with aim = false from the observed parent. The root
+// translation returned is for `out` (the unified skeleton).
+motion::Pose solve_frame(const motion::Skeleton& sk, const Targets& t, bool aim, const motion::Skeleton& out) {
+  const auto& off = sk.rest_offsets_m;
+  PerJoint<Quat> g;  // world rotations
+  g.fill(Quat::identity());
+  const Vec3 root_m = solve_pelvis(sk, t, g);
+  const Vec3 spine1_pos = solve_spine(sk, t, root_m, g);
   const Vec3 spine3_pos = spine1_pos + motion::rotate(g[J::kSpine1], off[J::kSpine2]) +
                           motion::rotate(g[J::kSpine2], off[J::kSpine3]);
-  {
-    const Vec3 s3 = spine3_pos;
-    const Vec3 neck_pos = s3 + motion::rotate(g[J::kSpine3], off[J::kNeck]);
-    const Vec3 sh_mid = sh_mid_of();
-    const PerJoint<Vec3> restp = sk.rest_positions_m();
-    const double head_len =
-        motion::norm(restp[J::kHead] - (restp[J::kLShoulder] + restp[J::kRShoulder]) * 0.5);
-    const Vec3 head_target = sh_mid + motion::normalized(t.head_c - t.sh_mid()) * head_len;
-    g[J::kNeck] = frame_rotation(off[J::kHead], Vec3{1, 0, 0}, head_target - neck_pos, t.head_lateral);
-    g[J::kHead] = g[J::kNeck];
-  }
+  solve_neck(sk, t, spine1_pos, spine3_pos, g);
+  solve_leg(sk, {J::kLHip, J::kLKnee, J::kLAnkle, J::kLFoot, t.hip_l, t.knee_l, t.ankle_l, t.heel_l, t.toe_l}, aim,
+            root_m, g);
+  solve_leg(sk, {J::kRHip, J::kRKnee, J::kRAnkle, J::kRFoot, t.hip_r, t.knee_r, t.ankle_r, t.heel_r, t.toe_r}, aim,
+            root_m, g);
+  solve_arm(sk, {J::kLShoulder, J::kLElbow, J::kLWrist, J::kLHand, 1.0, t.sh_l, t.elbow_l, t.wrist_l}, aim,
+            spine3_pos, g);
+  solve_arm(sk, {J::kRShoulder, J::kRElbow, J::kRWrist, J::kRHand, -1.0, t.sh_r, t.elbow_r, t.wrist_r}, aim,
+            spine3_pos, g);
 
-  // Legs: thigh and shin directions exactly, the knee hinge (+x in the rest pose) from the leg
-  // plane, falling back to the foot's forward direction for a straight leg; the ankle from
-  // ankle->toe with the foot plane (heel, ankle, toe) for its roll.
-  auto leg = [&](int hip, int knee, int ankle, int foot, const Vec3& p_hip, const Vec3& p_knee,
-                 const Vec3& p_ankle, const Vec3& p_heel, const Vec3& p_toe) {
-    const Vec3 hip_pos = aim ? pose.root_translation_m + motion::rotate(g[J::kPelvis], off[hip]) : p_hip;
-    const Vec3 thigh = p_knee - hip_pos;
-    const Vec3 foot_fwd = p_toe - p_heel;
-    solve_limb(off[knee], off[ankle], Vec3{1, 0, 0}, thigh,
-               [&](const Vec3& knee_rel) { return p_ankle - (aim ? hip_pos + knee_rel : p_knee); },
-               p_knee - p_hip, p_ankle - p_knee, motion::cross(foot_fwd, p_knee - p_hip), &g[hip], &g[knee]);
-    const Vec3 ankle_pos = aim ? hip_pos + motion::rotate(g[hip], off[knee]) + motion::rotate(g[knee], off[ankle])
-                               : p_ankle;
-    const Vec3 lateral = motion::cross(p_ankle - p_heel, p_toe - p_heel);
-    g[ankle] = frame_rotation(off[foot], Vec3{1, 0, 0}, p_toe - ankle_pos, lateral);
-    g[foot] = g[ankle];
-  };
-  leg(J::kLHip, J::kLKnee, J::kLAnkle, J::kLFoot, t.hip_l, t.knee_l, t.ankle_l, t.heel_l, t.toe_l);
-  leg(J::kRHip, J::kRKnee, J::kRAnkle, J::kRFoot, t.hip_r, t.knee_r, t.ankle_r, t.heel_r, t.toe_r);
-
-  // Arms: upper arm and forearm directions exactly; the elbow hinge from the arm plane (rest:
-  // -y for the left arm, +y for the right, i.e. the forearm flexes forward from the T-pose),
-  // falling back for a straight arm to the twist the parent (collar) frame carries.
-  auto arm = [&](int shoulder, int elbow, int wrist, int hand, double side, const Vec3& p_sh,
-                 const Vec3& p_el, const Vec3& p_wr) {
-    const int collar = sk.parents[shoulder];
-    const Vec3 sh_pos = aim ? spine3_pos + motion::rotate(g[J::kSpine3], off[collar]) +
-                                  motion::rotate(g[collar], off[shoulder])
-                            : p_sh;
-    const Vec3 upper = p_el - sh_pos;
-    const Vec3 rest_hinge{0, -side, 0};
-    const Quat swing = motion::rotation_between(motion::rotate(g[collar], off[elbow]), upper);
-    const Vec3 fallback = motion::rotate(swing * g[collar], rest_hinge);
-    solve_limb(off[elbow], off[wrist], rest_hinge, upper,
-               [&](const Vec3& elbow_rel) { return p_wr - (aim ? sh_pos + elbow_rel : p_el); },
-               p_el - p_sh, p_wr - p_el, fallback, &g[shoulder], &g[elbow]);
-    g[wrist] = g[elbow];
-    g[hand] = g[elbow];
-  };
-  arm(J::kLShoulder, J::kLElbow, J::kLWrist, J::kLHand, 1.0, t.sh_l, t.elbow_l, t.wrist_l);
-  arm(J::kRShoulder, J::kRElbow, J::kRWrist, J::kRHand, -1.0, t.sh_r, t.elbow_r, t.wrist_r);
-
+  motion::Pose pose;
   pose.local_rotations = motion::world_to_local(sk, g);
   const Vec3 out_hip_mid = (out.rest_offsets_m[J::kLHip] + out.rest_offsets_m[J::kRHip]) * 0.5;
   pose.root_translation_m = t.hip_mid() - motion::rotate(g[J::kPelvis], out_hip_mid);
@@ -491,7 +524,19 @@ std::vector<double> per_frame_floor_m(const motion::MotionClip& clip, double win
   return floor;
 }
 
+void RetargetOptions::validate() const {
+  // A window or kernel longer than any sequence is allowed (it covers it all); 10 minutes bounds
+  // the sample counts.
+  if (!(floor_window_s > 0 && floor_window_s <= 600))
+    throw usage_error("retarget options: floor_window_s ", floor_window_s, " is outside (0, 600]");
+  if (!(floor_percentile >= 0 && floor_percentile <= 1))
+    throw usage_error("retarget options: floor_percentile ", floor_percentile, " is outside [0, 1]");
+  if (!(floor_smooth_s >= 0 && floor_smooth_s <= 600))
+    throw usage_error("retarget options: floor_smooth_s ", floor_smooth_s, " is outside [0, 600]");
+}
+
 RetargetResult retarget_dwm(const DwmSequence& seq, const RetargetOptions& options) {
+  options.validate();
   const motion::Skeleton& sk = motion::smpl_skeleton();
   RetargetResult r;
   r.clip.fps = seq.fps;
@@ -602,6 +647,7 @@ RetargetReport evaluate_retarget(const DwmSequence& seq, const RetargetResult& r
 }
 
 motion::MotionClip read_dwm_motion(const fs::path& dir, const RetargetOptions& options) {
+  options.validate();
   return retarget_dwm(read_dwm_sequence(dir), options).clip;
 }
 

@@ -79,6 +79,9 @@ struct RetargetOptions {
   // position error, slightly larger bone-direction error). False: every bone takes the observed
   // bone's direction exactly.
   bool aim_at_positions = true;
+
+  // Throws df::usage_error naming the first bad field and its allowed range.
+  void validate() const;
 };
 
 struct RetargetResult {

@@ -285,10 +285,17 @@ PairRecord prepare_pair(const PairSource& src, const PrepareOptions& o, PairRepo
   return rec;
 }
 
+void PrepareOptions::validate() const {
+  if (num_threads < 1) throw usage_error("prepare options: num_threads (--threads) must be at least 1 (got ", num_threads, ")");
+  if (output.empty()) throw usage_error("prepare options: no output file given (output, -o FILE)");
+  alignment.validate();
+  fit.validate();
+  retarget.validate();
+}
+
 PrepareSummary prepare_dataset(const PrepareOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
-  if (o.num_threads < 1) throw usage_error("--threads must be at least 1 (got ", o.num_threads, ")");
-  if (o.output.empty()) throw usage_error("no output file given (-o FILE)");
+  o.validate();
   PrepareSummary sum;
   std::vector<std::string> unpaired;
   const std::vector<PairSource> pairs = discover_pairs(o.format, o.source_dir, &unpaired);

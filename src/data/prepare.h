@@ -67,6 +67,10 @@ struct PrepareOptions {
   AlignmentOptions alignment;
   curves::FitOptions fit;          // num_threads is set to 1 per pair internally
   RetargetOptions retarget;
+
+  // Throws df::usage_error naming the first bad field and its allowed range (the nested
+  // alignment, fit and retarget options included).
+  void validate() const;
 };
 
 struct SkippedPair {
