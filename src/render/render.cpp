@@ -1,28 +1,12 @@
 #include "render/render.h"
 
-#include <zlib.h>
-
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <array>
-#include <atomic>
-#include <cerrno>
-#include <csignal>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
-#include <exception>
-#include <fstream>
-#include <sstream>
 
 #include "base/error.h"
-#include "base/progress.h"
-
-extern char** environ;
 
 namespace df::render {
 namespace {
@@ -32,16 +16,6 @@ using motion::Quat;
 using motion::Vec3;
 
 constexpr double kPi = 3.14159265358979323846;
-
-void check_options(const RenderOptions& o) {
-  if (o.width < 16 || o.width > 8192 || o.height < 16 || o.height > 8192)
-    throw usage_error("render: image size ", o.width, "x", o.height, " is outside 16..8192");
-  if (!(o.fov_y_deg > 1 && o.fov_y_deg < 170))
-    throw usage_error("render: field of view ", o.fov_y_deg, " deg is outside (1, 170)");
-  if (!(o.margin >= 1 && o.margin < 10)) throw usage_error("render: margin must be in [1, 10)");
-  if (!(o.follow_sigma_s >= 0 && std::isfinite(o.follow_sigma_s)))
-    throw usage_error("render: follow_sigma_s must be finite and >= 0");
-}
 
 // Radius (m) of the capsule that ends at joint j (from its parent), SMPL order.
 double bone_radius(int j) {
@@ -194,8 +168,6 @@ bool to_screen(const Camera& cam, const Capsule& c, ScreenCap& s) {
          std::abs(s.ax) < 1e6 && std::abs(s.bx) < 1e6 && std::abs(s.ay) < 1e6 && std::abs(s.by) < 1e6;
 }
 
-std::string spawn_error_text(int err) { return std::strerror(err); }
-
 }  // namespace
 
 Camera::Projected Camera::project(const Vec3& p) const {
@@ -207,6 +179,7 @@ Camera::Projected Camera::project(const Vec3& p) const {
 }
 
 Camera Camera::look_at(const Vec3& target, double distance_m, const RenderOptions& opt) {
+  opt.validate();
   Camera c;
   const double el = opt.elevation_deg * kPi / 180.0;
   // From the front of the rest pose (+z), raised by the elevation angle.
@@ -231,7 +204,7 @@ double fit_distance(double radius_m, const RenderOptions& opt) {
 }  // namespace
 
 std::vector<Camera> follow_cameras(const motion::MotionClip& clip, const RenderOptions& opt) {
-  check_options(opt);
+  opt.validate();
   if (clip.frames.empty() || !(clip.fps > 0))
     throw usage_error("render: the clip to follow has no frames or a bad fps");
   const auto& sk = motion::smpl_skeleton();
@@ -277,7 +250,7 @@ std::vector<Camera> follow_cameras(const motion::MotionClip& clip, const RenderO
 }
 
 Camera pose_camera(const Pose& pose, const RenderOptions& opt) {
-  check_options(opt);
+  opt.validate();
   const auto j = motion::forward_kinematics(motion::smpl_skeleton(), pose).positions_m;
   Vec3 lo = j[0], hi = j[0];
   for (const Vec3& p : j) {
@@ -336,48 +309,6 @@ void render_pose(const Camera& cam, const Pose& pose, Image& img) {
   }
 }
 
-std::uint32_t png_crc32(const std::uint8_t* data, size_t n, std::uint32_t crc) {
-  return static_cast<std::uint32_t>(::crc32(crc, data, static_cast<uInt>(n)));
-}
-
-std::string encode_png_string(const Image& img) {
-  if (img.width <= 0 || img.height <= 0 || img.rgb.size() != static_cast<size_t>(img.width) * img.height * 3)
-    throw usage_error("png: bad image ", img.width, "x", img.height);
-  std::string out = "\x89PNG\r\n\x1a\n";
-  auto be32 = [](std::string& s, std::uint32_t v) {
-    for (int i = 3; i >= 0; --i) s.push_back(static_cast<char>((v >> (8 * i)) & 0xFF));
-  };
-  auto chunk = [&](const char* type, const std::string& data) {
-    be32(out, static_cast<std::uint32_t>(data.size()));
-    const size_t start = out.size();
-    out.append(type, 4);
-    out += data;
-    be32(out, png_crc32(reinterpret_cast<const std::uint8_t*>(out.data() + start), out.size() - start));
-  };
-  std::string ihdr;
-  be32(ihdr, static_cast<std::uint32_t>(img.width));
-  be32(ihdr, static_cast<std::uint32_t>(img.height));
-  ihdr += std::string("\x08\x02\x00\x00\x00", 5);  // 8-bit, RGB, deflate, filter 0, no interlace
-  chunk("IHDR", ihdr);
-  // Raw scanlines, each prefixed with filter type 0 (None). ref: RFC 2083 §6.
-  std::string raw;
-  const size_t row = static_cast<size_t>(img.width) * 3;
-  raw.reserve((row + 1) * img.height);
-  for (int y = 0; y < img.height; ++y) {
-    raw.push_back('\0');
-    raw.append(reinterpret_cast<const char*>(img.at(0, y)), row);
-  }
-  uLongf zlen = compressBound(static_cast<uLong>(raw.size()));
-  std::string z(zlen, '\0');
-  if (compress2(reinterpret_cast<Bytef*>(z.data()), &zlen, reinterpret_cast<const Bytef*>(raw.data()),
-                static_cast<uLong>(raw.size()), 6) != Z_OK)
-    throw internal_error("png: zlib compress2 failed");
-  z.resize(zlen);
-  chunk("IDAT", z);
-  chunk("IEND", "");
-  return out;
-}
-
 void fill(Image& img, Rgb8 c) {
   for (size_t i = 0; i + 2 < img.rgb.size(); i += 3) img.rgb[i] = c[0], img.rgb[i + 1] = c[1], img.rgb[i + 2] = c[2];
 }
@@ -408,7 +339,7 @@ Image key_pose_strip(const std::vector<Pose>& poses, int thumb_w, int thumb_h, i
   RenderOptions opt;
   opt.width = thumb_w;
   opt.height = thumb_h;
-  check_options(opt);
+  opt.validate();
   std::vector<size_t> pick;
   const size_t n = poses.size();
   const size_t m = std::min(n, static_cast<size_t>(max_poses));
@@ -429,171 +360,18 @@ Image key_pose_strip(const std::vector<Pose>& poses, int thumb_w, int thumb_h, i
   return strip;
 }
 
-std::string find_program(const std::string& program) {
-  if (program.empty()) return "";
-  auto runnable = [](const std::filesystem::path& p) {
-    std::error_code ec;
-    return std::filesystem::is_regular_file(p, ec) && ::access(p.c_str(), X_OK) == 0;
-  };
-  if (program.find('/') != std::string::npos) return runnable(program) ? program : "";
-  const char* env = std::getenv("PATH");
-  const std::string path = env ? env : "/usr/local/bin:/usr/bin:/bin";
-  for (std::size_t a = 0; a <= path.size();) {
-    std::size_t b = path.find(':', a);
-    if (b == std::string::npos) b = path.size();
-    const std::filesystem::path dir = b > a ? path.substr(a, b - a) : ".";
-    if (runnable(dir / program)) return (dir / program).string();
-    a = b + 1;
-  }
-  return "";
-}
-
-void write_video(const std::filesystem::path& path, int width, int height,
-                 const std::function<void(long long, Image&)>& frame, const VideoOptions& o) {
-  if (!(o.fps > 0 && o.fps <= 240)) throw usage_error("preview: fps ", o.fps, " is outside (0, 240]");
-  if (!(o.duration_s > 0 && std::isfinite(o.duration_s)))
-    throw usage_error("preview: duration ", o.duration_s, " s must be > 0");
-  if (width < 16 || height < 16 || width % 2 || height % 2)
-    throw usage_error("preview: size ", width, "x", height, " must be even and >= 16");
-  static std::atomic<int> counter{0};
-  const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
-  const std::filesystem::path tmp =
-      dir / ("." + path.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-  const std::filesystem::path errlog = tmp.string() + ".log";
-  const long long frames = static_cast<long long>(std::ceil(o.duration_s * o.fps - 1e-9));
-
-  char dur[64], rate[64], size[64], crf[16];
-  std::snprintf(dur, sizeof dur, "%.6f", o.duration_s);
-  std::snprintf(rate, sizeof rate, "%.6f", o.fps);
-  std::snprintf(size, sizeof size, "%dx%d", width, height);
-  std::snprintf(crf, sizeof crf, "%d", o.crf);
-  std::vector<std::string> args = {o.ffmpeg, "-nostdin", "-hide_banner", "-loglevel", "error", "-y",
-                                   "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", size, "-r", rate,
-                                   "-i", "pipe:0"};
-  if (!o.audio_path.empty()) {
-    args.insert(args.end(), {"-i", o.audio_path.string(), "-map", "0:v:0", "-map", "1:a:0", "-c:a", "aac",
-                             "-b:a", "160k"});
-  }
-  args.insert(args.end(), {"-c:v", "libx264", "-preset", "veryfast", "-crf", crf, "-pix_fmt", "yuv420p",
-                           "-t", dur, "-movflags", "+faststart", "-f", "mp4", tmp.string()});
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-
-  int fds[2];
-  if (::pipe(fds) != 0) throw output_error(path.string(), ": cannot create a pipe to ffmpeg: ", std::strerror(errno));
-  ::fcntl(fds[1], F_SETFD, FD_CLOEXEC);
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_adddup2(&fa, fds[0], 0);
-  posix_spawn_file_actions_addclose(&fa, fds[0]);
-  posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
-  posix_spawn_file_actions_addopen(&fa, 2, errlog.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
-  pid_t pid = 0;
-  const int rc = posix_spawnp(&pid, o.ffmpeg.c_str(), &fa, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&fa);
-  ::close(fds[0]);
-  auto cleanup = [&] {
-    std::error_code ec;
-    std::filesystem::remove(tmp, ec);
-    std::filesystem::remove(errlog, ec);
-  };
-  if (rc != 0) {
-    ::close(fds[1]);
-    cleanup();
-    throw output_error(path.string(), ": cannot run ", o.ffmpeg, ": ", spawn_error_text(rc));
-  }
-  register_child(pid);  // SIGINT / SIGTERM stop it too (base/progress.h)
-  // A dead ffmpeg must not kill us with SIGPIPE: ignore it while writing, restore after.
-  struct sigaction ign{}, old{};
-  ign.sa_handler = SIG_IGN;
-  sigemptyset(&ign.sa_mask);
-  ::sigaction(SIGPIPE, &ign, &old);
-  bool write_failed = false;
-  std::string failure;
-  std::exception_ptr stop;  // an interrupt (or another df::Error) thrown by a frame: rethrown as it is
-  try {
-    Image img(width, height);
-    for (long long k = 0; k < frames && !write_failed; ++k) {
-      report_progress("preview", static_cast<double>(k), static_cast<double>(frames));
-      frame(k, img);
-      const std::uint8_t* p = img.rgb.data();
-      size_t left = img.rgb.size();
-      while (left > 0) {
-        const ssize_t w = ::write(fds[1], p, left);
-        if (w < 0) {
-          if (errno == EINTR) continue;
-          write_failed = true;
-          break;
-        }
-        p += w;
-        left -= static_cast<size_t>(w);
-      }
-    }
-    if (!write_failed) report_progress("preview", 1, 1);
-  } catch (const Error& e) {
-    failure = e.what();
-    stop = std::current_exception();
-  } catch (const std::exception& e) {
-    failure = e.what();
-  }
-  if (!failure.empty()) ::kill(pid, SIGTERM);  // no half video: ffmpeg stops instead of finishing it
-  ::close(fds[1]);
-  int status = 0;
-  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-  }
-  unregister_child(pid);
-  ::sigaction(SIGPIPE, &old, nullptr);
-  if (!stop && interrupt_signal() != 0) {
-    try {
-      check_interrupt();
-    } catch (const Error&) {
-      stop = std::current_exception();
-    }
-  }
-  if (stop) {
-    cleanup();
-    std::rethrow_exception(stop);
-  }
-  const bool ok = failure.empty() && !write_failed && WIFEXITED(status) && WEXITSTATUS(status) == 0;
-  if (!ok) {
-    std::string msg;
-    {
-      std::ifstream in(errlog);
-      std::stringstream ss;
-      ss << in.rdbuf();
-      msg = ss.str();
-    }
-    while (!msg.empty() && (msg.back() == '\n' || msg.back() == '\r')) msg.pop_back();
-    cleanup();
-    if (!failure.empty()) throw output_error(path.string(), ": preview rendering failed: ", failure);
-    throw output_error(path.string(), ": ffmpeg failed (status ", WIFEXITED(status) ? WEXITSTATUS(status) : -1,
-                       ")", msg.empty() ? "" : ": ", msg);
-  }
-  std::error_code ec;
-  std::filesystem::remove(errlog, ec);
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    cleanup();
-    throw output_error(path.string(), ": cannot rename the finished video into place: ", ec.message());
-  }
-}
-
-void write_preview(const std::filesystem::path& path, const std::function<Pose(double)>& pose_at,
-                   const VideoOptions& video, const RenderOptions& render) {
-  check_options(render);
-  if (!(video.fps > 0 && video.fps <= 240)) throw usage_error("preview: fps ", video.fps, " is outside (0, 240]");
-  if (!(video.duration_s > 0 && std::isfinite(video.duration_s)))
-    throw usage_error("preview: duration ", video.duration_s, " s must be > 0");
-  const long long frames = static_cast<long long>(std::ceil(video.duration_s * video.fps - 1e-9));
-  motion::MotionClip clip;
-  clip.fps = video.fps;
-  clip.frames.reserve(static_cast<size_t>(frames));
-  for (long long k = 0; k < frames; ++k) clip.frames.push_back(pose_at(k / video.fps));
-  const std::vector<Camera> cams = follow_cameras(clip, render);
-  write_video(path, render.width, render.height,
-              [&](long long k, Image& img) { render_pose(cams[static_cast<size_t>(k)], clip.frames[static_cast<size_t>(k)], img); },
-              video);
+void RenderOptions::validate() const {
+  if (width < 16 || width > 8192 || height < 16 || height > 8192)
+    throw usage_error("render options: width x height ", width, "x", height, " is outside 16..8192");
+  if (!(fov_y_deg > 1 && fov_y_deg < 170))
+    throw usage_error("render options: fov_y_deg ", fov_y_deg, " is outside (1, 170)");
+  // At +-90 degrees the view direction is vertical and the camera's right vector undefined.
+  if (!(elevation_deg > -90 && elevation_deg < 90))
+    throw usage_error("render options: elevation_deg ", elevation_deg, " is outside (-90, 90)");
+  if (!(margin >= 1 && margin < 10)) throw usage_error("render options: margin ", margin, " is outside [1, 10)");
+  if (!(follow_sigma_s >= 0 && std::isfinite(follow_sigma_s)))
+    throw usage_error("render options: follow_sigma_s ", follow_sigma_s, " must be finite and >= 0");
 }
 
 }  // namespace df::render
+

@@ -46,6 +46,9 @@ struct RenderOptions {
   double elevation_deg = 12.0;     // camera pitch above the horizontal, looking down
   double margin = 1.12;            // extra room around the body (1 = tight)
   double follow_sigma_s = 1.0;     // Gaussian smoothing of the followed root path, seconds
+
+  // Throws df::usage_error naming the first bad field and its allowed range.
+  void validate() const;
 };
 
 // A pinhole camera. Screen x grows to the right, y downwards; depth is the distance along the
@@ -78,11 +81,8 @@ Camera pose_camera(const motion::Pose& pose, const RenderOptions& opt);
 // blue, right limbs red) into `img`, which must have the camera's size.
 void render_pose(const Camera& camera, const motion::Pose& pose, Image& img);
 
-// PNG (8-bit RGB, filter 0, zlib's deflate). ref: RFC 2083 (PNG 1.2), RFC 1950 (zlib).
+// PNG (8-bit RGB, filter 0, zlib's deflate; chunk CRCs: base/crc32.h). ref: RFC 2083 (PNG 1.2), RFC 1950 (zlib).
 std::string encode_png_string(const Image& img);
-// CRC-32 as PNG uses it (ISO 3309 / ITU-T V.42, polynomial 0xEDB88320): zlib's crc32.
-// ref: RFC 2083 §15.
-std::uint32_t png_crc32(const std::uint8_t* data, size_t n, std::uint32_t crc = 0);
 
 // Drawing on an Image (the retargeting pictures of data/preview.h); pixels outside are skipped.
 using Rgb8 = std::array<std::uint8_t, 3>;
@@ -104,6 +104,9 @@ struct VideoOptions {
   double duration_s = 0;              // the video's duration (frames: ceil(duration * fps))
   std::string ffmpeg = "ffmpeg";      // looked up on the PATH when it has no '/'
   int crf = 23;                       // libx264 quality
+
+  // Throws df::usage_error naming the first bad field and its allowed range.
+  void validate() const;
 };
 
 // The path of `program` (looked up on the PATH when it has no '/'), or "" when there is no

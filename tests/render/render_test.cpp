@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "base/crc32.h"
 #include "base/error.h"
 #include "base/file.h"
 #include "motion/skeleton.h"
@@ -50,7 +51,7 @@ Image decode_png(const std::string& s) {
     const std::uint32_t len = be32(pos);
     const std::string type = s.substr(pos + 4, 4);
     const std::uint32_t crc = be32(pos + 8 + len);
-    EXPECT_EQ(crc, png_crc32(reinterpret_cast<const std::uint8_t*>(s.data() + pos + 4), len + 4)) << type;
+    EXPECT_EQ(crc, df::crc32(reinterpret_cast<const std::uint8_t*>(s.data() + pos + 4), len + 4)) << type;
     if (type == "IHDR") {
       out.width = static_cast<int>(be32(pos + 8));
       out.height = static_cast<int>(be32(pos + 12));
@@ -77,9 +78,9 @@ Image decode_png(const std::string& s) {
   return out;
 }
 
-TEST(Png, Crc32MatchesTheKnownCheckValue) {
+TEST(Png, ChunkCrc32MatchesTheKnownCheckValue) {
   const char* s = "123456789";  // ref: the CRC-32/ISO-HDLC check value
-  EXPECT_EQ(png_crc32(reinterpret_cast<const std::uint8_t*>(s), 9), 0xCBF43926u);
+  EXPECT_EQ(df::crc32(reinterpret_cast<const std::uint8_t*>(s), 9), 0xCBF43926u);
 }
 
 TEST(Png, RoundTripsPixels) {
