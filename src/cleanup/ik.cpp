@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "base/error.h"
 #include "motion/skeleton.h"
 
 namespace df::cleanup {
@@ -80,12 +81,23 @@ Quat limit_knee(const Quat& local_knee, double min_flexion_rad, double max_flexi
   return knee_rotation(flex, s);
 }
 
+void LegIkOptions::validate() const {
+  if (!(min_flexion_rad >= -M_PI && min_flexion_rad < max_flexion_rad && max_flexion_rad <= M_PI)) {
+    throw usage_error("leg IK options: min_flexion_rad ", min_flexion_rad, ", max_flexion_rad ", max_flexion_rad,
+                      " must satisfy -pi <= min < max <= pi");
+  }
+  if (!(max_extension > 0 && max_extension <= 1))
+    throw usage_error("leg IK options: max_extension ", max_extension, " is outside (0, 1]");
+}
+
 Reach leg_reach(const motion::Pose& pose, const Leg& leg, const LegIkOptions& options) {
+  options.validate();
   return reach_of(leg_geometry(leg, knee_angles(pose.local_rotations[leg.knee]).swing), options);
 }
 
 LegIkResult solve_leg(motion::Pose& pose, const Leg& leg, const Vec3& target, const Quat* ankle_world_rotation,
                       const LegIkOptions& o) {
+  o.validate();
   const auto& sk = motion::smpl_skeleton();
   const auto wp = motion::forward_kinematics(sk, pose);
   const Vec3 hip = wp.positions_m[leg.hip];

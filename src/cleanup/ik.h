@@ -33,6 +33,9 @@ struct LegIkOptions {
   double min_flexion_rad = 0;        // the knee stays in [min, max] flexion
   double max_flexion_rad = 2.618;    // 150 degrees
   double max_extension = 0.995;      // the hip-ankle distance stays under this fraction of full reach
+
+  // Throws df::usage_error naming the first bad field and its allowed range.
+  void validate() const;
 };
 
 struct LegIkResult {

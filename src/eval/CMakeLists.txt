@@ -1,1 +1,1 @@
-danceformer_add_stage(eval DEPS base motion curves audio)
+danceformer_add_stage(eval DEPS base motion)

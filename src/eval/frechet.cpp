@@ -305,8 +305,13 @@ Gaussian GaussianAccumulator::gaussian() const {
   return g;
 }
 
+void FrechetOptions::validate() const {
+  if (!(eps > 0 && std::isfinite(eps))) throw usage_error("Frechet options: eps ", eps, " must be finite and > 0");
+}
+
 FrechetResult frechet_distance_detailed(const Gaussian& a, const Gaussian& b,
                                         const FrechetOptions& options) {
+  options.validate();
   const int d = static_cast<int>(a.mean.size());
   if (d == 0 || static_cast<int>(b.mean.size()) != d || a.cov.dim != d || b.cov.dim != d ||
       a.cov.values.size() != static_cast<size_t>(d) * d ||
@@ -347,6 +352,7 @@ double frechet_distance(const Gaussian& a, const Gaussian& b, const FrechetOptio
 
 double frechet_distance(const std::vector<std::vector<double>>& a,
                         const std::vector<std::vector<double>>& b, const FrechetOptions& options) {
+  options.validate();
   return frechet_distance(fit_gaussian(a), fit_gaussian(b), options);
 }
 

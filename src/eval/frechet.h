@@ -71,6 +71,9 @@ struct FrechetOptions {
   // Added to both covariance diagonals when the first result is not finite (pytorch-fid / mint
   // use 1e-6, Bailando 1e-5).
   double eps = 1e-6;
+
+  // Throws df::usage_error naming the first bad field and its allowed range.
+  void validate() const;
 };
 
 struct FrechetResult {

@@ -134,6 +134,11 @@ using FeatureSequence = std::vector<std::vector<double>>;  // T x D
 // gt[s] and pred[s] must have the same T x D shape. NaN when every weight is 0.
 double npss(const std::vector<FeatureSequence>& gt, const std::vector<FeatureSequence>& pred,
             bool complex_power);
+// One sequence pair s of npss: adds its power-weighted EMD to `weighted` and its weight to
+// `total_weight` (npss = weighted / total_weight over all pairs), so that a caller need not hold
+// every pair's features at once.
+void npss_accumulate(const FeatureSequence& gt, const FeatureSequence& pred, bool complex_power,
+                     size_t s, double& weighted, double& total_weight);
 // The paper's T x N x 7 joint space: per joint the local rotation quaternion (x, y, z, w) and
 // the joint position relative to the clip's frame-0 root position (metres): T x 168.
 FeatureSequence npss_features(const ClipJoints& joints);

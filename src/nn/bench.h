@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <string>
 
+#include "base/error.h"
 #include "model/config.h"
 
 namespace df::nn {
@@ -27,6 +28,16 @@ struct BenchOptions {
   int repeats = 3;               // best of
   int threads = 0;               // 0: std::thread::hardware_concurrency()
   int matmul_n = 2048;           // the rate is measured on an n x n x n torch::mm
+
+  // Throws df::usage_error naming the first bad field and its allowed range.
+  void validate() const {
+    if (size != "default" && size != "paper" && size != "tiny" && size != "micro")
+      throw usage_error("bench options: size \"", size, "\" is not one of default, paper, tiny, micro");
+    if (beats < 2) throw usage_error("bench options: beats (--beats) ", beats, " must be >= 2");
+    if (repeats < 1) throw usage_error("bench options: repeats (--repeats) ", repeats, " must be >= 1");
+    if (threads < 0) throw usage_error("bench options: threads (--threads) ", threads, " must be >= 0 (0: all cores)");
+    if (matmul_n < 64) throw usage_error("bench options: matmul_n ", matmul_n, " must be >= 64");
+  }
 };
 
 struct StageBench {
