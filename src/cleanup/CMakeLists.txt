@@ -1,1 +1,1 @@
-danceformer_add_stage(cleanup DEPS motion curves)
+danceformer_add_stage(cleanup DEPS base motion)
