@@ -97,55 +97,89 @@ void dual_knot_times(const double* th, const KnotMap& km, int sa1, int sa2, D13*
   u2->d[sa2] = du2[1];
 }
 
+// Segment k's knots as dual numbers over its 13 slots (see slot_index): its own 7 parameters and
+// the neighbouring knots' (alpha1, alpha2, d) of segments k-1 and k+1.
+SegmentKnotsT<D13> dual_segment_knots(const CurveProblem& pb, const std::vector<double>& th, int k) {
+  const int ns = pb.num_segments();
+  const auto& tau = *pb.tau;
+  const double* c = &th[7 * k];
+  TcbParamsT<D13> p;
+  auto tanh_dual = [&](double x, int slot) {
+    const double v = std::tanh(x);
+    D13 r(v);
+    if (pb.fit_tcb) r.d[slot] = 1.0 - v * v;
+    return r;
+  };
+  p.tension = tanh_dual(c[kT], 3 + kT);
+  p.continuity = tanh_dual(c[kC], 3 + kC);
+  p.bias = tanh_dual(c[kB], 3 + kB);
+  dual_knot_times(c, pb.km, 3 + kA1, 3 + kA2, &p.u1, &p.u2);
+  p.d1 = D13(c[kD1]);
+  p.d1.d[3 + kD1] = 1.0;
+  p.d2 = D13(c[kD2]);
+  p.d2.d[3 + kD2] = 1.0;
+  NeighbourKnotT<D13> prev, next;
+  if (k > 0) {
+    const double* q = &th[7 * (k - 1)];
+    D13 u1, u2;
+    dual_knot_times(q, pb.km, 0, 1, &u1, &u2);
+    D13 d2(q[kD2]);
+    d2.d[2] = 1.0;
+    prev.present = true;
+    prev.time = tau[k - 1] + (tau[k] - tau[k - 1]) * u2;
+    prev.value = lerp_value(pb.keys[k - 1], pb.keys[k], u2) + d2;
+  }
+  if (k + 1 < ns) {
+    const double* q = &th[7 * (k + 1)];
+    D13 u1, u2;
+    dual_knot_times(q, pb.km, 10, 11, &u1, &u2);
+    D13 d1(q[kD1]);
+    d1.d[12] = 1.0;
+    next.present = true;
+    next.time = tau[k + 1] + (tau[k + 2] - tau[k + 1]) * u1;
+    next.value = lerp_value(pb.keys[k + 1], pb.keys[k + 2], u1) + d1;
+  }
+  return segment_knots(tau[k], tau[k + 1], pb.keys[k], pb.keys[k + 1], p, prev, next);
+}
+
+// Adds segment k's local normal matrix (upper triangle over its 13 slots) and gradient into the
+// blocks: slots 0..2 -> segment k-1, 3..9 -> k, 10..12 -> k+1.
+void scatter_local(int k, const int idx[kSlots], const std::array<double, kSlots * kSlots>& local,
+                   const std::array<double, kSlots>& lg, std::vector<Block>& diag, std::vector<Block>& upper,
+                   std::vector<double>& grad) {
+  auto block_of = [](int slot) { return slot < 3 ? -1 : (slot < 10 ? 0 : 1); };
+  for (int a = 0; a < kSlots; ++a) {
+    if (idx[a] < 0) continue;
+    grad[idx[a]] += lg[a];
+    for (int b = a; b < kSlots; ++b) {
+      if (idx[b] < 0) continue;
+      const double val = local[a * kSlots + b];
+      if (val == 0.0) continue;
+      const int ba = block_of(a), bb = block_of(b);
+      const int ka = k + ba, kb = k + bb;
+      const int ia = idx[a] - 7 * ka, ib = idx[b] - 7 * kb;
+      if (ka == kb) {
+        diag[ka][ia * 7 + ib] += val;
+        if (ia != ib) diag[ka][ib * 7 + ia] += val;
+      } else if (kb == ka + 1) {
+        upper[ka][ia * 7 + ib] += val;
+      } else {
+        // Slots of k-1 and k+1 never share a row (see the piece ranges in build_normal).
+      }
+    }
+  }
+}
+
 // Builds J^T J (block tridiagonal: diag[k], upper[k] = block (k, k+1)) and J^T r.
 void build_normal(const CurveProblem& pb, const std::vector<double>& th,
                   const std::vector<double>& th0, std::vector<Block>& diag,
                   std::vector<Block>& upper, std::vector<double>& grad) {
   const int ns = pb.num_segments();
-  const auto& tau = *pb.tau;
   std::fill(diag.begin(), diag.end(), Block{});
   std::fill(upper.begin(), upper.end(), Block{});
   std::fill(grad.begin(), grad.end(), 0.0);
   for (int k = 0; k < ns; ++k) {
-    const double* c = &th[7 * k];
-    TcbParamsT<D13> p;
-    auto tanh_dual = [&](double x, int slot) {
-      const double v = std::tanh(x);
-      D13 r(v);
-      if (pb.fit_tcb) r.d[slot] = 1.0 - v * v;
-      return r;
-    };
-    p.tension = tanh_dual(c[kT], 3 + kT);
-    p.continuity = tanh_dual(c[kC], 3 + kC);
-    p.bias = tanh_dual(c[kB], 3 + kB);
-    dual_knot_times(c, pb.km, 3 + kA1, 3 + kA2, &p.u1, &p.u2);
-    p.d1 = D13(c[kD1]);
-    p.d1.d[3 + kD1] = 1.0;
-    p.d2 = D13(c[kD2]);
-    p.d2.d[3 + kD2] = 1.0;
-    NeighbourKnotT<D13> prev, next;
-    if (k > 0) {
-      const double* q = &th[7 * (k - 1)];
-      D13 u1, u2;
-      dual_knot_times(q, pb.km, 0, 1, &u1, &u2);
-      D13 d2(q[kD2]);
-      d2.d[2] = 1.0;
-      prev.present = true;
-      prev.time = tau[k - 1] + (tau[k] - tau[k - 1]) * u2;
-      prev.value = lerp_value(pb.keys[k - 1], pb.keys[k], u2) + d2;
-    }
-    if (k + 1 < ns) {
-      const double* q = &th[7 * (k + 1)];
-      D13 u1, u2;
-      dual_knot_times(q, pb.km, 10, 11, &u1, &u2);
-      D13 d1(q[kD1]);
-      d1.d[12] = 1.0;
-      next.present = true;
-      next.time = tau[k + 1] + (tau[k + 2] - tau[k + 1]) * u1;
-      next.value = lerp_value(pb.keys[k + 1], pb.keys[k + 2], u1) + d1;
-    }
-    const SegmentKnotsT<D13> s =
-        segment_knots(tau[k], tau[k + 1], pb.keys[k], pb.keys[k + 1], p, prev, next);
+    const SegmentKnotsT<D13> s = dual_segment_knots(pb, th, k);
     int idx[kSlots];
     slot_index(k, ns, idx);
     // Local normal matrix over the 13 slots, scattered into the blocks afterwards.
@@ -189,28 +223,7 @@ void build_normal(const CurveProblem& pb, const std::vector<double>& th,
         for (int b = a; b < hi; ++b) row[b] += ga * g[b];
       }
     }
-    // Scatter: slots 0..2 -> segment k-1, 3..9 -> k, 10..12 -> k+1.
-    auto block_of = [](int slot) { return slot < 3 ? -1 : (slot < 10 ? 0 : 1); };
-    for (int a = 0; a < kSlots; ++a) {
-      if (idx[a] < 0) continue;
-      grad[idx[a]] += lg[a];
-      for (int b = a; b < kSlots; ++b) {
-        if (idx[b] < 0) continue;
-        const double val = local[a * kSlots + b];
-        if (val == 0.0) continue;
-        const int ba = block_of(a), bb = block_of(b);
-        const int ka = k + ba, kb = k + bb;
-        const int ia = idx[a] - 7 * ka, ib = idx[b] - 7 * kb;
-        if (ka == kb) {
-          diag[ka][ia * 7 + ib] += val;
-          if (ia != ib) diag[ka][ib * 7 + ia] += val;
-        } else if (kb == ka + 1) {
-          upper[ka][ia * 7 + ib] += val;
-        } else {
-          // Slots of k-1 and k+1 never share a row (see the piece ranges above).
-        }
-      }
-    }
+    scatter_local(k, idx, local, lg, diag, upper, grad);
   }
   for (size_t i = 0; i < th.size(); ++i) grad[i] += kRidge * (th[i] - th0[i]);
 }

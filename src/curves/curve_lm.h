@@ -4,6 +4,8 @@
 // dual numbers, block tridiagonal normal equations).
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include "curves/fit.h"

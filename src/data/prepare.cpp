@@ -176,18 +176,11 @@ std::map<std::string, std::string> read_split_file(const fs::path& path) {
   return out;
 }
 
-PairRecord prepare_pair(const PairSource& src, const PrepareOptions& o, PairReport* report) {
-  const auto t0 = std::chrono::steady_clock::now();
-  PairRecord rec;
-  rec.name = src.name;
-  rec.style = src.style;
-  rec.motion_path = src.motion.string();
-  rec.audio_path = src.audio.string();
-  PairReport rep;
-  rep.name = src.name;
-  rep.style = src.style;
+namespace {
 
-  // 1. The motion, in its own time (frame k at k / fps).
+// The pair's motion (retargeted for Dance with Melody, with its quality in rec and rep, and its
+// nominal start), sign-canonicalised.
+motion::MotionClip read_pair_motion(const PairSource& src, const PrepareOptions& o, PairRecord& rec, PairReport& rep) {
   motion::MotionClip clip;
   if (o.format == SourceFormat::kDwm) {
     const DwmSequence seq = read_dwm_sequence(src.motion);
@@ -209,6 +202,44 @@ PairRecord prepare_pair(const PairSource& src, const PrepareOptions& o, PairRepo
     clip.validate(src.motion.string());
   }
   clip.canonicalize_signs();
+  return clip;
+}
+
+// The song beats inside the aligned motion's span (song time, returned) and the same in pair time
+// (rec.beat_times_s); throws input_error for fewer than two.
+std::vector<double> covered_beats(const std::vector<double>& beats_s, double span_s, const PairSource& src,
+                                  PairRecord& rec) {
+  std::vector<double> song_beats;
+  for (double b : beats_s) {
+    const double t = b - rec.motion_start_s;
+    if (t >= 0 && t <= span_s) {
+      song_beats.push_back(b);
+      rec.beat_times_s.push_back(t);
+    }
+  }
+  if (rec.beat_times_s.size() < 2) {
+    throw input_error(src.motion.string(), ": motion shorter than two beats (", span_s, " s covers ",
+                      rec.beat_times_s.size(), " of the song's beats)");
+  }
+  return song_beats;
+}
+
+}  // namespace
+
+PairRecord prepare_pair(const PairSource& src, const PrepareOptions& o, PairReport* report) {
+  const auto t0 = std::chrono::steady_clock::now();
+  o.validate();
+  PairRecord rec;
+  rec.name = src.name;
+  rec.style = src.style;
+  rec.motion_path = src.motion.string();
+  rec.audio_path = src.audio.string();
+  PairReport rep;
+  rep.name = src.name;
+  rep.style = src.style;
+
+  // 1. The motion, in its own time (frame k at k / fps).
+  motion::MotionClip clip = read_pair_motion(src, o, rec, rep);
   rep.frames = clip.num_frames();
 
   // 2. The music and its beats (whole song, song time).
@@ -241,18 +272,7 @@ PairRecord prepare_pair(const PairSource& src, const PrepareOptions& o, PairRepo
   const double span = clip.duration_s();
 
   // 4. The beats the motion covers, pair time.
-  std::vector<double> song_beats;
-  for (double b : beats.beat_times_s) {
-    const double t = b - rec.motion_start_s;
-    if (t >= 0 && t <= span) {
-      song_beats.push_back(b);
-      rec.beat_times_s.push_back(t);
-    }
-  }
-  if (rec.beat_times_s.size() < 2) {
-    throw input_error(src.motion.string(), ": motion shorter than two beats (", span, " s covers ",
-                      rec.beat_times_s.size(), " of the song's beats)");
-  }
+  const std::vector<double> song_beats = covered_beats(beats.beat_times_s, span, src, rec);
 
   // 5. Music features at those beats.
   const audio::MusicFeatures feats = audio::extract_features(song, song_beats);
@@ -285,6 +305,75 @@ PairRecord prepare_pair(const PairSource& src, const PrepareOptions& o, PairRepo
   return rec;
 }
 
+namespace {
+
+// The header the output must carry: the format, the folders, the options, the split file's hash
+// and a stamp of every input file.
+DatasetHeader dataset_header(const PrepareOptions& o, const std::vector<PairSource>& pairs) {
+  DatasetHeader header;
+  header.format = std::string(source_format_name(o.format));
+  header.source_dir = fs::absolute(o.source_dir).lexically_normal().string();
+  header.options = options_string(o, align_of(o));
+  if (o.split_file) {
+    header.split_file = fs::absolute(*o.split_file).lexically_normal().string();
+    const std::string bytes = read_file_text(*o.split_file);
+    header.split_hash = fnv1a64(bytes.data(), bytes.size());
+  }
+  for (const auto& p : pairs) {
+    if (o.format == SourceFormat::kDwm) {
+      for (const char* f : {"skeletons.json", "config.json"}) header.inputs.push_back(stamp_of(p.motion / f));
+    } else {
+      header.inputs.push_back(stamp_of(p.motion));
+    }
+    header.inputs.push_back(stamp_of(p.audio));
+  }
+  std::sort(header.inputs.begin(), header.inputs.end(),
+            [](const auto& a, const auto& b) { return a.path < b.path; });
+  return header;
+}
+
+// Every pair prepared on o.num_threads threads: its record, or (an input error: the pair is
+// skipped) no record and the error in errors[i]. Anything else (a bad option, a bug, out of
+// memory) stops the whole run, rethrown once the workers are done.
+struct PreparedPairs {
+  std::vector<std::optional<PairRecord>> records;
+  std::vector<PairReport> reports;
+  std::vector<std::string> errors;
+};
+
+PreparedPairs prepare_all(const std::vector<PairSource>& pairs, const PrepareOptions& o) {
+  PreparedPairs out;
+  out.records.resize(pairs.size());
+  out.reports.resize(pairs.size());
+  out.errors.resize(pairs.size());
+  std::vector<std::exception_ptr> failures(pairs.size());
+  std::atomic<size_t> next{0};
+  auto worker = [&]() {
+    for (size_t i = next++; i < pairs.size(); i = next++) {
+      try {
+        out.records[i] = prepare_pair(pairs[i], o, &out.reports[i]);
+      } catch (const Error& e) {
+        if (e.kind() == ErrorKind::kInput)
+          out.errors[i] = e.what();
+        else
+          failures[i] = std::current_exception();
+      } catch (...) {
+        failures[i] = std::current_exception();
+      }
+    }
+  };
+  const int nt = std::max(1, std::min<int>(o.num_threads, static_cast<int>(pairs.size())));
+  std::vector<std::thread> threads;
+  for (int t = 1; t < nt; ++t) threads.emplace_back(worker);
+  worker();
+  for (auto& t : threads) t.join();
+  for (const auto& f : failures)
+    if (f) std::rethrow_exception(f);
+  return out;
+}
+
+}  // namespace
+
 void PrepareOptions::validate() const {
   if (num_threads < 1) throw usage_error("prepare options: num_threads (--threads) must be at least 1 (got ", num_threads, ")");
   if (output.empty()) throw usage_error("prepare options: no output file given (output, -o FILE)");
@@ -306,27 +395,9 @@ PrepareSummary prepare_dataset(const PrepareOptions& o) {
   }
 
   // The header the output must carry.
-  DatasetHeader header;
-  header.format = std::string(source_format_name(o.format));
-  header.source_dir = fs::absolute(o.source_dir).lexically_normal().string();
-  header.options = options_string(o, align_of(o));
   std::map<std::string, std::string> split;
-  if (o.split_file) {
-    split = read_split_file(*o.split_file);
-    header.split_file = fs::absolute(*o.split_file).lexically_normal().string();
-    const std::string bytes = read_file_text(*o.split_file);
-    header.split_hash = fnv1a64(bytes.data(), bytes.size());
-  }
-  for (const auto& p : pairs) {
-    if (o.format == SourceFormat::kDwm) {
-      for (const char* f : {"skeletons.json", "config.json"}) header.inputs.push_back(stamp_of(p.motion / f));
-    } else {
-      header.inputs.push_back(stamp_of(p.motion));
-    }
-    header.inputs.push_back(stamp_of(p.audio));
-  }
-  std::sort(header.inputs.begin(), header.inputs.end(),
-            [](const auto& a, const auto& b) { return a.path < b.path; });
+  if (o.split_file) split = read_split_file(*o.split_file);
+  const DatasetHeader header = dataset_header(o, pairs);
 
   // Is the cache up to date?
   if (!fs::exists(o.output)) {
@@ -351,34 +422,10 @@ PrepareSummary prepare_dataset(const PrepareOptions& o) {
   }
 
   // Prepare the pairs in parallel.
-  std::vector<std::optional<PairRecord>> records(pairs.size());
-  std::vector<PairReport> reports(pairs.size());
-  std::vector<std::string> errors(pairs.size());
-  // A bad pair (an input error) is skipped; anything else (a bad option, a bug, out of memory)
-  // stops the whole run, rethrown once the workers are done.
-  std::vector<std::exception_ptr> failures(pairs.size());
-  std::atomic<size_t> next{0};
-  auto worker = [&]() {
-    for (size_t i = next++; i < pairs.size(); i = next++) {
-      try {
-        records[i] = prepare_pair(pairs[i], o, &reports[i]);
-      } catch (const Error& e) {
-        if (e.kind() == ErrorKind::kInput)
-          errors[i] = e.what();
-        else
-          failures[i] = std::current_exception();
-      } catch (...) {
-        failures[i] = std::current_exception();
-      }
-    }
-  };
-  const int nt = std::max(1, std::min<int>(o.num_threads, static_cast<int>(pairs.size())));
-  std::vector<std::thread> threads;
-  for (int t = 1; t < nt; ++t) threads.emplace_back(worker);
-  worker();
-  for (auto& t : threads) t.join();
-  for (const auto& f : failures)
-    if (f) std::rethrow_exception(f);
+  PreparedPairs prepared = prepare_all(pairs, o);
+  auto& records = prepared.records;
+  auto& reports = prepared.reports;
+  const auto& errors = prepared.errors;
 
   Dataset ds;
   ds.header = header;

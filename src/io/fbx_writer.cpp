@@ -214,18 +214,30 @@ std::vector<std::array<double, 3>> fbx_euler_degrees(const motion::MotionClip& c
   return out;
 }
 
-std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options, const std::string& target) {
-  options.validate();
-  {
-    const auto err = clip.validation_error();
-    if (!err.empty()) throw internal_error(target, ": refusing to write an invalid motion: ", err);
-  }
-  const auto& sk = motion::smpl_skeleton();
-  const std::size_t T = clip.frames.size();
-  const std::int64_t stop = ticks(clip.duration_s());
-  const char* const kTake = "Take 001";
+namespace {
 
-  Node root("");
+const char* const kTake = "Take 001";
+
+// Object ids: fixed and readable, so that files are reproducible.
+constexpr std::int64_t kDocument = 1000, kRootModel = 2000, kStack = 3000, kLayer = 3001;
+constexpr std::int64_t kGeometry = 5000, kMeshModel = 5001, kSkin = 5002, kBindPose = 5003;
+std::int64_t model_id(int j) { return 10000 + j; }
+std::int64_t attr_id(int j) { return 20000 + j; }
+std::int64_t node_id(int j, int kind) { return 30000 + 2 * j + kind; }  // kind 0 R, 1 T
+std::int64_t curve_id(int j, int kind, int axis) { return 40000 + 6 * j + 3 * kind + axis; }
+std::int64_t cluster_id(int j) { return 6000 + j; }
+
+// The Connections section: object-object and object-property links.
+struct Links {
+  Node& conns;
+  void oo(std::int64_t child, std::int64_t parent) { conns.add("C").str("OO").i64(child).i64(parent); }
+  void op(std::int64_t child, std::int64_t parent, std::string_view p) {
+    conns.add("C").str("OP").i64(child).i64(parent).str(p);
+  }
+};
+
+// FBXHeaderExtension, FileId, CreationTime, Creator and GlobalSettings (axes, units, time span).
+void add_header(Node& root, const motion::MotionClip& clip, std::int64_t stop) {
   {
     Node& h = root.add("FBXHeaderExtension");
     h.add("FBXHeaderVersion").i32(1003);
@@ -240,76 +252,61 @@ std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options,
   root.add("FileId").raw(kFileId, sizeof kFileId);
   root.add("CreationTime").str(kCreationTime);
   root.add("Creator").str("danceformer");
-  {
-    Node& g = root.add("GlobalSettings");
-    g.add("Version").i32(1000);
-    Node& p = g.add("Properties70");
-    // y up, front +z, x the coordinate axis (right-handed; Blender's table calls it Y up, -Z forward).
-    prop_int(p, "UpAxis", 1);
-    prop_int(p, "UpAxisSign", 1);
-    prop_int(p, "FrontAxis", 2);
-    prop_int(p, "FrontAxisSign", 1);
-    prop_int(p, "CoordAxis", 0);
-    prop_int(p, "CoordAxisSign", 1);
-    prop_int(p, "OriginalUpAxis", 1);
-    prop_int(p, "OriginalUpAxisSign", 1);
-    prop_double(p, "UnitScaleFactor", 1.0);  // centimetres
-    prop_double(p, "OriginalUnitScaleFactor", 1.0);
-    prop_enum(p, "TimeMode", time_mode(clip.fps));
-    prop_time(p, "TimeSpanStart", 0);
-    prop_time(p, "TimeSpanStop", stop);
-    prop_double(p, "CustomFrameRate", clip.fps);
-  }
+  Node& g = root.add("GlobalSettings");
+  g.add("Version").i32(1000);
+  Node& p = g.add("Properties70");
+  // y up, front +z, x the coordinate axis (right-handed; Blender's table calls it Y up, -Z forward).
+  prop_int(p, "UpAxis", 1);
+  prop_int(p, "UpAxisSign", 1);
+  prop_int(p, "FrontAxis", 2);
+  prop_int(p, "FrontAxisSign", 1);
+  prop_int(p, "CoordAxis", 0);
+  prop_int(p, "CoordAxisSign", 1);
+  prop_int(p, "OriginalUpAxis", 1);
+  prop_int(p, "OriginalUpAxisSign", 1);
+  prop_double(p, "UnitScaleFactor", 1.0);  // centimetres
+  prop_double(p, "OriginalUnitScaleFactor", 1.0);
+  prop_enum(p, "TimeMode", time_mode(clip.fps));
+  prop_time(p, "TimeSpanStart", 0);
+  prop_time(p, "TimeSpanStop", stop);
+  prop_double(p, "CustomFrameRate", clip.fps);
+}
 
-  // Object ids: fixed and readable, so that files are reproducible.
-  constexpr std::int64_t kDocument = 1000, kRootModel = 2000, kStack = 3000, kLayer = 3001;
-  auto model_id = [](int j) -> std::int64_t { return 10000 + j; };
-  auto attr_id = [](int j) -> std::int64_t { return 20000 + j; };
-  auto node_id = [](int j, int kind) -> std::int64_t { return 30000 + 2 * j + kind; };  // 0 R, 1 T
-  auto curve_id = [](int j, int kind, int axis) -> std::int64_t { return 40000 + 6 * j + 3 * kind + axis; };
-
-  {
-    Node& d = root.add("Documents");
-    d.add("Count").i32(1);
-    Node& doc = d.add("Document").i64(kDocument).str("Scene").str("Scene");
-    Node& p = doc.add("Properties70");
-    prop(p, "SourceObject", "object", "");
-    prop(p, "ActiveAnimStackName", "KString", "").str(kTake);
-    doc.add("RootNode").i64(0);
-  }
+// Documents (the scene, its active take) and the empty References.
+void add_documents(Node& root) {
+  Node& d = root.add("Documents");
+  d.add("Count").i32(1);
+  Node& doc = d.add("Document").i64(kDocument).str("Scene").str("Scene");
+  Node& p = doc.add("Properties70");
+  prop(p, "SourceObject", "object", "");
+  prop(p, "ActiveAnimStackName", "KString", "").str(kTake);
+  doc.add("RootNode").i64(0);
   root.add("References");
+}
 
+// Definitions: the count of objects of each type.
+void add_definitions(Node& root, bool mesh, int num_clusters) {
   const int num_curve_nodes = kNumJoints + 1;  // a rotation per joint, the root's translation
-  const ProxyMesh mesh = options.mesh ? proxy_mesh() : ProxyMesh{};
-  std::array<std::vector<std::int32_t>, kNumJoints> cluster_vertices;
-  for (std::size_t v = 0; v < mesh.joints.size() / 4; ++v) cluster_vertices[mesh.joints[4 * v]].push_back(static_cast<std::int32_t>(v));
-  int num_clusters = 0;
-  for (const auto& c : cluster_vertices) num_clusters += !c.empty();
-  {
-    Node& d = root.add("Definitions");
-    d.add("Version").i32(100);
-    const std::pair<const char*, int> types[] = {
-        {"GlobalSettings", 1},           {"Model", kNumJoints + 1},        {"NodeAttribute", kNumJoints},
-        {"AnimationStack", 1},           {"AnimationLayer", 1},            {"AnimationCurveNode", num_curve_nodes},
-        {"AnimationCurve", 3 * num_curve_nodes},
-        {"Geometry", options.mesh ? 1 : 0},  {"Deformer", options.mesh ? 1 + num_clusters : 0},
-        {"Pose", options.mesh ? 1 : 0}};
-    int total = 0;
-    for (const auto& t : types) total += t.second + (options.mesh && std::string_view(t.first) == "Model");
-    d.add("Count").i32(total);
-    for (const auto& [type, count] : types) {
-      const int n = count + (options.mesh && std::string_view(type) == "Model");  // + the mesh's Model
-      if (n > 0) d.add("ObjectType").str(type).add("Count").i32(n);
-    }
+  Node& d = root.add("Definitions");
+  d.add("Version").i32(100);
+  const std::pair<const char*, int> types[] = {
+      {"GlobalSettings", 1},           {"Model", kNumJoints + 1},        {"NodeAttribute", kNumJoints},
+      {"AnimationStack", 1},           {"AnimationLayer", 1},            {"AnimationCurveNode", num_curve_nodes},
+      {"AnimationCurve", 3 * num_curve_nodes},
+      {"Geometry", mesh ? 1 : 0},  {"Deformer", mesh ? 1 + num_clusters : 0},
+      {"Pose", mesh ? 1 : 0}};
+  int total = 0;
+  for (const auto& t : types) total += t.second + (mesh && std::string_view(t.first) == "Model");
+  d.add("Count").i32(total);
+  for (const auto& [type, count] : types) {
+    const int n = count + (mesh && std::string_view(type) == "Model");  // + the mesh's Model
+    if (n > 0) d.add("ObjectType").str(type).add("Count").i32(n);
   }
+}
 
-  Node& objects = root.add("Objects");
-  Node& conns = root.add("Connections");
-  auto oo = [&](std::int64_t child, std::int64_t parent) { conns.add("C").str("OO").i64(child).i64(parent); };
-  auto op = [&](std::int64_t child, std::int64_t parent, std::string_view p) {
-    conns.add("C").str("OP").i64(child).i64(parent).str(p);
-  };
-
+// The "Null" root Model and a LimbNode Model (with its NodeAttribute) per joint.
+void add_skeleton(Node& objects, Links& links, const FbxOptions& options) {
+  const auto& sk = motion::smpl_skeleton();
   {
     Node& m = objects.add("Model").i64(kRootModel).str(name_class(options.root_name, "Model")).str("Null");
     m.add("Version").i32(232);
@@ -317,7 +314,7 @@ std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options,
     prop_int(p, "DefaultAttributeIndex", -1);
     m.add("Shading").put('C', static_cast<std::uint8_t>(1));
     m.add("Culling").str("CullingOff");
-    oo(kRootModel, 0);
+    links.oo(kRootModel, 0);
   }
   for (int j = 0; j < kNumJoints; ++j) {
     const std::string name(motion::joint_name(j, options.rig));
@@ -331,85 +328,91 @@ std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options,
     prop_enum(p, "InheritType", 1);  // eInheritRSrs: the usual parent-child transform
     m.add("Shading").put('C', static_cast<std::uint8_t>(1));
     m.add("Culling").str("CullingOff");
-    oo(attr_id(j), model_id(j));
-    oo(model_id(j), j == 0 ? kRootModel : model_id(sk.parents[j]));
+    links.oo(attr_id(j), model_id(j));
+    links.oo(model_id(j), j == 0 ? kRootModel : model_id(sk.parents[j]));
   }
+}
 
-  if (options.mesh) {
-    // The proxy figure (io/proxy_mesh.h) as a Mesh skinned by one Cluster per joint (weight 1),
-    // bound in the rest pose: TransformLink = the joint's rest world matrix, Transform = its
-    // inverse (the mesh's own matrix is the identity); a BindPose with the same matrices.
-    constexpr std::int64_t kGeometry = 5000, kMeshModel = 5001, kSkin = 5002, kBindPose = 5003;
-    auto cluster_id = [](int j) -> std::int64_t { return 6000 + j; };
-    const auto rest = sk.rest_positions_m();
-    auto translation = [](const Vec3& t) {  // column-major 4x4, as FBX stores matrices
-      return std::array<double, 16>{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, t.x, t.y, t.z, 1};
-    };
-    const int level = options.zlib_level;
-    Node& g = objects.add("Geometry").i64(kGeometry).str(name_class("Body", "Geometry")).str("Mesh");
-    g.add("Properties70");
-    g.add("GeometryVersion").i32(124);
-    std::vector<double> verts(mesh.positions.size()), normals(mesh.normals.size());
-    for (std::size_t i = 0; i < verts.size(); ++i) verts[i] = mesh.positions[i] * kCm;
-    for (std::size_t i = 0; i < normals.size(); ++i) normals[i] = mesh.normals[i];
-    std::vector<std::int32_t> polys(mesh.indices.begin(), mesh.indices.end());
-    for (std::size_t i = 2; i < polys.size(); i += 3) polys[i] = ~polys[i];  // a polygon's last index is -(i + 1)
-    g.add("Vertices").array('d', verts.data(), static_cast<std::uint32_t>(verts.size()), 8, level);
-    g.add("PolygonVertexIndex").array('i', polys.data(), static_cast<std::uint32_t>(polys.size()), 4, level);
-    Node& ln = g.add("LayerElementNormal").i32(0);
-    ln.add("Version").i32(101);
-    ln.add("Name").str("");
-    ln.add("MappingInformationType").str("ByVertice");
-    ln.add("ReferenceInformationType").str("Direct");
-    ln.add("Normals").array('d', normals.data(), static_cast<std::uint32_t>(normals.size()), 8, level);
-    Node& layer = g.add("Layer").i32(0);
-    layer.add("Version").i32(100);
-    Node& le = layer.add("LayerElement");
-    le.add("Type").str("LayerElementNormal");
-    le.add("TypedIndex").i32(0);
+// The proxy figure (io/proxy_mesh.h) as a Mesh skinned by one Cluster per joint (weight 1),
+// bound in the rest pose: TransformLink = the joint's rest world matrix, Transform = its
+// inverse (the mesh's own matrix is the identity); a BindPose with the same matrices.
+void add_mesh(Node& objects, Links& links, const FbxOptions& options, const ProxyMesh& mesh,
+              const std::array<std::vector<std::int32_t>, kNumJoints>& cluster_vertices) {
+  const auto& sk = motion::smpl_skeleton();
+  const auto rest = sk.rest_positions_m();
+  auto translation = [](const Vec3& t) {  // column-major 4x4, as FBX stores matrices
+    return std::array<double, 16>{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, t.x, t.y, t.z, 1};
+  };
+  const int level = options.zlib_level;
+  Node& g = objects.add("Geometry").i64(kGeometry).str(name_class("Body", "Geometry")).str("Mesh");
+  g.add("Properties70");
+  g.add("GeometryVersion").i32(124);
+  std::vector<double> verts(mesh.positions.size()), normals(mesh.normals.size());
+  for (std::size_t i = 0; i < verts.size(); ++i) verts[i] = mesh.positions[i] * kCm;
+  for (std::size_t i = 0; i < normals.size(); ++i) normals[i] = mesh.normals[i];
+  std::vector<std::int32_t> polys(mesh.indices.begin(), mesh.indices.end());
+  for (std::size_t i = 2; i < polys.size(); i += 3) polys[i] = ~polys[i];  // a polygon's last index is -(i + 1)
+  g.add("Vertices").array('d', verts.data(), static_cast<std::uint32_t>(verts.size()), 8, level);
+  g.add("PolygonVertexIndex").array('i', polys.data(), static_cast<std::uint32_t>(polys.size()), 4, level);
+  Node& ln = g.add("LayerElementNormal").i32(0);
+  ln.add("Version").i32(101);
+  ln.add("Name").str("");
+  ln.add("MappingInformationType").str("ByVertice");
+  ln.add("ReferenceInformationType").str("Direct");
+  ln.add("Normals").array('d', normals.data(), static_cast<std::uint32_t>(normals.size()), 8, level);
+  Node& layer = g.add("Layer").i32(0);
+  layer.add("Version").i32(100);
+  Node& le = layer.add("LayerElement");
+  le.add("Type").str("LayerElementNormal");
+  le.add("TypedIndex").i32(0);
 
-    Node& mm = objects.add("Model").i64(kMeshModel).str(name_class("Body", "Model")).str("Mesh");
-    mm.add("Version").i32(232);
-    mm.add("Properties70");
-    mm.add("Shading").put('C', static_cast<std::uint8_t>(1));
-    mm.add("Culling").str("CullingOff");
-    oo(kGeometry, kMeshModel);
-    oo(kMeshModel, 0);
+  Node& mm = objects.add("Model").i64(kMeshModel).str(name_class("Body", "Model")).str("Mesh");
+  mm.add("Version").i32(232);
+  mm.add("Properties70");
+  mm.add("Shading").put('C', static_cast<std::uint8_t>(1));
+  mm.add("Culling").str("CullingOff");
+  links.oo(kGeometry, kMeshModel);
+  links.oo(kMeshModel, 0);
 
-    Node& skin = objects.add("Deformer").i64(kSkin).str(name_class("Body", "Deformer")).str("Skin");
-    skin.add("Version").i32(101);
-    skin.add("Link_DeformAcuracy").f64(50.0);
-    oo(kSkin, kGeometry);
-    Node& pose = objects.add("Pose").i64(kBindPose).str(name_class("BindPose", "Pose")).str("BindPose");
-    pose.add("Type").str("BindPose");
-    pose.add("Version").i32(100);
-    pose.add("NbPoseNodes").i32(1 + kNumJoints);
-    auto pose_node = [&](std::int64_t id, const std::array<double, 16>& m) {
-      Node& pn = pose.add("PoseNode");
-      pn.add("Node").i64(id);
-      pn.add("Matrix").array('d', m.data(), 16, 8, level);
-    };
-    pose_node(kMeshModel, translation({}));
-    for (int j = 0; j < kNumJoints; ++j) {
-      const auto link = translation(rest[j] * kCm);
-      pose_node(model_id(j), link);
-      if (cluster_vertices[j].empty()) continue;
-      const std::string name(motion::joint_name(j, options.rig));
-      Node& c = objects.add("Deformer").i64(cluster_id(j)).str(name_class("Cluster " + name, "SubDeformer")).str("Cluster");
-      c.add("Version").i32(100);
-      c.add("UserData").str("").str("");
-      const auto& idx = cluster_vertices[j];
-      const std::vector<double> weights(idx.size(), 1.0);
-      c.add("Indexes").array('i', idx.data(), static_cast<std::uint32_t>(idx.size()), 4, level);
-      c.add("Weights").array('d', weights.data(), static_cast<std::uint32_t>(weights.size()), 8, level);
-      const auto inv = translation(rest[j] * -kCm);
-      c.add("Transform").array('d', inv.data(), 16, 8, level);
-      c.add("TransformLink").array('d', link.data(), 16, 8, level);
-      oo(cluster_id(j), kSkin);
-      oo(model_id(j), cluster_id(j));
-    }
+  Node& skin = objects.add("Deformer").i64(kSkin).str(name_class("Body", "Deformer")).str("Skin");
+  skin.add("Version").i32(101);
+  skin.add("Link_DeformAcuracy").f64(50.0);
+  links.oo(kSkin, kGeometry);
+  Node& pose = objects.add("Pose").i64(kBindPose).str(name_class("BindPose", "Pose")).str("BindPose");
+  pose.add("Type").str("BindPose");
+  pose.add("Version").i32(100);
+  pose.add("NbPoseNodes").i32(1 + kNumJoints);
+  auto pose_node = [&](std::int64_t id, const std::array<double, 16>& m) {
+    Node& pn = pose.add("PoseNode");
+    pn.add("Node").i64(id);
+    pn.add("Matrix").array('d', m.data(), 16, 8, level);
+  };
+  pose_node(kMeshModel, translation({}));
+  for (int j = 0; j < kNumJoints; ++j) {
+    const auto link = translation(rest[j] * kCm);
+    pose_node(model_id(j), link);
+    if (cluster_vertices[j].empty()) continue;
+    const std::string name(motion::joint_name(j, options.rig));
+    Node& c = objects.add("Deformer").i64(cluster_id(j)).str(name_class("Cluster " + name, "SubDeformer")).str("Cluster");
+    c.add("Version").i32(100);
+    c.add("UserData").str("").str("");
+    const auto& idx = cluster_vertices[j];
+    const std::vector<double> weights(idx.size(), 1.0);
+    c.add("Indexes").array('i', idx.data(), static_cast<std::uint32_t>(idx.size()), 4, level);
+    c.add("Weights").array('d', weights.data(), static_cast<std::uint32_t>(weights.size()), 8, level);
+    const auto inv = translation(rest[j] * -kCm);
+    c.add("Transform").array('d', inv.data(), 16, 8, level);
+    c.add("TransformLink").array('d', link.data(), 16, 8, level);
+    links.oo(cluster_id(j), kSkin);
+    links.oo(model_id(j), cluster_id(j));
   }
+}
 
+// The take's AnimationStack and AnimationLayer, and LINEAR curves at every frame: Lcl Rotation
+// per joint, the root's Lcl Translation.
+void add_animation(Node& objects, Links& links, const motion::MotionClip& clip, const FbxOptions& options,
+                   std::int64_t stop) {
+  const std::size_t T = clip.frames.size();
   {
     Node& s = objects.add("AnimationStack").i64(kStack).str(name_class(kTake, "AnimStack")).str("");
     Node& p = s.add("Properties70");
@@ -418,7 +421,7 @@ std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options,
     prop_time(p, "ReferenceStart", 0);
     prop_time(p, "ReferenceStop", stop);
     objects.add("AnimationLayer").i64(kLayer).str(name_class("BaseLayer", "AnimLayer")).str("");
-    oo(kLayer, kStack);
+    links.oo(kLayer, kStack);
   }
 
   // Key times are the same for every curve: encoded (and deflated) once.
@@ -439,15 +442,14 @@ std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options,
   const float attr_data[4] = {0.0f, 0.0f, 9.419963346924634e-30f, 0.0f};
   const std::int32_t ref_count[1] = {static_cast<std::int32_t>(T)};
 
-  std::vector<float> values(T);
   auto add_curves = [&](int j, int kind, const char* prop_name, const char* short_name,
                         const std::array<std::vector<float>, 3>& channels) {
     Node& cn = objects.add("AnimationCurveNode").i64(node_id(j, kind)).str(name_class(short_name, "AnimCurveNode")).str("");
     Node& p = cn.add("Properties70");
     static const char* const kAxes[3] = {"d|X", "d|Y", "d|Z"};
     for (int c = 0; c < 3; ++c) prop(p, kAxes[c], "Number", "", "A").f64(channels[c][0]);
-    oo(node_id(j, kind), kLayer);
-    op(node_id(j, kind), model_id(j), prop_name);
+    links.oo(node_id(j, kind), kLayer);
+    links.op(node_id(j, kind), model_id(j), prop_name);
     for (int c = 0; c < 3; ++c) {
       Node& cv = objects.add("AnimationCurve").i64(curve_id(j, kind, c)).str(name_class("", "AnimCurve")).str("");
       cv.add("Default").f64(channels[c][0]);
@@ -457,7 +459,7 @@ std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options,
       cv.add("KeyAttrFlags").array('i', linear_flags, 1, 4, options.zlib_level);
       cv.add("KeyAttrDataFloat").array('f', attr_data, 4, 4, options.zlib_level);
       cv.add("KeyAttrRefCount").array('i', ref_count, 1, 4, options.zlib_level);
-      op(curve_id(j, kind, c), node_id(j, kind), kAxes[c]);
+      links.op(curve_id(j, kind, c), node_id(j, kind), kAxes[c]);
     }
   };
   std::array<std::vector<float>, 3> ch;
@@ -475,16 +477,19 @@ std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options,
     ch[2][t] = static_cast<float>(p.z);
   }
   add_curves(0, 1, "Lcl Translation", "T", ch);
+}
 
-  {
-    Node& takes = root.add("Takes");
-    takes.add("Current").str(kTake);
-    Node& take = takes.add("Take").str(kTake);
-    take.add("FileName").str("Take_001.tak");
-    take.add("LocalTime").i64(0).i64(stop);
-    take.add("ReferenceTime").i64(0).i64(stop);
-  }
+void add_takes(Node& root, std::int64_t stop) {
+  Node& takes = root.add("Takes");
+  takes.add("Current").str(kTake);
+  Node& take = takes.add("Take").str(kTake);
+  take.add("FileName").str("Take_001.tak");
+  take.add("LocalTime").i64(0).i64(stop);
+  take.add("ReferenceTime").i64(0).i64(stop);
+}
 
+// The file: magic, version, the top-level records, the null record and the footer.
+std::string file_bytes(const Node& root, const std::string& target) {
   std::string out;
   if (root.size() + 256 > 0xffffffffu)
     throw output_error(target, ": the file would pass 4 GiB (FBX 7.4 offsets are 32-bit)");
@@ -501,6 +506,33 @@ std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options,
   out.append(120, '\0');
   out.append(reinterpret_cast<const char*>(kFooterMagic), sizeof kFooterMagic);
   return out;
+}
+
+}  // namespace
+
+std::string fbx_bytes(const motion::MotionClip& clip, const FbxOptions& options, const std::string& target) {
+  options.validate();
+  {
+    const auto err = clip.validation_error();
+    if (!err.empty()) throw internal_error(target, ": refusing to write an invalid motion: ", err);
+  }
+  const std::int64_t stop = ticks(clip.duration_s());
+  Node root("");
+  add_header(root, clip, stop);
+  add_documents(root);
+  const ProxyMesh mesh = options.mesh ? proxy_mesh() : ProxyMesh{};
+  std::array<std::vector<std::int32_t>, kNumJoints> cluster_vertices;
+  for (std::size_t v = 0; v < mesh.joints.size() / 4; ++v) cluster_vertices[mesh.joints[4 * v]].push_back(static_cast<std::int32_t>(v));
+  int num_clusters = 0;
+  for (const auto& c : cluster_vertices) num_clusters += !c.empty();
+  add_definitions(root, options.mesh, num_clusters);
+  Node& objects = root.add("Objects");
+  Links links{root.add("Connections")};
+  add_skeleton(objects, links, options);
+  if (options.mesh) add_mesh(objects, links, options, mesh, cluster_vertices);
+  add_animation(objects, links, clip, options, stop);
+  add_takes(root, stop);
+  return file_bytes(root, target);
 }
 
 void write_fbx(const std::filesystem::path& path, const motion::MotionClip& clip, const FbxOptions& options) {

@@ -29,6 +29,49 @@ namespace {
 
 std::string spawn_error_text(int err) { return std::strerror(err); }
 
+// ffmpeg's command line: raw RGB frames on stdin (and the song), H.264 yuv420p + AAC into `out`.
+std::vector<std::string> ffmpeg_args(const VideoOptions& o, int width, int height, const std::filesystem::path& out) {
+  char dur[64], rate[64], size[64], crf[16];
+  std::snprintf(dur, sizeof dur, "%.6f", o.duration_s);
+  std::snprintf(rate, sizeof rate, "%.6f", o.fps);
+  std::snprintf(size, sizeof size, "%dx%d", width, height);
+  std::snprintf(crf, sizeof crf, "%d", o.crf);
+  std::vector<std::string> args = {o.ffmpeg, "-nostdin", "-hide_banner", "-loglevel", "error", "-y",
+                                   "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", size, "-r", rate,
+                                   "-i", "pipe:0"};
+  if (!o.audio_path.empty()) {
+    args.insert(args.end(), {"-i", o.audio_path.string(), "-map", "0:v:0", "-map", "1:a:0", "-c:a", "aac",
+                             "-b:a", "160k"});
+  }
+  args.insert(args.end(), {"-c:v", "libx264", "-preset", "veryfast", "-crf", crf, "-pix_fmt", "yuv420p",
+                           "-t", dur, "-movflags", "+faststart", "-f", "mp4", out.string()});
+  return args;
+}
+
+// What ffmpeg wrote to its error log, without the trailing line ends ("" when there is none).
+std::string ffmpeg_message(const std::filesystem::path& errlog) {
+  std::ifstream in(errlog);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string msg = ss.str();
+  while (!msg.empty() && (msg.back() == '\n' || msg.back() == '\r')) msg.pop_back();
+  return msg;
+}
+
+// Writes all n bytes to fd (retrying on EINTR); false when the reader is gone or a write fails.
+bool write_all(int fd, const std::uint8_t* p, size_t n) {
+  while (n > 0) {
+    const ssize_t w = ::write(fd, p, n);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      return false;
+    }
+    p += w;
+    n -= static_cast<size_t>(w);
+  }
+  return true;
+}
+
 }  // namespace
 
 std::string find_program(const std::string& program) {
@@ -62,20 +105,7 @@ void write_video(const std::filesystem::path& path, int width, int height,
   const std::filesystem::path errlog = tmp.string() + ".log";
   const long long frames = static_cast<long long>(std::ceil(o.duration_s * o.fps - 1e-9));
 
-  char dur[64], rate[64], size[64], crf[16];
-  std::snprintf(dur, sizeof dur, "%.6f", o.duration_s);
-  std::snprintf(rate, sizeof rate, "%.6f", o.fps);
-  std::snprintf(size, sizeof size, "%dx%d", width, height);
-  std::snprintf(crf, sizeof crf, "%d", o.crf);
-  std::vector<std::string> args = {o.ffmpeg, "-nostdin", "-hide_banner", "-loglevel", "error", "-y",
-                                   "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", size, "-r", rate,
-                                   "-i", "pipe:0"};
-  if (!o.audio_path.empty()) {
-    args.insert(args.end(), {"-i", o.audio_path.string(), "-map", "0:v:0", "-map", "1:a:0", "-c:a", "aac",
-                             "-b:a", "160k"});
-  }
-  args.insert(args.end(), {"-c:v", "libx264", "-preset", "veryfast", "-crf", crf, "-pix_fmt", "yuv420p",
-                           "-t", dur, "-movflags", "+faststart", "-f", "mp4", tmp.string()});
+  std::vector<std::string> args = ffmpeg_args(o, width, height, tmp);
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
@@ -117,18 +147,7 @@ void write_video(const std::filesystem::path& path, int width, int height,
     for (long long k = 0; k < frames && !write_failed; ++k) {
       report_progress("preview", static_cast<double>(k), static_cast<double>(frames));
       frame(k, img);
-      const std::uint8_t* p = img.rgb.data();
-      size_t left = img.rgb.size();
-      while (left > 0) {
-        const ssize_t w = ::write(fds[1], p, left);
-        if (w < 0) {
-          if (errno == EINTR) continue;
-          write_failed = true;
-          break;
-        }
-        p += w;
-        left -= static_cast<size_t>(w);
-      }
+      write_failed = !write_all(fds[1], img.rgb.data(), img.rgb.size());
     }
     if (!write_failed) report_progress("preview", 1, 1);
   } catch (const Error& e) {
@@ -157,14 +176,7 @@ void write_video(const std::filesystem::path& path, int width, int height,
   }
   const bool ok = failure.empty() && !write_failed && WIFEXITED(status) && WEXITSTATUS(status) == 0;
   if (!ok) {
-    std::string msg;
-    {
-      std::ifstream in(errlog);
-      std::stringstream ss;
-      ss << in.rdbuf();
-      msg = ss.str();
-    }
-    while (!msg.empty() && (msg.back() == '\n' || msg.back() == '\r')) msg.pop_back();
+    const std::string msg = ffmpeg_message(errlog);
     cleanup();
     if (!failure.empty()) throw output_error(path.string(), ": preview rendering failed: ", failure);
     throw output_error(path.string(), ": ffmpeg failed (status ", WIFEXITED(status) ? WEXITSTATUS(status) : -1,
