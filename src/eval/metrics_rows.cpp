@@ -151,6 +151,7 @@ MetricsRow compute_ground_truth_row(const std::vector<EvalClip>& reference,
 MetricsReport evaluate_systems(const std::vector<EvalClip>& reference,
                                const std::vector<SystemClips>& systems,
                                const MetricsOptions& options) {
+  options.validate();
   MetricsReport report;
   report.options = options;
   report.rows.push_back(compute_ground_truth_row(reference, options));

@@ -111,14 +111,16 @@ std::vector<int> strict_local_minima(const std::vector<double>& x) {
 }
 
 void MetricsOptions::validate() const {
-  if (!std::isfinite(fps) || fps <= 0) throw usage_error("metrics: fps must be > 0, got ", fps);
+  if (!std::isfinite(fps) || fps <= 0) throw usage_error("metrics options: fps must be finite and > 0, got ", fps);
   if (!std::isfinite(bc_sigma_s) || bc_sigma_s <= 0)
-    throw usage_error("metrics: BC sigma must be > 0 s, got ", bc_sigma_s);
+    throw usage_error("metrics options: bc_sigma_s (the BC sigma) must be finite and > 0 s, got ", bc_sigma_s);
   if (!std::isfinite(bc_speed_smoothing_s) || bc_speed_smoothing_s < 0)
-    throw usage_error("metrics: BC speed smoothing must be >= 0 s, got ", bc_speed_smoothing_s);
+    throw usage_error("metrics options: bc_speed_smoothing_s must be finite and >= 0 s, got ", bc_speed_smoothing_s);
   if (!std::isfinite(foot_skating_speed_m_per_s) || foot_skating_speed_m_per_s <= 0)
-    throw usage_error("metrics: foot skating threshold must be > 0 m/s");
-  if (!std::isfinite(fd_eps) || fd_eps <= 0) throw usage_error("metrics: fd eps must be > 0");
+    throw usage_error("metrics options: foot_skating_speed_m_per_s must be finite and > 0 m/s, got ",
+                      foot_skating_speed_m_per_s);
+  if (!std::isfinite(fd_eps) || fd_eps <= 0)
+    throw usage_error("metrics options: fd_eps must be finite and > 0, got ", fd_eps);
 }
 
 ClipJoints clip_joints(const motion::MotionClip& clip, double fps, const std::string& source, bool with_rotations) {
