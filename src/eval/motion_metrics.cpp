@@ -3,16 +3,12 @@
 #include <algorithm>
 #include <cmath>
 #include <complex>
-#include <cstdio>
 #include <limits>
-#include <nlohmann/json.hpp>
 #include <numbers>
 #include <optional>
-#include <sstream>
 
 #include "base/error.h"
 #include "base/fft.h"
-#include "base/file.h"
 #include "base/log.h"
 #include "eval/frechet.h"
 
@@ -115,14 +111,16 @@ std::vector<int> strict_local_minima(const std::vector<double>& x) {
 }
 
 void MetricsOptions::validate() const {
-  if (!std::isfinite(fps) || fps <= 0) throw usage_error("metrics: fps must be > 0, got ", fps);
+  if (!std::isfinite(fps) || fps <= 0) throw usage_error("metrics options: fps must be finite and > 0, got ", fps);
   if (!std::isfinite(bc_sigma_s) || bc_sigma_s <= 0)
-    throw usage_error("metrics: BC sigma must be > 0 s, got ", bc_sigma_s);
+    throw usage_error("metrics options: bc_sigma_s (the BC sigma) must be finite and > 0 s, got ", bc_sigma_s);
   if (!std::isfinite(bc_speed_smoothing_s) || bc_speed_smoothing_s < 0)
-    throw usage_error("metrics: BC speed smoothing must be >= 0 s, got ", bc_speed_smoothing_s);
+    throw usage_error("metrics options: bc_speed_smoothing_s must be finite and >= 0 s, got ", bc_speed_smoothing_s);
   if (!std::isfinite(foot_skating_speed_m_per_s) || foot_skating_speed_m_per_s <= 0)
-    throw usage_error("metrics: foot skating threshold must be > 0 m/s");
-  if (!std::isfinite(fd_eps) || fd_eps <= 0) throw usage_error("metrics: fd eps must be > 0");
+    throw usage_error("metrics options: foot_skating_speed_m_per_s must be finite and > 0 m/s, got ",
+                      foot_skating_speed_m_per_s);
+  if (!std::isfinite(fd_eps) || fd_eps <= 0)
+    throw usage_error("metrics options: fd_eps must be finite and > 0, got ", fd_eps);
 }
 
 ClipJoints clip_joints(const motion::MotionClip& clip, double fps, const std::string& source, bool with_rotations) {
@@ -155,9 +153,7 @@ ClipJoints clip_joints(const motion::MotionClip& clip, double fps, const std::st
 
 // ---- NPSS ----
 
-namespace {
-
-// One sequence pair's power-weighted EMD sum and weight (the official compute_npss loop body).
+// The official compute_npss loop body.
 void npss_accumulate(const FeatureSequence& gt, const FeatureSequence& pred, bool complex_power,
                      size_t s, double& weighted, double& total_weight) {
   // ref: cr7anand/neural_temporal_models metrics.py compute_npss (../shared/docs/METRICS.md §8).
@@ -198,8 +194,6 @@ void npss_accumulate(const FeatureSequence& gt, const FeatureSequence& pred, boo
     total_weight += tg;
   }
 }
-
-}  // namespace
 
 double npss(const std::vector<FeatureSequence>& gt, const std::vector<FeatureSequence>& pred,
             bool complex_power) {
@@ -623,377 +617,6 @@ double mean_jerk(const ClipJoints& joints, long long* num_terms) {
   }
   if (num_terms) *num_terms = n;
   return n ? sum / static_cast<double>(n) : kNaN;
-}
-
-// ---- Rows ----
-
-namespace {
-
-struct SetStats {
-  std::vector<ClipJoints> joints;
-  std::vector<std::vector<double>> kinetic, geometric;
-};
-
-SetStats prepare(const std::vector<EvalClip>& clips, const MetricsOptions& o) {
-  SetStats s;
-  for (const auto& c : clips) {
-    s.joints.push_back(clip_joints(c.motion, o.fps, c.name));
-    s.kinetic.push_back(kinetic_features(s.joints.back(), o.kinetic_corrected));
-    s.geometric.push_back(geometric_features(s.joints.back(), o.geometric_corrected));
-  }
-  return s;
-}
-
-// The dance-quality and physical measures of one clip: at kDanceMeasuresFps (the evaluation's
-// joints when the evaluation fps is that already) and at kJerkFps for jerk25.
-DanceMeasures clip_dance_measures(const EvalClip& clip, const ClipJoints& joints,
-                                  const std::vector<double>& beats) {
-  const ClipJoints at60 = std::abs(joints.fps - kDanceMeasuresFps) < 1e-9
-                              ? ClipJoints{}
-                              : clip_joints(clip.motion, kDanceMeasuresFps, clip.name);
-  const ClipJoints& j60 = at60.positions_m.empty() ? joints : at60;
-  const double dur = clip.motion.duration_s();
-  if (std::floor(dur * kJerkFps + 1e-9) + 1 < kMinFrames) return dance_measures(j60, nullptr, beats);
-  const ClipJoints at25 = clip_joints(clip.motion, kJerkFps, clip.name);
-  return dance_measures(j60, &at25, beats);
-}
-
-// BC, BAS, foot skating, jerk, PVar and the dance measures of one set (joints of `clips`) with
-// the beats `beats[i]`.
-void fill_self_metrics(MetricsRow& row, const SetStats& s, const std::vector<EvalClip>& clips,
-                       const std::vector<const std::vector<double>*>& beats,
-                       const MetricsOptions& o) {
-  row.pvar = position_variance(s.joints);
-  std::vector<double> bc, bas, left, right;
-  std::vector<DanceMeasures> dance;
-  double jerk_sum = 0;
-  long long jerk_n = 0;
-  for (size_t i = 0; i < s.joints.size(); ++i) {
-    const ClipJoints& j = s.joints[i];
-    const double duration_s = (j.num_frames() - 1) / j.fps;
-    bc.push_back(beat_consistency(kinematic_beats_s(j, o.bc_speed_smoothing_s), *beats[i],
-                                  o.bc_sigma_s, duration_s));
-    bas.push_back(beat_align_score(j, *beats[i], o.bas_kernels_in_seconds));
-    const FootSkating fs = foot_skating(j, o.foot_skating_corrected, o.foot_skating_speed_m_per_s);
-    left.push_back(fs.left_ratio);
-    right.push_back(fs.right_ratio);
-    long long n = 0;
-    const double mj = mean_jerk(j, &n);
-    if (n) {
-      jerk_sum += mj * static_cast<double>(n);
-      jerk_n += n;
-    }
-    dance.push_back(clip_dance_measures(clips[i], j, *beats[i]));
-  }
-  row.dance = mean_dance_measures(dance);
-  row.bc = mean_ignoring_nan(bc);
-  row.bas = mean_ignoring_nan(bas);
-  // ref: LODGE: (mean left ratio + mean right ratio) / 2.
-  row.foot_skating = mean_ignoring_nan({mean_ignoring_nan(left), mean_ignoring_nan(right)});
-  row.jerk = jerk_n ? jerk_sum / static_cast<double>(jerk_n) : kNaN;
-}
-
-}  // namespace
-
-MetricsRow compute_metrics_row(const std::string& name, const std::vector<EvalClip>& generated,
-                               const std::vector<EvalClip>& reference,
-                               const MetricsOptions& options) {
-  options.validate();
-  if (generated.empty()) throw input_error("metrics '", name, "': no generated clips");
-  if (generated.size() != reference.size()) {
-    throw input_error("metrics '", name, "': ", generated.size(), " generated clips but ",
-                      reference.size(), " reference clips (they are paired)");
-  }
-  const SetStats g = prepare(generated, options);
-  const SetStats r = prepare(reference, options);
-  MetricsRow row;
-  row.name = name;
-
-  double npss_weighted = 0, npss_weight = 0;
-  GaussianAccumulator pos_g, pos_r, vel_g, vel_r;
-  for (size_t i = 0; i < generated.size(); ++i) {
-    FeatureSequence fg = npss_features(g.joints[i]), fr = npss_features(r.joints[i]);
-    const size_t t = std::min(fg.size(), fr.size());  // pairs are cut to the shorter
-    fg.resize(t);
-    fr.resize(t);
-    npss_accumulate(fr, fg, options.npss_complex_power, i, npss_weighted, npss_weight);
-    for (const auto& v : position_features(g.joints[i])) pos_g.add(v);
-    for (const auto& v : position_features(r.joints[i])) pos_r.add(v);
-    for (const auto& v : velocity_features(g.joints[i])) vel_g.add(v);
-    for (const auto& v : velocity_features(r.joints[i])) vel_r.add(v);
-  }
-  row.npss = npss_weight > 0 ? npss_weighted / npss_weight : kNaN;
-  FrechetOptions fo;
-  fo.eps = options.fd_eps;
-  row.pfd = frechet_distance(pos_g.gaussian(), pos_r.gaussian(), fo);
-  row.vfd = frechet_distance(vel_g.gaussian(), vel_r.gaussian(), fo);
-  row.fid_k = standardized_fid(g.kinetic, r.kinetic, options.fd_eps);
-  row.fid_g = standardized_fid(g.geometric, r.geometric, options.fd_eps);
-  row.div_k = standardized_diversity(g.kinetic, r.kinetic);
-  row.div_g = standardized_diversity(g.geometric, r.geometric);
-  std::vector<const std::vector<double>*> beats;
-  for (size_t i = 0; i < generated.size(); ++i) {
-    // A generated clip without beats of its own dances to its reference's music.
-    beats.push_back(generated[i].music_beats_s.empty() ? &reference[i].music_beats_s
-                                                       : &generated[i].music_beats_s);
-  }
-  fill_self_metrics(row, g, generated, beats, options);
-  return row;
-}
-
-MetricsRow compute_ground_truth_row(const std::vector<EvalClip>& reference,
-                                    const MetricsOptions& options) {
-  options.validate();
-  if (reference.empty()) throw input_error("metrics 'ground_truth': no reference clips");
-  const SetStats r = prepare(reference, options);
-  MetricsRow row;
-  row.name = "ground_truth";
-  row.npss = row.pfd = row.vfd = row.fid_k = row.fid_g = kNaN;
-  row.div_k = standardized_diversity(r.kinetic, r.kinetic);
-  row.div_g = standardized_diversity(r.geometric, r.geometric);
-  std::vector<const std::vector<double>*> beats;
-  for (const auto& c : reference) beats.push_back(&c.music_beats_s);
-  fill_self_metrics(row, r, reference, beats, options);
-  return row;
-}
-
-MetricsReport evaluate_systems(const std::vector<EvalClip>& reference,
-                               const std::vector<SystemClips>& systems,
-                               const MetricsOptions& options) {
-  MetricsReport report;
-  report.options = options;
-  report.rows.push_back(compute_ground_truth_row(reference, options));
-  for (const auto& s : systems) {
-    report.rows.push_back(compute_metrics_row(s.name, s.clips, reference, options));
-  }
-  return report;
-}
-
-// ---- Output ----
-
-namespace {
-
-struct Field {
-  const char* key;
-  double MetricsRow::*member;
-  const char* header;
-};
-constexpr Field kFields[] = {
-    {"npss", &MetricsRow::npss, "NPSS-"},     {"pfd", &MetricsRow::pfd, "PFD-"},
-    {"vfd", &MetricsRow::vfd, "VFD-"},        {"pvar", &MetricsRow::pvar, "PVar+"},
-    {"bc", &MetricsRow::bc, "BC+"},           {"fid_k", &MetricsRow::fid_k, "FID_k-"},
-    {"fid_g", &MetricsRow::fid_g, "FID_g-"},  {"div_k", &MetricsRow::div_k, "Div_k"},
-    {"div_g", &MetricsRow::div_g, "Div_g"},   {"bas", &MetricsRow::bas, "BAS+"},
-    {"foot_skating", &MetricsRow::foot_skating, "FootSk-"},
-    {"jerk", &MetricsRow::jerk, "Jerk-"},
-};
-
-nlohmann::ordered_json settings_json(const MetricsOptions& o) {
-  nlohmann::ordered_json s;
-  s["bc_sigma_s"] = o.bc_sigma_s;
-  s["bc_speed_smoothing_s"] = o.bc_speed_smoothing_s;
-  s["npss_complex_power"] = o.npss_complex_power;
-  s["kinetic_corrected"] = o.kinetic_corrected;
-  s["geometric_corrected"] = o.geometric_corrected;
-  s["bas_kernels_in_seconds"] = o.bas_kernels_in_seconds;
-  s["foot_skating_corrected"] = o.foot_skating_corrected;
-  s["foot_skating_speed_m_per_s"] = o.foot_skating_speed_m_per_s;
-  s["fd_eps"] = o.fd_eps;
-  return s;
-}
-
-std::string format_value(double v) {
-  if (std::isnan(v)) return "-";
-  char buf[32];
-  const double a = std::abs(v);
-  if (a != 0 && (a >= 1e6 || a < 1e-3)) {
-    std::snprintf(buf, sizeof buf, "%.3e", v);
-  } else if (a >= 1000) {
-    std::snprintf(buf, sizeof buf, "%.1f", v);
-  } else {
-    std::snprintf(buf, sizeof buf, "%.4f", v);
-  }
-  return buf;
-}
-
-}  // namespace
-
-std::vector<std::pair<std::string, std::string>> metric_units(const MetricsOptions& o) {
-  char bc[160], bas[200], fs[200];
-  std::snprintf(bc, sizeof bc,
-                "ratio in [0,1]; sigma %.4g s; kinematic beats = local minima of the mean joint "
-                "speed%s",
-                o.bc_sigma_s, o.bc_speed_smoothing_s > 0 ? " (smoothed)" : "");
-  if (o.bas_kernels_in_seconds) {
-    std::snprintf(bas, sizeof bas, "ratio in [0,1]; Bailando; smoothing 0.0833 s, sigma 0.05 s");
-  } else {
-    std::snprintf(bas, sizeof bas,
-                  "ratio in [0,1]; Bailando; smoothing 5 frames, sigma 3 frames at %g fps "
-                  "(= %.4g s)",
-                  o.fps, 3.0 / o.fps);
-  }
-  std::snprintf(fs, sizeof fs, "ratio of sliding to contact frames; LODGE; threshold %.4g m/s%s",
-                o.foot_skating_speed_m_per_s,
-                o.foot_skating_corrected ? " on the horizontal speed" : " on |mean(v_x, v_z)|");
-  std::vector<std::pair<std::string, std::string>> units = {
-      {"npss", std::string("dimensionless; power-weighted EMD over frequency bins; T x 24 x 7 "
-                           "(quaternion + position m)") +
-                   (o.npss_complex_power ? "; |FFT|^2" : "; Re(FFT)^2 as the official code")},
-      {"pfd", "m^2; per-frame root-relative joint positions, 72-d"},
-      {"vfd", "(m/s)^2; per-frame world joint velocities, 72-d"},
-      {"pvar", "m^2; variance across clips at the same time index, summed over xyz"},
-      {"bc", bc},
-      {"fid_k", std::string("dimensionless; 72-d kinetic features standardised by the reference") +
-                    (o.kinetic_corrected ? "; corrected EE" : "; reference EE bug")},
-      {"fid_g", std::string("dimensionless; 32-d geometric features standardised by the "
-                            "reference") +
-                    (o.geometric_corrected ? "; corrected" : "; reference quirks")},
-      {"div_k", "dimensionless; mean pairwise distance of standardised kinetic features"},
-      {"div_g", "dimensionless; mean pairwise distance of standardised geometric features"},
-      {"bas", bas},
-      {"foot_skating", fs},
-      {"jerk", "m/s^3; mean third-difference joint jerk"},
-  };
-  for (const auto& f : dance_measure_fields()) {
-    units.emplace_back(f.key, std::string(f.unit) + (f.member == &DanceMeasures::jerk25_m_per_s3
-                                                           ? ""
-                                                           : "; at 60 fps"));
-  }
-  return units;
-}
-
-std::string metrics_json(const MetricsReport& report) {
-  nlohmann::ordered_json j;
-  j["fps"] = report.options.fps;
-  nlohmann::ordered_json units;
-  for (const auto& [k, v] : metric_units(report.options)) units[k] = v;
-  j["units"] = units;
-  j["settings"] = settings_json(report.options);
-  nlohmann::ordered_json rows = nlohmann::ordered_json::array();
-  for (const auto& r : report.rows) {
-    nlohmann::ordered_json o;
-    o["name"] = r.name;
-    for (const auto& f : kFields) {
-      const double v = r.*(f.member);
-      if (std::isfinite(v)) {
-        o[f.key] = v;
-      } else {
-        o[f.key] = nullptr;
-      }
-    }
-    for (const auto& f : dance_measure_fields()) {
-      const double v = r.dance.*(f.member);
-      if (std::isfinite(v)) {
-        o[f.key] = v;
-      } else {
-        o[f.key] = nullptr;
-      }
-    }
-    rows.push_back(o);
-  }
-  j["rows"] = rows;
-  return j.dump(2) + "\n";
-}
-
-void write_metrics_json(const std::filesystem::path& path, const MetricsReport& report) {
-  write_file_atomic(path, metrics_json(report));
-}
-
-MetricsReport read_metrics_json(const std::filesystem::path& path) {
-  const std::string text = read_file_text(path, 64ull << 20);
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    throw input_error(path.string(), ": not valid JSON: ", e.what());
-  }
-  auto number = [&](const nlohmann::json& o, const char* key, const std::string& where) {
-    if (!o.contains(key)) throw input_error(path.string(), ": ", where, " has no \"", key, "\"");
-    const auto& v = o.at(key);
-    if (v.is_null()) return kNaN;
-    if (!v.is_number()) {
-      throw input_error(path.string(), ": ", where, " \"", key, "\" is not a number or null");
-    }
-    return v.get<double>();
-  };
-  if (!j.is_object()) throw input_error(path.string(), ": the top level is not an object");
-  MetricsReport r;
-  r.options.fps = number(j, "fps", "the top level");
-  if (!std::isfinite(r.options.fps) || r.options.fps <= 0)
-    throw input_error(path.string(), ": \"fps\" must be > 0");
-  if (j.contains("settings") && j["settings"].is_object()) {
-    const auto& s = j["settings"];
-    auto get_d = [&](const char* k, double& dst) {
-      if (s.contains(k) && s[k].is_number()) dst = s[k].get<double>();
-    };
-    auto get_b = [&](const char* k, bool& dst) {
-      if (s.contains(k) && s[k].is_boolean()) dst = s[k].get<bool>();
-    };
-    get_d("bc_sigma_s", r.options.bc_sigma_s);
-    get_d("bc_speed_smoothing_s", r.options.bc_speed_smoothing_s);
-    get_b("npss_complex_power", r.options.npss_complex_power);
-    get_b("kinetic_corrected", r.options.kinetic_corrected);
-    get_b("geometric_corrected", r.options.geometric_corrected);
-    get_b("bas_kernels_in_seconds", r.options.bas_kernels_in_seconds);
-    get_b("foot_skating_corrected", r.options.foot_skating_corrected);
-    get_d("foot_skating_speed_m_per_s", r.options.foot_skating_speed_m_per_s);
-    get_d("fd_eps", r.options.fd_eps);
-  }
-  if (!j.contains("rows") || !j["rows"].is_array())
-    throw input_error(path.string(), ": \"rows\" is missing or not an array");
-  int i = 0;
-  for (const auto& o : j["rows"]) {
-    const std::string where = "row " + std::to_string(i++);
-    if (!o.is_object()) throw input_error(path.string(), ": ", where, " is not an object");
-    if (!o.contains("name") || !o["name"].is_string())
-      throw input_error(path.string(), ": ", where, " has no string \"name\"");
-    MetricsRow row;
-    row.name = o["name"].get<std::string>();
-    for (const auto& f : kFields) row.*(f.member) = number(o, f.key, where);
-    // The dance measures came later: a file without them reads them as NaN.
-    for (const auto& f : dance_measure_fields())
-      row.dance.*(f.member) = o.contains(f.key) ? number(o, f.key, where) : kNaN;
-    r.rows.push_back(row);
-  }
-  return r;
-}
-
-std::string format_metrics_table(const MetricsReport& report) {
-  size_t name_w = 12;
-  for (const auto& r : report.rows) name_w = std::max(name_w, r.name.size());
-  constexpr int kColW = 11;
-  std::ostringstream os;
-  char buf[64];
-  // One table: the header, then a row per report row, `cell(row, c)` for column c.
-  auto table = [&](const std::vector<const char*>& headers, auto cell) {
-    os << std::string(name_w, ' ');
-    for (const char* h : headers) {
-      std::snprintf(buf, sizeof buf, " %*s", kColW, h);
-      os << buf;
-    }
-    os << "\n";
-    for (const auto& r : report.rows) {
-      os << r.name << std::string(name_w - r.name.size(), ' ');
-      for (size_t c = 0; c < headers.size(); ++c) {
-        std::snprintf(buf, sizeof buf, " %*s", kColW, format_value(cell(r, c)).c_str());
-        os << buf;
-      }
-      os << "\n";
-    }
-  };
-  std::vector<const char*> headers;
-  for (const auto& f : kFields) headers.push_back(f.header);
-  table(headers, [](const MetricsRow& r, size_t c) { return r.*(kFields[c].member); });
-  os << "\ndance quality and physical measures (at " << kDanceMeasuresFps
-     << " fps; real dancers: ../shared/tools/dance_check.py --help)\n";
-  const auto& dance = dance_measure_fields();
-  headers.clear();
-  for (const auto& f : dance) headers.push_back(f.header);
-  table(headers, [&](const MetricsRow& r, size_t c) { return r.dance.*(dance[c].member); });
-  os << "(- lower is better, + higher is better; '-' in a cell: undefined for that row)\n";
-  os << "fps: " << report.options.fps << " (every clip resampled to it)\n";
-  for (const auto& [k, v] : metric_units(report.options)) os << "  " << k << ": " << v << "\n";
-  return os.str();
 }
 
 }  // namespace df::eval
