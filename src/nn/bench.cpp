@@ -78,8 +78,7 @@ BenchReport run_model_bench(const BenchOptions& o) {
 }
 
 BenchReport run_model_bench_impl(const BenchOptions& o) {
-  if (o.beats < 2 || o.repeats < 1 || o.threads < 0 || o.matmul_n < 64)
-    throw usage_error("bench model: --beats must be >= 2, --repeats >= 1, --threads >= 0");
+  o.validate();
   BenchReport r;
   r.options = o;
   r.threads = o.threads > 0 ? o.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
