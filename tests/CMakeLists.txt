@@ -33,7 +33,7 @@ danceformer_add_test(cli LIBS danceformer::io danceformer::data SPAWNS_CLI)
 # The public C++ API in process (tests/api): libdanceformer.so against the command.
 danceformer_add_test(api LIBS danceformer::danceformer danceformer::io SPAWNS_CLI)
 
-# The installed package (issue 17): one `cmake --install` into build/test-install (the fixture
+# The installed package: one `cmake --install` into build/test-install (the fixture
 # install.prefix), then from there a separate CMake project with find_package(danceformer)
 # (tests/consumer), the same program through pkg-config, the library's exported symbols
 # (tests/install), and the Python module under pytest (tests/python).

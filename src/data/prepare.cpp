@@ -83,8 +83,8 @@ InputStamp stamp_of(const fs::path& p) {
 }
 
 // Every setting that changes the prepared values is in this string, so that a cache made with
-// other settings is rebuilt. data_version 2 (session 3): the beat tracker of session 2 (latency
-// correction, fractional tempo; docs/AUDIO.md) and the fit's start points and robust loss;
+// other settings is rebuilt. data_version 2: the beat tracker with latency correction and
+// fractional tempo (docs/AUDIO.md) and the fit's start points and robust loss;
 // data_version 3: the per-frame floor of the Dance with Melody retargeting (docs/DATA.md "Floor").
 std::string options_string(const PrepareOptions& o, bool align) {
   std::ostringstream os;

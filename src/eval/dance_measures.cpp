@@ -212,7 +212,7 @@ double beat_displacement_m(const ClipJoints& joints, const std::vector<double>& 
 
 double beat_path_ratio(const ClipJoints& joints, const std::vector<double>& beats_s,
                        double min_straight_m) {
-  // ref: issue 14 (path_ratio); the beat frames and heading-free positions of dance_check.py.
+  // ref: docs/METRICS.md (path_ratio); the beat frames and heading-free positions of dance_check.py.
   const std::vector<int> idx = beat_frames(joints, beats_s);
   const auto q = heading_free_positions(joints);
   std::vector<double> ratios;

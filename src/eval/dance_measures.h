@@ -1,4 +1,4 @@
-// Dance-quality and physical-plausibility measures (issues 14 and 15): what a viewer notices in
+// Dance-quality and physical-plausibility measures: what a viewer notices in
 // a dance, beside the paper's metrics (motion_metrics.h). The independent reference is
 // ../shared/tools/dance_check.py with dance_quality.py (Python); every measure here follows its
 // definition there (named in each comment) and docs/METRICS.md §"Dance quality and physical
@@ -27,7 +27,7 @@ inline constexpr double kJerkFps = 25;           // jerk25: dance_check.py sampl
 
 // The measures of one clip, or their mean over the clips of a row (NaN where undefined).
 struct DanceMeasures {
-  // Dance quality (issue 14).
+  // Dance quality.
   double limb_m_per_s = 0;      // mean joint speed, pelvis-relative, heading removed
   double jerk25_m_per_s3 = 0;   // mean |third difference| at 25 fps, times 25^3
   double beat_disp_m = 0;       // mean joint displacement between consecutive beats
@@ -36,7 +36,7 @@ struct DanceMeasures {
   double minima_per_s = 0;      // minima of the smoothed mean joint speed per second
   double bc01 = 0;              // BC, sigma 0.1 s, smoothed-speed minima vs beats, in [0, 1]
   double bc01_chance = 0;       // the same BC with randomly phase-shifted beats
-  // Physical plausibility (issue 15).
+  // Physical plausibility.
   double below_frac = 0;        // frames with a foot point > 2 cm below y = 0
   double air_frac = 0;          // frames with both feet > 10 cm above y = 0
   double slide_m_per_s = 0;     // median horizontal speed of a foot in floor contact
@@ -97,7 +97,7 @@ std::vector<int> beat_frames(const ClipJoints& joints, const std::vector<double>
 double beat_displacement_m(const ClipJoints& joints, const std::vector<double>& beats_s);
 // Per joint and consecutive beat frames, the heading-free path length over the frames between
 // them divided by the straight-line distance; intervals with a straight line under
-// min_straight_m are skipped; the median of the ratios (issue 14; no dance_check.py column).
+// min_straight_m are skipped; the median of the ratios (no dance_check.py column).
 double beat_path_ratio(const ClipJoints& joints, const std::vector<double>& beats_s,
                        double min_straight_m = 0.01);
 

@@ -203,7 +203,7 @@ TwoTempi two_tempi(double slow_bpm, double change_s, double fast_from_s, double 
   return t;
 }
 
-// Issue 18: a song at 95 BPM, then at 171 BPM. One tempo for the whole file puts the beats of
+// A song at 95 BPM, then at 171 BPM. One tempo for the whole file puts the beats of
 // one half off its clicks; the sections follow the change (docs/AUDIO.md "Tempo changes").
 TEST(Beats, TheGridFollowsATempoChange) {
   const double change_s = 40.0, end_s = 80.0;

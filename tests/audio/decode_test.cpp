@@ -154,7 +154,7 @@ struct LogCapture {
   }
 };
 
-// The issue 18 rows: what libsndfile cannot open (M4A/AAC) or stops in (its Opus decoder ends
+// What libsndfile cannot open (M4A/AAC) or stops in (its Opus decoder ends
 // early on some files) is decoded whole through FFmpeg; a file cut short is used with a warning
 // that says how much decoded.
 TEST(Decode, FfmpegDecodesM4aAndOpusWhole) {

@@ -1,4 +1,4 @@
-// The bad-input table (issue 10): every subcommand, run as a user runs it, on a missing, an empty,
+// The bad-input table: every subcommand, run as a user runs it, on a missing, an empty,
 // a truncated, a wrong-format and an oversized input and with an unwritable output. Each row
 // asserts the exit code, that the message names the offending file (or folder), and that the
 // output folder is left empty (no partial file, no temporary file). The rows checked are
@@ -191,7 +191,7 @@ TEST_F(BadInputTable, every_command_refuses_bad_input_clearly_and_leaves_no_outp
   }
   add("beats", "-o", "unwritable output", {"beats", "in/song.wav", "-o", "notdir/beats.txt"}, 4, "notdir/beats.txt");
 
-  // Issue 18: what libsndfile cannot open or stops in is decoded whole through FFmpeg (the
+  // What libsndfile cannot open or stops in is decoded whole through FFmpeg (the
   // duration on the tempo line is the song's, 40 s, with no warning); a cut-short file is used
   // with a warning that says how much decoded; a text file named .mp3 is one line; an 8 kHz
   // WAV tracks at its tempo (150 BPM, not half). Fixtures made with the ffmpeg CLI.

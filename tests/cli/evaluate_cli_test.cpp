@@ -342,7 +342,7 @@ TEST(evaluate_cli_test, data_mode_refuses_bad_input_with_no_output) {
 // The dance measures against their independent reference, ../shared/tools/dance_check.py (with
 // dance_quality.py): a dance of the bundled model baked to .glb, measured by `evaluate` and by
 // the Python tools, which read the .glb as any glTF client and sample it at 60 fps (25 fps for
-// jerk25). path_ratio has no column there: the script computes issue 14's definition on
+// jerk25). path_ratio has no column there: the script computes docs/METRICS.md's definition on
 // dance_check.py's heading-free positions and beat frames. Agreement measured: docs/METRICS.md.
 TEST(evaluate_cli_test, dance_measures_agree_with_dance_check) {
   namespace fs = std::filesystem;

@@ -1,4 +1,4 @@
-// Issue 18, "robust in everyday use", through the CLI as a user runs it: a kill during
+// Robust in everyday use, through the CLI as a user runs it: a kill during
 // --preview leaves no folder and no process, a missing ffmpeg is refused before any work, the
 // command line suggests what was meant, --help has one style of defaults, and convert keeps
 // generate's curves and frame rate. The audio rows (M4A, Opus, cut-short files, a text file

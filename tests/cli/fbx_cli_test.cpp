@@ -1,4 +1,4 @@
-// FBX output (issue 16) through the CLI: generate -o dance.fbx --also dance.glb, the .fbx
+// FBX output through the CLI: generate -o dance.fbx --also dance.glb, the .fbx
 // imported by Blender's own FBX importer and compared with our forward kinematics of the same
 // dance; convert to .fbx; failed writes leave nothing behind.
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-// danceformer generate, run as a user runs it (issue 8): one dance in every format, the same
+// danceformer generate, run as a user runs it: one dance in every format, the same
 // dance for the same seed, the key-pose editing round trip, the preview, the Curve-to-Frames
 // baseline, songs the project has never seen (Frets-on-Fire excerpts made here) checked by the
 // Khronos validator, Blender and three.js, and bad input (clear error, exit code, no output).

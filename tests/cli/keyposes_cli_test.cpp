@@ -1,4 +1,4 @@
-// generate --keyposes (issue 18, "Editing"), run as a user runs it on the example song with the
+// generate --keyposes ("Editing"), run as a user runs it on the example song with the
 // shipped model: the curves JSON carries each segment's key fingerprint (segment_keys), so an
 // unedited file gives its own dance back (byte for byte), an edited key pose changes only the
 // segments beside it, and key poses made for a longer song are refused.

@@ -1,4 +1,4 @@
-// --rig on generate and convert (issue 16): the written skeleton's joint names, read back by
+// --rig on generate and convert: the written skeleton's joint names, read back by
 // convert onto SMPL; an unknown rig is a usage error that names the choices and writes nothing.
 #include <gtest/gtest.h>
 

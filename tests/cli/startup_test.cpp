@@ -1,5 +1,5 @@
-// The user's binary starts without LibTorch (issue 2: convert of 3 minutes well under a second;
-// issue 8: generate a 30 s song in under a second, process start included): build/bin/danceformer
+// The user's binary starts without LibTorch (convert of 3 minutes well under a second;
+// generate a 30 s song in under a second, process start included): build/bin/danceformer
 // must not link LibTorch, and the LibTorch commands must reach danceformer-torch through it.
 #include <gtest/gtest.h>
 

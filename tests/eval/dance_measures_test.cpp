@@ -1,4 +1,4 @@
-// The dance-quality and physical measures (issues 14, 15) on clips whose values are worked out
+// The dance-quality and physical measures on clips whose values are worked out
 // by hand. Their agreement with the reference ../shared/tools/dance_check.py on a generated
 // .glb is checked in tests/cli/evaluate_cli_test.cpp (dance_measures_agree_with_dance_check).
 #include "eval/dance_measures.h"

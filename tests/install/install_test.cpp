@@ -1,4 +1,4 @@
-// The installed package as its users meet it (issue 17): `cmake --install` into a temporary
+// The installed package as its users meet it: `cmake --install` into a temporary
 // prefix (the CTest fixture install.prefix, tests/CMakeLists.txt), then
 //   - the layout: binary, library, header, model, CMake package, pkg-config file;
 //   - a separate CMake project (tests/consumer) configured with find_package(danceformer),

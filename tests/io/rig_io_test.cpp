@@ -1,4 +1,4 @@
-// The writers' rig option (issue 16): the glTF nodes, BVH joints and FBX LimbNodes carry the
+// The writers' rig option: the glTF nodes, BVH joints and FBX LimbNodes carry the
 // rig's names (motion::joint_name), everything else unchanged; the readers map them back.
 #include <gtest/gtest.h>
 

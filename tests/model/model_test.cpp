@@ -176,7 +176,7 @@ std::vector<std::uint8_t> pack(const std::string& header, const std::vector<std:
   return out;
 }
 
-// Found by review of the loader (docs/HARDENING.md): inputs a fuzzer could build that must be
+// Loader inputs (docs/HARDENING.md): a fuzzer could build that must be
 // refused as model errors, not reach undefined behaviour or a crash.
 TEST(model_test, refuses_float_integers_deep_nesting_and_wrong_feature_widths) {
   auto expect_refused = [](const std::vector<std::uint8_t>& bytes, const std::string& needle) {

@@ -1,4 +1,4 @@
-// The rig name table (motion/skeleton.h, issue 16): 24 distinct names per rig, the SMPL column
+// The rig name table (motion/skeleton.h): 24 distinct names per rig, the SMPL column
 // = Skeleton::names, every name back to its joint, rig_from_string's errors.
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-"""The Python module `danceformer` as installed (issue 17), run by CTest (python.pytest) with
+"""The Python module `danceformer` as installed, run by CTest (python.pytest) with
 PYTHONPATH at the test prefix's dist-packages: the same dance as the installed
 `danceformer generate --seed 1` (joints within 1 mm, read from its .glb by the small glTF sampler
 below, independent of the project's code), what it reports, and bad input raising the
