@@ -361,6 +361,7 @@ std::vector<TempoSection> tempo_sections(const std::vector<float>& onset, double
 }
 
 BeatResult beat_track_onset(const std::vector<float>& onset, double sr, int hop, const BeatOptions& o) {
+  o.validate();
   BeatResult r;
   if (std::none_of(onset.begin(), onset.end(), [](float v) { return v != 0.0f; })) return r;
   const double bpm = o.bpm ? *o.bpm : estimate_tempo(onset, sr, hop, tempo_options(o));
@@ -382,10 +383,16 @@ BeatResult beat_track_onset(const std::vector<float>& onset, double sr, int hop,
   return r;
 }
 
+void BeatOptions::validate() const {
+  if (bpm && !(*bpm > 0 && *bpm <= 1000)) throw usage_error("--bpm must be in (0, 1000], got ", *bpm);
+  if (!(start_bpm > 0 && start_bpm <= 1000)) throw usage_error("beat options: start_bpm ", start_bpm, " must be in (0, 1000]");
+  if (!(std::isfinite(tightness) && tightness >= 0)) throw usage_error("beat options: tightness ", tightness, " must be >= 0");
+  if (!(std::isfinite(min_section_s) && min_section_s > 0))
+    throw usage_error("beat options: min_section_s ", min_section_s, " must be > 0");
+}
+
 BeatResult track_beats(const Audio& audio, const BeatOptions& options) {
-  if (options.bpm && !(*options.bpm > 0 && *options.bpm <= 1000)) {
-    throw usage_error("--bpm must be in (0, 1000], got ", *options.bpm);
-  }
+  options.validate();
   if (audio.samples.empty() || !(audio.sample_rate_hz > 0)) {
     throw input_error(audio.source, ": no audio samples to track beats in");
   }
@@ -393,9 +400,7 @@ BeatResult track_beats(const Audio& audio, const BeatOptions& options) {
 }
 
 BeatResult beats_from_onset(const Audio& audio, const std::vector<float>& onset, const BeatOptions& options) {
-  if (options.bpm && !(*options.bpm > 0 && *options.bpm <= 1000)) {
-    throw usage_error("--bpm must be in (0, 1000], got ", *options.bpm);
-  }
+  options.validate();
   const bool silent = std::none_of(onset.begin(), onset.end(), [](float v) { return v != 0.0f; });
   const double duration = static_cast<double>(audio.samples.size()) / audio.sample_rate_hz;
   if (silent && options.bpm) {

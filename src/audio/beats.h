@@ -37,6 +37,9 @@ struct BeatOptions {
   // ratio: 2, 3/2, ...) get their own beat period. librosa: one tempo for the whole file.
   bool follow_tempo_changes = true;
   double min_section_s = 16.0;
+  // Throws usage_error naming the field: bpm in (0, 1000] when set, start_bpm in (0, 1000],
+  // tightness >= 0, min_section_s > 0.
+  void validate() const;
   // librosa 0.10.2 beat_track(y) defaults: tightness 100, whole-frame tempo, no compensation.
   static BeatOptions librosa() {
     BeatOptions o;

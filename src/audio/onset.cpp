@@ -13,8 +13,23 @@
 
 namespace df::audio {
 
+void OnsetOptions::validate() const {
+  if (lag < 1) throw usage_error("onset options: lag ", lag, " must be >= 1");
+  if (n_fft < 2) throw usage_error("onset options: n_fft ", n_fft, " must be >= 2");
+  if (hop < 1) throw usage_error("onset options: hop ", hop, " must be >= 1");
+  if (bands_used < 0) throw usage_error("onset options: bands_used ", bands_used, " must be >= 0 (0: all)");
+}
+
+void TempoOptions::validate() const {
+  if (!(std::isfinite(start_bpm) && start_bpm > 0)) throw usage_error("tempo options: start_bpm ", start_bpm, " must be > 0");
+  if (!(std::isfinite(std_bpm) && std_bpm > 0)) throw usage_error("tempo options: std_bpm ", std_bpm, " must be > 0");
+  if (!(std::isfinite(ac_size_s) && ac_size_s > 0)) throw usage_error("tempo options: ac_size_s ", ac_size_s, " must be > 0");
+  if (!std::isfinite(max_tempo_bpm)) throw usage_error("tempo options: max_tempo_bpm must be finite");
+}
+
 std::vector<float> onset_strength_from_db(const float* s, std::size_t frames, int bands,
                                           const OnsetOptions& o) {
+  o.validate();
   // ref: librosa 0.10 onset.onset_strength_multi:
   //   onset_env = max(0, S[:, lag:] - S[:, :-lag]); aggregate over bands;
   //   pad (lag + n_fft // (2 hop) if center) zeros in front; detrend; truncate to the frames.
@@ -188,8 +203,8 @@ std::size_t window_frames(double ac_size_s, double sr, int hop) {
 
 double estimate_tempo(const std::vector<float>& onset, double sr, int hop, const TempoOptions& o) {
   const std::size_t n = onset.size();
+  o.validate();
   if (n == 0) return 0.0;
-  if (o.start_bpm <= 0) throw internal_error("estimate_tempo: start_bpm must be positive");
   const std::size_t win = window_frames(o.ac_size_s, sr, hop);
   Tempogram tg(onset, win);
   std::vector<double> mean_ac(win, 0.0);
@@ -204,6 +219,7 @@ double estimate_tempo(const std::vector<float>& onset, double sr, int hop, const
 }
 
 double tempo_strength(const std::vector<float>& onset, double sr, int hop, double bpm, const TempoOptions& o) {
+  o.validate();
   const std::size_t n = onset.size();
   if (n == 0 || !(bpm > 0)) return 0.0;
   const std::size_t win = window_frames(o.ac_size_s, sr, hop);
@@ -221,8 +237,8 @@ double tempo_strength(const std::vector<float>& onset, double sr, int hop, doubl
 std::vector<double> local_tempo(const std::vector<float>& onset, double sr, int hop, const TempoOptions& o,
                                 double step_s, double span_s) {
   const std::size_t n = onset.size();
+  o.validate();
   if (n == 0) return {};
-  if (o.start_bpm <= 0) throw internal_error("local_tempo: start_bpm must be positive");
   const std::size_t win = window_frames(o.ac_size_s, sr, hop);
   const double rate = sr / hop;
   const std::size_t step = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(step_s * rate)));

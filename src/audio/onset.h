@@ -21,6 +21,8 @@ struct OnsetOptions {
   // frequency: those bands are flat at -top_db, their flux is 0, and counted in the median they
   // pull it to the few bands where the loudest onsets are (the tempo then halves).
   int bands_used = 0;
+  // Throws usage_error naming the field: lag >= 1, n_fft >= 2, hop >= 1, bands_used >= 0.
+  void validate() const;
 };
 
 // s_db: frames x bands (frame-major) dB spectrogram, already top_db-clamped (max_size = 1, so
@@ -37,6 +39,8 @@ struct TempoOptions {
   // autocorrelation over k-1, k, k+1, so the tempo is no longer quantised to 60 sr / (hop k)
   // (at 22050/512, 170 BPM would otherwise read 172.27 and 115.38 read 117.45).
   bool refine = false;
+  // Throws usage_error naming the field: start_bpm > 0, std_bpm > 0, ac_size_s > 0, finite.
+  void validate() const;
 };
 
 // ref: librosa 0.10 feature.rhythm.tempo (aggregate=mean, prior=None). Returns the tempo in BPM,
