@@ -77,7 +77,7 @@ int limit_knees(MotionClip& c, const CleanupOptions& o) {
   int limited = 0;
   const double lo = o.knee_min_flexion_deg * kDeg, hi = o.knee_max_flexion_deg * kDeg;
   const double w = o.knee_soft_width_deg * kDeg, max_swing = o.knee_max_swing_deg * kDeg;
-  // The flexion of the previous frame, per leg, on the branch it was limited on.
+  // The flexion of the previous frame, per leg, before limiting, on the branch chosen for it.
   double previous[2] = {0, 0};
   bool have_previous = false;
   for (auto& f : c.frames) {
@@ -89,9 +89,13 @@ int limit_knees(MotionClip& c, const CleanupOptions& o) {
       // Outside the limits the angle's branch is ambiguous near +-180 degrees (a knee bent
       // 180 degrees backwards is also 180 forwards): keep the branch continuous with the previous
       // frame, so that such a knee is limited to the same side in every frame instead of flipping
-      // between straight and folded.
-      if (have_previous && (k.flexion_rad < lo || k.flexion_rad > hi))
-        k.flexion_rad = previous[side] + std::remainder(k.flexion_rad - previous[side], 2 * M_PI);
+      // between straight and folded. Continuity is kept within half a turn beyond either limit
+      // ([lo - 180, hi + 180] degrees), so a knee that keeps turning does not wind up: past that
+      // it takes the nearer limit again. The first frame takes the angle in (-180, 180].
+      if (have_previous && (k.flexion_rad < lo || k.flexion_rad > hi)) {
+        const double unwrapped = previous[side] + std::remainder(k.flexion_rad - previous[side], 2 * M_PI);
+        if (unwrapped >= lo - M_PI && unwrapped <= hi + M_PI) k.flexion_rad = unwrapped;
+      }
       previous[side] = k.flexion_rad;
       Quat s = k.swing.w < 0 ? motion::negated(k.swing) : k.swing;
       const double swing = 2 * std::acos(std::clamp(s.w, -1.0, 1.0));

@@ -1,13 +1,14 @@
 #include "curves/spline_offsets.h"
 
-#include <stdexcept>
+#include "base/error.h"
 
 namespace df::curves {
 
 std::vector<std::array<std::array<double, 2>, kNumCurves>> spline_offsets(const RawCurves& raw) {
   const int n = raw.num_keys();
   if (n < 2 || raw.num_segments() != n - 1 || static_cast<int>(raw.beat_times_s.size()) != n)
-    throw std::invalid_argument("spline_offsets: N keys, N beat times and N - 1 segments needed");
+    throw internal_error("spline_offsets: ", n, " keys need as many beat times and ", n - 1, " segments (",
+                         raw.beat_times_s.size(), ", ", raw.num_segments(), ")");
   const std::vector<double> values = canonical_key_values(raw.key_poses);
   const auto& tau = raw.beat_times_s;
   std::vector<std::array<std::array<double, 2>, kNumCurves>> out(static_cast<size_t>(n - 1));

@@ -28,10 +28,10 @@
 namespace df::curves {
 
 // Per segment and curve, the spline's offsets from the straight line at the knots u1 and u2.
+// Throws internal_error unless raw has N >= 2 keys, N beat times and N - 1 segments.
 std::vector<std::array<std::array<double, 2>, kNumCurves>> spline_offsets(const RawCurves& raw);
 
-// d1 += scale * (spline offset at u1), d2 likewise, on every segment and curve. raw must have
-// at least two keys and a segment per key interval (not validated beyond that).
+// d1 += scale * (spline offset at u1), d2 likewise, on every segment and curve (sizes as above).
 void add_spline_offsets(RawCurves& raw, double scale);
 
 }  // namespace df::curves

@@ -159,6 +159,16 @@ TEST(KneeLimits, ClampFlexionAndSwing) {
     for (int knee : {4, 5}) jitter.frames[f].local_rotations[knee] = axis_angle(1, 0, 0, f % 2 ? 179.5 : -179.5);
   for (const auto& f : df::cleanup::clean_motion(jitter, o).clip.frames)
     for (int knee : {4, 5}) EXPECT_NEAR(df::cleanup::knee_angles(f.local_rotations[knee]).flexion_rad / kDeg, -5, 0.5);
+
+  // A knee that keeps turning past the folded limit (100 -> 345 degrees) stays folded through
+  // the wrap (250 degrees) and does not wind up: half a turn beyond the limit it takes the nearer
+  // limit again (345 = -15: straight).
+  MotionClip turning = c;
+  for (int f = 0; f < turning.num_frames(); ++f)
+    turning.frames[f].local_rotations[4] = axis_angle(1, 0, 0, std::min(345.0, 100.0 + 2.0 * f));
+  const auto turned = df::cleanup::clean_motion(turning, o).clip;
+  EXPECT_NEAR(df::cleanup::knee_angles(turned.frames[75].local_rotations[4]).flexion_rad / kDeg, 150, 0.5);
+  EXPECT_NEAR(df::cleanup::knee_angles(turned.frames.back().local_rotations[4]).flexion_rad / kDeg, -5, 0.5);
 }
 
 // A walking-in-place-ish clip: knees and hips swing, the root bobs and drifts.

@@ -58,11 +58,15 @@ MeasuredRun run_measured(const std::vector<std::string>& args, const fs::path& d
 // 10 minutes of clicks at 128 BPM, 22 050 Hz: the decoded samples alone are 53 MB, the dense
 // 60 fps motion 36 000 frames. Measured on the 2-vCPU VM (docs/PERFORMANCE.md, "Long work"):
 // a peak of 116 MiB with the samples and the frame analysis freed as soon as they are used,
-// 190 MiB when they are held to the end (the build before that). The 1-hour MP3's 469 MiB over
+// 190 MiB when they are held to the end (the build before that). The 1-hour MP3's 468 MiB over
 // 6, plus the fixed part (the binary, its libraries and the mapped model: about 50 MiB), is about
 // 120 MiB; the bound leaves 30 % headroom above the measured figure and fails well before the
 // samples held to the end.
 TEST(MemoryCli, TenMinuteSongPeaksUnderBound) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "peak memory under AddressSanitizer (its quarantine and shadow memory) is not a user's: "
+                  "measured by the plain build";
+#endif
   TempDir d;
   const double seconds = 600;
   df::test::write_click_wav(d / "song.wav", seconds, 60.0 / 128);

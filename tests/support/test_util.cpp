@@ -139,16 +139,17 @@ CliResult run_program(const std::vector<std::string>& argv, const fs::path& cwd,
 }
 
 CliResult run_blender(const std::vector<std::string>& args, double timeout_s) {
-  std::error_code ec;
-  const fs::path blender = fs::canonical(program_dir("blender") / "blender", ec);
-  if (ec) return CliResult{-1, "", "blender is not on the PATH"};
+  const fs::path dir = program_dir("blender");
+  if (dir.empty()) return CliResult{-1, "", "blender is not on the PATH"};
   // Debian's Blender embeds the system Python and takes its home from the first python3 on
   // the PATH: under pyenv or a venv that is another Python, without numpy, and the import
-  // script fails. The folder of the blender executable (/usr/bin) goes first.
+  // script fails. The folder Blender is installed in (/usr/bin, beside the system python3) goes
+  // first.
   const char* path = std::getenv("PATH");
-  std::vector<std::string> argv{blender.string()};
+  std::vector<std::string> argv{(dir / "blender").string()};
   argv.insert(argv.end(), args.begin(), args.end());
-  return spawn(argv, {}, timeout_s, blender.parent_path().string() + ":" + (path ? path : ""));
+  const std::string rest = path && *path ? std::string(":") + path : std::string();
+  return spawn(argv, {}, timeout_s, dir.string() + rest);
 }
 
 CliResult run_cli(const std::vector<std::string>& args, const fs::path& cwd) {
