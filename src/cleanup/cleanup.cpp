@@ -357,6 +357,113 @@ std::vector<FootContact> detect_contacts(const FootTrack& track, int foot, doubl
   return detect_contacts(track, FootTrack{}, still, foot, fps, o);
 }
 
+namespace {
+
+// ---- 3 and 4. Contacts and locking: the planted feet held by IK on the legs, the pelvis moved
+// where the legs cannot reach (smoothed). `p` (the frames' joint positions) is updated.
+void lock_feet(MotionClip& c, std::vector<PerJoint<Vec3>>& p, CleanupReport& report, const CleanupOptions& o) {
+  const int n = c.num_frames();
+  // 3. Contacts.
+  const FootTrack tracks[2] = {foot_track(p, 0, c.fps, o.floor_height_m), foot_track(p, 1, c.fps, o.floor_height_m)};
+  for (int foot = 0; foot < 2; ++foot) {
+    std::vector<Vec3> ankle(n);
+    for (int t = 0; t < n; ++t) ankle[t] = p[t][kLegs[foot].hip];
+    const auto cs = detect_contacts(tracks[foot], tracks[1 - foot], ankle, foot, c.fps, o);
+    report.contacts.insert(report.contacts.end(), cs.begin(), cs.end());
+  }
+  // 4. Locking: targets, the pelvis moves the legs cannot absorb (smoothed), then IK.
+  FootLock locks[2] = {plan_lock(c, p, report.contacts, 0, o), plan_lock(c, p, report.contacts, 1, o)};
+  // A re-planted foot is lifted (step_height_m) only while the other foot stands (fully locked,
+  // not re-planting itself): the body never loses its support for a step.
+  for (int foot = 0; foot < 2; ++foot) {
+    const FootLock& other = locks[1 - foot];
+    for (int t = 0; t < n; ++t) {
+      const double stand = std::clamp(other.weight[t] - other.step[t], 0.0, 1.0);
+      locks[foot].position[t].y += o.step_height_m * locks[foot].step[t] * stand;
+    }
+  }
+  LegIkOptions ik;
+  ik.min_flexion_rad = o.knee_min_flexion_deg * kDeg;
+  ik.max_flexion_rad = o.knee_max_flexion_deg * kDeg;
+  ik.max_extension = o.max_leg_extension;
+  const auto& sk = motion::smpl_skeleton();
+  auto target_of = [&](int foot, int t, const PerJoint<Vec3>& pt) {
+    const double w = locks[foot].weight[t];
+    const Vec3 a = pt[kLegs[foot].ankle];
+    return a + (locks[foot].position[t] - a) * w;
+  };
+  std::vector<Vec3> shift(n);
+  for (int round = 0; round < 2; ++round) {
+    std::vector<Vec3> need(n);
+    for (int t = 0; t < n; ++t) {
+      if (locks[0].weight[t] <= 0 && locks[1].weight[t] <= 0) continue;
+      motion::Pose pose = c.frames[t];
+      pose.root_translation_m += shift[t];
+      const auto pt = motion::forward_kinematics(sk, pose).positions_m;
+      Vec3 d{};
+      for (int it = 0; it < 4; ++it) {
+        Vec3 step{};
+        for (int foot = 0; foot < 2; ++foot) {
+          if (locks[foot].weight[t] <= 0) continue;
+          const Reach reach = leg_reach(pose, kLegs[foot], ik);
+          const Vec3 hip = pt[kLegs[foot].hip] + d;
+          const Vec3 to = target_of(foot, t, p[t]) - hip;
+          const double dist = motion::norm(to);
+          const double hi = o.max_leg_extension * reach.max_m * 0.999, lo = reach.min_m * 1.001;
+          if (dist > hi && dist > 1e-9) step += to * ((dist - hi) / dist);
+          else if (dist < lo && dist > 1e-9) step += to * ((dist - lo) / dist);
+        }
+        if (motion::norm(step) < 1e-6) break;
+        d += step * 0.7;
+      }
+      need[t] = d;
+    }
+    // Smooth each component; where smoothing lowered a peak, the next round adds the rest.
+    for (int axis = 0; axis < 3; ++axis) {
+      std::vector<double> v(n);
+      for (int t = 0; t < n; ++t) v[t] = axis == 0 ? need[t].x : axis == 1 ? need[t].y : need[t].z;
+      v = gaussian(v, o.pelvis_smooth_sigma_s * c.fps);
+      for (int t = 0; t < n; ++t) (axis == 0 ? shift[t].x : axis == 1 ? shift[t].y : shift[t].z) += v[t];
+    }
+  }
+  for (int t = 0; t < n; ++t) {
+    report.max_pelvis_shift_m = std::max(report.max_pelvis_shift_m, motion::norm(shift[t]));
+    motion::Pose& pose = c.frames[t];
+    pose.root_translation_m += shift[t];
+    for (int foot = 0; foot < 2; ++foot) {
+      const double w = locks[foot].weight[t];
+      if (w <= 0) continue;
+      const auto wp = motion::forward_kinematics(sk, pose);
+      const Quat rot = motion::slerp(wp.rotations[kLegs[foot].ankle], locks[foot].rotation[t], w);
+      solve_leg(pose, kLegs[foot], target_of(foot, t, p[t]), &rot, ik);
+    }
+  }
+  // In place (a second array of positions would be 124 MB for a 1-hour dance).
+  for (int t = 0; t < n; ++t) p[t] = motion::forward_kinematics(motion::smpl_skeleton(), c.frames[t]).positions_m;
+}
+
+// ---- 5. Floor pass: lift what the locking left below the floor (`p`: the frames' positions).
+void floor_pass(MotionClip& c, const std::vector<PerJoint<Vec3>>& p, CleanupReport& report, const CleanupOptions& o) {
+  const int n = c.num_frames();
+  std::vector<double> bound(n), zero(n, 0.0);
+  bool any = false;
+  for (int t = 0; t < n; ++t) {
+    bound[t] = std::max(0.0, o.floor_height_m - std::min(lowest_foot_point(p[t], 0), lowest_foot_point(p[t], 1)));
+    any = any || bound[t] > 1e-4;
+  }
+  if (any) {
+    auto lift = smooth_above(zero, bound, o.ground_smooth_sigma_s * c.fps);
+    rate_limit_up(lift, o.ground_max_speed_mps / c.fps);
+    lift = smooth_above(lift, lift, o.ground_smooth_sigma_s * c.fps);
+    for (int t = 0; t < n; ++t) {
+      c.frames[t].root_translation_m.y += lift[t];
+      report.max_lift_m = std::max(report.max_lift_m, lift[t]);
+    }
+  }
+}
+
+}  // namespace
+
 CleanupResult clean_motion(const MotionClip& in, const CleanupOptions& o) { return clean_motion(MotionClip(in), o); }
 
 CleanupResult clean_motion(MotionClip&& in, const CleanupOptions& o) {
@@ -383,104 +490,8 @@ CleanupResult clean_motion(MotionClip&& in, const CleanupOptions& o) {
     }
   }
 
-  if (o.lock_feet) {
-    // 3. Contacts.
-    const FootTrack tracks[2] = {foot_track(p, 0, c.fps, o.floor_height_m), foot_track(p, 1, c.fps, o.floor_height_m)};
-    for (int foot = 0; foot < 2; ++foot) {
-      std::vector<Vec3> ankle(n);
-      for (int t = 0; t < n; ++t) ankle[t] = p[t][kLegs[foot].hip];
-      const auto cs = detect_contacts(tracks[foot], tracks[1 - foot], ankle, foot, c.fps, o);
-      r.report.contacts.insert(r.report.contacts.end(), cs.begin(), cs.end());
-    }
-    // 4. Locking: targets, the pelvis moves the legs cannot absorb (smoothed), then IK.
-    FootLock locks[2] = {plan_lock(c, p, r.report.contacts, 0, o), plan_lock(c, p, r.report.contacts, 1, o)};
-    // A re-planted foot is lifted (step_height_m) only while the other foot stands (fully locked,
-    // not re-planting itself): the body never loses its support for a step.
-    for (int foot = 0; foot < 2; ++foot) {
-      const FootLock& other = locks[1 - foot];
-      for (int t = 0; t < n; ++t) {
-        const double stand = std::clamp(other.weight[t] - other.step[t], 0.0, 1.0);
-        locks[foot].position[t].y += o.step_height_m * locks[foot].step[t] * stand;
-      }
-    }
-    LegIkOptions ik;
-    ik.min_flexion_rad = o.knee_min_flexion_deg * kDeg;
-    ik.max_flexion_rad = o.knee_max_flexion_deg * kDeg;
-    ik.max_extension = o.max_leg_extension;
-    const auto& sk = motion::smpl_skeleton();
-    auto target_of = [&](int foot, int t, const PerJoint<Vec3>& pt) {
-      const double w = locks[foot].weight[t];
-      const Vec3 a = pt[kLegs[foot].ankle];
-      return a + (locks[foot].position[t] - a) * w;
-    };
-    std::vector<Vec3> shift(n);
-    for (int round = 0; round < 2; ++round) {
-      std::vector<Vec3> need(n);
-      for (int t = 0; t < n; ++t) {
-        if (locks[0].weight[t] <= 0 && locks[1].weight[t] <= 0) continue;
-        motion::Pose pose = c.frames[t];
-        pose.root_translation_m += shift[t];
-        const auto pt = motion::forward_kinematics(sk, pose).positions_m;
-        Vec3 d{};
-        for (int it = 0; it < 4; ++it) {
-          Vec3 step{};
-          for (int foot = 0; foot < 2; ++foot) {
-            if (locks[foot].weight[t] <= 0) continue;
-            const Reach reach = leg_reach(pose, kLegs[foot], ik);
-            const Vec3 hip = pt[kLegs[foot].hip] + d;
-            const Vec3 to = target_of(foot, t, p[t]) - hip;
-            const double dist = motion::norm(to);
-            const double hi = o.max_leg_extension * reach.max_m * 0.999, lo = reach.min_m * 1.001;
-            if (dist > hi && dist > 1e-9) step += to * ((dist - hi) / dist);
-            else if (dist < lo && dist > 1e-9) step += to * ((dist - lo) / dist);
-          }
-          if (motion::norm(step) < 1e-6) break;
-          d += step * 0.7;
-        }
-        need[t] = d;
-      }
-      // Smooth each component; where smoothing lowered a peak, the next round adds the rest.
-      for (int axis = 0; axis < 3; ++axis) {
-        std::vector<double> v(n);
-        for (int t = 0; t < n; ++t) v[t] = axis == 0 ? need[t].x : axis == 1 ? need[t].y : need[t].z;
-        v = gaussian(v, o.pelvis_smooth_sigma_s * c.fps);
-        for (int t = 0; t < n; ++t) (axis == 0 ? shift[t].x : axis == 1 ? shift[t].y : shift[t].z) += v[t];
-      }
-    }
-    for (int t = 0; t < n; ++t) {
-      r.report.max_pelvis_shift_m = std::max(r.report.max_pelvis_shift_m, motion::norm(shift[t]));
-      motion::Pose& pose = c.frames[t];
-      pose.root_translation_m += shift[t];
-      for (int foot = 0; foot < 2; ++foot) {
-        const double w = locks[foot].weight[t];
-        if (w <= 0) continue;
-        const auto wp = motion::forward_kinematics(sk, pose);
-        const Quat rot = motion::slerp(wp.rotations[kLegs[foot].ankle], locks[foot].rotation[t], w);
-        solve_leg(pose, kLegs[foot], target_of(foot, t, p[t]), &rot, ik);
-      }
-    }
-    // In place (a second array of positions would be 124 MB for a 1-hour dance).
-    for (int t = 0; t < n; ++t) p[t] = motion::forward_kinematics(motion::smpl_skeleton(), c.frames[t]).positions_m;
-  }
-
-  // 5. Floor pass: lift what the locking left below the floor.
-  if (o.ground) {
-    std::vector<double> bound(n), zero(n, 0.0);
-    bool any = false;
-    for (int t = 0; t < n; ++t) {
-      bound[t] = std::max(0.0, o.floor_height_m - std::min(lowest_foot_point(p[t], 0), lowest_foot_point(p[t], 1)));
-      any = any || bound[t] > 1e-4;
-    }
-    if (any) {
-      auto lift = smooth_above(zero, bound, o.ground_smooth_sigma_s * c.fps);
-      rate_limit_up(lift, o.ground_max_speed_mps / c.fps);
-      lift = smooth_above(lift, lift, o.ground_smooth_sigma_s * c.fps);
-      for (int t = 0; t < n; ++t) {
-        c.frames[t].root_translation_m.y += lift[t];
-        r.report.max_lift_m = std::max(r.report.max_lift_m, lift[t]);
-      }
-    }
-  }
+  if (o.lock_feet) lock_feet(c, p, r.report, o);  // 3, 4
+  if (o.ground) floor_pass(c, p, r.report, o);     // 5
   for (auto& f : c.frames)
     for (auto& q : f.local_rotations) q = motion::normalized(q);
   c.canonicalize_signs();
