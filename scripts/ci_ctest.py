@@ -27,6 +27,10 @@ def skip_reason(out):
     for i, line in enumerate(lines):
         if line.rstrip().endswith(": Skipped") and i + 1 < len(lines) and lines[i + 1].strip():
             return lines[i + 1].strip()
+    # A CTest SKIP_RETURN_CODE test (not GoogleTest) says "SKIPPED: why".
+    for line in lines:
+        if line.strip().startswith("SKIPPED:"):
+            return line.strip()[len("SKIPPED:"):].strip()
     return "(no reason printed)"
 
 
