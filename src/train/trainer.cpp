@@ -873,6 +873,50 @@ nn::Model generators_of(const nn::Model& m) {
 
 }  // namespace
 
+namespace {
+
+// The optimisers', RNG's and sampler's state and the validation history of a checkpoint.
+void restore_run_state(const LoadedCheckpoint& ck, Optimisation& opt, const std::string& source, RunLog& log,
+                       int64_t& step, std::uint64_t& sampler_state, nlohmann::json& val_history) {
+  apply_optimizer_state(opt.opt_g, ck.opt_g, source);
+  apply_optimizer_state(opt.opt_d, ck.opt_d, source);
+  apply_rng_state(ck.rng, source);
+  step = ck.state.step;
+  sampler_state = ck.state.sampler_state;
+  val_history = nlohmann::json::parse(ck.state.val_history_json);
+  log.line("resumed from " + source + " at step " + std::to_string(step));
+}
+
+// The log's first line: the data, the networks' sizes, the processes and the run's length.
+std::string run_header(const TrainOptions& o, const nn::Model& m, const Sequences& seqs, const CropSampler& sampler,
+                       bool c2f, int world, int64_t steps) {
+  const std::string t = std::to_string(o.crop);
+  return "train: " + std::to_string(seqs.train.size()) + " train / " + std::to_string(seqs.val.size()) +
+         " val pairs, " + std::to_string(sampler.windows()) + " crops of " + t + (c2f ? " frames" : " beats") +
+         "; stage 1 " + std::to_string(m.stage1->parameter_count()) + " + stage 2 " +
+         std::to_string(m.stage2 ? m.stage2->parameter_count() : 0) + " parameters" +
+         (c2f ? " (curve_to_frames: one network, crops of " + t + " frames at 60 fps)" : "") + "; " +
+         std::to_string(world) + " process(es) x " + std::to_string(at::get_num_threads()) + " thread(s); " +
+         std::to_string(steps) + " steps, batch " + std::to_string(o.batch) + ", lambda_adv " + fmt("%g", o.lambda_adv);
+}
+
+// After the last step: the test aid's per-rank weights (--dump-params) and, when the run is
+// complete (`final_model`, rank 0), the model file.
+void write_outputs(const TrainOptions& o, nn::Model& m, int rank, bool final_model, RunLog& log, TrainResult& res) {
+  if (!o.dump_params.empty()) {
+    const auto bytes = nn::model_to_bytes(generators_of(m));
+    write_file_atomic(o.dump_params.string() + ".rank" + std::to_string(rank), std::string(bytes.begin(), bytes.end()));
+  }
+  if (!final_model) return;
+  res.model_file = o.out_dir / "model.dfm";
+  save_model_file(res.model_file, generators_of(m));
+  log.line("wrote " + res.model_file.string() + " (" + fmt("%.2f", res.steps_per_s) + " steps/s, " +
+           fmt("%.1f", res.samples_per_s) + " samples/s over steps " + std::to_string(res.start_step) + ".." +
+           std::to_string(res.end_step) + ")");
+}
+
+}  // namespace
+
 void TrainOptions::validate() const {
   auto need = [](bool ok, const char* what) {
     if (!ok) throw usage_error("train options: ", what);
@@ -938,15 +982,7 @@ TrainResult train(const TrainOptions& in) {
   int64_t step = 0;
   std::uint64_t sampler_state = mix(o.seed, 0x5A17u);
   nlohmann::json val_history = nlohmann::json::array();
-  if (ck) {
-    apply_optimizer_state(opt.opt_g, ck->opt_g, res.resumed_from);
-    apply_optimizer_state(opt.opt_d, ck->opt_d, res.resumed_from);
-    apply_rng_state(ck->rng, res.resumed_from);
-    step = ck->state.step;
-    sampler_state = ck->state.sampler_state;
-    val_history = nlohmann::json::parse(ck->state.val_history_json);
-    log.line("resumed from " + res.resumed_from + " at step " + std::to_string(step));
-  }
+  if (ck) restore_run_state(*ck, opt, res.resumed_from, log, step, sampler_state, val_history);
   ck.reset();
   {
     at::NoGradGuard ng;
@@ -957,14 +993,7 @@ TrainResult train(const TrainOptions& in) {
   }
   const int64_t until = o.until > 0 ? std::min(o.until, steps) : steps;
   res.start_step = step;
-  if (step == 0 || !o.resume)
-    log.line("train: " + std::to_string(train_seqs.size()) + " train / " + std::to_string(val_seqs.size()) +
-             " val pairs, " + std::to_string(sampler.windows()) + " crops of " + std::to_string(t) +
-             (c2f ? " frames" : " beats") + "; stage 1 " + std::to_string(m.stage1->parameter_count()) + " + stage 2 " +
-             std::to_string(m.stage2 ? m.stage2->parameter_count() : 0) + " parameters" +
-             (c2f ? " (curve_to_frames: one network, crops of " + std::to_string(t) + " frames at 60 fps)" : "") + "; " + std::to_string(world) +
-             " process(es) x " + std::to_string(at::get_num_threads()) + " thread(s); " + std::to_string(steps) +
-             " steps, batch " + std::to_string(o.batch) + ", lambda_adv " + fmt("%g", o.lambda_adv));
+  if (step == 0 || !o.resume) log.line(run_header(o, m, seqs, sampler, c2f, world, steps));
 
   res.baselines = lead ? baselines(train_seqs, val_seqs, t, c2f ? 60 : 2, scale) : Baselines{};
   if (lead && !val_seqs.empty())
@@ -1030,18 +1059,7 @@ TrainResult train(const TrainOptions& in) {
     res.steps_per_s = static_cast<double>(step - res.start_step) / wall;
     res.samples_per_s = res.steps_per_s * o.batch;
   }
-  if (!o.dump_params.empty()) {
-    // Test aid: every rank's generator weights and buffers after training.
-    const auto bytes = nn::model_to_bytes(generators_of(m));
-    write_file_atomic(o.dump_params.string() + ".rank" + std::to_string(rank), std::string(bytes.begin(), bytes.end()));
-  }
-  if (step == steps && lead) {
-    res.model_file = o.out_dir / "model.dfm";
-    save_model_file(res.model_file, generators_of(m));
-    log.line("wrote " + res.model_file.string() + " (" + fmt("%.2f", res.steps_per_s) + " steps/s, " +
-             fmt("%.1f", res.samples_per_s) + " samples/s over steps " + std::to_string(res.start_step) + ".." +
-             std::to_string(step) + ")");
-  }
+  write_outputs(o, m, rank, lead && step == steps, log, res);
   comm->barrier();
   return res;
 }
