@@ -199,7 +199,14 @@ std::vector<std::uint8_t> model_file_to_bytes(const ModelFile& m) {
   return out;
 }
 
-ModelView ModelView::parse(std::span<const std::uint8_t> in, const std::string& source) {
+namespace {
+
+// The fixed part: magic, version, flags and the header's length, checked against the file's size.
+struct FixedHeader {
+  std::uint32_t flags = 0;
+  std::uint64_t header_bytes = 0;
+};
+FixedHeader check_fixed_header(std::span<const std::uint8_t> in, const std::string& source) {
   const std::size_t size = in.size();
   if (size < kFixedHeader + 4)
     throw model_error(source, ": truncated or not a model file (", size, " bytes; a model file has at least ",
@@ -210,11 +217,15 @@ ModelView ModelView::parse(std::span<const std::uint8_t> in, const std::string& 
   if (version != kModelFileVersion)
     throw model_error(source, ": model file version ", version, " is not supported (this build reads version ",
                       kModelFileVersion, ")");
-  const auto flags = get<std::uint32_t>(in, 12);
-  if (flags > 1u) throw model_error(source, ": unknown flags ", flags, " (this build knows bit 0 only)");
-  const auto hlen = get<std::uint64_t>(in, 16);
-  if (hlen > size - kFixedHeader - 4)
-    throw model_error(source, ": truncated (header of ", hlen, " bytes in a file of ", size, ")");
+  FixedHeader h{get<std::uint32_t>(in, 12), get<std::uint64_t>(in, 16)};
+  if (h.flags > 1u) throw model_error(source, ": unknown flags ", h.flags, " (this build knows bit 0 only)");
+  if (h.header_bytes > size - kFixedHeader - 4)
+    throw model_error(source, ": truncated (header of ", h.header_bytes, " bytes in a file of ", size, ")");
+  return h;
+}
+
+// The JSON header: an object with "config" and a "tensors" list.
+nlohmann::json parse_header_json(std::span<const std::uint8_t> in, std::uint64_t hlen, const std::string& source) {
   nlohmann::json header;
   try {
     // Nesting is limited: the config is serialised again (recursively) below, and a header of
@@ -233,21 +244,29 @@ ModelView ModelView::parse(std::span<const std::uint8_t> in, const std::string& 
   if (!header.is_object() || !header.contains("config") || !header.contains("tensors") ||
       !header["tensors"].is_array())
     throw model_error(source, ": corrupted header (no config or tensor list)");
-  struct Entry {
-    std::string name;
-    std::vector<std::int64_t> shape;
-    std::size_t offset;
-    std::int64_t count;
-  };
-  std::vector<Entry> entries;
-  std::size_t offset = kFixedHeader + hlen;
+  return header;
+}
+
+// One tensor of the list: its name, shape, byte offset in the file and number of floats.
+struct TensorEntry {
+  std::string name;
+  std::vector<std::int64_t> shape;
+  std::size_t offset;
+  std::int64_t count;
+};
+
+// The tensor list, laid out from `offset` on; each shape checked against the file's `size`.
+// `offset` ends past the last tensor.
+std::vector<TensorEntry> tensor_entries(const nlohmann::json& list, std::size_t& offset, std::size_t size,
+                                        const std::string& source) {
+  std::vector<TensorEntry> entries;
   try {
-    for (const auto& t : header["tensors"]) {
+    for (const auto& t : list) {
       const auto& shape = t.at("shape");
       if (!shape.is_array()) throw model_error(source, ": corrupted header (a tensor shape is not a list)");
       for (const auto& v : shape)
         if (!v.is_number_integer()) throw model_error(source, ": corrupted header (a tensor shape entry is not an integer)");
-      Entry e{t.at("name").get<std::string>(), shape.get<std::vector<std::int64_t>>(), offset, 1};
+      TensorEntry e{t.at("name").get<std::string>(), shape.get<std::vector<std::int64_t>>(), offset, 1};
       for (std::int64_t s : e.shape) {
         if (s < 0 || s > static_cast<std::int64_t>(size)) throw model_error(source, ": corrupted header (bad tensor shape)");
         e.count *= s;
@@ -260,6 +279,19 @@ ModelView ModelView::parse(std::span<const std::uint8_t> in, const std::string& 
   } catch (const nlohmann::json::exception& e) {
     throw model_error(source, ": corrupted header (", e.what(), ")");
   }
+  return entries;
+}
+
+}  // namespace
+
+ModelView ModelView::parse(std::span<const std::uint8_t> in, const std::string& source) {
+  const std::size_t size = in.size();
+  const FixedHeader fixed = check_fixed_header(in, source);
+  const auto flags = fixed.flags;
+  const auto hlen = fixed.header_bytes;
+  const nlohmann::json header = parse_header_json(in, hlen, source);
+  std::size_t offset = kFixedHeader + hlen;
+  const std::vector<TensorEntry> entries = tensor_entries(header["tensors"], offset, size, source);
   const std::size_t expected = offset + 4;
   if (size < expected)
     throw model_error(source, ": truncated (", size, " bytes, the header describes ", expected, ")");
