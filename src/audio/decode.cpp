@@ -418,7 +418,10 @@ bool short_of_stated(const Decoded& d) {
 
 bool have_ffmpeg_decoder() { return DANCEFORMER_HAVE_FFMPEG != 0; }
 
-Audio load_audio(const std::filesystem::path& path, double target_rate_hz, double max_duration_s) {
+namespace {
+
+// Before any decoding: the file exists, is a non-empty regular file, and the rate is sane.
+void check_audio_file(const std::filesystem::path& path, double target_rate_hz) {
   const std::string src = path.string();
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw input_error(src, ": no such file");
@@ -429,6 +432,42 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
   if (!(target_rate_hz >= 1000 && target_rate_hz <= 384000)) {
     throw usage_error("load_audio: target rate ", target_rate_hz, " Hz is outside [1000, 384000]");
   }
+}
+
+// After the decoders: one clear error when nothing decoded (naming each decoder's reason), or a
+// warning when the file decoded only in part.
+void report_decode(const std::filesystem::path& path, const std::string& head, const Decoded& used,
+                   const Decoded& sf, bool skip_sndfile, const std::string& ff_error) {
+  const std::string src = path.string();
+  if (!used.opened) {
+    const std::string kind = "not a supported audio file, or a truncated / corrupt one";
+    std::string why;
+    if (!skip_sndfile) why = "libsndfile: " + sf.open_error;
+    if (!ff_error.empty()) why += (why.empty() ? "" : "; ") + std::string("FFmpeg: ") + ff_error;
+    throw input_error(src, ": ", kind, " (", why, why.empty() ? "" : "; ", "supported: ", kFormats, ")");
+  }
+  if (used.frames == 0) {
+    throw input_error(src, ": no audio could be decoded (", used.stopped.empty() ? "no samples" : used.stopped,
+                      "; supported: ", kFormats, ")");
+  }
+  const double got_s = static_cast<double>(used.frames) / used.rate;
+  if (short_of_stated(used) && used.stated_s > got_s) {
+    log_warn(src, ": the file is shorter than its header says (truncated?): ", got_s, " s of the ", used.stated_s,
+             " s it states decode; using those ", got_s, " s");
+  } else if (short_of_stated(used)) {
+    log_warn(src, ": the file is shorter than its header says (truncated?); using the ", got_s, " s it holds");
+  } else if (!used.stopped.empty()) {
+    log_warn(src, ": decoding stopped early (", used.stopped, "); using the first ", got_s, " s");
+  } else if (ogg_cut_short(path, head)) {
+    log_warn(src, ": the Ogg stream ends without its last page (truncated?); using the ", got_s, " s it holds");
+  }
+}
+
+}  // namespace
+
+Audio load_audio(const std::filesystem::path& path, double target_rate_hz, double max_duration_s) {
+  const std::string src = path.string();
+  check_audio_file(path, target_rate_hz);
   const std::string head = head_bytes(path, 512);
   const bool mpeg_content = looks_like_mpeg(head);
 
@@ -514,28 +553,7 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
     throw input_error(src, ": a text file, not audio (supported: ", kFormats, ")");
   }
   report_progress("decode", 1, 1);
-  if (!used.opened) {
-    const std::string kind = "not a supported audio file, or a truncated / corrupt one";
-    std::string why;
-    if (!skip_sndfile) why = "libsndfile: " + sf.open_error;
-    if (!ff_error.empty()) why += (why.empty() ? "" : "; ") + std::string("FFmpeg: ") + ff_error;
-    throw input_error(src, ": ", kind, " (", why, why.empty() ? "" : "; ", "supported: ", kFormats, ")");
-  }
-  if (used.frames == 0) {
-    throw input_error(src, ": no audio could be decoded (", used.stopped.empty() ? "no samples" : used.stopped,
-                      "; supported: ", kFormats, ")");
-  }
-  const double got_s = static_cast<double>(used.frames) / used.rate;
-  if (short_of_stated(used) && used.stated_s > got_s) {
-    log_warn(src, ": the file is shorter than its header says (truncated?): ", got_s, " s of the ", used.stated_s,
-             " s it states decode; using those ", got_s, " s");
-  } else if (short_of_stated(used)) {
-    log_warn(src, ": the file is shorter than its header says (truncated?); using the ", got_s, " s it holds");
-  } else if (!used.stopped.empty()) {
-    log_warn(src, ": decoding stopped early (", used.stopped, "); using the first ", got_s, " s");
-  } else if (ogg_cut_short(path, head)) {
-    log_warn(src, ": the Ogg stream ends without its last page (truncated?); using the ", got_s, " s it holds");
-  }
+  report_decode(path, head, used, sf, skip_sndfile, ff_error);
   return a;
 }
 
