@@ -54,6 +54,42 @@ void savgol_delta(const float* x, std::size_t n, std::size_t stride, int order, 
   }
 }
 
+namespace {
+
+// MFCC, log energy and the MFCC deltas into ff.values, from the mel spectrogram (`mel_power`,
+// power, frames x kMfccMels; turned into dB in place) and the frames' energies.
+void mfcc_energy_deltas(std::vector<float>& mel_power, const std::vector<float>& energy, std::size_t frames,
+                        FrameFeatures& ff) {
+  // MFCC: ref: librosa 0.10 feature.mfcc: power_to_db(mel, top_db=80) then scipy dct type 2,
+  //   norm 'ortho': c_k = s_k sum_n x_n cos(pi k (2n+1) / (2N)), s_0 = sqrt(1/N), s_k = sqrt(2/N)
+  power_to_db_inplace(mel_power.data(), mel_power.size());
+  clamp_top_db(mel_power.data(), mel_power.size(), 80.0);
+  std::vector<float> dct(static_cast<std::size_t>(kMfccCount) * kMfccMels);
+  for (int k = 0; k < kMfccCount; ++k) {
+    const double s = k == 0 ? std::sqrt(1.0 / kMfccMels) : std::sqrt(2.0 / kMfccMels);
+    for (int m = 0; m < kMfccMels; ++m) {
+      dct[k * kMfccMels + m] = static_cast<float>(s * std::cos(std::numbers::pi * k * (2 * m + 1) / (2.0 * kMfccMels)));
+    }
+  }
+  for (std::size_t t = 0; t < frames; ++t) {
+    const float* mdb = mel_power.data() + t * kMfccMels;
+    float* f = ff.values.data() + t * kFrameFeatureDim;
+    for (int k = 0; k < kMfccCount; ++k) {
+      float acc = 0;
+      for (int m = 0; m < kMfccMels; ++m) acc += dct[k * kMfccMels + m] * mdb[m];
+      f[k] = acc;
+    }
+    // docs/DESIGN.md §3 log frame energy (dB of the windowed frame's energy)
+    f[kEnergyIndex] = 10.0f * std::log10(std::max(1e-10f, energy[t]));
+  }
+  for (int k = 0; k < kMfccCount; ++k) {
+    savgol_delta(ff.values.data() + k, frames, kFrameFeatureDim, 1, ff.values.data() + kMfccCount + k);
+    savgol_delta(ff.values.data() + k, frames, kFrameFeatureDim, 2, ff.values.data() + 2 * kMfccCount + k);
+  }
+}
+
+}  // namespace
+
 FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_features, bool source_bands_only) {
   if (audio.samples.empty() || !(audio.sample_rate_hz > 0)) {
     throw input_error(audio.source, ": no audio samples to analyse");
@@ -113,33 +149,8 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
   ff.frames = frames;
   ff.values.assign(frames * kFrameFeatureDim, 0.0f);
 
-  // MFCC: ref: librosa 0.10 feature.mfcc: power_to_db(mel, top_db=80) then scipy dct type 2,
-  //   norm 'ortho': c_k = s_k sum_n x_n cos(pi k (2n+1) / (2N)), s_0 = sqrt(1/N), s_k = sqrt(2/N)
-  power_to_db_inplace(mfcc_db.data(), mfcc_db.size());
-  clamp_top_db(mfcc_db.data(), mfcc_db.size(), 80.0);
-  std::vector<float> dct(static_cast<std::size_t>(kMfccCount) * kMfccMels);
-  for (int k = 0; k < kMfccCount; ++k) {
-    const double s = k == 0 ? std::sqrt(1.0 / kMfccMels) : std::sqrt(2.0 / kMfccMels);
-    for (int m = 0; m < kMfccMels; ++m) {
-      dct[k * kMfccMels + m] = static_cast<float>(s * std::cos(std::numbers::pi * k * (2 * m + 1) / (2.0 * kMfccMels)));
-    }
-  }
-  for (std::size_t t = 0; t < frames; ++t) {
-    const float* mdb = mfcc_db.data() + t * kMfccMels;
-    float* f = ff.values.data() + t * kFrameFeatureDim;
-    for (int k = 0; k < kMfccCount; ++k) {
-      float acc = 0;
-      for (int m = 0; m < kMfccMels; ++m) acc += dct[k * kMfccMels + m] * mdb[m];
-      f[k] = acc;
-    }
-    // docs/DESIGN.md §3 log frame energy (dB of the windowed frame's energy)
-    f[kEnergyIndex] = 10.0f * std::log10(std::max(1e-10f, energy[t]));
-  }
+  mfcc_energy_deltas(mfcc_db, energy, frames, ff);
   std::vector<float>().swap(mfcc_db);
-  for (int k = 0; k < kMfccCount; ++k) {
-    savgol_delta(ff.values.data() + k, frames, kFrameFeatureDim, 1, ff.values.data() + kMfccCount + k);
-    savgol_delta(ff.values.data() + k, frames, kFrameFeatureDim, 2, ff.values.data() + 2 * kMfccCount + k);
-  }
 
   // Pass 2: chroma_stft with the estimated tuning.
   // ref: librosa 0.10 feature.chroma_stft(norm=inf, tuning=estimate_tuning(S=power))
