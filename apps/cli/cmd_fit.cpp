@@ -69,19 +69,18 @@ nlohmann::json error_json(const df::curves::ReconstructionError& e) {
 
 std::string ext_of(const std::string& path) { return df::lower_extension(path); }
 
-void run_fit(const FitCliOptions& o) {
-  namespace fs = std::filesystem;
-  // Options first, before any work.
-  const std::string ext = df::lower_extension(o.output);
-  if (ext != "json" && ext != "glb" && ext != "gltf") {
-    throw df::usage_error("-o ", o.output, ": the output must end in .json, .glb or .gltf");
-  }
-  if (o.report.empty() && o.baselines) throw df::usage_error("--baselines needs --report");
-  if (o.threads < 0) throw df::usage_error("--threads must be >= 0");
-  if (o.max_iterations < 1) throw df::usage_error("--max-iterations must be >= 1");
+// The motion and its key times, in motion time: a file read_motion reads, a Dance with Melody
+// pair folder (retargeted), or a pair of a prepared training set (its dense motion, already in
+// pair time); the beats given, tracked or the pair's, shifted by the offset and cropped.
+struct FitInput {
+  df::motion::MotionClip clip;
+  std::vector<double> beats;
+  std::string motion_source, beats_source;
+  double offset_s = 0;
+};
 
-  // The motion: a file read_motion reads, a Dance with Melody pair folder (retargeted), or a
-  // pair of a prepared training set (its dense motion, already in pair time).
+FitInput read_fit_input(const FitCliOptions& o) {
+  namespace fs = std::filesystem;
   std::error_code ec;
   const bool dataset = ext_of(o.motion) == "dfdata";
   if (dataset == o.pair.empty()) {
@@ -92,90 +91,105 @@ void run_fit(const FitCliOptions& o) {
     throw df::usage_error("fit: give the key times with --music SONG or --beats FILE");
   }
   const bool dwm = !dataset && fs::is_directory(o.motion, ec);
-  df::motion::MotionClip clip;
-  std::vector<double> beats;
-  std::string beats_source;
-  std::string motion_source = o.motion;
+  FitInput in;
+  in.motion_source = o.motion;
   if (dataset) {
     df::data::Dataset ds = df::data::load_dataset(o.motion);
     const df::data::PairRecord* rec = nullptr;
     for (const auto& p : ds.pairs)
       if (p.name == o.pair) rec = &p;
     if (!rec) throw df::input_error(o.motion, ": no pair named ", o.pair);
-    clip = rec->motion;
-    beats = rec->beat_times_s;
-    motion_source = o.motion + " pair " + o.pair;
-    beats_source = motion_source + " (prepared beats)";
+    in.clip = rec->motion;
+    in.beats = rec->beat_times_s;
+    in.motion_source = o.motion + " pair " + o.pair;
+    in.beats_source = in.motion_source + " (prepared beats)";
   } else {
-    clip = dwm ? df::data::read_dwm_motion(o.motion) : df::io::read_motion(o.motion);
+    in.clip = dwm ? df::data::read_dwm_motion(o.motion) : df::io::read_motion(o.motion);
   }
-  clip.validate(motion_source);
+  in.clip.validate(in.motion_source);
 
   // The beats, in song time; motion time = song time - offset.
   if (!o.beats.empty()) {
-    beats = df::audio::read_beat_file(o.beats);
-    beats_source = o.beats;
+    in.beats = df::audio::read_beat_file(o.beats);
+    in.beats_source = o.beats;
   } else if (!o.music.empty()) {
-    beats = df::audio::track_beats(df::audio::load_audio(o.music)).beat_times_s;
-    beats_source = o.music + " (tracked beats)";
+    in.beats = df::audio::track_beats(df::audio::load_audio(o.music)).beat_times_s;
+    in.beats_source = o.music + " (tracked beats)";
   }
-  double offset = o.offset_s;
-  if (std::isnan(offset)) {
-    offset = dwm && (!o.beats.empty() || !o.music.empty())
-                 ? df::data::read_dwm_sequence(o.motion).nominal_start_s()
-                 : 0.0;
+  in.offset_s = o.offset_s;
+  if (std::isnan(in.offset_s)) {
+    in.offset_s = dwm && (!o.beats.empty() || !o.music.empty())
+                      ? df::data::read_dwm_sequence(o.motion).nominal_start_s()
+                      : 0.0;
   }
-  if (!std::isfinite(offset)) throw df::usage_error("--offset must be finite");
-  for (double& t : beats) t -= offset;
+  if (!std::isfinite(in.offset_s)) throw df::usage_error("--offset must be finite");
+  for (double& t : in.beats) t -= in.offset_s;
   if (o.crop) {
     std::vector<double> kept;
-    for (double t : beats)
-      if (t >= 0 && t <= clip.duration_s()) kept.push_back(t);
-    beats.swap(kept);
+    for (double t : in.beats)
+      if (t >= 0 && t <= in.clip.duration_s()) kept.push_back(t);
+    in.beats.swap(kept);
   }
-  df::curves::check_fit_input(clip, beats, motion_source, beats_source);
+  df::curves::check_fit_input(in.clip, in.beats, in.motion_source, in.beats_source);
+  return in;
+}
 
+// --report: the input, the fit's statistics and errors (with --baselines, Catmull-Rom and linear).
+nlohmann::json fit_report(const FitCliOptions& o, const FitInput& in, const df::curves::RawCurves& raw,
+                          const df::curves::FitOptions& fo, const df::curves::FitStats& stats,
+                          const df::curves::ReconstructionError& err) {
+  nlohmann::json report;
+  report["format"] = "danceformer.fit_report";
+  report["version"] = 1;
+  report["motion"] = in.motion_source;
+  report["beats"] = in.beats_source;
+  report["beat_offset_s"] = in.offset_s;
+  report["motion_fps"] = in.clip.fps;
+  report["motion_frames"] = in.clip.num_frames();
+  report["num_beats"] = raw.num_keys();
+  report["num_segments"] = raw.num_segments();
+  report["span_s"] = {in.beats.front(), in.beats.back()};
+  report["fit"] = {{"time_s", stats.time_s},
+                   {"cpu_s", stats.cpu_s},
+                   {"threads", o.threads > 0 ? o.threads : static_cast<int>(std::thread::hardware_concurrency())},
+                   {"max_iterations", o.max_iterations},
+                   {"huber_k", o.huber_k},
+                   {"mean_iterations", stats.mean_iterations},
+                   {"initial_cost", stats.initial_cost},
+                   {"final_cost", stats.final_cost}};
+  report["errors"]["tcb"] = error_json(err);
+  if (o.baselines) {
+    df::curves::FitOptions cr = fo;
+    cr.fit_tcb = false;
+    df::curves::FitStats cr_stats;
+    const df::curves::Curves cr_curves(df::curves::fit_curves(in.clip, in.beats, cr, &cr_stats));
+    report["errors"]["catmull_rom"] = error_json(df::curves::curves_error(in.clip, cr_curves));
+    report["errors"]["catmull_rom"]["time_s"] = cr_stats.time_s;
+    report["errors"]["linear"] = error_json(df::curves::linear_error(in.clip, in.beats));
+  }
+  return report;
+}
+
+void run_fit(const FitCliOptions& o) {
+  // Options first, before any work.
+  const std::string ext = df::lower_extension(o.output);
+  if (ext != "json" && ext != "glb" && ext != "gltf") {
+    throw df::usage_error("-o ", o.output, ": the output must end in .json, .glb or .gltf");
+  }
+  if (o.report.empty() && o.baselines) throw df::usage_error("--baselines needs --report");
+  if (o.threads < 0) throw df::usage_error("--threads must be >= 0");
+  if (o.max_iterations < 1) throw df::usage_error("--max-iterations must be >= 1");
+
+  const FitInput in = read_fit_input(o);
   df::curves::FitOptions fo;
   fo.num_threads = o.threads;
   fo.max_iterations = o.max_iterations;
   fo.huber_k = o.huber_k;
   df::curves::FitStats stats;
-  const df::curves::RawCurves raw = df::curves::fit_curves(clip, beats, fo, &stats);
+  const df::curves::RawCurves raw = df::curves::fit_curves(in.clip, in.beats, fo, &stats);
   const df::curves::Curves curves(raw);
-  const df::curves::ReconstructionError err = df::curves::curves_error(clip, curves);
-
-  nlohmann::json report;
-  if (!o.report.empty()) {
-    report["format"] = "danceformer.fit_report";
-    report["version"] = 1;
-    report["motion"] = motion_source;
-    report["beats"] = beats_source;
-    report["beat_offset_s"] = offset;
-    report["motion_fps"] = clip.fps;
-    report["motion_frames"] = clip.num_frames();
-    report["num_beats"] = raw.num_keys();
-    report["num_segments"] = raw.num_segments();
-    report["span_s"] = {beats.front(), beats.back()};
-    report["fit"] = {{"time_s", stats.time_s},
-                     {"cpu_s", stats.cpu_s},
-                     {"threads", o.threads > 0 ? o.threads
-                                               : static_cast<int>(std::thread::hardware_concurrency())},
-                     {"max_iterations", o.max_iterations},
-                     {"huber_k", o.huber_k},
-                     {"mean_iterations", stats.mean_iterations},
-                     {"initial_cost", stats.initial_cost},
-                     {"final_cost", stats.final_cost}};
-    report["errors"]["tcb"] = error_json(err);
-    if (o.baselines) {
-      df::curves::FitOptions cr = fo;
-      cr.fit_tcb = false;
-      df::curves::FitStats cr_stats;
-      const df::curves::Curves cr_curves(df::curves::fit_curves(clip, beats, cr, &cr_stats));
-      report["errors"]["catmull_rom"] = error_json(df::curves::curves_error(clip, cr_curves));
-      report["errors"]["catmull_rom"]["time_s"] = cr_stats.time_s;
-      report["errors"]["linear"] = error_json(df::curves::linear_error(clip, beats));
-    }
-  }
+  const df::curves::ReconstructionError err = df::curves::curves_error(in.clip, curves);
+  const nlohmann::json report = o.report.empty() ? nlohmann::json() : fit_report(o, in, raw, fo, stats, err);
 
   // Outputs: the curves, then the report (each atomic).
   if (ext == "json") {
