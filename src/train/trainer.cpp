@@ -900,6 +900,28 @@ std::string run_header(const TrainOptions& o, const nn::Model& m, const Sequence
          std::to_string(steps) + " steps, batch " + std::to_string(o.batch) + ", lambda_adv " + fmt("%g", o.lambda_adv);
 }
 
+// Every rank starts from rank 0's weights, optimiser-visible buffers and discriminators.
+void broadcast_state(Optimisation& opt, Communicator& comm) {
+  at::NoGradGuard ng;
+  std::vector<Tensor> all = opt.g_params;
+  all.insert(all.end(), opt.d_params.begin(), opt.d_params.end());
+  all.insert(all.end(), opt.buffers.begin(), opt.buffers.end());
+  comm.broadcast(all, 0);
+}
+
+std::string baselines_text(const Baselines& b, bool c2f) {
+  return "baselines on val (" + std::to_string(b.mean_pose.steps1) + (c2f ? " frames): mean pose " : " beats): mean pose ") +
+         val_text({b.mean_pose.l2_stage1, b.mean_pose.l2_stage2}) + "; nearest train crop in music features " +
+         val_text({b.nearest.l2_stage1, b.nearest.l2_stage2});
+}
+
+// Steps and samples per second over the steps this process ran (`wall_s` seconds).
+void set_throughput(TrainResult& res, double wall_s, int batch) {
+  if (!(wall_s > 0) || res.end_step <= res.start_step) return;
+  res.steps_per_s = static_cast<double>(res.end_step - res.start_step) / wall_s;
+  res.samples_per_s = res.steps_per_s * batch;
+}
+
 // After the last step: the test aid's per-rank weights (--dump-params) and, when the run is
 // complete (`final_model`, rank 0), the model file.
 void write_outputs(const TrainOptions& o, nn::Model& m, int rank, bool final_model, RunLog& log, TrainResult& res) {
@@ -984,23 +1006,13 @@ TrainResult train(const TrainOptions& in) {
   nlohmann::json val_history = nlohmann::json::array();
   if (ck) restore_run_state(*ck, opt, res.resumed_from, log, step, sampler_state, val_history);
   ck.reset();
-  {
-    at::NoGradGuard ng;
-    std::vector<Tensor> all = opt.g_params;
-    all.insert(all.end(), opt.d_params.begin(), opt.d_params.end());
-    all.insert(all.end(), opt.buffers.begin(), opt.buffers.end());
-    comm->broadcast(all, 0);
-  }
+  broadcast_state(opt, *comm);
   const int64_t until = o.until > 0 ? std::min(o.until, steps) : steps;
   res.start_step = step;
   if (step == 0 || !o.resume) log.line(run_header(o, m, seqs, sampler, c2f, world, steps));
 
   res.baselines = lead ? baselines(train_seqs, val_seqs, t, c2f ? 60 : 2, scale) : Baselines{};
-  if (lead && !val_seqs.empty())
-    log.line("baselines on val (" + std::to_string(res.baselines.mean_pose.steps1) +
-             (c2f ? " frames): mean pose " : " beats): mean pose ") + val_text({res.baselines.mean_pose.l2_stage1, res.baselines.mean_pose.l2_stage2}) +
-             "; nearest train crop in music features " +
-             val_text({res.baselines.nearest.l2_stage1, res.baselines.nearest.l2_stage2}));
+  if (lead && !val_seqs.empty()) log.line(baselines_text(res.baselines, c2f));
 
   auto save = [&](int64_t at_step) {
     if (!lead) return;
@@ -1053,12 +1065,8 @@ TrainResult train(const TrainOptions& in) {
     if (step == steps) run_val(step);
     if ((o.checkpoint_every > 0 && step % o.checkpoint_every == 0) || step == until) save(step);
   }
-  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   res.end_step = step;
-  if (wall > 0 && step > res.start_step) {
-    res.steps_per_s = static_cast<double>(step - res.start_step) / wall;
-    res.samples_per_s = res.steps_per_s * o.batch;
-  }
+  set_throughput(res, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), o.batch);
   write_outputs(o, m, rank, lead && step == steps, log, res);
   comm->barrier();
   return res;
