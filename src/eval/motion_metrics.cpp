@@ -397,22 +397,32 @@ std::vector<double> kinetic_features(const ClipJoints& joints, bool corrected) {
   return out;
 }
 
+namespace {
+
+// The reference's template skeleton (manual.py ManualFeatures.__init__): the lengths its
+// thresholds are multiples of.
+struct TemplateLengths {
+  double humerus_m, shoulder_width_m, hip_width_m;
+};
+TemplateLengths template_lengths() {
+  const Vec3 l_shoulder{1.99113488e-01, 2.36807942e-01, -1.80702247e-02};
+  const Vec3 l_elbow{4.54445392e-01, 2.21158922e-01, -4.10167128e-02};
+  const Vec3 r_shoulder{-1.91692337e-01, 2.36928746e-01, -1.23055102e-02};
+  const Vec3 l_hip{5.64076714e-02, -3.23069185e-01, 1.09197125e-02};
+  const Vec3 r_hip{-6.24834076e-02, -3.31302464e-01, 1.50412619e-02};
+  return {motion::norm(l_shoulder - l_elbow), motion::norm(l_shoulder - r_shoulder), motion::norm(l_hip - r_hip)};
+}
+
+}  // namespace
+
 std::vector<double> geometric_features(const ClipJoints& joints, bool corrected) {
   // ref: google/aistplusplus_api aist_plusplus/features/manual.py (091f00b) + utils.py,
   // ../shared/docs/METRICS.md §3.
   const auto pos = zero_start(joints);
   const int T = static_cast<int>(pos.size());
   if (T < 2) throw input_error("geometric features need at least 2 frames, got ", T);
-  auto dist = [](Vec3 a, Vec3 b) { return motion::norm(a - b); };
-  // Template constants (manual.py ManualFeatures.__init__).
-  const Vec3 tl_shoulder{1.99113488e-01, 2.36807942e-01, -1.80702247e-02};
-  const Vec3 tl_elbow{4.54445392e-01, 2.21158922e-01, -4.10167128e-02};
-  const Vec3 tr_shoulder{-1.91692337e-01, 2.36928746e-01, -1.23055102e-02};
-  const Vec3 tl_hip{5.64076714e-02, -3.23069185e-01, 1.09197125e-02};
-  const Vec3 tr_hip{-6.24834076e-02, -3.31302464e-01, 1.50412619e-02};
-  const double hl = dist(tl_shoulder, tl_elbow);
-  const double sw = dist(tl_shoulder, tr_shoulder);
-  const double hw = dist(tl_hip, tr_hip);
+  const TemplateLengths lengths = template_lengths();
+  const double hl = lengths.humerus_m, sw = lengths.shoulder_width_m, hw = lengths.hip_width_m;
   // The reference hard-codes 1/120 s per frame; corrected uses the real frame time.
   const double tpf = corrected ? 1.0 / joints.fps : 1.0 / 120.0;
 
