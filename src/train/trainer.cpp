@@ -900,6 +900,33 @@ std::string run_header(const TrainOptions& o, const nn::Model& m, const Sequence
          std::to_string(steps) + " steps, batch " + std::to_string(o.batch) + ", lambda_adv " + fmt("%g", o.lambda_adv);
 }
 
+// The progress lines: the losses averaged over the steps since the last line, and the speed.
+class StepLog {
+ public:
+  explicit StepLog(int64_t step) : last_(std::chrono::steady_clock::now()), last_step_(step) {}
+  void add(const Tensor& losses) {
+    acc_ += losses.to(at::kDouble);
+    ++n_;
+  }
+  std::string line(int64_t step, int64_t steps, int64_t until, double lr, int batch) {
+    const auto now = std::chrono::steady_clock::now();
+    const double dt = std::chrono::duration<double>(now - last_).count();
+    const double sps = dt > 0 ? static_cast<double>(step - last_step_) / dt : 0;
+    std::string text = progress_line(step, steps, until, acc_ / std::max(1, n_), lr, sps, batch);
+    acc_.zero_();
+    n_ = 0;
+    last_ = now;
+    last_step_ = step;
+    return text;
+  }
+
+ private:
+  Tensor acc_ = at::zeros({7}, at::kDouble);
+  int n_ = 0;
+  std::chrono::steady_clock::time_point last_;
+  int64_t last_step_;
+};
+
 // Every rank starts from rank 0's weights, optimiser-visible buffers and discriminators.
 void broadcast_state(Optimisation& opt, Communicator& comm) {
   at::NoGradGuard ng;
@@ -1033,10 +1060,7 @@ TrainResult train(const TrainOptions& in) {
 
   const int local_b = o.batch / world;
   const auto t0 = std::chrono::steady_clock::now();
-  auto last = t0;
-  int64_t last_step = step;
-  Tensor acc = at::zeros({7}, at::kDouble);
-  int acc_n = 0;
+  StepLog steps_log(step);
   while (step < until) {
     const double lr = learning_rate(o.lr, step, steps);
     set_lr(opt.opt_g, lr);
@@ -1045,21 +1069,12 @@ TrainResult train(const TrainOptions& in) {
     const auto crops_all = sampler.draw(o.batch, sampler_state);
     const std::vector<Crop> crops(crops_all.begin() + rank * local_b, crops_all.begin() + (rank + 1) * local_b);
     const Batch b = make_batch(train_seqs, crops, t, m.config);
-    acc += train_step(m, opt, *comm, b, o, plan, step).to(at::kDouble);
-    ++acc_n;
+    steps_log.add(train_step(m, opt, *comm, b, o, plan, step));
     ++step;
     if (o.throttle_ms > 0) std::this_thread::sleep_for(std::chrono::milliseconds(o.throttle_ms));
 
-    if ((o.log_every > 0 && step % o.log_every == 0) || step == until) {
-      const auto now = std::chrono::steady_clock::now();
-      const double dt = std::chrono::duration<double>(now - last).count();
-      const double sps = dt > 0 ? static_cast<double>(step - last_step) / dt : 0;
-      log.line(progress_line(step, steps, until, acc / std::max(1, acc_n), lr, sps, o.batch));
-      acc.zero_();
-      acc_n = 0;
-      last = now;
-      last_step = step;
-    }
+    if ((o.log_every > 0 && step % o.log_every == 0) || step == until)
+      log.line(steps_log.line(step, steps, until, lr, o.batch));
     const bool val_now = o.val_every > 0 && step % o.val_every == 0;
     if (val_now && step != steps) run_val(step);
     if (step == steps) run_val(step);
