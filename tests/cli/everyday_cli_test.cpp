@@ -167,7 +167,10 @@ TEST(EverydayCli, HelpHasOneStyleOfDefaultsAndEveryOption) {
 
 // A long song on a terminal (script(1) gives generate a pty): the progress line names the stages
 // that come after its 1.5 s delay, those without a fraction too; --quiet prints no line. 15
-// minutes of clicks: the dance and the cleanup start well after 1.5 s on 2 cores.
+// minutes of clicks: the dance, the cleanup and the export start after the features, well
+// after 1.5 s on 2 cores even when idle (3.5 s in all). Which stage with a fraction is on the
+// line when the delay ends, and whether one runs long enough for an ETA, depends on the
+// machine's speed, so neither is required here; their text is ProgressLine's test.
 TEST(EverydayCli, ProgressOnATerminalNamesEveryLateStage) {
   if (!df::test::have_program("script")) GTEST_SKIP() << "needs script(1) (util-linux) for a terminal";
   TempDir d;
@@ -179,13 +182,12 @@ TEST(EverydayCli, ProgressOnATerminalNamesEveryLateStage) {
   };
   const auto r = under_tty("");
   ASSERT_EQ(r.exit_code, 0) << r.out;
-  for (const char* stage : {"\ranalysis", "\rdance (stages 1 and 2)", "\rmotion and cleanup", "\rexport"})
+  for (const char* stage : {"\rdance (stages 1 and 2)", "\rmotion and cleanup", "\rexport"})
     EXPECT_NE(r.out.find(stage), std::string::npos) << stage + 1 << " not on the line:\n" << r.out;
-  EXPECT_NE(r.out.find("ETA"), std::string::npos) << r.out;
   const auto q = under_tty(" --quiet");
   ASSERT_EQ(q.exit_code, 0) << q.out;
-  EXPECT_EQ(q.out.find("ETA"), std::string::npos) << q.out;
-  EXPECT_EQ(q.out.find("\rexport"), std::string::npos) << q.out;
+  for (const char* stage : {"\rdance (stages 1 and 2)", "\rmotion and cleanup", "\rexport"})
+    EXPECT_EQ(q.out.find(stage), std::string::npos) << stage + 1 << " on the line with --quiet:\n" << q.out;
 }
 
 TEST(EverydayCli, ConvertReadsGeneratesCurvesAndKeepsTheFrameRate) {
