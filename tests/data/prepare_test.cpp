@@ -202,8 +202,10 @@ TEST(prepare_test, bad_pairs_are_skipped_with_the_reason) {
   EXPECT_FALSE(fs::exists(o.output));
 }
 
-// Only input errors skip a pair: a bad option inside the per-pair work (here the fitter's
-// iteration limit) stops the run with its own error and writes nothing.
+// A bad option of the per-pair work (the fitter's iteration limit) is not a bad pair: the run
+// stops with its usage error and writes nothing. PrepareOptions::validate refuses it at entry,
+// before any pair; the per-pair rethrow of errors other than input errors (prepare_all) has no
+// input left that reaches it from outside.
 TEST(prepare_test, errors_other_than_bad_input_are_not_skipped) {
   test::TempDir tmp;
   const fs::path src = tmp / "src";

@@ -28,6 +28,7 @@
 #include "model/formats.h"
 #include "model/generator.h"
 #include "nn/torch_model.h"
+#include "options_checks.h"
 #include "test_util.h"
 #include "train/checkpoint.h"
 #include "data/frame_data.h"
@@ -227,12 +228,7 @@ TEST(TrainOptions, EachBadValueIsRefusedByName) {
   for (const auto& [set, name] : cases) {
     TrainOptions o;
     set(o);
-    try {
-      o.validate();
-      ADD_FAILURE() << name << ": accepted";
-    } catch (const df::Error& e) {
-      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
-    }
+    df::test::expect_usage_error_naming(name, [&] { o.validate(); });
   }
 }
 
