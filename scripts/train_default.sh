@@ -22,7 +22,7 @@ fi
 # The recipe (docs/TRAINING.md "Recipe"): normalised targets, mirrored dances, stage 1 without
 # decoder feedback and with the motion loss, no dropout, frozen BatchNorm; stage 2 in a run of its
 # own without the adversarial term (it raised stage 2's val L2 from 0.064 to 0.093), the two
-# stages then merged into one model file. VARIANT=curve_to_frames trains the Curve-to-Frames
+# stages then merged into one model file and its energy calibrated on the train split. VARIANT=curve_to_frames trains the Curve-to-Frames
 # baseline by the same recipe and budget (into $build/c2f-run). Each run resumes from its newest
 # checkpoint when re-run.
 train() {  # OUT_DIR, then extra options
@@ -42,5 +42,8 @@ train "$build/stage2-run" --stage 2 --lambda-adv 0
 if [ -f "$out/model.dfm" ] && [ -f "$build/stage2-run/model.dfm" ]; then
   python3 "$here/scripts/merge_stages.py" "$out/model.dfm" "$build/stage2-run/model.dfm" \
     "$here/models/danceformer-default.dfm"
-  cat "$out/train.log" "$build/stage2-run/train.log" > "$here/models/train.log"
+  # The energy calibration of stage 1's amplitude, fitted on the train split (docs/MODEL.md).
+  "$bin" calibrate --data "$data" --model "$here/models/danceformer-default.dfm" --split train \
+    -o "$here/models/danceformer-default.dfm" 2> "$build/calibrate.log"
+  cat "$out/train.log" "$build/stage2-run/train.log" "$build/calibrate.log" > "$here/models/train.log"
 fi

@@ -237,12 +237,13 @@ void report(const df::pipeline::Dance& d, const GenerateOptions& o, const fs::pa
         !o.keyposes.empty() ? "; key poses from " + o.keyposes + " (" + std::to_string(d.kept_segments) + " of " +
                                   std::to_string(n_keys - 1) + " segments' curves kept)"
                             : std::string();
-    std::fprintf(stderr, "generate: %s (%.2f s%s) -> %zu key poses (%zu music beats%s, %d added to cover the song%s), model %s\n",
+    std::fprintf(stderr, "generate: %s (%.2f s%s) -> %zu key poses (%zu music beats%s, %d added to cover the song%s), model %s%s\n",
                  song.string().c_str(), d.song_duration_s,
                  d.tempo_bpm > 0 ? (", " + std::to_string(static_cast<int>(std::lround(d.tempo_bpm))) + " BPM").c_str() : "",
                  n_keys, d.music_beats.size(),
                  d.key_every > 1 ? (", a key on every " + std::to_string(d.key_every) + (d.key_every == 2 ? "nd" : "th") + " (--max-key-bpm)").c_str() : "",
-                 d.added_keys, edit_note.c_str(), model_path.string().c_str());
+                 d.added_keys, edit_note.c_str(), model_path.string().c_str(),
+                 d.energy_gain != 1 ? (", energy gain " + std::to_string(d.energy_gain).substr(0, 4)).c_str() : "");
   }
   if (d.cleanup) {
     const df::cleanup::CleanupReport& r = d.report;

@@ -133,6 +133,18 @@ void ModelConfig::validate(const std::string& what) const {
     stats2.validate(stage2.input_dim, what + " stage2");
     targets2.validate(stage2.output_dim(), what + " stage2 targets");
   }
+  energy.validate(what + " energy");
+  if (energy.enabled() && !has_stage2()) throw model_error(what, ": energy calibration needs a two-stage model");
+}
+
+void EnergyCalibration::validate(const std::string& what) const {
+  if (pairs < 0) throw model_error(what, ": pairs must be >= 0, got ", pairs);
+  if (!std::isfinite(log_scale) || std::abs(log_scale) > 10)
+    throw model_error(what, ": log_scale must be finite and within [-10, 10], got ", log_scale);
+  if (!std::isfinite(exponent) || exponent < 0 || exponent > 4)
+    throw model_error(what, ": exponent must be within [0, 4], got ", exponent);
+  if (!std::isfinite(max_gain) || max_gain < 1 || max_gain > 10)
+    throw model_error(what, ": max_gain must be within [1, 10], got ", max_gain);
 }
 
 NetConfig default_net_config(Task task, const std::string& size) {
@@ -324,6 +336,9 @@ std::string to_json_text(const ModelConfig& c) {
     j["curve_offsets"] = c.curve_offsets == CurveOffsetBase::kSpline ? "spline" : "line";
     j["stats2"] = stats_to_json(c.stats2);
     if (!c.targets2.mean.empty()) j["targets2"] = stats_to_json(c.targets2);
+    if (c.energy.enabled())
+      j["energy"] = json{{"log_scale", c.energy.log_scale}, {"exponent", c.energy.exponent},
+                         {"max_gain", c.energy.max_gain}, {"pairs", c.energy.pairs}, {"split", c.energy.split}};
   }
   return j.dump();
 }
@@ -336,7 +351,7 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
   json j = parse(text, what);
   if (!j.is_object()) throw model_error(what, ": model config must be a JSON object");
   for (auto it = j.begin(); it != j.end(); ++it) {
-    static const char* kKeys[] = {"kind", "key_pose_frame", "curve_offsets", "notes", "stage1", "stats1", "targets1", "stage2", "stats2", "targets2"};
+    static const char* kKeys[] = {"kind", "key_pose_frame", "curve_offsets", "notes", "stage1", "stats1", "targets1", "stage2", "stats2", "targets2", "energy"};
     bool known = false;
     for (const char* k : kKeys) known = known || it.key() == k;
     if (!known) throw model_error(what, ": unknown config field '", it.key(), "'");
@@ -371,8 +386,19 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
     m.curve_offsets = offsets == "spline" ? CurveOffsetBase::kSpline : CurveOffsetBase::kLine;
     if (j.contains("stats2")) m.stats2 = stats_from_json(j["stats2"], what + " stats2");
     if (j.contains("targets2")) m.targets2 = stats_from_json(j["targets2"], what + " targets2");
-  } else if (j.contains("stage2") || j.contains("stats2") || j.contains("targets2")) {
-    throw model_error(what, ": a ", to_string(m.kind), " model has one network: 'stage2' / 'stats2' / 'targets2' do not belong");
+    if (j.contains("energy")) {
+      const json& e = j["energy"];
+      const std::string w = what + " energy";
+      if (!e.is_object()) throw model_error(w, ": must be a JSON object");
+      get_field(e, "log_scale", m.energy.log_scale, w);
+      get_field(e, "exponent", m.energy.exponent, w);
+      get_field(e, "max_gain", m.energy.max_gain, w);
+      get_field(e, "pairs", m.energy.pairs, w);
+      get_field(e, "split", m.energy.split, w);
+      if (m.energy.pairs < 1) throw model_error(w, ": pairs must be >= 1, got ", m.energy.pairs);
+    }
+  } else if (j.contains("stage2") || j.contains("stats2") || j.contains("targets2") || j.contains("energy")) {
+    throw model_error(what, ": a ", to_string(m.kind), " model has one network: 'stage2' / 'stats2' / 'targets2' / 'energy' do not belong");
   }
   return m;
 }

@@ -132,6 +132,22 @@ enum class KeyPoseFrame { kWorld, kHeading };
 // (curves/spline_offsets.h), so that a neutral prediction follows a smooth path through the keys.
 enum class CurveOffsetBase { kLine, kSpline };
 
+// The calibration of stage 1's motion amplitude (docs/MODEL.md "Energy calibration";
+// pipeline/energy.h): a regression network trained by L2 predicts the conditional mean and moves
+// less than the dancers do. Fitted by `danceformer calibrate` on the train split's pairs:
+// log(dancer key speed) = log_scale + exponent * log(generated key speed), least squares over the
+// pairs; generation scales the key poses' beat-to-beat motion so that the dance's key speed is
+// the fit's prediction, the gain held to [1 / max_gain, max_gain]. Absent (pairs == 0): off.
+struct EnergyCalibration {
+  double log_scale = 0;
+  double exponent = 1;
+  double max_gain = 2;
+  int pairs = 0;          // pairs of the fit; 0 = no calibration
+  std::string split;      // the split it was fitted on
+  bool enabled() const { return pairs > 0; }
+  void validate(const std::string& what) const;
+};
+
 // A whole model: two stages (ModelKind::kDanceformer) or one network (kCurveToFrames).
 struct ModelConfig {
   ModelKind kind = ModelKind::kDanceformer;
@@ -139,6 +155,7 @@ struct ModelConfig {
   NetConfig stage1;          // kKeyPoses (or kCurveToFrames for ModelKind::kCurveToFrames)
   NetConfig stage2;          // kCurves (unused for kCurveToFrames)
   CurveOffsetBase curve_offsets = CurveOffsetBase::kLine;  // of stage 2's outputs and inputs
+  EnergyCalibration energy;  // of stage 1's key poses (two-stage models only)
   FeatureStats stats1;       // stage 1 input statistics
   FeatureStats stats2;       // stage 2 input statistics
   // Output statistics (docs/DESIGN.md §5 "Target normalisation"): per-dimension mean / std of the

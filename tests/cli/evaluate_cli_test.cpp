@@ -1,6 +1,7 @@
 // danceformer evaluate --generated DIR --reference DIR, run as a user runs it.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -197,7 +198,8 @@ struct PreparedFixture {
       const std::string name = "p" + std::to_string(i);
       df::motion::MotionClip c = stopping_dance(30, 5.5, 0.15 + 0.1 * i);
       df::io::write_motion(dir / "src" / (name + ".bvh"), c);
-      write_click_wav(dir / "src" / (name + ".wav"), 6.0, 0.5);
+      // Clicks at different rates, so that the songs (and an untrained model's dances) differ.
+      write_click_wav(dir / "src" / (name + ".wav"), 6.0, 0.4 + 0.05 * i);
       if (i > 0) val += std::string(val.empty() ? "" : ", ") + "\"" + name + "\"";
     }
     df::test::write_text(dir / "split.json", "{\"train\": [\"p0\"], \"val\": [" + val + "]}");
@@ -336,6 +338,59 @@ TEST(evaluate_cli_test, data_mode_refuses_bad_input_with_no_output) {
   r = run({"--split", "test"});
   EXPECT_EQ(r.exit_code, 2) << r.err;
   EXPECT_NE(r.err.find("no pair in the split 'test'"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+// `calibrate` fits the energy calibration on a split's pairs: the printed fit is the least-squares
+// line through the printed key speeds (logs), and the written model applies it in `generate`.
+TEST(evaluate_cli_test, calibrate_fits_the_key_speeds_of_a_split_and_generate_applies_it) {
+  PreparedFixture fx;
+  ASSERT_TRUE(fx.models_made) << fx.error;
+  const auto cal = fx.dir / "cal.dfm";
+  const auto r = run_cli({"calibrate", "--data", fx.data.string(), "--model", fx.dm.string(), "--split", "val", "-o",
+                          cal.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::vector<double> x, y;
+  double a = 0, b = 0;
+  for (size_t pos = 0, end; (end = r.err.find('\n', pos)) != std::string::npos; pos = end + 1) {
+    const std::string line = r.err.substr(pos, end - pos);
+    char name[32];
+    double g = 0, d = 0;
+    if (std::sscanf(line.c_str(), "%31s %lf %lf", name, &g, &d) == 3 && name[0] == 'p') {
+      x.push_back(std::log(g));
+      y.push_back(std::log(d));
+    }
+    std::sscanf(line.c_str(), "calibrate: log(dancer) = %lf + %lf", &a, &b);
+  }
+  ASSERT_EQ(x.size(), 3u) << r.err;
+  EXPECT_NE(r.err.find("over 3 val pairs"), std::string::npos) << r.err;
+  const double mx = (x[0] + x[1] + x[2]) / 3, my = (y[0] + y[1] + y[2]) / 3;
+  double sxy = 0, sxx = 0;
+  for (int i = 0; i < 3; ++i) sxy += (x[i] - mx) * (y[i] - my), sxx += (x[i] - mx) * (x[i] - mx);
+  // The printed key speeds have 4 decimals: the fit from them agrees to about 1e-2.
+  ASSERT_GT(sxx, 1e-4) << "the fixture's songs should give different dances\n" << r.err;
+  const double slope = std::clamp(sxy / sxx, 0.0, 4.0);  // held to [0, 4], the line through the means
+  EXPECT_NEAR(b, slope, 0.02) << r.err;
+  EXPECT_NEAR(a, my - slope * mx, 0.05) << r.err;
+  const auto song = fx.dir / "src" / "p1.wav";
+  const auto with = run_cli({"generate", song.string(), "--model", cal.string(), "-o", (fx.dir / "a.glb").string()});
+  ASSERT_EQ(with.exit_code, 0) << with.err;
+  EXPECT_NE(with.err.find("energy gain"), std::string::npos) << with.err;
+  const auto without = run_cli({"generate", song.string(), "--model", fx.dm.string(), "-o", (fx.dir / "b.glb").string()});
+  ASSERT_EQ(without.exit_code, 0) << without.err;
+  EXPECT_EQ(without.err.find("energy gain"), std::string::npos) << without.err;
+  // Bad input: an error naming the problem and no output.
+  const auto out = fx.dir / "bad.dfm";
+  auto bad = run_cli({"calibrate", "--data", fx.data.string(), "--model", fx.dm.string(), "-o", out.string()});
+  EXPECT_EQ(bad.exit_code, 2) << bad.err;  // the train split has one pair
+  EXPECT_NE(bad.err.find("calibrate needs 3"), std::string::npos) << bad.err;
+  bad = run_cli({"calibrate", "--data", fx.data.string(), "--model", fx.c2f.string(), "--split", "val", "-o", out.string()});
+  EXPECT_EQ(bad.exit_code, 1) << bad.err;
+  EXPECT_NE(bad.err.find("not a two-stage model"), std::string::npos) << bad.err;
+  bad = run_cli({"calibrate", "--data", (fx.dir / "none.dfdata").string(), "--model", fx.dm.string(), "--split", "val",
+                 "-o", out.string()});
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.err.find("none.dfdata"), std::string::npos) << bad.err;
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 

@@ -371,6 +371,33 @@ TEST(config_test, json_round_trip_and_validation) {
   std::string bad_offsets = to_json_text(m);
   bad_offsets.replace(bad_offsets.find(offsets), offsets.size(), R"("curve_offsets":"curvy",)");
   EXPECT_THROW(model_config_from_json_text(bad_offsets, "t"), Error);
+  // The energy calibration: absent is off; present, it round-trips and is checked.
+  EXPECT_FALSE(back.energy.enabled());
+  EXPECT_EQ(to_json_text(m).find("energy"), std::string::npos);
+  ModelConfig e = m;
+  e.energy = {-0.6345, 0.513, 2.0, 28, "train"};
+  const ModelConfig eb = model_config_from_json_text(to_json_text(e), "t");
+  EXPECT_TRUE(eb.energy.enabled());
+  EXPECT_EQ(eb.energy.log_scale, -0.6345);
+  EXPECT_EQ(eb.energy.exponent, 0.513);
+  EXPECT_EQ(eb.energy.pairs, 28);
+  EXPECT_EQ(eb.energy.split, "train");
+  EXPECT_EQ(to_json_text(eb), to_json_text(e));
+  for (auto breaks : {+[](EnergyCalibration& c) { c.exponent = -1; }, +[](EnergyCalibration& c) { c.max_gain = 0.5; },
+                      +[](EnergyCalibration& c) { c.log_scale = std::nan(""); }}) {
+    ModelConfig x = e;
+    breaks(x.energy);
+    EXPECT_THROW(x.validate(), Error);
+  }
+  std::string zero = to_json_text(e);
+  zero.replace(zero.find(R"("pairs":28)"), 10, R"("pairs":0)");
+  EXPECT_THROW(model_config_from_json_text(zero, "t"), Error);
+  ModelConfig c2f = default_model_config("tiny");
+  c2f.kind = ModelKind::kCurveToFrames;
+  c2f.stage1 = default_net_config(Task::kCurveToFrames, "tiny");
+  EXPECT_NO_THROW(c2f.validate());
+  c2f.energy = e.energy;
+  EXPECT_THROW(c2f.validate(), Error);
   NetConfig c = default_net_config(Task::kKeyPoses);
   c.enc_heads = 3;
   EXPECT_THROW(c.validate(), Error);

@@ -1,0 +1,104 @@
+// danceformer calibrate --data FILE --model M -o OUT [--split train] [--seed N]
+// Fits the energy calibration of a two-stage model (model::EnergyCalibration, docs/MODEL.md
+// "Energy calibration") on a prepared dataset's pairs and writes the model with it (atomically).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "base/error.h"
+#include "base/log.h"
+#include "command.h"
+#include "data/dataset.h"
+#include "model/generator.h"
+#include "model/model_file.h"
+#include "pipeline/energy.h"
+
+namespace {
+
+struct CalibrateOptions {
+  std::string data, model, output, split = "train";
+  std::uint64_t seed = 1;
+  double max_gain = 2;
+};
+
+struct Fit {
+  double log_scale = 0, exponent = 1, r2 = 0;
+};
+
+// Ordinary least squares of y on x with the slope held to [0, 4] (the line then through the
+// means; ref: Wasserman 2004, "All of Statistics", §13.1). Equal x's: the slope 1, a constant ratio.
+Fit least_squares(const std::vector<double>& x, const std::vector<double>& y) {
+  const double n = static_cast<double>(x.size());
+  double mx = 0, my = 0;
+  for (size_t i = 0; i < x.size(); ++i) mx += x[i] / n, my += y[i] / n;
+  double sxx = 0, sxy = 0, syy = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    sxx += (x[i] - mx) * (x[i] - mx);
+    sxy += (x[i] - mx) * (y[i] - my);
+    syy += (y[i] - my) * (y[i] - my);
+  }
+  Fit f;
+  f.exponent = sxx > 1e-12 ? std::clamp(sxy / sxx, 0.0, 4.0) : 1;
+  f.log_scale = my - f.exponent * mx;
+  double sse = 0;
+  for (size_t i = 0; i < x.size(); ++i) sse += std::pow(y[i] - f.log_scale - f.exponent * x[i], 2);
+  f.r2 = syy > 0 ? 1 - sse / syy : 0;
+  return f;
+}
+
+void run_calibrate(const CalibrateOptions& o) {
+  if (!(o.max_gain >= 1 && o.max_gain <= 10)) throw df::usage_error("--max-gain must be in [1, 10], got ", o.max_gain);
+  df::model::ModelFile file = df::model::read_model_file(o.model);
+  if (!file.config.has_stage2()) throw df::usage_error("calibrate: ", o.model, " is not a two-stage model");
+  file.config.energy = {};  // the fit is of the network's own key poses
+  const df::model::Generator gen(file, o.model);
+  const df::data::Dataset ds = df::data::load_dataset(o.data);
+  std::vector<double> log_gen, log_ref;
+  std::fprintf(stderr, "%-14s %10s %10s   (key speed, m/s)\n", "pair", "generated", "dancer");
+  for (const auto& p : ds.pairs) {
+    if (p.split != o.split) continue;
+    if (p.beat_times_s.size() < 3) throw df::input_error(o.data, ": pair '", p.name, "' has fewer than 3 beats");
+    const std::vector<df::motion::Pose> keys = gen.generate_key_poses(p.per_beat, o.seed).poses;
+    std::vector<df::motion::Pose> ref;
+    for (double t : p.beat_times_s) ref.push_back(p.motion.sample(t));
+    const double vg = df::pipeline::key_speed_m_per_s(keys, p.beat_times_s);
+    const double vr = df::pipeline::key_speed_m_per_s(ref, p.beat_times_s);
+    std::fprintf(stderr, "%-14s %10.4f %10.4f\n", p.name.c_str(), vg, vr);
+    if (!(vg > 0) || !(vr > 0)) throw df::input_error(o.data, ": pair '", p.name, "': a dance that does not move");
+    log_gen.push_back(std::log(vg));
+    log_ref.push_back(std::log(vr));
+  }
+  if (log_gen.size() < 3)
+    throw df::input_error(o.data, ": the split '", o.split, "' has ", log_gen.size(), " pairs; calibrate needs 3");
+  const Fit f = least_squares(log_gen, log_ref);
+  file.config.energy.log_scale = f.log_scale;
+  file.config.energy.exponent = f.exponent;
+  file.config.energy.max_gain = o.max_gain;
+  file.config.energy.pairs = static_cast<int>(log_gen.size());
+  file.config.energy.split = o.split;
+  file.config.validate(o.output);
+  df::model::write_model_file(o.output, file);
+  std::fprintf(stderr,
+               "calibrate: log(dancer) = %.4f + %.4f log(generated) over %zu %s pairs (R^2 %.3f); gain at most %g -> %s\n",
+               f.log_scale, f.exponent, log_gen.size(), o.split.c_str(), f.r2, o.max_gain, o.output.c_str());
+}
+
+void setup_calibrate(CLI::App& app) {
+  auto o = std::make_shared<CalibrateOptions>();
+  CLI::App* cmd = app.add_subcommand(
+      "calibrate", "Fit a two-stage model's energy calibration (its key poses' amplitude) on a prepared dataset");
+  cmd->add_option("--data", o->data, "Prepared dataset (.dfdata, from `prepare`)")->required();
+  cmd->add_option("--model", o->model, "Two-stage model file (.dfm)")->required();
+  cmd->add_option("-o,--output", o->output, "Output model file: the model with the calibration")->required();
+  cmd->add_option("--split", o->split, "The pairs to fit on (default train)");
+  cmd->add_option("--seed", o->seed, "Seed of stage 1's noise (default 1)");
+  cmd->add_option("--max-gain", o->max_gain, "Largest gain (and 1 / smallest) generation may apply (default 2)");
+  cmd->callback([o] { run_calibrate(*o); });
+}
+
+}  // namespace
+
+DANCEFORMER_COMMAND("calibrate", setup_calibrate);
