@@ -57,10 +57,17 @@ void run_calibrate(const CalibrateOptions& o) {
   const df::model::Generator gen(file, o.model);
   const df::data::Dataset ds = df::data::load_dataset(o.data);
   std::vector<double> log_gen, log_ref;
+  std::vector<double> local_gen, local_ref;  // log(local key speed / the song's), every key of every pair
   std::fprintf(stderr, "%-14s %10s %10s   (key speed, m/s)\n", "pair", "generated", "dancer");
   for (const auto& p : ds.pairs) {
     if (p.split != o.split) continue;
     if (p.beat_times_s.size() < 3) throw df::input_error(o.data, ": pair '", p.name, "' has fewer than 3 beats");
+    if (p.per_beat.size() != p.beat_times_s.size())
+      throw df::input_error(o.data, ": pair '", p.name, "' has ", p.per_beat.size(), " beat features for ",
+                            p.beat_times_s.size(), " beats");
+    for (size_t k = 1; k < p.beat_times_s.size(); ++k)
+      if (!(p.beat_times_s[k] > p.beat_times_s[k - 1]))
+        throw df::input_error(o.data, ": pair '", p.name, "': beat ", k, " is not after beat ", k - 1);
     const std::vector<df::motion::Pose> keys = gen.generate_key_poses(p.per_beat, o.seed).poses;
     std::vector<df::motion::Pose> ref;
     for (double t : p.beat_times_s) ref.push_back(p.motion.sample(t));
@@ -70,20 +77,33 @@ void run_calibrate(const CalibrateOptions& o) {
     if (!(vg > 0) || !(vr > 0)) throw df::input_error(o.data, ": pair '", p.name, "': a dance that does not move");
     log_gen.push_back(std::log(vg));
     log_ref.push_back(std::log(vr));
+    const int n = static_cast<int>(keys.size());
+    const auto lg = df::pipeline::local_key_speeds_m_per_s(df::pipeline::interval_speeds_m_per_s(keys, p.beat_times_s), n);
+    const auto lr = df::pipeline::local_key_speeds_m_per_s(df::pipeline::interval_speeds_m_per_s(ref, p.beat_times_s), n);
+    for (int k = 0; k < n; ++k) {
+      if (!(lg[static_cast<size_t>(k)] > 0) || !(lr[static_cast<size_t>(k)] > 0)) continue;
+      local_gen.push_back(std::log(lg[static_cast<size_t>(k)] / vg));
+      local_ref.push_back(std::log(lr[static_cast<size_t>(k)] / vr));
+    }
   }
   if (log_gen.size() < 3)
     throw df::input_error(o.data, ": the split '", o.split, "' has ", log_gen.size(), " pairs; calibrate needs 3");
   const Fit f = least_squares(log_gen, log_ref);
+  // Within the songs: the slope only (the intercept is the song's level, which f gives).
+  const Fit local = least_squares(local_gen, local_ref);
   file.config.energy.log_scale = f.log_scale;
   file.config.energy.exponent = f.exponent;
+  file.config.energy.local_exponent = local.exponent;
   file.config.energy.max_gain = o.max_gain;
   file.config.energy.pairs = static_cast<int>(log_gen.size());
   file.config.energy.split = o.split;
   file.config.validate(o.output);
   df::model::write_model_file(o.output, file);
   std::fprintf(stderr,
-               "calibrate: log(dancer) = %.4f + %.4f log(generated) over %zu %s pairs (R^2 %.3f); gain at most %g -> %s\n",
-               f.log_scale, f.exponent, log_gen.size(), o.split.c_str(), f.r2, o.max_gain, o.output.c_str());
+               "calibrate: log(dancer) = %.4f + %.4f log(generated) over %zu %s pairs (R^2 %.3f); within the songs "
+               "%.4f (R^2 %.3f, %zu keys); gain at most %g -> %s\n",
+               f.log_scale, f.exponent, log_gen.size(), o.split.c_str(), f.r2, local.exponent, local.r2,
+               local_gen.size(), o.max_gain, o.output.c_str());
 }
 
 void setup_calibrate(CLI::App& app) {

@@ -141,6 +141,15 @@ class Staging {
   std::map<fs::path, fs::path> dirs_;
 };
 
+// ", energy gain 1.30 (0.74-2.00)": the mean and range of the energy calibration's gains; empty
+// without one.
+std::string energy_note(const df::pipeline::EnergyGains& g) {
+  if (g.min == 1 && g.max == 1) return "";
+  char buf[80];
+  std::snprintf(buf, sizeof buf, ", energy gain %.2f (%.2f-%.2f)", g.mean, g.min, g.max);
+  return buf;
+}
+
 void make_model(const GenerateOptions& o) {
   df::model::ModelConfig cfg = df::model::default_model_config(o.make_size);
   if (o.make_kind == "curve_to_frames") {
@@ -243,7 +252,7 @@ void report(const df::pipeline::Dance& d, const GenerateOptions& o, const fs::pa
                  n_keys, d.music_beats.size(),
                  d.key_every > 1 ? (", a key on every " + std::to_string(d.key_every) + (d.key_every == 2 ? "nd" : "th") + " (--max-key-bpm)").c_str() : "",
                  d.added_keys, edit_note.c_str(), model_path.string().c_str(),
-                 d.energy_gain != 1 ? (", energy gain " + std::to_string(d.energy_gain).substr(0, 4)).c_str() : "");
+                 energy_note(d.energy).c_str());
   }
   if (d.cleanup) {
     const df::cleanup::CleanupReport& r = d.report;

@@ -1,5 +1,6 @@
 #include "model/config.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -143,6 +144,8 @@ void EnergyCalibration::validate(const std::string& what) const {
     throw model_error(what, ": log_scale must be finite and within [-10, 10], got ", log_scale);
   if (!std::isfinite(exponent) || exponent < 0 || exponent > 4)
     throw model_error(what, ": exponent must be within [0, 4], got ", exponent);
+  if (!std::isfinite(local_exponent) || local_exponent < 0 || local_exponent > 4)
+    throw model_error(what, ": local_exponent must be within [0, 4], got ", local_exponent);
   if (!std::isfinite(max_gain) || max_gain < 1 || max_gain > 10)
     throw model_error(what, ": max_gain must be within [1, 10], got ", max_gain);
 }
@@ -338,6 +341,7 @@ std::string to_json_text(const ModelConfig& c) {
     if (!c.targets2.mean.empty()) j["targets2"] = stats_to_json(c.targets2);
     if (c.energy.enabled())
       j["energy"] = json{{"log_scale", c.energy.log_scale}, {"exponent", c.energy.exponent},
+                         {"local_exponent", c.energy.local_exponent},
                          {"max_gain", c.energy.max_gain}, {"pairs", c.energy.pairs}, {"split", c.energy.split}};
   }
   return j.dump();
@@ -390,7 +394,15 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
       const json& e = j["energy"];
       const std::string w = what + " energy";
       if (!e.is_object()) throw model_error(w, ": must be a JSON object");
+      for (auto it = e.begin(); it != e.end(); ++it) {
+        static const char* kEnergyKeys[] = {"log_scale", "exponent", "local_exponent", "max_gain", "pairs", "split"};
+        if (std::find(std::begin(kEnergyKeys), std::end(kEnergyKeys), it.key()) == std::end(kEnergyKeys))
+          throw model_error(w, ": unknown field '", it.key(), "'");
+      }
+      for (const char* required : {"log_scale", "exponent", "pairs"})
+        if (!e.contains(required)) throw model_error(w, ": missing field '", required, "'");
       get_field(e, "log_scale", m.energy.log_scale, w);
+      get_field(e, "local_exponent", m.energy.local_exponent, w);
       get_field(e, "exponent", m.energy.exponent, w);
       get_field(e, "max_gain", m.energy.max_gain, w);
       get_field(e, "pairs", m.energy.pairs, w);

@@ -136,11 +136,14 @@ enum class CurveOffsetBase { kLine, kSpline };
 // pipeline/energy.h): a regression network trained by L2 predicts the conditional mean and moves
 // less than the dancers do. Fitted by `danceformer calibrate` on the train split's pairs:
 // log(dancer key speed) = log_scale + exponent * log(generated key speed), least squares over the
-// pairs; generation scales the key poses' beat-to-beat motion so that the dance's key speed is
-// the fit's prediction, the gain held to [1 / max_gain, max_gain]. Absent (pairs == 0): off.
+// pairs, and within a song the same for the local key speed around each key relative to the
+// song's (local_exponent); generation scales the key poses' beat-to-beat motion so that the dance
+// moves at the fits' predictions, each key's gain held to [1 / max_gain, max_gain].
+// Absent (pairs == 0): off.
 struct EnergyCalibration {
   double log_scale = 0;
   double exponent = 1;
+  double local_exponent = 1;  // 1: the song's shape of energy over time is kept
   double max_gain = 2;
   int pairs = 0;          // pairs of the fit; 0 = no calibration
   std::string split;      // the split it was fitted on

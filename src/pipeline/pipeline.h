@@ -75,7 +75,7 @@ struct Dance {
   int key_every = 1;                     // keys on every key_every-th music beat (key_grid)
   int added_keys = 0;                    // keys added to cover the song (cover_song)
   int kept_segments = -1;                // --keyposes: segments whose stored curves were kept
-  double energy_gain = 1;                // the model's energy calibration's gain (pipeline/energy.h)
+  EnergyGains energy;                    // the gains of the model's energy calibration (pipeline/energy.h)
   std::optional<curves::Curves> curves;  // two-stage: the exact curves
   motion::MotionClip frames60;           // Curve-to-Frames: the model's 60 fps frames (grounded)
   double fps = 60;

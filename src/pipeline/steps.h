@@ -13,6 +13,7 @@
 #include "model/formats.h"
 #include "model/generator.h"
 #include "motion/clip.h"
+#include "pipeline/energy.h"
 
 namespace df::pipeline {
 
@@ -64,11 +65,11 @@ struct Holds {
 // grounded; hold keys repeated), stage 2 on the per-segment features (hold segments flattened),
 // the curves through `key_times`, grounded on the dense motion (grounded_curves). The key poses'
 // amplitude is calibrated by the model's energy calibration (energy.h) before the grounding;
-// `energy_gain`, when given, receives the gain (1 without a calibration).
+// `energy`, when given, receives its gains (1 without a calibration).
 curves::Curves two_stage_curves(const model::Generator& gen, const std::vector<double>& key_times,
                                 const std::vector<audio::StepFeatures>& per_beat,
                                 const std::vector<audio::StepFeatures>& per_segment, std::uint64_t seed, Holds holds,
-                                const std::string& what, StageTimes* times = nullptr, double* energy_gain = nullptr);
+                                const std::string& what, StageTimes* times = nullptr, EnergyGains* energy = nullptr);
 
 // `generate --keyposes`: the edited dance's beats and key poses kept as given (not grounded);
 // every segment whose two key poses and beat times are the ones it was made for

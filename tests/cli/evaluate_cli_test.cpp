@@ -364,6 +364,7 @@ TEST(evaluate_cli_test, calibrate_fits_the_key_speeds_of_a_split_and_generate_ap
   }
   ASSERT_EQ(x.size(), 3u) << r.err;
   EXPECT_NE(r.err.find("over 3 val pairs"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("within the songs"), std::string::npos) << r.err;
   const double mx = (x[0] + x[1] + x[2]) / 3, my = (y[0] + y[1] + y[2]) / 3;
   double sxy = 0, sxx = 0;
   for (int i = 0; i < 3; ++i) sxy += (x[i] - mx) * (y[i] - my), sxx += (x[i] - mx) * (x[i] - mx);
@@ -375,10 +376,19 @@ TEST(evaluate_cli_test, calibrate_fits_the_key_speeds_of_a_split_and_generate_ap
   const auto song = fx.dir / "src" / "p1.wav";
   const auto with = run_cli({"generate", song.string(), "--model", cal.string(), "-o", (fx.dir / "a.glb").string()});
   ASSERT_EQ(with.exit_code, 0) << with.err;
-  EXPECT_NE(with.err.find("energy gain"), std::string::npos) << with.err;
+  double mean = 0, lo = 0, hi = 0;
+  const size_t at = with.err.find(", energy gain ");
+  ASSERT_NE(at, std::string::npos) << with.err;
+  ASSERT_EQ(std::sscanf(with.err.c_str() + at, ", energy gain %lf (%lf-%lf)", &mean, &lo, &hi), 3) << with.err;
+  EXPECT_LE(lo, mean);
+  EXPECT_LE(mean, hi);
+  EXPECT_GE(lo, 0.5);  // calibrate's default bound: 2
+  EXPECT_LE(hi, 2.0);
   const auto without = run_cli({"generate", song.string(), "--model", fx.dm.string(), "-o", (fx.dir / "b.glb").string()});
   ASSERT_EQ(without.exit_code, 0) << without.err;
   EXPECT_EQ(without.err.find("energy gain"), std::string::npos) << without.err;
+  // The calibrated dance is another dance.
+  EXPECT_NE(df::test::read_text(fx.dir / "a.glb"), df::test::read_text(fx.dir / "b.glb"));
   // Bad input: an error naming the problem and no output.
   const auto out = fx.dir / "bad.dfm";
   auto bad = run_cli({"calibrate", "--data", fx.data.string(), "--model", fx.dm.string(), "-o", out.string()});

@@ -375,11 +375,16 @@ TEST(config_test, json_round_trip_and_validation) {
   EXPECT_FALSE(back.energy.enabled());
   EXPECT_EQ(to_json_text(m).find("energy"), std::string::npos);
   ModelConfig e = m;
-  e.energy = {-0.6345, 0.513, 2.0, 28, "train"};
+  e.energy.log_scale = -0.6345;
+  e.energy.exponent = 0.513;
+  e.energy.local_exponent = 0.23;
+  e.energy.pairs = 28;
+  e.energy.split = "train";
   const ModelConfig eb = model_config_from_json_text(to_json_text(e), "t");
   EXPECT_TRUE(eb.energy.enabled());
   EXPECT_EQ(eb.energy.log_scale, -0.6345);
   EXPECT_EQ(eb.energy.exponent, 0.513);
+  EXPECT_EQ(eb.energy.local_exponent, 0.23);
   EXPECT_EQ(eb.energy.pairs, 28);
   EXPECT_EQ(eb.energy.split, "train");
   EXPECT_EQ(to_json_text(eb), to_json_text(e));
@@ -392,12 +397,30 @@ TEST(config_test, json_round_trip_and_validation) {
   std::string zero = to_json_text(e);
   zero.replace(zero.find(R"("pairs":28)"), 10, R"("pairs":0)");
   EXPECT_THROW(model_config_from_json_text(zero, "t"), Error);
+  // A misspelt or missing field is refused, not defaulted; local_exponent may be absent (1).
+  std::string typo = to_json_text(e);
+  typo.replace(typo.find(R"("exponent":)"), 11, R"("exponnent":)");
+  EXPECT_THROW(model_config_from_json_text(typo, "t"), Error);
+  std::string no_local = to_json_text(e);
+  const std::string local_field = R"("local_exponent":0.23,)";
+  ASSERT_NE(no_local.find(local_field), std::string::npos) << no_local;
+  no_local.erase(no_local.find(local_field), local_field.size());
+  EXPECT_EQ(model_config_from_json_text(no_local, "t").energy.local_exponent, 1.0);
+  std::string no_scale = to_json_text(e);
+  no_scale.erase(no_scale.find(R"("log_scale":)"), no_scale.find(',', no_scale.find(R"("log_scale":)")) + 1 - no_scale.find(R"("log_scale":)"));
+  EXPECT_THROW(model_config_from_json_text(no_scale, "t"), Error);
   ModelConfig c2f = default_model_config("tiny");
   c2f.kind = ModelKind::kCurveToFrames;
   c2f.stage1 = default_net_config(Task::kCurveToFrames, "tiny");
   EXPECT_NO_THROW(c2f.validate());
+  const std::string c2f_text = to_json_text(c2f);
   c2f.energy = e.energy;
   EXPECT_THROW(c2f.validate(), Error);
+  // ... and in a file: the field does not belong to a one-network model.
+  std::string c2f_energy = c2f_text;
+  c2f_energy.insert(c2f_energy.size() - 1, R"(,"energy":{"log_scale":0,"exponent":1,"pairs":3})");
+  EXPECT_NO_THROW(model_config_from_json_text(c2f_text, "t"));
+  EXPECT_THROW(model_config_from_json_text(c2f_energy, "t"), Error);
   NetConfig c = default_net_config(Task::kKeyPoses);
   c.enc_heads = 3;
   EXPECT_THROW(c.validate(), Error);
