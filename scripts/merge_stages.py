@@ -48,7 +48,7 @@ def main(p1, p2, out):
     if v1 != v2:
         sys.exit(f"{p1} and {p2}: file versions differ ({v1}, {v2})")
     # Stage 2 is conditioned on key poses in stage 1's encoding and normalisation.
-    for key, default in (("key_pose_frame", "world"), ("targets1", None)):
+    for key, default in (("key_pose_frame", "world"), ("rotation_signs", "as_given"), ("targets1", None)):
         if h1["config"].get(key, default) != h2["config"].get(key, default):
             sys.exit(f"{p1} and {p2}: '{key}' differs (stage 2 is conditioned on stage 1's key poses)")
     cfg = dict(h1["config"])

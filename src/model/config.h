@@ -126,6 +126,13 @@ struct FeatureStats {
 // regresses depends on which way the dancer happens to face (docs/MODEL.md "Key-pose frame").
 enum class KeyPoseFrame { kWorld, kHeading };
 
+// Which of the two signs of each joint's rotation quaternion (q and -q are the same rotation) a
+// key-pose vector holds (docs/MODEL.md "Rotation signs"). kAsGiven: the pose's own (the motion's
+// signs, consecutive along time from an arbitrary first frame: model files without the field).
+// kHemisphere: w >= 0 for every joint, so that one rotation always has one target; a network
+// regressing both signs of one rotation learns their average, a rotation no dancer made.
+enum class RotationSigns { kAsGiven, kHemisphere };
+
 // What stage 2's inner-knot offsets d1, d2 are measured from (docs/MODEL.md "Curve offsets").
 // kLine: the straight line between the segment's keys, as the curves hold them (model files
 // without the field). kSpline: the natural cubic spline through the key poses
@@ -155,6 +162,7 @@ struct EnergyCalibration {
 struct ModelConfig {
   ModelKind kind = ModelKind::kDanceformer;
   KeyPoseFrame key_pose_frame = KeyPoseFrame::kWorld;  // of stage 1's outputs and stage 2's input
+  RotationSigns rotation_signs = RotationSigns::kAsGiven;  // of the same key-pose vectors (and the frames of Curve-to-Frames)
   NetConfig stage1;          // kKeyPoses (or kCurveToFrames for ModelKind::kCurveToFrames)
   NetConfig stage2;          // kCurves (unused for kCurveToFrames)
   CurveOffsetBase curve_offsets = CurveOffsetBase::kLine;  // of stage 2's outputs and inputs

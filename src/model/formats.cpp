@@ -22,7 +22,7 @@ motion::Quat twist_y(double heading_rad) {
 
 }  // namespace
 
-KeyPoseVector encode_key_pose(const motion::Pose& pose, KeyPoseFrame frame) {
+KeyPoseVector encode_key_pose(const motion::Pose& pose, KeyPoseFrame frame, RotationSigns signs) {
   const motion::WorldPose w = motion::forward_kinematics(motion::smpl_skeleton(), pose);
   const bool heading_frame = frame == KeyPoseFrame::kHeading;
   const motion::Quat& root = pose.local_rotations[0];
@@ -32,6 +32,9 @@ KeyPoseVector encode_key_pose(const motion::Pose& pose, KeyPoseFrame frame) {
   for (int j = 0; j < kNumJoints; ++j) {
     motion::Vec3 p = j == 0 ? pose.root_translation_m : w.positions_m[j] - w.positions_m[0];
     motion::Quat q = pose.local_rotations[j];
+    // The heading frame's root values are sign-free (heading_rad picks the swing with w >= 0 for
+    // the root as given): negating the root first would negate its swing.
+    if (signs == RotationSigns::kHemisphere && q.w < 0 && !(heading_frame && j == 0)) q = motion::negated(q);
     if (heading_frame && j > 0) p = motion::rotate(unturn, p);
     if (heading_frame && j == 0) {
       const motion::Quat swing = unturn * q;  // y part 0 (up to rounding), w >= 0

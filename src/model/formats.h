@@ -26,7 +26,9 @@ using FrameFeatures = std::array<float, audio::kFrameFeatureDim>;
 // the swing having no y part (swing-twist decomposition about the vertical; ref: Dobrowolski
 // 2015, "Swing-twist decomposition in Clifford algebra"), which is the same for q and -q; and
 // the other joints' positions are rotated by -heading (the root's heading frame).
-KeyPoseVector encode_key_pose(const motion::Pose& pose, KeyPoseFrame frame);
+// RotationSigns::kHemisphere (config.h) gives every joint's quaternion with w >= 0 (the heading
+// frame's root values are sign-free already).
+KeyPoseVector encode_key_pose(const motion::Pose& pose, KeyPoseFrame frame, RotationSigns signs);
 // Key-pose vector -> Pose: the root translation and the 24 local rotations, each normalised
 // (a zero or non-finite quaternion becomes the identity; kHeading: a zero heading pair is
 // heading 0, a swing whose |(x, z)| exceeds 1 is normalised). Joint positions are not used.

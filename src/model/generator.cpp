@@ -123,7 +123,7 @@ std::vector<CurveParamVector> Generator::generate_curve_params(
   const auto x = m.features(per_segment.front().data(), n, audio::kStepFeatureDim, m.config.stats2);
   std::vector<float> kp(static_cast<size_t>((n + 1) * kKeyPoseDim));
   for (std::int64_t i = 0; i <= n; ++i) {
-    const KeyPoseVector v = encode_key_pose(key_poses[i], m.config.key_pose_frame);
+    const KeyPoseVector v = encode_key_pose(key_poses[i], m.config.key_pose_frame, m.config.rotation_signs);
     std::memcpy(kp.data() + i * kKeyPoseDim, v.data(), sizeof(v));
   }
   normalise(kp.data(), n + 1, kKeyPoseDim, m.config.targets1);

@@ -84,7 +84,7 @@ Sequence make_frame_sequence(const std::string& name, const PairFrames& fr, cons
   s.f1 = feature_tensor(fr.features, cfg.stats1);
   s.y1 = at::empty({s.n, model::kKeyPoseDim}, at::kFloat);
   for (int64_t i = 0; i < s.n; ++i) {
-    const auto v = model::encode_key_pose(fr.poses[static_cast<std::size_t>(i)], cfg.key_pose_frame);
+    const auto v = model::encode_key_pose(fr.poses[static_cast<std::size_t>(i)], cfg.key_pose_frame, cfg.rotation_signs);
     std::copy(v.begin(), v.end(), s.y1.data_ptr<float>() + i * model::kKeyPoseDim);
   }
   return s;
@@ -100,7 +100,7 @@ Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg,
   s.y1 = at::empty({s.n, model::kKeyPoseDim}, at::kFloat);
   for (int64_t i = 0; i < s.n; ++i) {
     const auto& pose = r.key_poses[static_cast<std::size_t>(i)];
-    const auto v = model::encode_key_pose(mirror ? motion::mirrored(pose) : pose, cfg.key_pose_frame);
+    const auto v = model::encode_key_pose(mirror ? motion::mirrored(pose) : pose, cfg.key_pose_frame, cfg.rotation_signs);
     std::copy(v.begin(), v.end(), s.y1.data_ptr<float>() + i * model::kKeyPoseDim);
   }
   // The fitted labels (line-relative offsets), for the mirrored dance mirrored, then measured

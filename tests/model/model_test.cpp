@@ -294,7 +294,7 @@ TEST(formats_test, key_pose_vectors_round_trip) {
   p.root_translation_m = {0.1, 0.9, -0.3};
   p.local_rotations[1] = motion::from_axis_angle({0.3, 0.2, -0.1});
   p.local_rotations[16] = motion::from_axis_angle({0, 0, 1.2});
-  const KeyPoseVector v = encode_key_pose(p, KeyPoseFrame::kWorld);
+  const KeyPoseVector v = encode_key_pose(p, KeyPoseFrame::kWorld, RotationSigns::kAsGiven);
   EXPECT_FLOAT_EQ(v[0], 0.1f);
   EXPECT_FLOAT_EQ(v[1], 0.9f);
   const motion::Pose back = decode_key_pose(v, KeyPoseFrame::kWorld);
@@ -303,6 +303,27 @@ TEST(formats_test, key_pose_vectors_round_trip) {
     EXPECT_TRUE(test::same_rotation(back.local_rotations[j], p.local_rotations[j], 1e-6));
   const auto world = motion::forward_kinematics(motion::smpl_skeleton(), p);
   EXPECT_NEAR(v[7 * 4 + 1], world.positions_m[4].y - world.positions_m[0].y, 1e-6);
+}
+
+// Hemisphere signs: one rotation, one vector, whichever sign the pose holds (w >= 0 for every
+// joint); as given, the pose's own sign. Both decode to the same rotations.
+TEST(formats_test, hemisphere_signs_give_one_vector_per_rotation) {
+  motion::Pose p;
+  p.local_rotations[4] = motion::from_axis_angle({2.1, 0, 0});  // a knee bent 120 degrees
+  p.local_rotations[16] = motion::from_axis_angle({0, 0, 1.2});
+  motion::Pose n = p;
+  for (int j = 0; j < kNumJoints; ++j) n.local_rotations[j] = motion::negated(n.local_rotations[j]);
+  for (KeyPoseFrame frame : {KeyPoseFrame::kWorld, KeyPoseFrame::kHeading}) {
+    const KeyPoseVector a = encode_key_pose(p, frame, RotationSigns::kHemisphere);
+    const KeyPoseVector b = encode_key_pose(n, frame, RotationSigns::kHemisphere);
+    for (int k = 0; k < kKeyPoseDim; ++k) EXPECT_NEAR(a[k], b[k], 1e-6) << k;
+    for (int j = 0; j < kNumJoints; ++j) EXPECT_GE(b[7 * j + 6], 0.0f) << j;
+    const KeyPoseVector given = encode_key_pose(n, frame, RotationSigns::kAsGiven);
+    EXPECT_LT(given[7 * 4 + 6], 0.0f);  // the knee's w as the pose holds it
+    const motion::Pose back = decode_key_pose(b, frame);
+    for (int j = 0; j < kNumJoints; ++j)
+      EXPECT_TRUE(test::same_rotation(back.local_rotations[j], p.local_rotations[j], 1e-6)) << j;
+  }
 }
 
 // The heading frame: the root's rotation comes back, q and -q encode alike, the tilt values do not
@@ -316,13 +337,15 @@ TEST(formats_test, heading_frame_key_poses) {
   KeyPoseVector first{};
   for (double heading : {0.0, 1.0, -2.5, 3.1, -3.14159}) {
     p.local_rotations[0] = motion::from_axis_angle({0, heading, 0}) * tilt;
-    for (bool negate : {false, true}) {
+    for (int variant = 0; variant < 4; ++variant) {
+      const bool negate = variant % 2 == 1;
+      const RotationSigns signs = variant < 2 ? RotationSigns::kAsGiven : RotationSigns::kHemisphere;
       motion::Pose q = p;
       if (negate) q.local_rotations[0] = motion::negated(q.local_rotations[0]);
-      const KeyPoseVector v = encode_key_pose(q, KeyPoseFrame::kHeading);
+      const KeyPoseVector v = encode_key_pose(q, KeyPoseFrame::kHeading, signs);
       EXPECT_NEAR(v[4], std::sin(heading), 1e-6) << heading;
       EXPECT_NEAR(v[6], std::cos(heading), 1e-6) << heading;
-      if (heading == 0.0 && !negate) first = v;
+      if (heading == 0.0 && variant == 0) first = v;
       for (int k : {3, 5}) EXPECT_NEAR(v[k], first[k], 1e-6) << heading << " " << k;  // the tilt
       for (int k = 7; k < kKeyPoseDim; ++k) EXPECT_NEAR(v[k], first[k], 1e-5) << heading << " " << k;
       const motion::Pose back = decode_key_pose(v, KeyPoseFrame::kHeading);
@@ -353,6 +376,16 @@ TEST(config_test, json_round_trip_and_validation) {
   EXPECT_EQ(back.stage1.n_dec, 6);
   // New models use the heading frame; a file without the field is the world frame.
   EXPECT_EQ(back.key_pose_frame, KeyPoseFrame::kHeading);
+  // New models use hemisphere signs; a file without the field, the poses' own.
+  EXPECT_EQ(back.rotation_signs, RotationSigns::kHemisphere);
+  std::string given = to_json_text(m);
+  const std::string signs_field = R"("rotation_signs":"hemisphere",)";
+  ASSERT_NE(given.find(signs_field), std::string::npos) << given;
+  given.erase(given.find(signs_field), signs_field.size());
+  EXPECT_EQ(model_config_from_json_text(given, "t").rotation_signs, RotationSigns::kAsGiven);
+  std::string bad_signs = to_json_text(m);
+  bad_signs.replace(bad_signs.find(signs_field), signs_field.size(), R"("rotation_signs":"both",)");
+  EXPECT_THROW(model_config_from_json_text(bad_signs, "t"), Error);
   std::string old = to_json_text(m);
   const std::string field = R"("key_pose_frame":"heading",)";
   ASSERT_NE(old.find(field), std::string::npos);

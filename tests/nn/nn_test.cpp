@@ -469,7 +469,7 @@ TEST(runtime_equivalence_test, golden_micro_model_values_are_the_libtorch_values
   for (int i = 0; i < test::kGoldenBeats; ++i) {
     KeyPoseVector raw;
     for (int k = 0; k < kKeyPoseDim; ++k) raw[k] = want["key_poses"][i][k].get<float>();
-    const KeyPoseVector v = encode_key_pose(decode_key_pose(raw, c.key_pose_frame), c.key_pose_frame);
+    const KeyPoseVector v = encode_key_pose(decode_key_pose(raw, c.key_pose_frame), c.key_pose_frame, c.rotation_signs);
     for (int k = 0; k < kKeyPoseDim; ++k) kp[0][i][k] = v[k];
   }
   kp = (kp - m1) / s1;
@@ -501,7 +501,7 @@ TEST(runtime_equivalence_test, shipped_model_gives_the_same_dance_on_both_engine
   const auto params = gen.generate_curve_params(segs, keys.poses, 3, false);
   Tensor kp = at::empty({1, 40, kKeyPoseDim});
   for (int i = 0; i < 40; ++i) {
-    const KeyPoseVector v = encode_key_pose(keys.poses[i], m.config.key_pose_frame);
+    const KeyPoseVector v = encode_key_pose(keys.poses[i], m.config.key_pose_frame, m.config.rotation_signs);
     for (int k = 0; k < kKeyPoseDim; ++k) kp[0][i][k] = v[k];
   }
   kp = (kp - m1) / s1;
