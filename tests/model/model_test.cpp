@@ -374,36 +374,29 @@ TEST(config_test, json_round_trip_and_validation) {
   EXPECT_EQ(back.stage1.d_model, 256);
   EXPECT_EQ(back.stage1.joint_features, 64);
   EXPECT_EQ(back.stage1.n_dec, 6);
+  // A string field of the config: present in new models; erased, the value of files written
+  // before it; with a bad value, refused.
+  const auto without = [&](const std::string& present, const std::string& bad_value) {
+    std::string text = to_json_text(m);
+    EXPECT_NE(text.find(present), std::string::npos) << text;
+    std::string bad = text;
+    bad.replace(bad.find(present), present.size(), bad_value);
+    EXPECT_THROW(model_config_from_json_text(bad, "t"), Error) << bad_value;
+    text.erase(text.find(present), present.size());
+    return model_config_from_json_text(text, "t");
+  };
   // New models use the heading frame; a file without the field is the world frame.
   EXPECT_EQ(back.key_pose_frame, KeyPoseFrame::kHeading);
+  EXPECT_EQ(without(R"("key_pose_frame":"heading",)", R"("key_pose_frame":"body",)").key_pose_frame,
+            KeyPoseFrame::kWorld);
   // New models use hemisphere signs; a file without the field, the poses' own.
   EXPECT_EQ(back.rotation_signs, RotationSigns::kHemisphere);
-  std::string given = to_json_text(m);
-  const std::string signs_field = R"("rotation_signs":"hemisphere",)";
-  ASSERT_NE(given.find(signs_field), std::string::npos) << given;
-  given.erase(given.find(signs_field), signs_field.size());
-  EXPECT_EQ(model_config_from_json_text(given, "t").rotation_signs, RotationSigns::kAsGiven);
-  std::string bad_signs = to_json_text(m);
-  bad_signs.replace(bad_signs.find(signs_field), signs_field.size(), R"("rotation_signs":"both",)");
-  EXPECT_THROW(model_config_from_json_text(bad_signs, "t"), Error);
-  std::string old = to_json_text(m);
-  const std::string field = R"("key_pose_frame":"heading",)";
-  ASSERT_NE(old.find(field), std::string::npos);
-  old.erase(old.find(field), field.size());
-  EXPECT_EQ(model_config_from_json_text(old, "t").key_pose_frame, KeyPoseFrame::kWorld);
-  std::string bad = to_json_text(m);
-  bad.replace(bad.find(field), field.size(), R"("key_pose_frame":"body",)");
-  EXPECT_THROW(model_config_from_json_text(bad, "t"), Error);
+  EXPECT_EQ(without(R"("rotation_signs":"hemisphere",)", R"("rotation_signs":"both",)").rotation_signs,
+            RotationSigns::kAsGiven);
   // New models measure stage 2's offsets from the spline; a file without the field, the line.
   EXPECT_EQ(back.curve_offsets, CurveOffsetBase::kSpline);
-  std::string line = to_json_text(m);
-  const std::string offsets = R"("curve_offsets":"spline",)";
-  ASSERT_NE(line.find(offsets), std::string::npos) << line;
-  line.erase(line.find(offsets), offsets.size());
-  EXPECT_EQ(model_config_from_json_text(line, "t").curve_offsets, CurveOffsetBase::kLine);
-  std::string bad_offsets = to_json_text(m);
-  bad_offsets.replace(bad_offsets.find(offsets), offsets.size(), R"("curve_offsets":"curvy",)");
-  EXPECT_THROW(model_config_from_json_text(bad_offsets, "t"), Error);
+  EXPECT_EQ(without(R"("curve_offsets":"spline",)", R"("curve_offsets":"curvy",)").curve_offsets,
+            CurveOffsetBase::kLine);
   // The energy calibration: absent is off; present, it round-trips and is checked.
   EXPECT_FALSE(back.energy.enabled());
   EXPECT_EQ(to_json_text(m).find("energy"), std::string::npos);
