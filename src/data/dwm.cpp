@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "base/error.h"
+#include "base/json_file.h"
 #include "base/file.h"
 
 namespace df::data {
@@ -17,15 +18,6 @@ using motion::Quat;
 using motion::Vec3;
 
 namespace {
-
-nlohmann::json parse_json_file(const fs::path& path) {
-  const std::string text = read_file_text(path, 512ull << 20);
-  try {
-    return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    throw input_error(path.string(), ": malformed JSON: ", e.what());
-  }
-}
 
 double number_at(const nlohmann::json& v, const fs::path& file, const char* what, size_t t) {
   if (!v.is_number()) throw input_error(file.string(), ": ", what, " frame ", t, ": not a number");
@@ -442,7 +434,7 @@ DwmSequence read_dwm_sequence(const fs::path& dir) {
     if (!fs::is_regular_file(p)) throw input_error(p.string(), ": missing file");
   }
 
-  const nlohmann::json config = parse_json_file(config_path);
+  const nlohmann::json config = read_json_file(config_path, 512ull << 20);
   if (!config.is_object() || !config.contains("start_position") ||
       !config.contains("end_position") || !config["start_position"].is_number_integer() ||
       !config["end_position"].is_number_integer()) {
@@ -456,7 +448,7 @@ DwmSequence read_dwm_sequence(const fs::path& dir) {
                       " and end_position ", seq.end_position, " do not form a range");
   }
 
-  const nlohmann::json skel = parse_json_file(skel_path);
+  const nlohmann::json skel = read_json_file(skel_path, 512ull << 20);
   if (!skel.is_object()) throw input_error(skel_path.string(), ": expected a JSON object");
   for (const char* key : {"length", "center", "skeletons"}) {
     if (!skel.contains(key)) throw input_error(skel_path.string(), ": missing key \"", key, "\"");

@@ -16,6 +16,7 @@
 #include "audio/beats.h"
 #include "audio/features.h"
 #include "base/error.h"
+#include "base/json_file.h"
 #include "base/file.h"
 #include "base/log.h"
 #include "io/motion_io.h"
@@ -153,13 +154,7 @@ std::vector<PairSource> discover_pairs(SourceFormat format, const fs::path& dir,
 }
 
 std::map<std::string, std::string> read_split_file(const fs::path& path) {
-  const std::string text = read_file_text(path, 64ull << 20);
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    throw input_error(path.string(), ": malformed JSON: ", e.what());
-  }
+  const nlohmann::json j = read_json_file(path);
   if (!j.is_object()) throw input_error(path.string(), ": expected {\"train\": [...], \"val\": [...]}");
   std::map<std::string, std::string> out;
   for (const std::string key : {"train", "val", "test"}) {

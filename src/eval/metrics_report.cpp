@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "base/error.h"
+#include "base/json_file.h"
 #include "base/file.h"
 
 namespace df::eval {
@@ -149,13 +150,7 @@ void write_metrics_json(const std::filesystem::path& path, const MetricsReport& 
 }
 
 MetricsReport read_metrics_json(const std::filesystem::path& path) {
-  const std::string text = read_file_text(path, 64ull << 20);
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    throw input_error(path.string(), ": not valid JSON: ", e.what());
-  }
+  const nlohmann::json j = read_json_file(path);
   auto number = [&](const nlohmann::json& o, const char* key, const std::string& where) {
     if (!o.contains(key)) throw input_error(path.string(), ": ", where, " has no \"", key, "\"");
     const auto& v = o.at(key);

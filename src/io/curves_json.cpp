@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "base/error.h"
+#include "base/json_file.h"
 #include "base/file.h"
 #include "base/log.h"
 
@@ -93,12 +94,7 @@ std::string curves_to_json(const curves::RawCurves& raw) {
 }
 
 curves::RawCurves curves_from_json(const std::string& text, const std::string& source) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::exception& e) {
-    throw input_error(source, ": not valid JSON: ", e.what());
-  }
+  const json j = df::parse_json(text, source);
   curves::RawCurves raw;
   try {
     const json& fmt = field(j, "format", "the document");

@@ -16,7 +16,7 @@ constexpr const char* kFormatName = "danceformer.motion";
 }
 
 motion::MotionClip parse_json_motion(const std::string& text, const std::string& source) {
-  const nlohmann::json doc = detail::parse_json(text, source);
+  const nlohmann::json doc = df::parse_json(text, source);
   if (!doc.is_object()) throw input_error(source, ": the top level is not a JSON object");
   const auto& fmt = detail::member(doc, "format", source);
   if (!fmt.is_string() || fmt.get<std::string>() != kFormatName) {

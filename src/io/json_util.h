@@ -7,25 +7,10 @@
 #include <string>
 
 #include "base/error.h"
+#include "base/json_file.h"
 #include "motion/math.h"
 
 namespace df::io::detail {
-
-inline nlohmann::json parse_json(const std::string& text, const std::string& source) {
-  if (text.find_first_not_of(" \t\r\n") == std::string::npos) {
-    throw input_error(source, ": the file is empty");
-  }
-  try {
-    return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    // e.what() is "[json.exception.parse_error.101] parse error at line 1, column 7: ..." or, for
-    // a number beyond double (1e999), "[json.exception.out_of_range.406] number overflow ..."
-    std::string what = e.what();
-    const auto p = what.find("] ");
-    throw input_error(source, ": not valid JSON (truncated or malformed): ",
-                      p == std::string::npos ? what : what.substr(p + 2));
-  }
-}
 
 inline const nlohmann::json& member(const nlohmann::json& obj, const char* key,
                                     const std::string& source) {

@@ -16,7 +16,7 @@ using motion::Vec3;
 
 motion::MotionClip parse_phantomdance(const std::string& text, const std::string& source) {
   const auto& sk = motion::smpl_skeleton();
-  const nlohmann::json doc = detail::parse_json(text, source);
+  const nlohmann::json doc = df::parse_json(text, source);
   if (!doc.is_object()) throw input_error(source, ": the top level is not a JSON object");
   // The older toolkit's MotionDataPlayer.cs reads "name" instead of "bone_name".
   const char* names_key = doc.contains("bone_name") ? "bone_name" : "name";

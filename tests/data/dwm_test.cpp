@@ -139,7 +139,7 @@ TEST(dwm_test, reader_rejects_bad_input_naming_the_file) {
   EXPECT_NE(shape.find("skeletons.json"), std::string::npos);
   EXPECT_NE(shape.find("expected 23 points"), std::string::npos);
   write_pair(tmp / "nan", skeletons_json(3, 23, "NaN"));
-  EXPECT_NE(error_of([&] { data::read_dwm_sequence(tmp / "nan"); }).find("skeletons.json: malformed JSON"),
+  EXPECT_NE(error_of([&] { data::read_dwm_sequence(tmp / "nan"); }).find("skeletons.json: not valid JSON"),
             std::string::npos);
   write_pair(tmp / "null", skeletons_json(3, 23, "null"));
   EXPECT_NE(error_of([&] { data::read_dwm_sequence(tmp / "null"); }).find("not a number"), std::string::npos);
