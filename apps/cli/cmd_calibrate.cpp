@@ -71,15 +71,16 @@ void run_calibrate(const CalibrateOptions& o) {
     const std::vector<df::motion::Pose> keys = gen.generate_key_poses(p.per_beat, o.seed).poses;
     std::vector<df::motion::Pose> ref;
     for (double t : p.beat_times_s) ref.push_back(p.motion.sample(t));
-    const double vg = df::pipeline::key_speed_m_per_s(keys, p.beat_times_s);
-    const double vr = df::pipeline::key_speed_m_per_s(ref, p.beat_times_s);
+    const std::vector<double> sg = df::pipeline::interval_speeds_m_per_s(keys, p.beat_times_s);
+    const std::vector<double> sr = df::pipeline::interval_speeds_m_per_s(ref, p.beat_times_s);
+    const double vg = df::pipeline::key_speed_m_per_s(sg), vr = df::pipeline::key_speed_m_per_s(sr);
     std::fprintf(stderr, "%-14s %10.4f %10.4f\n", p.name.c_str(), vg, vr);
     if (!(vg > 0) || !(vr > 0)) throw df::input_error(o.data, ": pair '", p.name, "': a dance that does not move");
     log_gen.push_back(std::log(vg));
     log_ref.push_back(std::log(vr));
     const int n = static_cast<int>(keys.size());
-    const auto lg = df::pipeline::local_key_speeds_m_per_s(df::pipeline::interval_speeds_m_per_s(keys, p.beat_times_s), n);
-    const auto lr = df::pipeline::local_key_speeds_m_per_s(df::pipeline::interval_speeds_m_per_s(ref, p.beat_times_s), n);
+    const auto lg = df::pipeline::local_key_speeds_m_per_s(sg, n);
+    const auto lr = df::pipeline::local_key_speeds_m_per_s(sr, n);
     for (int k = 0; k < n; ++k) {
       if (!(lg[static_cast<size_t>(k)] > 0) || !(lr[static_cast<size_t>(k)] > 0)) continue;
       local_gen.push_back(std::log(lg[static_cast<size_t>(k)] / vg));

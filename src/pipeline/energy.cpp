@@ -59,12 +59,15 @@ std::vector<double> interval_speeds_m_per_s(const std::vector<motion::Pose>& key
   return out;
 }
 
-double key_speed_m_per_s(const std::vector<motion::Pose>& keys, const std::vector<double>& times_s) {
-  const std::vector<double> s = interval_speeds_m_per_s(keys, times_s);
-  if (s.empty()) return 0;
+double key_speed_m_per_s(const std::vector<double>& interval_speeds) {
+  if (interval_speeds.empty()) return 0;
   double sum = 0;
-  for (double v : s) sum += v;
-  return sum / static_cast<double>(s.size());
+  for (double v : interval_speeds) sum += v;
+  return sum / static_cast<double>(interval_speeds.size());
+}
+
+double key_speed_m_per_s(const std::vector<motion::Pose>& keys, const std::vector<double>& times_s) {
+  return key_speed_m_per_s(interval_speeds_m_per_s(keys, times_s));
 }
 
 std::vector<double> local_key_speeds_m_per_s(const std::vector<double>& interval_speeds, int num_keys) {
@@ -85,17 +88,23 @@ std::vector<double> local_key_speeds_m_per_s(const std::vector<double>& interval
   return out;
 }
 
-std::vector<motion::Pose> scale_key_motion(const std::vector<motion::Pose>& keys, const std::vector<double>& gains) {
-  if (gains.size() != keys.size())
-    throw internal_error("scale_key_motion: ", gains.size(), " gains for ", keys.size(), " keys");
-  std::vector<motion::Pose> out = keys;
+namespace {
+
+// Every key's joint rotations as their local mean m and the log of the deviation, log(m^-1 q):
+// what scale_key_motion scales, computed once for all the gains calibrate_energy tries.
+struct Deviations {
+  std::vector<motion::PerJoint<motion::Quat>> mean;
+  std::vector<motion::PerJoint<motion::Vec3>> log;
+};
+
+Deviations deviations(const std::vector<motion::Pose>& keys) {
   const int n = static_cast<int>(keys.size());
   const int h = kEnergyHalfWindowKeys;
+  Deviations d;
+  d.mean.resize(keys.size());
+  d.log.resize(keys.size());
   for (int k = 0; k < n; ++k) {
-    const double gain = gains[static_cast<size_t>(k)];
-    if (gain == 1) continue;
-    for (int j = 0; j < motion::kNumJoints; ++j) {
-      if (!scaled_joint(j, gain)) continue;
+    for (int j = 1; j < motion::kNumJoints; ++j) {
       const motion::Quat& q = keys[static_cast<size_t>(k)].local_rotations[j];
       motion::Quat sum{0, 0, 0, 0};
       for (int i = std::max(0, k - h); i <= std::min(n - 1, k + h); ++i) {
@@ -105,14 +114,37 @@ std::vector<motion::Pose> scale_key_motion(const std::vector<motion::Pose>& keys
         sum = {sum.x + w * r.x, sum.y + w * r.y, sum.z + w * r.z, sum.w + w * r.w};
       }
       const motion::Quat m = motion::normalized(sum);
-      const motion::Vec3 v = motion::to_axis_angle(motion::conjugate(m) * q);
+      d.mean[static_cast<size_t>(k)][j] = m;
+      d.log[static_cast<size_t>(k)][j] = motion::to_axis_angle(motion::conjugate(m) * q);
+    }
+  }
+  return d;
+}
+
+std::vector<motion::Pose> scaled(const std::vector<motion::Pose>& keys, const Deviations& d,
+                                 const std::vector<double>& gains) {
+  std::vector<motion::Pose> out = keys;
+  for (size_t k = 0; k < keys.size(); ++k) {
+    const double gain = gains[k];
+    if (gain == 1) continue;
+    for (int j = 0; j < motion::kNumJoints; ++j) {
+      if (!scaled_joint(j, gain)) continue;
+      const motion::Vec3& v = d.log[k][j];
       const double angle = motion::norm(v);
       double g = gain;
       if (gain > 1 && gain * angle > kMaxScaledDeviationRad) g = std::max(1.0, kMaxScaledDeviationRad / angle);
-      out[static_cast<size_t>(k)].local_rotations[j] = motion::normalized(m * motion::from_axis_angle(v * g));
+      out[k].local_rotations[j] = motion::normalized(d.mean[k][j] * motion::from_axis_angle(v * g));
     }
   }
   return out;
+}
+
+}  // namespace
+
+std::vector<motion::Pose> scale_key_motion(const std::vector<motion::Pose>& keys, const std::vector<double>& gains) {
+  if (gains.size() != keys.size())
+    throw internal_error("scale_key_motion: ", gains.size(), " gains for ", keys.size(), " keys");
+  return scaled(keys, deviations(keys), gains);
 }
 
 std::vector<motion::Pose> scale_key_motion(const std::vector<motion::Pose>& keys, double gain) {
@@ -137,7 +169,7 @@ EnergyGains calibrate_energy(std::vector<motion::Pose>& keys, const std::vector<
   const int n = static_cast<int>(keys.size());
   const std::vector<double> speeds = interval_speeds_m_per_s(keys, times_s);
   const std::vector<double> local = local_key_speeds_m_per_s(speeds, n);
-  const double v = key_speed_m_per_s(keys, times_s);
+  const double v = key_speed_m_per_s(speeds);
   if (!(v > 0)) return out;
   const double song_target = std::exp(cal.log_scale + cal.exponent * std::log(v));
   std::vector<double> target(static_cast<size_t>(n));
@@ -150,6 +182,7 @@ EnergyGains calibrate_energy(std::vector<motion::Pose>& keys, const std::vector<
   for (double t : target) mean_target += t / n;
   for (double& t : target) t *= song_target / mean_target;
   const double lo = 1 / cal.max_gain, hi = cal.max_gain;
+  const Deviations dev = deviations(keys);
   std::vector<double> gains(static_cast<size_t>(n));
   for (int k = 0; k < n; ++k) {
     const double vk = local[static_cast<size_t>(k)];
@@ -159,14 +192,14 @@ EnergyGains calibrate_energy(std::vector<motion::Pose>& keys, const std::vector<
   // within 1 % of its target wherever the gains are not at their bounds (measured on the val songs).
   for (int it = 0; it < 8; ++it) {
     const std::vector<double> realised =
-        local_key_speeds_m_per_s(interval_speeds_m_per_s(scale_key_motion(keys, gains), times_s), n);
+        local_key_speeds_m_per_s(interval_speeds_m_per_s(scaled(keys, dev, gains), times_s), n);
     for (int k = 0; k < n; ++k) {
       const double r = realised[static_cast<size_t>(k)];
       double& g = gains[static_cast<size_t>(k)];
       if (r > 0) g = std::clamp(g * target[static_cast<size_t>(k)] / r, lo, hi);
     }
   }
-  keys = scale_key_motion(keys, gains);
+  keys = scaled(keys, dev, gains);
   out.mean = 0;
   out.min = hi;
   out.max = lo;

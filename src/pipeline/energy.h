@@ -27,6 +27,7 @@ inline constexpr int kEnergyHalfWindowKeys = 4;
 std::vector<double> interval_speeds_m_per_s(const std::vector<motion::Pose>& keys, const std::vector<double>& times_s);
 // The song's key speed: the mean of the interval speeds (0 for fewer than two keys). m/s.
 double key_speed_m_per_s(const std::vector<motion::Pose>& keys, const std::vector<double>& times_s);
+double key_speed_m_per_s(const std::vector<double>& interval_speeds);
 // The local key speed at each key: the Hann-weighted mean of the interval speeds within
 // kEnergyHalfWindowKeys keys on each side (one value per key; the window cut at the ends). m/s.
 std::vector<double> local_key_speeds_m_per_s(const std::vector<double>& interval_speeds, int num_keys);
