@@ -47,10 +47,11 @@ def main(p1, p2, out):
     v2, h2, t2 = read(p2)
     if v1 != v2:
         sys.exit(f"{p1} and {p2}: file versions differ ({v1}, {v2})")
-    # Stage 2 is conditioned on key poses in stage 1's encoding and normalisation.
-    for key, default in (("key_pose_frame", "world"), ("rotation_signs", "as_given"), ("targets1", None)):
+    # Stage 2 is conditioned on key poses in stage 1's encoding and normalisation; the feature
+    # scope is one field for both stages.
+    for key, default in (("key_pose_frame", "world"), ("rotation_signs", "as_given"), ("feature_scope", "dataset"), ("targets1", None)):
         if h1["config"].get(key, default) != h2["config"].get(key, default):
-            sys.exit(f"{p1} and {p2}: '{key}' differs (stage 2 is conditioned on stage 1's key poses)")
+            sys.exit(f"{p1} and {p2}: '{key}' differs (one value for both stages)")
     cfg = dict(h1["config"])
     for key in ("stage2", "stats2", "targets2", "curve_offsets"):
         if key in h2["config"]:

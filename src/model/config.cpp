@@ -210,6 +210,7 @@ ModelConfig default_model_config(const std::string& size) {
   m.key_pose_frame = KeyPoseFrame::kHeading;
   m.curve_offsets = CurveOffsetBase::kSpline;
   m.rotation_signs = RotationSigns::kHemisphere;
+  m.feature_scope = FeatureScope::kSong;
   return m;
 }
 
@@ -332,6 +333,7 @@ std::string to_json_text(const ModelConfig& c) {
   json j{{"kind", to_string(c.kind)},
          {"key_pose_frame", c.key_pose_frame == KeyPoseFrame::kHeading ? "heading" : "world"},
          {"rotation_signs", c.rotation_signs == RotationSigns::kHemisphere ? "hemisphere" : "as_given"},
+         {"feature_scope", c.feature_scope == FeatureScope::kSong ? "song" : "dataset"},
          {"stage1", net_to_json(c.stage1)},
          {"stats1", stats_to_json(c.stats1)},
          {"notes", c.notes}};
@@ -357,7 +359,7 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
   json j = parse(text, what);
   if (!j.is_object()) throw model_error(what, ": model config must be a JSON object");
   for (auto it = j.begin(); it != j.end(); ++it) {
-    static const char* kKeys[] = {"kind", "key_pose_frame", "rotation_signs", "curve_offsets", "notes", "stage1", "stats1", "targets1", "stage2", "stats2", "targets2", "energy"};
+    static const char* kKeys[] = {"kind", "key_pose_frame", "rotation_signs", "feature_scope", "curve_offsets", "notes", "stage1", "stats1", "targets1", "stage2", "stats2", "targets2", "energy"};
     bool known = false;
     for (const char* k : kKeys) known = known || it.key() == k;
     if (!known) throw model_error(what, ": unknown config field '", it.key(), "'");
@@ -383,6 +385,11 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
   if (signs != "as_given" && signs != "hemisphere")
     throw model_error(what, ": 'rotation_signs' must be \"as_given\" or \"hemisphere\", not \"", signs, "\"");
   m.rotation_signs = signs == "hemisphere" ? RotationSigns::kHemisphere : RotationSigns::kAsGiven;
+  std::string scope = "dataset";
+  get_field(j, "feature_scope", scope, what);
+  if (scope != "dataset" && scope != "song")
+    throw model_error(what, ": 'feature_scope' must be \"dataset\" or \"song\", not \"", scope, "\"");
+  m.feature_scope = scope == "song" ? FeatureScope::kSong : FeatureScope::kDataset;
   if (!j.contains("stage1")) throw model_error(what, ": config has no 'stage1'");
   m.stage1 = net_from_json(j["stage1"], what + " stage1");
   if (j.contains("stats1")) m.stats1 = stats_from_json(j["stats1"], what + " stats1");

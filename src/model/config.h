@@ -133,6 +133,15 @@ enum class KeyPoseFrame { kWorld, kHeading };
 // regressing both signs of one rotation learns their average, a rotation no dancer made.
 enum class RotationSigns { kAsGiven, kHemisphere };
 
+// Which music the input features are standardised over before the train split's statistics
+// (stats1 / stats2) apply (docs/MODEL.md "Song-scoped features"). kDataset: none, the raw
+// features (model files without the field). kSong: every feature but the beat interval / segment
+// duration is first standardised to mean 0, std 1 over the song's own steps
+// (model::standardise_over_song), so that a loud, compressed rock song and a quiet waltz present
+// their changes on the same scale: the network responds to what changes within the song, the
+// tempo stays absolute.
+enum class FeatureScope { kDataset, kSong };
+
 // What stage 2's inner-knot offsets d1, d2 are measured from (docs/MODEL.md "Curve offsets").
 // kLine: the straight line between the segment's keys, as the curves hold them (model files
 // without the field). kSpline: the natural cubic spline through the key poses
@@ -163,6 +172,7 @@ struct ModelConfig {
   ModelKind kind = ModelKind::kDanceformer;
   KeyPoseFrame key_pose_frame = KeyPoseFrame::kWorld;  // of stage 1's outputs and stage 2's input
   RotationSigns rotation_signs = RotationSigns::kAsGiven;  // of the same key-pose vectors (and the frames of Curve-to-Frames)
+  FeatureScope feature_scope = FeatureScope::kDataset;  // of both stages' (or Curve-to-Frames') input features
   NetConfig stage1;          // kKeyPoses (or kCurveToFrames for ModelKind::kCurveToFrames)
   NetConfig stage2;          // kCurves (unused for kCurveToFrames)
   CurveOffsetBase curve_offsets = CurveOffsetBase::kLine;  // of stage 2's outputs and inputs

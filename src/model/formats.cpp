@@ -190,4 +190,21 @@ std::vector<float> skeleton_adjacency() {
   return out;
 }
 
+void standardise_over_song(float* x, std::int64_t n, int dim, int standardised_dims) {
+  if (n <= 0) return;
+  for (int k = 0; k < std::min(dim, standardised_dims); ++k) {
+    double sum = 0, sq = 0, mag = 0;
+    for (std::int64_t i = 0; i < n; ++i) {
+      const double v = x[i * dim + k];
+      sum += v;
+      sq += v * v;
+      mag += std::abs(v);
+    }
+    const double mean = sum / static_cast<double>(n);
+    const double var = std::max(0.0, sq / static_cast<double>(n) - mean * mean);
+    const double sd = std::max(std::sqrt(var), 1e-3 * mag / static_cast<double>(n) + 1e-6);
+    for (std::int64_t i = 0; i < n; ++i) x[i * dim + k] = static_cast<float>((x[i * dim + k] - mean) / sd);
+  }
+}
+
 }  // namespace df::model

@@ -40,6 +40,16 @@ using SegmentParams = std::array<curves::TcbParams, kNumCurves>;
 CurveParamVector encode_curve_params(const SegmentParams& segment);
 SegmentParams decode_curve_params(const CurveParamVector& v);
 
+// FeatureScope::kSong (config.h): each of the first `standardised_dims` of the n steps' `dim`
+// values (row-major, in place) minus its mean over the steps, divided by its standard deviation
+// over them, floored at 1e-3 of its mean magnitude + 1e-6 (a value constant over the song becomes
+// 0, not noise blown up). The song-level form of cepstral mean and variance normalisation (ref:
+// Viikki & Laurila 1998, "Cepstral domain segmental feature vector normalization for noise robust
+// speech recognition"). Step vectors keep their last value (the beat interval / segment
+// duration, seconds) absolute: kSongStandardisedStepDims.
+inline constexpr int kSongStandardisedStepDims = audio::kFrameFeatureDim;
+void standardise_over_song(float* x, std::int64_t n, int dim, int standardised_dims);
+
 // The seed of stage 2's noise for a dance of seed `seed` (stage 1 draws from `seed` itself), so
 // that the two stages' noise differ. The generator and the trainer's evaluation both use it.
 inline constexpr std::uint64_t stage2_seed(std::uint64_t seed) { return seed ^ 0xD1B54A32D192ED03ull; }

@@ -27,13 +27,15 @@ struct Generator::Impl {
     }
   }
 
-  // Raw features -> normalised copies, (x - mean) / std per dimension (docs/DESIGN.md §3).
+  // Raw features -> normalised copies: standardised over the song when the model's features are
+  // song-scoped (config.h FeatureScope), then (x - mean) / std per dimension (docs/DESIGN.md §3).
   std::vector<float> features(const float* data, std::int64_t n, int dim, const FeatureStats& st) const {
     std::vector<float> x(data, data + n * dim);
     for (std::int64_t i = 0; i < n * dim; ++i) {
       if (!std::isfinite(x[i]))
         throw input_error(source, ": input feature ", i % dim, " of step ", i / dim, " is not finite");
     }
+    if (config.feature_scope == FeatureScope::kSong) standardise_over_song(x.data(), n, dim, kSongStandardisedStepDims);
     if (!st.mean.empty()) {
       for (std::int64_t i = 0; i < n * dim; ++i) x[i] = (x[i] - st.mean[i % dim]) / st.std[i % dim];
     }

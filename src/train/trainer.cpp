@@ -299,7 +299,8 @@ nlohmann::json options_json(const TrainOptions& o, int64_t steps) {
           {"normalize_targets", o.normalize_targets}, {"mirror", o.mirror}, {"sampled_passes", o.sampled_passes},
           {"sampled_max", o.sampled_max}, {"lambda_motion", o.lambda_motion},
           {"stage1_feedback", o.stage1_feedback}, {"heading_key_poses", o.heading_key_poses},
-          {"spline_offsets", o.spline_offsets}, {"freeze_batchnorm", o.freeze_batchnorm}};
+          {"spline_offsets", o.spline_offsets}, {"freeze_batchnorm", o.freeze_batchnorm},
+          {"song_features", o.song_features}};
 }
 
 // The settings that shape the run's mathematics come from the checkpoint.
@@ -324,6 +325,7 @@ void apply_options_json(TrainOptions& o, int64_t& steps, const nlohmann::json& j
   o.heading_key_poses = j.value("heading_key_poses", false);
   o.spline_offsets = j.value("spline_offsets", false);
   o.freeze_batchnorm = j.value("freeze_batchnorm", false);
+  o.song_features = j.value("song_features", false);
 }
 
 nlohmann::json val_json(int64_t step, const ValLosses& v) {
@@ -674,6 +676,32 @@ RunPlan plan_run(TrainOptions& o, const std::optional<LoadedCheckpoint>& ck, int
 
 using FramesOfPairs = std::vector<std::pair<const data::PairRecord*, PairFrames>>;
 
+// The run's feature scope (config.h FeatureScope): a resumed run's model's, a --config file's,
+// else the options'.
+model::FeatureScope run_feature_scope(const TrainOptions& o, const RunPlan& plan, const std::optional<LoadedCheckpoint>& ck) {
+  if (ck) return ck->model.config.feature_scope;
+  if (plan.file_cfg) return plan.file_cfg->feature_scope;
+  return o.song_features ? model::FeatureScope::kSong : model::FeatureScope::kDataset;
+}
+
+// Song-scoped features: every pair's per-beat and per-segment vectors (Curve-to-Frames: its frame
+// windows) standardised over the pair's song in place, as the generator standardises a song's,
+// before the train split's statistics are computed on them.
+void scope_features(data::Dataset& ds, FramesOfPairs& frames, model::FeatureScope scope) {
+  if (scope != model::FeatureScope::kSong) return;
+  auto over_song = [](auto& v) {
+    if (v.empty()) return;
+    const int dim = static_cast<int>(v.front().size());
+    model::standardise_over_song(v.front().data(), static_cast<std::int64_t>(v.size()), dim,
+                                 model::kSongStandardisedStepDims);
+  };
+  for (auto& p : ds.pairs) {
+    over_song(p.per_beat);
+    over_song(p.per_segment);
+  }
+  for (auto& f : frames) over_song(f.second.features);
+}
+
 // Curve-to-Frames: every train / val pair's 60 fps frames, from its song (frame_data.h).
 FramesOfPairs frames_of_pairs(const data::Dataset& ds, RunLog& log) {
   FramesOfPairs frames;
@@ -708,6 +736,7 @@ nn::Model fresh_model(const TrainOptions& o, const RunPlan& plan, const data::Da
     cfg.stage1.feedback = o.stage1_feedback;
     cfg.key_pose_frame = o.heading_key_poses ? model::KeyPoseFrame::kHeading : model::KeyPoseFrame::kWorld;
     cfg.curve_offsets = o.spline_offsets ? model::CurveOffsetBase::kSpline : model::CurveOffsetBase::kLine;
+    cfg.feature_scope = run_feature_scope(o, plan, std::nullopt);
     if (o.dropout >= 0) cfg.stage1.dropout = cfg.stage2.dropout = o.dropout;
   }
   if (plan.c2f) {
@@ -997,7 +1026,7 @@ TrainResult train(const TrainOptions& in) {
   set_threads(o, world);
   // The dataset first: a missing or corrupt one is refused before the output folder and its
   // log are made (no output left behind, docs/HARDENING.md).
-  const data::Dataset ds = data::load_dataset(o.data);
+  data::Dataset ds = data::load_dataset(o.data);
   std::error_code ec;
   std::filesystem::create_directories(o.out_dir, ec);
   if (ec) throw output_error(o.out_dir.string(), ": cannot create the output folder (", ec.message(), ")");
@@ -1011,6 +1040,7 @@ TrainResult train(const TrainOptions& in) {
 
   // The model: fresh (config + statistics of the train split) or the checkpoint's.
   FramesOfPairs frames = c2f ? frames_of_pairs(ds, log) : FramesOfPairs{};
+  scope_features(ds, frames, run_feature_scope(o, plan, ck));
   const bool resumed = ck.has_value();
   nn::Model m = ck ? ck->model : fresh_model(o, plan, ds, frames);
   if (!m.has_discriminators()) throw model_error("checkpoint: no discriminators");

@@ -100,6 +100,10 @@ struct TrainOptions {
   // CurveOffsetBase::kSpline) for a fresh run without --config; false: from the straight line
   // (`--line-offsets`).
   bool spline_offsets = true;
+  // Both stages' input features standardised over each song before the train split's statistics
+  // (config.h FeatureScope::kSong) for a fresh run without --config; false: the raw features
+  // (`--dataset-features`).
+  bool song_features = true;
   // Keep the FK-IK blocks' BatchNorm layers in eval mode throughout (running statistics at their
   // initial 0 / 1: an affine layer). Batch statistics in training normalise differently from the
   // running statistics generation uses, and the generated dance then moves far less than the

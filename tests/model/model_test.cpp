@@ -289,6 +289,63 @@ TEST(generator_test, target_statistics_map_outputs_back_and_hold_the_offsets) {
   EXPECT_GT(widest_d, 3e-3);  // the raw network's offsets do go beyond: the clamp is what holds them
 }
 
+TEST(formats_test, standardise_over_song_gives_each_feature_mean_0_std_1_and_keeps_the_interval) {
+  const int n = 40, dim = audio::kStepFeatureDim;
+  std::vector<float> x(static_cast<size_t>(n * dim));
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < dim; ++k) x[i * dim + k] = static_cast<float>(k == 3 ? 7.0 : 10.0 * k + (k + 1) * std::sin(0.7 * i + k));
+  const std::vector<float> raw = x;
+  standardise_over_song(x.data(), n, dim, kSongStandardisedStepDims);
+  for (int k = 0; k < dim; ++k) {
+    double sum = 0, sq = 0;
+    for (int i = 0; i < n; ++i) {
+      sum += x[i * dim + k];
+      sq += static_cast<double>(x[i * dim + k]) * x[i * dim + k];
+    }
+    if (k == dim - 1) {  // the beat interval stays in seconds
+      for (int i = 0; i < n; ++i) EXPECT_EQ(x[i * dim + k], raw[i * dim + k]);
+    } else if (k == 3) {  // constant over the song: 0, not noise
+      for (int i = 0; i < n; ++i) EXPECT_EQ(x[i * dim + k], 0.f);
+    } else {
+      EXPECT_NEAR(sum / n, 0.0, 1e-5) << k;
+      EXPECT_NEAR(sq / n, 1.0, 1e-4) << k;
+    }
+  }
+  // An affine change of a feature over the whole song (a louder recording: MFCC 0 and the log
+  // energy shift by the same dB in every frame) leaves the standardised values as they were.
+  std::vector<float> louder = raw;
+  for (int i = 0; i < n; ++i) louder[i * dim + 0] = 2.0f * louder[i * dim + 0] + 12.0f;
+  standardise_over_song(louder.data(), n, dim, kSongStandardisedStepDims);
+  for (int i = 0; i < n; ++i) EXPECT_NEAR(louder[i * dim + 0], x[i * dim + 0], 1e-4);
+}
+
+TEST(generator_test, song_scoped_features_make_the_dance_independent_of_the_recording_level) {
+  ModelConfig dataset_cfg = tiny_model();
+  dataset_cfg.feature_scope = FeatureScope::kDataset;
+  ModelFile dataset_file = random_model_file(dataset_cfg, false, 23);
+  ModelFile song_file = dataset_file;
+  song_file.config.feature_scope = FeatureScope::kSong;
+  const Generator by_dataset(dataset_file), by_song(song_file);
+  const auto beats = random_features(9, 6);
+  auto louder = beats;
+  for (auto& f : louder) {
+    f[0] += 6.0f;   // MFCC 0
+    f[39] += 6.0f;  // log energy, dB
+  }
+  const auto a = by_song.generate_key_poses(beats, 2), b = by_song.generate_key_poses(louder, 2);
+  const auto c = by_dataset.generate_key_poses(beats, 2), d = by_dataset.generate_key_poses(louder, 2);
+  double song_diff = 0, dataset_diff = 0, scope_diff = 0;
+  for (int i = 0; i < 9; ++i)
+    for (int k = 0; k < kKeyPoseDim; ++k) {
+      song_diff = std::max(song_diff, static_cast<double>(std::abs(a.raw[i][k] - b.raw[i][k])));
+      dataset_diff = std::max(dataset_diff, static_cast<double>(std::abs(c.raw[i][k] - d.raw[i][k])));
+      scope_diff = std::max(scope_diff, static_cast<double>(std::abs(a.raw[i][k] - c.raw[i][k])));
+    }
+  EXPECT_LT(song_diff, 1e-4);
+  EXPECT_GT(dataset_diff, 1e-3);  // the raw features do reach the network
+  EXPECT_GT(scope_diff, 1e-3);    // and the scope changes what it is fed
+}
+
 TEST(formats_test, key_pose_vectors_round_trip) {
   motion::Pose p;
   p.root_translation_m = {0.1, 0.9, -0.3};
@@ -393,6 +450,10 @@ TEST(config_test, json_round_trip_and_validation) {
   EXPECT_EQ(back.rotation_signs, RotationSigns::kHemisphere);
   EXPECT_EQ(without(R"("rotation_signs":"hemisphere",)", R"("rotation_signs":"both",)").rotation_signs,
             RotationSigns::kAsGiven);
+  // New models standardise the features over the song; a file without the field, not.
+  EXPECT_EQ(back.feature_scope, FeatureScope::kSong);
+  EXPECT_EQ(without(R"("feature_scope":"song",)", R"("feature_scope":"bar",)").feature_scope,
+            FeatureScope::kDataset);
   // New models measure stage 2's offsets from the spline; a file without the field, the line.
   EXPECT_EQ(back.curve_offsets, CurveOffsetBase::kSpline);
   EXPECT_EQ(without(R"("curve_offsets":"spline",)", R"("curve_offsets":"curvy",)").curve_offsets,

@@ -427,7 +427,12 @@ TEST(runtime_equivalence_test, runtime_generation_equals_libtorch_generation) {
 // The shipped model: both engines give the same key poses and curve parameters for the same
 // song features and seed (Generator on the runtime vs the LibTorch modules).
 // LibTorch: features normalised as the generator does (model/generator.h), [1, T, 53].
-Tensor normalised(const std::vector<audio::StepFeatures>& v, const FeatureStats& st) {
+// Raw features as the generator feeds them: standardised over the song for a song-scoped model,
+// then by the model's statistics.
+Tensor normalised(std::vector<audio::StepFeatures> v, const FeatureStats& st, FeatureScope scope) {
+  if (scope == FeatureScope::kSong && !v.empty())
+    standardise_over_song(v.front().data(), static_cast<int64_t>(v.size()), audio::kStepFeatureDim,
+                          kSongStandardisedStepDims);
   Tensor x = at::empty({1, static_cast<int64_t>(v.size()), audio::kStepFeatureDim});
   for (size_t i = 0; i < v.size(); ++i)
     for (int d = 0; d < audio::kStepFeatureDim; ++d)
@@ -462,7 +467,7 @@ TEST(runtime_equivalence_test, golden_micro_model_values_are_the_libtorch_values
   const Tensor m2 = stats(c.targets2, kCurveParamDim, true), s2 = stats(c.targets2, kCurveParamDim, false);
   const Tensor z1 = noise_for_seed(test::kGoldenSeed, c.stage1.noise_dim);
   const auto beats = test::golden_step_features(test::kGoldenBeats, 5);
-  const Tensor y1 = m.stage1->generate(normalised(beats, c.stats1), z1) * s1 + m1;
+  const Tensor y1 = m.stage1->generate(normalised(beats, c.stats1, c.feature_scope), z1) * s1 + m1;
   EXPECT_LT(max_diff(y1[0], want["key_poses"]), 1e-4) << "stage 1";
   // Stage 2 on the committed key poses, as the generator feeds them (decoded, encoded, normalised).
   Tensor kp = at::empty({1, test::kGoldenBeats, kKeyPoseDim});
@@ -475,10 +480,10 @@ TEST(runtime_equivalence_test, golden_micro_model_values_are_the_libtorch_values
   kp = (kp - m1) / s1;
   const auto segs = test::golden_step_features(test::kGoldenBeats - 1, 6);
   const Tensor z2 = noise_for_seed(stage2_seed(test::kGoldenSeed), c.stage2.noise_dim);
-  const Tensor y2 = m.stage2->generate(normalised(segs, c.stats2), z2, kp) * s2 + m2;
+  const Tensor y2 = m.stage2->generate(normalised(segs, c.stats2, c.feature_scope), z2, kp) * s2 + m2;
   EXPECT_LT(max_diff(y2[0], want["curve_params"]), 1e-4) << "stage 2";
   const auto long_beats = test::golden_step_features(test::kGoldenLongBeats, 8);
-  const Tensor yl = m.stage1->generate(normalised(long_beats, c.stats1), z1) * s1 + m1;
+  const Tensor yl = m.stage1->generate(normalised(long_beats, c.stats1, c.feature_scope), z1) * s1 + m1;
   EXPECT_LT(max_diff(yl[0].narrow(0, test::kGoldenLongBeats - 1, 1), nlohmann::json::array({want["long_last_key_pose"]})), 1e-4)
       << "stage 1, the last of " << test::kGoldenLongBeats << " steps";
 }
@@ -492,7 +497,7 @@ TEST(runtime_equivalence_test, shipped_model_gives_the_same_dance_on_both_engine
   const auto keys = gen.generate_key_poses(beats, 3);
   const Tensor m1 = stats(m.config.targets1, kKeyPoseDim, true), s1 = stats(m.config.targets1, kKeyPoseDim, false);
   const Tensor m2 = stats(m.config.targets2, kCurveParamDim, true), s2 = stats(m.config.targets2, kCurveParamDim, false);
-  const Tensor y1 = (m.stage1->generate(normalised(beats, m.config.stats1), noise_for_seed(3, m.config.stage1.noise_dim)) * s1 + m1).contiguous();
+  const Tensor y1 = (m.stage1->generate(normalised(beats, m.config.stats1, m.config.feature_scope), noise_for_seed(3, m.config.stage1.noise_dim)) * s1 + m1).contiguous();
   double worst = 0;
   for (size_t i = 0; i < keys.raw.size(); ++i)
     for (int k = 0; k < kKeyPoseDim; ++k)
@@ -508,7 +513,7 @@ TEST(runtime_equivalence_test, shipped_model_gives_the_same_dance_on_both_engine
   // Stage 2 is autoregressive over 39 segments with 693 fed-back values each: float rounding
   // differences grow along the sequence in either engine. The reference is therefore LibTorch in
   // double precision; the runtime (float) must be as close to it as LibTorch in float is.
-  const Tensor seg_x = normalised(segs, m.config.stats2);
+  const Tensor seg_x = normalised(segs, m.config.stats2, m.config.feature_scope);
   const Tensor z2 = noise_for_seed(stage2_seed(3), m.config.stage2.noise_dim);
   const Tensor y2 = (m.stage2->generate(seg_x, z2, kp) * s2 + m2).contiguous();
   m.stage2->to(at::kDouble);
