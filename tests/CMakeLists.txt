@@ -32,7 +32,7 @@ endif()
 # The CLI tested as a product: these spawn build/bin/danceformer.
 danceformer_add_test(cli LIBS danceformer::io danceformer::data SPAWNS_CLI)
 # The public C++ API in process (tests/api): libdanceformer.so against the command.
-danceformer_add_test(api LIBS danceformer::danceformer danceformer::io SPAWNS_CLI)
+danceformer_add_test(api LIBS danceformer::danceformer danceformer::io danceformer::audio SPAWNS_CLI)
 
 # The installed package: one `cmake --install` into build/test-install (the fixture
 # install.prefix), then from there a separate CMake project with find_package(danceformer)

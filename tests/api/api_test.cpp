@@ -5,12 +5,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <tuple>
 #include <string>
 
 #include <danceformer/danceformer.h>
 
+#include "audio/audio.h"
+#include "../audio/wav_writer.h"
 #include "io/curves_json.h"
 #include "io/motion_io.h"
 #include "motion/clip.h"
@@ -102,6 +105,36 @@ TEST(Api, GenerateMakesTheCommandsDance) {
   EXPECT_LT(stature[stature.size() / 2], 1.9);
   // Another frame rate of the sampling: floor(duration * fps) + 1 frames.
   EXPECT_EQ(dance.joint_positions(25).size(), static_cast<size_t>(std::floor(dance.duration_s() * 25)) + 1);
+}
+
+// The shipped model standardises the music features over the song (docs/MODEL.md "Song-scoped
+// features"): the same song recorded at half and at a quarter of the level gives the same dance.
+// Measured: 1.3 mm mean, 4.8 cm largest joint distance (a foot plant decided a frame apart);
+// the model before, fed the raw features: 0.33 m mean, 0.78 m largest.
+TEST(Api, TheSameSongAtAnotherLevelGivesTheSameDance) {
+  TempDir d;
+  const df::audio::Audio a = df::audio::load_audio(example_song());
+  for (const float level : {0.5f, 0.25f}) {
+    std::vector<float> x = a.samples;
+    for (float& v : x) v *= level;
+    df::test::write_wav16(d / ("level" + std::to_string(level) + ".wav"), x, static_cast<int>(a.sample_rate_hz), 1);
+  }
+  const auto loud = danceformer::generate(d / ("level" + std::to_string(0.5f) + ".wav"), with_model()).joint_positions(30);
+  const auto quiet = danceformer::generate(d / ("level" + std::to_string(0.25f) + ".wav"), with_model()).joint_positions(30);
+  ASSERT_EQ(loud.size(), quiet.size());
+  double sum = 0, worst = 0;
+  for (size_t f = 0; f < loud.size(); ++f)
+    for (int j = 0; j < danceformer::kNumJoints; ++j) {
+      const auto& p = loud[f][static_cast<size_t>(j)];
+      const auto& q = quiet[f][static_cast<size_t>(j)];
+      const double e = std::hypot(p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+      sum += e;
+      worst = std::max(worst, e);
+    }
+  const double mean = sum / static_cast<double>(loud.size() * danceformer::kNumJoints);
+  std::printf("joint distance between the two levels: mean %.5f m, largest %.5f m\n", mean, worst);
+  EXPECT_LT(mean, 0.005);
+  EXPECT_LT(worst, 0.2);
 }
 
 TEST(Api, OptionsAreTheCommandsOptions) {
