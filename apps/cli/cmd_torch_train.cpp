@@ -79,6 +79,10 @@ void setup_train(CLI::App& app) {
               "Key poses with the root rotation and joint positions in world axes (default: the root's heading frame, docs/MODEL.md \"Key-pose frame\")");
   c->add_flag("--line-offsets{false}", o->spline_offsets,
               "Stage 2's inner-knot offsets from the straight line between keys (default: from the natural cubic spline through them, docs/MODEL.md \"Curve offsets\")");
+  c->add_option("--key-grids", o->key_grids,
+                "Stage 1 also on the grids of every 2nd .. K-th beat, as generate keys fast songs (docs/TRAINING.md \"Recipe\")")
+      ->check(CLI::Range(1, 4))
+      ->capture_default_str();
   c->add_flag("--dataset-features{false}", o->song_features,
               "Feed the raw music features (default: standardised over each song first, docs/MODEL.md \"Song-scoped features\")");
   c->add_flag("--batchnorm-batch-stats{false}", o->freeze_batchnorm,

@@ -120,6 +120,33 @@ Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg,
   return s;
 }
 
+// Stage 1 on a coarser key grid (TrainOptions::key_grids): the pair's key poses and per-beat
+// vectors at beats phase, phase + k, ..., each vector's interval the time to the next key (the
+// last repeats the one before, as audio::features_from_frames does), as generate computes them
+// on a grid of every k-th beat. No stage 2 data.
+Sequence make_key_grid_sequence(const data::PairRecord& r, const model::ModelConfig& cfg, bool mirror, int k, int phase) {
+  std::vector<audio::StepFeatures> beats;
+  std::vector<std::size_t> idx;
+  for (std::size_t b = static_cast<std::size_t>(phase); b < r.per_beat.size(); b += static_cast<std::size_t>(k)) idx.push_back(b);
+  for (std::size_t i = 0; i < idx.size(); ++i) {
+    audio::StepFeatures f = r.per_beat[idx[i]];
+    if (i + 1 < idx.size()) f[audio::kStepFeatureDim - 1] = static_cast<float>(r.beat_times_s[idx[i + 1]] - r.beat_times_s[idx[i]]);
+    else if (i > 0) f[audio::kStepFeatureDim - 1] = beats.back()[audio::kStepFeatureDim - 1];
+    beats.push_back(f);
+  }
+  Sequence s;
+  s.name = r.name + " (every " + std::to_string(k) + ", from beat " + std::to_string(phase) + (mirror ? ", mirrored)" : ")");
+  s.n = static_cast<int64_t>(idx.size());
+  s.f1 = feature_tensor(beats, cfg.stats1);
+  s.y1 = at::empty({s.n, model::kKeyPoseDim}, at::kFloat);
+  for (int64_t i = 0; i < s.n; ++i) {
+    const auto& pose = r.key_poses[idx[static_cast<std::size_t>(i)]];
+    const auto v = model::encode_key_pose(mirror ? motion::mirrored(pose) : pose, cfg.key_pose_frame, cfg.rotation_signs);
+    std::copy(v.begin(), v.end(), s.y1.data_ptr<float>() + i * model::kKeyPoseDim);
+  }
+  return s;
+}
+
 // ---------------------------------------------------------------- target normalisation
 
 // Per-dimension mean / std of the stacked targets, std floored so that dimensions the data
@@ -300,7 +327,7 @@ nlohmann::json options_json(const TrainOptions& o, int64_t steps) {
           {"sampled_max", o.sampled_max}, {"lambda_motion", o.lambda_motion},
           {"stage1_feedback", o.stage1_feedback}, {"heading_key_poses", o.heading_key_poses},
           {"spline_offsets", o.spline_offsets}, {"freeze_batchnorm", o.freeze_batchnorm},
-          {"song_features", o.song_features}};
+          {"song_features", o.song_features}, {"key_grids", o.key_grids}};
 }
 
 // The settings that shape the run's mathematics come from the checkpoint.
@@ -326,6 +353,7 @@ void apply_options_json(TrainOptions& o, int64_t& steps, const nlohmann::json& j
   o.spline_offsets = j.value("spline_offsets", false);
   o.freeze_batchnorm = j.value("freeze_batchnorm", false);
   o.song_features = j.value("song_features", false);
+  o.key_grids = j.value("key_grids", 1);
 }
 
 nlohmann::json val_json(int64_t step, const ValLosses& v) {
@@ -435,7 +463,7 @@ Baselines baselines(const std::vector<Sequence>& train, const std::vector<Sequen
   std::vector<Tensor> ty1, ty2;
   for (const auto& s : train) {
     ty1.push_back(s.y1);
-    if (two) ty2.push_back(s.y2);
+    if (two && s.y2.defined()) ty2.push_back(s.y2);
   }
   const Tensor mean1 = at::cat(ty1).mean(0), mean2 = two ? at::cat(ty2).mean(0) : Tensor();
   // Train windows every `stride` steps: the candidates for "nearest in music features".
@@ -444,7 +472,7 @@ Baselines baselines(const std::vector<Sequence>& train, const std::vector<Sequen
     for (int64_t a = 0; a + t + 1 <= s.n; a += stride) {
       cf1.push_back(s.f1.narrow(0, a, t).reshape({-1}));
       cy1.push_back(s.y1.narrow(0, a, t));
-      if (!two) continue;
+      if (!two || !s.f2.defined()) continue;
       cf2.push_back(s.f2.narrow(0, a, t).reshape({-1}));
       cy2.push_back(s.y2.narrow(0, a, t));
     }
@@ -800,6 +828,18 @@ Sequences make_sequences(const TrainOptions& o, const data::Dataset& ds, const F
     if (!ys2.empty()) m.config.targets2 = target_stats(ys2, true);
     m.config.validate("model config");
   }
+  // The coarser key grids after the target statistics, which stay those of every beat (a
+  // separate stage 2 run computes the same ones: scripts/merge_stages.py checks it).
+  for (const auto& p : ds.pairs) {
+    if (c2f || p.split != "train") continue;
+    for (int k = 2; k <= o.key_grids; ++k)
+      for (int phase = 0; phase < k; ++phase)
+        for (const bool mirror : {false, true}) {
+          if (mirror && !o.mirror) continue;
+          Sequence s = make_key_grid_sequence(p, m.config, mirror, k, phase);
+          if (s.n >= t + 1) sq.train.push_back(std::move(s));
+        }
+  }
   normalise_targets(sq.train, m.config.targets1, m.config.targets2);
   normalise_targets(sq.val, m.config.targets1, m.config.targets2);
   if (sq.train.empty()) throw input_error(o.data.string(), ": no train pair has crop + 1 = ", t + 1, " beats");
@@ -1006,6 +1046,8 @@ void TrainOptions::validate() const {
   need(std::isfinite(lr) && lr >= 0, "--lr must be >= 0");
   need(std::isfinite(lambda_adv) && lambda_adv >= 0, "--lambda-adv must be >= 0");
   need(std::isfinite(lambda_motion) && lambda_motion >= 0, "--lambda-motion must be >= 0");
+  need(key_grids >= 1 && key_grids <= 4, "--key-grids must be in [1, 4]");
+  need(key_grids == 1 || stage == Stages::kFirst, "--key-grids above 1 needs --stage 1 (stage 2's labels are fitted on every beat)");
   need(checkpoint_every >= 0, "--checkpoint-every must be >= 0");
   need(val_every >= 0, "--val-every must be >= 0");
   need(log_every >= 1, "--log-every must be >= 1");

@@ -104,6 +104,11 @@ struct TrainOptions {
   // (config.h FeatureScope::kSong) for a fresh run without --config; false: the raw features
   // (`--dataset-features`).
   bool song_features = true;
+  // Stage 1 (a `--stage 1` run) also learns from the key grids `generate` uses for fast songs
+  // (pipeline/key_times.h: a key on every k-th beat): for k = 2 .. key_grids, every train pair
+  // (and its mirror) once per phase, its key poses and per-beat vectors at every k-th beat, the
+  // interval to the next key. 1: every beat only.
+  int key_grids = 1;
   // Keep the FK-IK blocks' BatchNorm layers in eval mode throughout (running statistics at their
   // initial 0 / 1: an affine layer). Batch statistics in training normalise differently from the
   // running statistics generation uses, and the generated dance then moves far less than the
