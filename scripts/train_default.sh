@@ -19,8 +19,9 @@ shared="${DANCEFORMER_SHARED_DATA:-$here/../shared/data}"
 if [ ! -f "$data" ]; then
   "$bin" prepare --format dwm "$shared/dance_with_melody" -o "$data" --split "$here/data/splits/dwm_split.json"
 fi
-# The recipe (docs/TRAINING.md "Recipe"): normalised targets, mirrored dances, stage 1 without
-# decoder feedback and with the motion loss, no dropout, frozen BatchNorm; stage 2 in a run of its
+# The recipe (docs/TRAINING.md "Recipe"): normalised targets, mirrored dances, song-scoped
+# features, stage 1 without decoder feedback and with the motion loss, no dropout, frozen
+# BatchNorm, also on the every-2nd-beat key grids; stage 2 in a run of its
 # own without the adversarial term (it raised stage 2's val L2 from 0.064 to 0.093), the two
 # stages then merged into one model file and its energy calibrated on the train split. VARIANT=curve_to_frames trains the Curve-to-Frames
 # baseline by the same recipe and budget (into $build/c2f-run). Each run resumes from its newest
@@ -37,7 +38,7 @@ if [ "${VARIANT:-kpm}" = curve_to_frames ]; then
   train "$build/c2f-run" --variant curve_to_frames --lambda-adv 0.02
   exit 0
 fi
-train "$out" --stage 1 --lambda-adv 0.02
+train "$out" --stage 1 --lambda-adv 0.02 --key-grids 2
 train "$build/stage2-run" --stage 2 --lambda-adv 0
 if [ -f "$out/model.dfm" ] && [ -f "$build/stage2-run/model.dfm" ]; then
   python3 "$here/scripts/merge_stages.py" "$out/model.dfm" "$build/stage2-run/model.dfm" \

@@ -224,6 +224,8 @@ TEST(TrainOptions, EachBadValueIsRefusedByName) {
       {[](TrainOptions& o) { o.threads = -1; }, "--threads"},
       {[](TrainOptions& o) { o.sampled_max = 1.5; }, "scheduled sampling p"},
       {[](TrainOptions& o) { o.dropout = 1; }, "--dropout"},
+      {[](TrainOptions& o) { o.key_grids = 0; }, "--key-grids"},
+      {[](TrainOptions& o) { o.key_grids = 2; }, "--key-grids"},  // a run of both stages
   };
   for (const auto& [set, name] : cases) {
     TrainOptions o;
@@ -339,6 +341,21 @@ TEST_F(TrainCli, TrainsBothStagesAndWritesALoadableModel) {
   EXPECT_TRUE(g.isfinite().all().item<bool>());
   const auto c = load_checkpoint(cks[0]);
   EXPECT_EQ(c.state.step, 6);
+}
+
+// --key-grids 2: every train pair (4, each mirrored: 8 dances of 24 beats) also as its two
+// every-2nd-beat grids (16 sequences of 12 keys): 8 x (24 - 8) + 16 x (12 - 8) crops of 8.
+TEST_F(TrainCli, KeyGridsAddTheEverySecondBeatSequencesToStageOne) {
+  auto args = tiny_args(data_, dir_ / "grids", 2);
+  args.insert(args.end(), {"--stage", "1", "--key-grids", "2"});
+  const auto r = test::run_cli(args);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string log = test::read_text(dir_ / "grids" / "train.log");
+  EXPECT_NE(log.find("train: 24 train / 1 val pairs, 192 crops"), std::string::npos) << log;
+  auto plain = tiny_args(data_, dir_ / "plain", 2);
+  plain.insert(plain.end(), {"--stage", "1"});
+  ASSERT_EQ(test::run_cli(plain).exit_code, 0);
+  EXPECT_NE(test::read_text(dir_ / "plain" / "train.log").find("train: 8 train / 1 val pairs, 128 crops"), std::string::npos);
 }
 
 TEST_F(TrainCli, KillNineThenResumeEqualsAnUninterruptedRun) {
