@@ -134,6 +134,12 @@ Sequence make_key_grid_sequence(const data::PairRecord& r, const model::ModelCon
     else if (i > 0) f[audio::kStepFeatureDim - 1] = beats.back()[audio::kStepFeatureDim - 1];
     beats.push_back(f);
   }
+  // Song-scoped features are standardised over the grid's own steps, as the generator
+  // standardises a song's key grid (the pair's vectors were standardised over every beat; the
+  // standardisation is affine per dimension, so doing it again equals doing it on the raw ones).
+  if (cfg.feature_scope == model::FeatureScope::kSong && !beats.empty())
+    model::standardise_over_song(beats.front().data(), static_cast<std::int64_t>(beats.size()), audio::kStepFeatureDim,
+                                 model::kSongStandardisedStepDims);
   Sequence s;
   s.name = r.name + " (every " + std::to_string(k) + ", from beat " + std::to_string(phase) + (mirror ? ", mirrored)" : ")");
   s.n = static_cast<int64_t>(idx.size());
@@ -1048,6 +1054,7 @@ void TrainOptions::validate() const {
   need(std::isfinite(lambda_motion) && lambda_motion >= 0, "--lambda-motion must be >= 0");
   need(key_grids >= 1 && key_grids <= 4, "--key-grids must be in [1, 4]");
   need(key_grids == 1 || stage == Stages::kFirst, "--key-grids above 1 needs --stage 1 (stage 2's labels are fitted on every beat)");
+  need(key_grids == 1 || variant != "curve_to_frames", "--key-grids above 1 is for the key-pose stage, not curve_to_frames");
   need(checkpoint_every >= 0, "--checkpoint-every must be >= 0");
   need(val_every >= 0, "--val-every must be >= 0");
   need(log_every >= 1, "--log-every must be >= 1");

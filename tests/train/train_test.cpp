@@ -226,6 +226,12 @@ TEST(TrainOptions, EachBadValueIsRefusedByName) {
       {[](TrainOptions& o) { o.dropout = 1; }, "--dropout"},
       {[](TrainOptions& o) { o.key_grids = 0; }, "--key-grids"},
       {[](TrainOptions& o) { o.key_grids = 2; }, "--key-grids"},  // a run of both stages
+      {[](TrainOptions& o) {
+         o.key_grids = 2;
+         o.stage = df::train::Stages::kFirst;
+         o.variant = "curve_to_frames";
+       },
+       "--key-grids"},
   };
   for (const auto& [set, name] : cases) {
     TrainOptions o;
@@ -335,6 +341,25 @@ TEST_F(TrainCli, TrainsBothStagesAndWritesALoadableModel) {
   // statistics, and stage 1 generates a val song.
   nn::Model m = nn::load_model_file(dir_ / "run" / "model.dfm");
   EXPECT_EQ(m.config.stats1.mean.size(), 53u);
+  // Song-scoped features (the default): the train split's statistics are computed on features
+  // already standardised over each song, so every feature but the interval has mean 0 and std
+  // about 1 (a pair's own std is 1; the std over pairs of its values can only be that too).
+  EXPECT_EQ(m.config.feature_scope, model::FeatureScope::kSong);
+  for (const auto* st : {&m.config.stats1, &m.config.stats2})
+    for (int k = 0; k < 52; ++k) {
+      EXPECT_NEAR(st->mean[static_cast<size_t>(k)], 0.0f, 1e-4f) << k;
+      EXPECT_NEAR(st->std[static_cast<size_t>(k)], 1.0f, 1e-3f) << k;
+    }
+  // The interval is not standardised: its statistic is the raw train vectors' mean.
+  double raw52 = 0;
+  int n52 = 0;
+  for (const auto& p : synthetic_dataset().pairs)
+    if (p.split == "train")
+      for (const auto& f : p.per_beat) {
+        raw52 += f[52];
+        ++n52;
+      }
+  EXPECT_NEAR(m.config.stats1.mean[52], raw52 / n52, 1e-5);
   EXPECT_FALSE(m.has_discriminators());
   const auto g = m.stage1->generate(at::randn({1, 20, 53}), nn::noise_for_seed(3, m.config.stage1.noise_dim));
   EXPECT_EQ(g.size(1), 20);
@@ -356,6 +381,13 @@ TEST_F(TrainCli, KeyGridsAddTheEverySecondBeatSequencesToStageOne) {
   plain.insert(plain.end(), {"--stage", "1"});
   ASSERT_EQ(test::run_cli(plain).exit_code, 0);
   EXPECT_NE(test::read_text(dir_ / "plain" / "train.log").find("train: 8 train / 1 val pairs, 128 crops"), std::string::npos);
+  // The grids leave the target and feature statistics those of every beat, so that a stage 2
+  // trained without them merges (scripts/merge_stages.py compares targets1).
+  const nn::Model g = nn::load_model_file(dir_ / "grids" / "model.dfm");
+  const nn::Model p = nn::load_model_file(dir_ / "plain" / "model.dfm");
+  EXPECT_EQ(g.config.targets1.mean, p.config.targets1.mean);
+  EXPECT_EQ(g.config.targets1.std, p.config.targets1.std);
+  EXPECT_EQ(g.config.stats1.mean, p.config.stats1.mean);
 }
 
 TEST_F(TrainCli, KillNineThenResumeEqualsAnUninterruptedRun) {
