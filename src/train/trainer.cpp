@@ -134,12 +134,10 @@ Sequence make_key_grid_sequence(const data::PairRecord& r, const model::ModelCon
     else if (i > 0) f[audio::kStepFeatureDim - 1] = beats.back()[audio::kStepFeatureDim - 1];
     beats.push_back(f);
   }
-  // Song-scoped features are standardised over the grid's own steps, as the generator
-  // standardises a song's key grid (the pair's vectors were standardised over every beat; the
-  // standardisation is affine per dimension, so doing it again equals doing it on the raw ones).
-  if (cfg.feature_scope == model::FeatureScope::kSong && !beats.empty())
-    model::standardise_over_song(beats.front().data(), static_cast<std::int64_t>(beats.size()), audio::kStepFeatureDim,
-                                 model::kSongStandardisedStepDims);
+  // Song-scoped vectors stay standardised over every beat of the pair (scope_features), where
+  // generate standardises over the grid's own keys: the two differ by the beats' accents (the
+  // downbeats of one phase). Standardising over the grid's keys instead was trained and measured
+  // on val: NPSS 665 against 528, PFD 0.616 against 0.554 (docs/TRAINING.md "Recipe", key grids).
   Sequence s;
   s.name = r.name + " (every " + std::to_string(k) + ", from beat " + std::to_string(phase) + (mirror ? ", mirrored)" : ")");
   s.n = static_cast<int64_t>(idx.size());
