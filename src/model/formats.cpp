@@ -190,6 +190,10 @@ std::vector<float> skeleton_adjacency() {
   return out;
 }
 
+double floored_feature_std(double variance, double mean_magnitude) {
+  return std::max(std::sqrt(variance), 1e-3 * mean_magnitude + 1e-6);
+}
+
 void standardise_over_song(float* x, std::int64_t n, int dim, int standardised_dims) {
   if (n <= 0) return;
   for (int k = 0; k < std::min(dim, standardised_dims); ++k) {
@@ -202,7 +206,7 @@ void standardise_over_song(float* x, std::int64_t n, int dim, int standardised_d
     }
     const double mean = sum / static_cast<double>(n);
     const double var = std::max(0.0, sq / static_cast<double>(n) - mean * mean);
-    const double sd = std::max(std::sqrt(var), 1e-3 * mag / static_cast<double>(n) + 1e-6);
+    const double sd = floored_feature_std(var, mag / static_cast<double>(n));
     for (std::int64_t i = 0; i < n; ++i) x[i * dim + k] = static_cast<float>((x[i * dim + k] - mean) / sd);
   }
 }

@@ -49,6 +49,9 @@ SegmentParams decode_curve_params(const CurveParamVector& v);
 // duration, seconds) absolute: kSongStandardisedStepDims.
 inline constexpr int kSongStandardisedStepDims = audio::kFrameFeatureDim;
 void standardise_over_song(float* x, std::int64_t n, int dim, int standardised_dims);
+// The standard deviation a feature is divided by, here and in the train split's statistics
+// (FeatureStats): sqrt(variance), floored at 1e-3 of the mean magnitude + 1e-6.
+double floored_feature_std(double variance, double mean_magnitude);
 
 // The seed of stage 2's noise for a dance of seed `seed` (stage 1 draws from `seed` itself), so
 // that the two stages' noise differ. The generator and the trainer's evaluation both use it.

@@ -76,17 +76,24 @@ Tensor feature_tensor(const std::vector<std::array<float, D>>& v, const model::F
   return t;
 }
 
+// The [n, 168] key-pose targets: pose_at(i) encoded in the model's frame and signs.
+template <class PoseAt>
+Tensor key_pose_tensor(int64_t n, PoseAt pose_at, const model::ModelConfig& cfg) {
+  Tensor y = at::empty({n, model::kKeyPoseDim}, at::kFloat);
+  for (int64_t i = 0; i < n; ++i) {
+    const auto v = model::encode_key_pose(pose_at(i), cfg.key_pose_frame, cfg.rotation_signs);
+    std::copy(v.begin(), v.end(), y.data_ptr<float>() + i * model::kKeyPoseDim);
+  }
+  return y;
+}
+
 // Curve-to-Frames: the pair's 60 fps frames (features recomputed from its song, frame_data.h).
 Sequence make_frame_sequence(const std::string& name, const PairFrames& fr, const model::ModelConfig& cfg) {
   Sequence s;
   s.name = name;
   s.n = static_cast<int64_t>(fr.poses.size());
   s.f1 = feature_tensor(fr.features, cfg.stats1);
-  s.y1 = at::empty({s.n, model::kKeyPoseDim}, at::kFloat);
-  for (int64_t i = 0; i < s.n; ++i) {
-    const auto v = model::encode_key_pose(fr.poses[static_cast<std::size_t>(i)], cfg.key_pose_frame, cfg.rotation_signs);
-    std::copy(v.begin(), v.end(), s.y1.data_ptr<float>() + i * model::kKeyPoseDim);
-  }
+  s.y1 = key_pose_tensor(s.n, [&](int64_t i) -> const motion::Pose& { return fr.poses[static_cast<std::size_t>(i)]; }, cfg);
   return s;
 }
 
@@ -97,12 +104,10 @@ Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg,
   s.n = static_cast<int64_t>(r.key_poses.size());
   s.f1 = feature_tensor(r.per_beat, cfg.stats1);
   s.f2 = feature_tensor(r.per_segment, cfg.stats2);
-  s.y1 = at::empty({s.n, model::kKeyPoseDim}, at::kFloat);
-  for (int64_t i = 0; i < s.n; ++i) {
+  s.y1 = key_pose_tensor(s.n, [&](int64_t i) {
     const auto& pose = r.key_poses[static_cast<std::size_t>(i)];
-    const auto v = model::encode_key_pose(mirror ? motion::mirrored(pose) : pose, cfg.key_pose_frame, cfg.rotation_signs);
-    std::copy(v.begin(), v.end(), s.y1.data_ptr<float>() + i * model::kKeyPoseDim);
-  }
+    return mirror ? motion::mirrored(pose) : pose;
+  }, cfg);
   // The fitted labels (line-relative offsets), for the mirrored dance mirrored, then measured
   // from the spline through the pair's own key poses when the model's offsets are.
   curves::RawCurves labels;
@@ -142,12 +147,10 @@ Sequence make_key_grid_sequence(const data::PairRecord& r, const model::ModelCon
   s.name = r.name + " (every " + std::to_string(k) + ", from beat " + std::to_string(phase) + (mirror ? ", mirrored)" : ")");
   s.n = static_cast<int64_t>(idx.size());
   s.f1 = feature_tensor(beats, cfg.stats1);
-  s.y1 = at::empty({s.n, model::kKeyPoseDim}, at::kFloat);
-  for (int64_t i = 0; i < s.n; ++i) {
+  s.y1 = key_pose_tensor(s.n, [&](int64_t i) {
     const auto& pose = r.key_poses[idx[static_cast<std::size_t>(i)]];
-    const auto v = model::encode_key_pose(mirror ? motion::mirrored(pose) : pose, cfg.key_pose_frame, cfg.rotation_signs);
-    std::copy(v.begin(), v.end(), s.y1.data_ptr<float>() + i * model::kKeyPoseDim);
-  }
+    return mirror ? motion::mirrored(pose) : pose;
+  }, cfg);
   return s;
 }
 
@@ -612,7 +615,7 @@ void vector_stats(const std::vector<const std::vector<std::array<float, D>>*>& a
       const double mu = sum[k] / n;
       const double var = std::max(0.0, sq[k] / n - mu * mu);
       st.mean[k] = static_cast<float>(mu);
-      st.std[k] = static_cast<float>(std::max(std::sqrt(var), 1e-3 * mag[k] / n + 1e-6));
+      st.std[k] = static_cast<float>(model::floored_feature_std(var, mag[k] / n));
     }
 }
 }  // namespace
