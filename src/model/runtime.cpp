@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 
+#include "base/arena.h"
 #include "base/error.h"
 #include "model/layout.h"
 #include "motion/skeleton.h"
@@ -21,39 +22,40 @@ inline void axpy(float a, const float* __restrict w, float* __restrict y, int n)
   for (int k = 0; k < n; ++k) y[k] += a * w[k];
 }
 
-std::vector<float> own(std::span<const float> v) { return {v.begin(), v.end()}; }
-
 inline float dot(const float* __restrict a, const float* __restrict b, int n) {
   float s = 0;
   for (int k = 0; k < n; ++k) s += a[k] * b[k];
   return s;
 }
 
-// The tensors of one network in a model: layout names under the network's prefix.
+// The tensors of one network in a model: layout names under the network's prefix; the runtime's
+// own copies of them (transposed, folded) go to `arena`.
 struct Source {
   const ModelView& file;
   std::string prefix;
+  FloatArena& arena;
   const TensorView& tensor(const TensorSpec& spec) const {
     const TensorView* t = file.find(prefix + spec.name);
     if (!t) throw internal_error("runtime: model file has no tensor ", prefix, spec.name, " (not validated?)");
     return *t;
   }
   std::span<const float> values(const TensorSpec& spec) const { return tensor(spec).values; }
+  std::span<float> own(const TensorSpec& spec) const { return arena.copy(values(spec)); }
 };
 
 // torch::nn::Linear(in, out): y = x W^T + b. Stored transposed, [in][out], so that a row is
 // accumulated with contiguous axpy loops.
 struct Dense {
   int in = 0, out = 0;
-  std::vector<float> wt, b;
+  std::span<float> wt, b;
   void load(const Source& src, const layout::Linear& l) {
     const auto w = src.values(l.weight);
     out = l.out;
     in = l.in;
-    wt.resize(static_cast<size_t>(in) * out);
+    wt = src.arena.take(static_cast<size_t>(in) * out);
     for (int o = 0; o < out; ++o)
       for (int i = 0; i < in; ++i) wt[static_cast<size_t>(i) * out + o] = w[static_cast<size_t>(o) * in + i];
-    b = own(src.values(l.bias));
+    b = src.own(l.bias);
   }
   void apply(const float* x, float* y) const {
     std::copy(b.begin(), b.end(), y);
@@ -67,16 +69,14 @@ struct Dense {
 // JointLinear / a per-joint [J, in, out] weight with a [J, out] bias: y_j = x_j W_j + b_j.
 struct JointDense {
   int in = 0, out = 0;
-  std::vector<float> w, b;
-  void load(std::vector<float> weight, std::vector<float> bias, int in_, int out_) {
+  std::span<float> w, b;
+  void load(std::span<float> weight, std::span<float> bias, int in_, int out_) {
     in = in_;
     out = out_;
-    w = std::move(weight);
-    b = std::move(bias);
+    w = weight;
+    b = bias;
   }
-  void load(const Source& src, const layout::JointLinear& l) {
-    load(own(src.values(l.weight)), own(src.values(l.bias)), l.in, l.out);
-  }
+  void load(const Source& src, const layout::JointLinear& l) { load(src.own(l.weight), src.own(l.bias), l.in, l.out); }
   void apply(int j, const float* x, float* y) const {
     const float* bj = b.data() + static_cast<size_t>(j) * out;
     std::copy(bj, bj + out, y);
@@ -101,14 +101,14 @@ void layer_norm(float* x, int n, const float* gamma, const float* beta) {
 }
 
 struct LayerNormW {
-  std::vector<float> g, b;
+  std::span<float> g, b;
   void load(const Source& src, const layout::LayerNorm& l) {
-    g = own(src.values(l.weight));
-    b = own(src.values(l.bias));
+    g = src.own(l.weight);
+    b = src.own(l.bias);
   }
   void load(const Source& src, const layout::JointLayerNorm& l) {
-    g = own(src.values(l.gamma));
-    b = own(src.values(l.beta));
+    g = src.own(l.gamma);
+    b = src.own(l.beta);
   }
   // One vector of n (= g.size()) values, or J blocks of n / J (JointLayerNorm).
   void apply(float* x) const { layer_norm(x, static_cast<int>(g.size()), g.data(), b.data()); }
@@ -123,7 +123,7 @@ struct RelBias {
   bool global = false;
   std::int64_t rmin = 0, rmax = 0;
   int heads = 1;
-  std::vector<float> table;  // [heads][rmax - rmin + 1]
+  std::span<float> table;  // [heads][rmax - rmin + 1]
   void init(const NetConfig& cfg, const Source& src, const layout::RelativeBias& l) {
     heads = l.heads;
     const bool causal = l.causal;
@@ -137,7 +137,7 @@ struct RelBias {
     rmin = causal ? -(w - 1) : -half;
     rmax = causal ? 0 : half;
     const std::int64_t span = rmax - rmin + 1;
-    table.assign(static_cast<size_t>(heads * span), 0.f);
+    table = src.arena.take(static_cast<size_t>(heads * span));  // zeros
     if (cfg.attention == Attention::kGaussian) {
       // ref: paper "Variants of Attention": -r^2 / (2 sigma^2) before the softmax.
       const auto c = static_cast<float>(-0.5 / (cfg.gaussian_sigma * cfg.gaussian_sigma));
@@ -145,7 +145,7 @@ struct RelBias {
         for (std::int64_t r = rmin; r <= rmax; ++r)
           table[static_cast<size_t>(hh * span + (r - rmin))] = static_cast<float>(r * r) * c;
     } else if (cfg.attention == Attention::kLearned) {
-      table = own(src.values(*l.learned));
+      table = src.own(*l.learned);
     }
   }
   float at(int h, std::int64_t r) const {
@@ -190,7 +190,7 @@ JointDense folded_fc(const Source& src, const layout::JointFc& l) {
   const auto beta = src.values(l.bn.beta);
   const auto mean = src.values(l.bn.running_mean);
   const auto var = src.values(l.bn.running_var);
-  std::vector<float> wf(w.size()), bf = own(src.values(l.lin.bias));
+  const std::span<float> wf = src.arena.take(w.size()), bf = src.own(l.lin.bias);
   for (int j = 0; j < J; ++j)
     for (int i = 0; i < in; ++i) {
       const size_t c = static_cast<size_t>(j) * in + i;
@@ -205,7 +205,7 @@ JointDense folded_fc(const Source& src, const layout::JointFc& l) {
       }
     }
   JointDense d;
-  d.load(std::move(wf), std::move(bf), in, out);
+  d.load(wf, bf, in, out);
   return d;
 }
 
@@ -259,12 +259,12 @@ struct KpmRt {
 
 // SkeletonGcn: H' = ReLU(A_hat H W + b) per layer. ref: Kipf & Welling 2017 eq. 2.
 struct GcnRt {
-  std::vector<float> adj;
+  std::span<float> adj;
   std::vector<Dense> layers;
   int f = 0;
   void load(const Source& src, const layout::SkeletonGcn& l, int features) {
     f = features;
-    adj = own(src.values(l.adjacency));
+    adj = src.own(l.adjacency);
     for (const auto& layer : l.layers) {
       layers.emplace_back();
       layers.back().load(src, layer);
@@ -305,7 +305,7 @@ struct MhaRt {
 struct StructRt {
   JointDense wq;
   JointDense wk, wv;               // self-attention: [J, F, F]
-  std::vector<float> wk_flat, wv_flat, bk, bv;  // SMAM: [kv_dim][J * F] for one row matmul
+  std::span<float> wk_flat, wv_flat, bk, bv;  // SMAM: [kv_dim][J * F] for one row matmul
   RelBias rel;
   int kv_dim = 0, f = 0;
   void load(const NetConfig& cfg, const Source& src, const layout::StructuredAttention& l) {
@@ -314,14 +314,14 @@ struct StructRt {
     wq.load(src, l.wq);
     const auto k = src.values(l.wk);
     const auto v = src.values(l.wv);
-    bk = own(src.values(l.bk));
-    bv = own(src.values(l.bv));
+    bk = src.own(l.bk);
+    bv = src.own(l.bv);
     if (l.self) {
-      wk.load(own(k), bk, kv, f);
-      wv.load(own(v), bv, kv, f);
+      wk.load(src.arena.copy(k), bk, kv, f);
+      wv.load(src.arena.copy(v), bv, kv, f);
     } else {
-      wk_flat.resize(k.size());
-      wv_flat.resize(v.size());
+      wk_flat = src.arena.take(k.size());
+      wv_flat = src.arena.take(v.size());
       for (int j = 0; j < J; ++j)
         for (int i = 0; i < kv; ++i)
           for (int c = 0; c < f; ++c) {
@@ -363,6 +363,8 @@ struct DecoderLayerRt {
 }  // namespace
 
 struct NetRuntime::Impl {
+  // Every weight below is a span into this arena (huge pages: base/arena.h).
+  std::unique_ptr<FloatArena> arena;
   NetConfig cfg;
   int d = 0, f = 0, out_dim = 0;
   Dense in_proj;
@@ -466,7 +468,12 @@ NetRuntime::NetRuntime(const NetConfig& cfg, const ModelView& file, const std::s
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   const layout::Net net = layout::net(cfg);
-  const Source src{file, prefix};
+  // The network's tensors in the file: what the runtime copies, but for the few it derives.
+  std::size_t expected = 0;
+  for (const auto& t : file.tensors)
+    if (t.name.starts_with(prefix)) expected += t.values.size();
+  m.arena = std::make_unique<FloatArena>(expected + expected / 16);
+  const Source src{file, prefix, *m.arena};
   m.cfg = cfg;
   m.d = cfg.d_model;
   m.f = cfg.joint_features;

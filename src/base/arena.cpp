@@ -1,0 +1,66 @@
+#include "base/arena.h"
+
+#include <sys/mman.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+#include <new>
+
+namespace df {
+
+namespace {
+
+constexpr std::size_t kHugePage = std::size_t{2} << 20;  // x86-64 / arm64 PMD size
+constexpr std::size_t kAlign = 64;                          // a cache line: SIMD loads never split
+
+std::size_t round_up(std::size_t n, std::size_t to) { return (n + to - 1) / to * to; }
+
+}  // namespace
+
+FloatArena::FloatArena(std::size_t expected_floats) {
+  if (expected_floats > 0) add_block(expected_floats * sizeof(float));
+}
+
+FloatArena::~FloatArena() {
+  for (const Block& b : blocks_) ::munmap(b.base, b.bytes);
+}
+
+void FloatArena::add_block(std::size_t min_bytes) {
+  // Mapped one huge page larger than needed so that the usable part can start on a 2 MiB
+  // boundary, where the kernel can back it with huge pages.
+  const std::size_t usable = round_up(std::max(min_bytes, kAlign), kHugePage);
+  const std::size_t bytes = usable + kHugePage;
+  void* p = ::mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (p == MAP_FAILED) throw std::bad_alloc();
+  const auto addr = reinterpret_cast<std::uintptr_t>(p);
+  const std::size_t offset = round_up(addr, kHugePage) - addr;
+#ifdef MADV_HUGEPAGE
+  ::madvise(static_cast<char*>(p) + offset, usable, MADV_HUGEPAGE);  // advice: failure is harmless
+#endif
+  blocks_.push_back({p, bytes, 0, offset});
+}
+
+std::span<float> FloatArena::take(std::size_t n) {
+  const std::size_t need = round_up(std::max<std::size_t>(n, 1) * sizeof(float), kAlign);
+  if (blocks_.empty() || blocks_.back().aligned_offset + blocks_.back().used + need > blocks_.back().bytes)
+    add_block(need);
+  Block& b = blocks_.back();
+  auto* p = reinterpret_cast<float*>(static_cast<char*>(b.base) + b.aligned_offset + b.used);
+  b.used += need;
+  return {p, n};  // anonymous memory is zero-filled
+}
+
+std::span<float> FloatArena::copy(std::span<const float> values) {
+  const std::span<float> out = take(values.size());
+  if (!values.empty()) std::memcpy(out.data(), values.data(), values.size_bytes());
+  return out;
+}
+
+std::size_t FloatArena::mapped_bytes() const {
+  std::size_t s = 0;
+  for (const Block& b : blocks_) s += b.bytes;
+  return s;
+}
+
+}  // namespace df
