@@ -172,6 +172,12 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
   return out;
 }
 
+double beat_interval_s(const std::vector<double>& beats, std::size_t i) {
+  const std::size_t n = beats.size();
+  if (i + 1 < n) return beats[i + 1] - beats[i];
+  return n > 1 ? beats[i] - beats[i - 1] : 0.0;
+}
+
 MusicFeatures features_from_frames(const FrameFeatures& ff, double duration_s,
                                    const std::vector<double>& beats) {
   MusicFeatures mf;
@@ -210,8 +216,7 @@ MusicFeatures features_from_frames(const FrameFeatures& ff, double duration_s,
       const float* v = ff.frame(static_cast<std::size_t>(nearest_frame(tb)));
       std::copy(v, v + kFrameFeatureDim, s.begin());
     }
-    const double interval = i + 1 < nb ? beats[i + 1] - beats[i] : (nb > 1 ? beats[i] - beats[i - 1] : 0.0);
-    s[kFrameFeatureDim] = static_cast<float>(interval);
+    s[kFrameFeatureDim] = static_cast<float>(beat_interval_s(beats, i));
   }
   if (nb >= 2) mf.per_segment.resize(nb - 1);
   for (std::size_t i = 0; i + 1 < nb; ++i) {

@@ -73,6 +73,11 @@ struct FrameAnalysis {
 FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_features,
                              bool source_bands_only = true);
 
+// The interval a per-beat vector holds at index kFrameFeatureDim: the time from beat i to the next
+// one; the last beat repeats the interval before it; 0 for a single beat. Seconds. The trainer's
+// key grids (train/trainer.cpp) compute theirs on a grid's beats with the same rule.
+double beat_interval_s(const std::vector<double>& beats, std::size_t i);
+
 // Per-beat and per-segment vectors from framewise features (beats already validated).
 MusicFeatures features_from_frames(const FrameFeatures& frames, double duration_s,
                                    const std::vector<double>& beat_times_s);

@@ -126,17 +126,20 @@ Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg,
 }
 
 // Stage 1 on a coarser key grid (TrainOptions::key_grids): the pair's key poses and per-beat
-// vectors at beats phase, phase + k, ..., each vector's interval the time to the next key (the
-// last repeats the one before, as audio::features_from_frames does), as generate computes them
-// on a grid of every k-th beat. No stage 2 data.
+// vectors at beats phase, phase + k, ..., each vector's interval the time to the next key
+// (audio::beat_interval_s on the grid's beats), as generate computes them on a grid of every k-th
+// beat. No stage 2 data.
 Sequence make_key_grid_sequence(const data::PairRecord& r, const model::ModelConfig& cfg, bool mirror, int k, int phase) {
-  std::vector<audio::StepFeatures> beats;
   std::vector<std::size_t> idx;
-  for (std::size_t b = static_cast<std::size_t>(phase); b < r.per_beat.size(); b += static_cast<std::size_t>(k)) idx.push_back(b);
+  std::vector<double> grid_s;
+  for (std::size_t b = static_cast<std::size_t>(phase); b < r.per_beat.size(); b += static_cast<std::size_t>(k)) {
+    idx.push_back(b);
+    grid_s.push_back(r.beat_times_s[b]);
+  }
+  std::vector<audio::StepFeatures> beats;
   for (std::size_t i = 0; i < idx.size(); ++i) {
     audio::StepFeatures f = r.per_beat[idx[i]];
-    if (i + 1 < idx.size()) f[audio::kStepFeatureDim - 1] = static_cast<float>(r.beat_times_s[idx[i + 1]] - r.beat_times_s[idx[i]]);
-    else if (i > 0) f[audio::kStepFeatureDim - 1] = beats.back()[audio::kStepFeatureDim - 1];
+    f[audio::kFrameFeatureDim] = static_cast<float>(audio::beat_interval_s(grid_s, i));
     beats.push_back(f);
   }
   // Song-scoped vectors stay standardised over every beat of the pair (scope_features), where
@@ -683,7 +686,16 @@ RunPlan plan_run(TrainOptions& o, const std::optional<LoadedCheckpoint>& ck, int
   plan.steps = o.steps;
   if (ck) {
     int64_t stored = 0;
+    const nlohmann::json given = options_json(o, o.steps);
     apply_options_json(o, stored, nlohmann::json::parse(ck->state.options_json));
+    // Say which of the command line's settings the checkpoint's replace (a resumed run keeps its
+    // mathematics: `--key-grids 2` on a run started with 1 would otherwise pass unnoticed).
+    const nlohmann::json kept = options_json(o, o.steps);
+    std::string replaced;
+    for (const auto& [key, value] : kept.items())
+      if (key != "steps" && given.contains(key) && given[key] != value)
+        replaced += (replaced.empty() ? "" : ", ") + key + " " + value.dump() + " (given " + given[key].dump() + ")";
+    if (!replaced.empty()) log.line("resume: the checkpoint's settings replace the command line's: " + replaced);
     if (plan.steps <= 0) plan.steps = stored;
     if (plan.steps != stored)
       log.line("resume: --steps " + std::to_string(plan.steps) + " replaces " + std::to_string(stored) +
