@@ -150,7 +150,7 @@ PYBIND11_MODULE(danceformer, m) {
       "generate",
       [](const std::filesystem::path& song, std::uint64_t seed, double fps, std::optional<std::filesystem::path> model_path,
          double bpm, std::optional<std::vector<double>> beat_times, bool cleanup, double max_key_bpm,
-         std::optional<std::filesystem::path> keyposes) {
+         std::optional<std::filesystem::path> keyposes, double energy) {
         danceformer::GenerateOptions o;
         o.seed = seed;
         o.fps = fps;
@@ -160,15 +160,17 @@ PYBIND11_MODULE(danceformer, m) {
         o.cleanup = cleanup;
         o.max_key_bpm = max_key_bpm;
         if (keyposes) o.keyposes = *keyposes;
+        o.energy = energy;
         py::gil_scoped_release release;
         return danceformer::generate(song, o);
       },
       py::arg("song"), py::kw_only(), py::arg("seed") = 1, py::arg("fps") = 60.0, py::arg("model_path") = py::none(),
       py::arg("bpm") = 0.0, py::arg("beat_times") = py::none(), py::arg("cleanup") = true,
-      py::arg("max_key_bpm") = 135.0, py::arg("keyposes") = py::none(),
+      py::arg("max_key_bpm") = 135.0, py::arg("keyposes") = py::none(), py::arg("energy") = 1.0,
       "Makes a dance for a song (WAV, FLAC, OGG, MP3, ...), as `danceformer generate` does.\n"
       "seed, fps, model_path (default: the installed model), bpm (0: estimate), beat_times (instead of\n"
-      "tracking), cleanup, max_key_bpm, keyposes (an edited dance's .json). Raises danceformer.Error.");
+      "tracking), cleanup, max_key_bpm, keyposes (an edited dance's .json), energy (the key poses'\n"
+      "calibrated key speed times this, in [0.25, 4]). Raises danceformer.Error.");
   m.def("default_model_path", &danceformer::default_model_path, "Where generate finds the default model.");
   std::vector<std::string> names(danceformer::joint_names().begin(), danceformer::joint_names().end());
   m.attr("joint_names") = py::tuple(py::cast(names));

@@ -57,6 +57,7 @@ struct GenerateOptions {
   std::string keyposes;
   bool no_cleanup = false;
   double max_key_bpm = 135;
+  double energy = 1;
   std::string rig = "smpl";  // joint names of the .glb/.gltf/.fbx/.bvh skeleton (motion::Rig)
   int preview_width = 640, preview_height = 480;
   double preview_fps = 30;
@@ -174,6 +175,7 @@ df::pipeline::Options pipeline_options(const GenerateOptions& o) {
   p.keyposes_file = o.keyposes;
   p.cleanup = !o.no_cleanup;
   p.max_key_bpm = o.max_key_bpm;
+  p.energy = o.energy;
   return p;
 }
 
@@ -350,6 +352,10 @@ void setup_generate(CLI::App& app) {
   cmd->add_option("--max-key-bpm", o->max_key_bpm,
                   "Key poses on every k-th beat when the tempo is above this (dancers take fast songs at half time; 0: every beat)")
       ->check(CLI::Range(0.0, 1000.0))
+      ->capture_default_str();
+  cmd->add_option("--energy", o->energy,
+                  "Scale the dance's beat-to-beat motion: the key poses' calibrated key speed times this, in "
+                  "[0.25, 4] (1: as the model was calibrated on its training dances; docs/GENERATE.md)")
       ->capture_default_str();
   cmd->add_flag("--no-cleanup", o->no_cleanup,
                 "Write the model's raw motion: no knee limits, per-frame grounding or foot locking (docs/CLEANUP.md)");

@@ -86,6 +86,7 @@ struct GenerateOptions {
   std::vector<double> beat_times;         // [--beats] non-empty: these beat times (s) instead of tracking
   bool cleanup = true;                    // false: [--no-cleanup] the model's raw curves
   double max_key_bpm = 135;               // [--max-key-bpm] key poses on every k-th beat above this tempo; 0: every beat
+  double energy = 1;                      // [--energy] the key poses' calibrated key speed times this, in [0.25, 4]
   std::filesystem::path keyposes;         // [--keyposes] an (edited) dance's .json: its beats and key poses
 };
 

@@ -152,18 +152,28 @@ std::vector<motion::Pose> scale_key_motion(const std::vector<motion::Pose>& keys
 }
 
 EnergyGains calibrate_energy(std::vector<motion::Pose>& keys, const std::vector<double>& times_s,
-                             const model::EnergyCalibration& cal, bool hold_first, bool hold_last) {
+                             const model::EnergyCalibration& cal_in, bool hold_first, bool hold_last,
+                             double energy_scale) {
   if (keys.size() != times_s.size())
     throw internal_error("calibrate_energy: ", keys.size(), " keys but ", times_s.size(), " times");
+  if (!(energy_scale >= kMinEnergyScale && energy_scale <= kMaxEnergyScale))
+    throw internal_error("calibrate_energy: energy scale ", energy_scale, " outside [", kMinEnergyScale, ", ",
+                         kMaxEnergyScale, "] (not validated?)");
   const size_t skip_first = hold_first ? 1 : 0, skip_last = hold_last ? 1 : 0;
-  if (!cal.enabled() || keys.size() < skip_first + skip_last + 2) return {};
+  if ((!cal_in.enabled() && energy_scale == 1) || keys.size() < skip_first + skip_last + 2) return {};
   if (skip_first + skip_last > 0) {
     // The hold keys' gaps may be a few ms (key_times.h cover_song): left out of every speed.
     std::vector<motion::Pose> inner(keys.begin() + skip_first, keys.end() - skip_last);
     const std::vector<double> inner_t(times_s.begin() + skip_first, times_s.end() - skip_last);
-    const EnergyGains g = calibrate_energy(inner, inner_t, cal);
+    const EnergyGains g = calibrate_energy(inner, inner_t, cal_in, false, false, energy_scale);
     std::copy(inner.begin(), inner.end(), keys.begin() + skip_first);
     return g;
+  }
+  model::EnergyCalibration cal = cal_in;
+  if (energy_scale != 1) {
+    if (!cal.enabled()) cal = model::EnergyCalibration{};  // exponents 1: the keys' own speeds
+    cal.log_scale += std::log(energy_scale);
+    cal.max_gain *= std::max(energy_scale, 1 / energy_scale);
   }
   EnergyGains out;
   const int n = static_cast<int>(keys.size());

@@ -56,7 +56,15 @@ struct EnergyGains {
 // proportion, and neighbouring gains interact). Nothing changes when `cal` is off or the keys do
 // not move. hold_first / hold_last: the first / last key is a hold (steps.h Holds): it and its
 // gap are left out (neither measured nor scaled). internal_error when the sizes differ.
+//
+// energy_scale (`generate --energy`, in [kMinEnergyScale, kMaxEnergyScale]): the user's scale
+// of the targets, T and every local target times energy_scale, and the gain bounds widened by
+// the same factor, so that a scale of 2 asks for twice the calibrated key speed and can get it.
+// A model without a calibration then targets its own key speeds times energy_scale (exponents
+// 1, the default largest gain 2). 1 (the default): the calibration as fitted.
+inline constexpr double kMinEnergyScale = 0.25, kMaxEnergyScale = 4;
 EnergyGains calibrate_energy(std::vector<motion::Pose>& keys, const std::vector<double>& times_s,
-                             const model::EnergyCalibration& cal, bool hold_first = false, bool hold_last = false);
+                             const model::EnergyCalibration& cal, bool hold_first = false, bool hold_last = false,
+                             double energy_scale = 1);
 
 }  // namespace df::pipeline

@@ -39,14 +39,16 @@ struct Options {
   std::filesystem::path keyposes_file;   // --keyposes: an (edited) dance's .json
   bool cleanup = true;                   // false: --no-cleanup
   double max_key_bpm = 135;              // key poses on every k-th beat above this tempo (0: every beat)
+  double energy = 1;                     // --energy: the key poses' calibrated key speed times this (energy.h)
 };
 
 // Throws usage_error, in the command line's words, for --fps or --bpm outside (0, 1000], a
-// negative --max-key-bpm, and options that exclude each other (--bpm / --beats / --keyposes).
+// negative --max-key-bpm, --energy outside [0.25, 4], and options that exclude each other
+// (--bpm / --beats / --keyposes; --energy / --keyposes, whose key poses are the file's).
 void check_options(const Options& o);
 
-// Throws usage_error when the model cannot run these options (--keyposes needs a two-stage
-// model; `model_path` names it).
+// Throws usage_error when the model cannot run these options (--keyposes and --energy need a
+// two-stage model; `model_path` names it).
 void check_model(const model::Generator& gen, const Options& o, const std::filesystem::path& model_path);
 
 // What the options' files hold, read before the (slow) decoding so that a bad file fails fast.

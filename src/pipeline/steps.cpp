@@ -118,13 +118,15 @@ motion::MotionClip dance_motion(const curves::Curves& curves, double fps, bool c
 curves::Curves two_stage_curves(const model::Generator& gen, const std::vector<double>& key_times,
                                 const std::vector<audio::StepFeatures>& per_beat,
                                 const std::vector<audio::StepFeatures>& per_segment, std::uint64_t seed, Holds holds,
-                                const std::string& what, StageTimes* times, EnergyGains* energy) {
+                                const std::string& what, StageTimes* times, EnergyGains* energy,
+                                double energy_scale) {
   StageTimes local;
   StageTimes& t = times ? *times : local;
   auto t0 = Clock::now();
   std::vector<motion::Pose> keys = gen.generate_key_poses(per_beat, seed).poses;
   const bool hold_first = keys.size() > 2 && holds.first, hold_last = keys.size() > 2 && holds.last;
-  const EnergyGains gains = calibrate_energy(keys, key_times, gen.config().energy, hold_first, hold_last);
+  const EnergyGains gains =
+      calibrate_energy(keys, key_times, gen.config().energy, hold_first, hold_last, energy_scale);
   if (energy) *energy = gains;
   ground(keys);
   // Hold keys (cover_song): the neighbouring key pose repeated.

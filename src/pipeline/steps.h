@@ -64,12 +64,14 @@ struct Holds {
 // A two-stage dance from its music features: stage 1 on the per-beat features (the key poses,
 // grounded; hold keys repeated), stage 2 on the per-segment features (hold segments flattened),
 // the curves through `key_times`, grounded on the dense motion (grounded_curves). The key poses'
-// amplitude is calibrated by the model's energy calibration (energy.h) before the grounding;
-// `energy`, when given, receives its gains (1 without a calibration).
+// amplitude is calibrated by the model's energy calibration (energy.h) before the grounding,
+// its targets times energy_scale (`generate --energy`); `energy`, when given, receives its gains
+// (1 without a calibration and a scale of 1).
 curves::Curves two_stage_curves(const model::Generator& gen, const std::vector<double>& key_times,
                                 const std::vector<audio::StepFeatures>& per_beat,
                                 const std::vector<audio::StepFeatures>& per_segment, std::uint64_t seed, Holds holds,
-                                const std::string& what, StageTimes* times = nullptr, EnergyGains* energy = nullptr);
+                                const std::string& what, StageTimes* times = nullptr, EnergyGains* energy = nullptr,
+                                double energy_scale = 1);
 
 // `generate --keyposes`: the edited dance's beats and key poses kept as given (not grounded);
 // every segment whose two key poses and beat times are the ones it was made for

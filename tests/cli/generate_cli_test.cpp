@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <set>
 #include <nlohmann/json.hpp>
@@ -20,6 +21,7 @@
 #include "io/curves_json.h"
 #include "io/motion_io.h"
 #include "motion/clip.h"
+#include "motion/math.h"
 #include "motion/skeleton.h"
 #include "test_util.h"
 
@@ -269,6 +271,42 @@ TEST(GenerateCli, TheSeedPicksTheDance) {
   EXPECT_NE(df::test::read_text(d / "a.json"), df::test::read_text(d / "c.json"));
 }
 
+// --energy: 1 is the calibrated dance itself; 1.6 scales the key poses' motion further (the printed
+// gains), and the dance's beat-to-beat motion grows with it.
+TEST(GenerateCli, EnergyScalesTheKeyPosesMotion) {
+  REQUIRE_GENERATE();
+  TempDir d;
+  auto gains = [](const std::string& err) {
+    const size_t at = err.find(", energy gain ");
+    double mean = 0, lo = 0, hi = 0;
+    if (at == std::string::npos || std::sscanf(err.c_str() + at, ", energy gain %lf (%lf-%lf)", &mean, &lo, &hi) != 3)
+      return -1.0;
+    return mean;
+  };
+  const auto plain = run_cli(gen_args({"-o", (d / "plain.bvh").string()}));
+  const auto one = run_cli(gen_args({"-o", (d / "one.bvh").string(), "--energy", "1"}));
+  const auto more = run_cli(gen_args({"-o", (d / "more.bvh").string(), "--energy", "1.6"}));
+  ASSERT_EQ(plain.exit_code, 0) << plain.err;
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  ASSERT_EQ(more.exit_code, 0) << more.err;
+  EXPECT_EQ(df::test::read_text(d / "plain.bvh"), df::test::read_text(d / "one.bvh"));
+  ASSERT_GT(gains(plain.err), 0) << plain.err;  // the shipped model is calibrated
+  EXPECT_GT(gains(more.err), 1.3 * gains(plain.err)) << more.err;
+  // Beat-to-beat motion of the joints (pelvis-relative) at the clicks' 0.5 s beats.
+  auto beat_motion = [](const df::motion::MotionClip& c) {
+    double sum = 0;
+    int n = 0;
+    for (double t = 1.0; t + 0.5 < c.duration_s(); t += 0.5, ++n) {
+      const auto a = df::motion::forward_kinematics(df::motion::smpl_skeleton(), c.sample(t)).positions_m;
+      const auto b = df::motion::forward_kinematics(df::motion::smpl_skeleton(), c.sample(t + 0.5)).positions_m;
+      for (int j = 1; j < df::motion::kNumJoints; ++j)
+        sum += df::motion::norm((b[j] - b[0]) - (a[j] - a[0])) / (df::motion::kNumJoints - 1);
+    }
+    return sum / n;
+  };
+  EXPECT_GT(beat_motion(df::io::read_motion(d / "more.bvh")), 1.2 * beat_motion(df::io::read_motion(d / "plain.bvh")));
+}
+
 TEST(GenerateCli, BakedGltfAndBeatsFile) {
   REQUIRE_GENERATE();
   TempDir d;
@@ -424,6 +462,12 @@ TEST(GenerateCli, BadInputIsRefusedWithoutPartialOutput) {
   expect_refused(d, {"generate", song, "--model", model, "-o", out, "--bpm", "120", "--beats", in("one_beat.txt")}, 1,
                  "--bpm", inputs2);
   expect_refused(d, {"generate", song, "--model", model, "-o", out, "--fps", "0"}, 1, "--fps", inputs2);
+  expect_refused(d, {"generate", song, "--model", model, "-o", out, "--energy", "0"}, 1,
+                 "--energy must be in [0.25, 4], got 0", inputs2);
+  expect_refused(d, {"generate", song, "--model", model, "-o", out, "--energy", "5"}, 1, "--energy must be in",
+                 inputs2);
+  expect_refused(d, {"generate", song, "--model", shared().c2f_model.string(), "-o", out, "--energy", "2"}, 1,
+                 "--energy scales key poses", inputs2);
   expect_refused(d, {"generate", song, "--model", model, "-o", out, "--preview", in("p.avi")}, 1, "--preview", inputs2);
 }
 

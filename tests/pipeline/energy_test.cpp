@@ -186,6 +186,38 @@ TEST(Energy, CalibrationBringsTheKeySpeedToTheFitsPrediction) {
   EXPECT_THROW(df::pipeline::calibrate_energy(still, {0, 1}, cal), df::Error);
 }
 
+// generate --energy: the targets times the scale, the gain bounds widened by it; a model without a
+// calibration scales its own key speed; 1 changes nothing; a scale outside [0.25, 4] is refused.
+TEST(Energy, TheUsersEnergyScaleMultipliesTheTargets) {
+  std::vector<double> t;
+  const std::vector<Pose> keys = swinging_keys(24, 0.2, &t);
+  const double v = df::pipeline::key_speed_m_per_s(keys, t);
+  const df::model::EnergyCalibration none;
+  for (double scale : {0.5, 1.5}) {
+    std::vector<Pose> k = keys;
+    const df::pipeline::EnergyGains g = df::pipeline::calibrate_energy(k, t, none, false, false, scale);
+    EXPECT_NEAR(df::pipeline::key_speed_m_per_s(k, t), scale * v, 0.02 * v) << scale;
+    if (scale > 1) EXPECT_GT(g.mean, 1.3);
+    else EXPECT_LT(g.mean, 0.8);
+  }
+  std::vector<Pose> same = keys;
+  EXPECT_EQ(df::pipeline::calibrate_energy(same, t, none, false, false, 1).mean, 1.0);
+  EXPECT_EQ(df::pipeline::key_speed_m_per_s(same, t), v);
+  // Calibrated to 1.3 v; times 1.6 = 2.08 v, which needs gains above the fit's bound of 2.
+  df::model::EnergyCalibration cal;
+  cal.pairs = 5;
+  cal.exponent = 0.5;
+  cal.log_scale = std::log(1.3) + 0.5 * std::log(v);
+  std::vector<Pose> k = keys;
+  const df::pipeline::EnergyGains g = df::pipeline::calibrate_energy(k, t, cal, false, false, 1.6);
+  EXPECT_NEAR(df::pipeline::key_speed_m_per_s(k, t), 1.3 * 1.6 * v, 0.02 * v);
+  EXPECT_GT(g.max, cal.max_gain);
+  for (double bad : {0.2, 4.5, std::nan("")}) {
+    std::vector<Pose> kb = keys;
+    EXPECT_THROW(df::pipeline::calibrate_energy(kb, t, cal, false, false, bad), df::Error) << bad;
+  }
+}
+
 // Within a song: local_exponent 1 keeps a calm passage calm beside a lively one; 0 evens them
 // out to the song's target; the song's key speed is the target either way.
 TEST(Energy, TheLocalExponentEvensOutTheEnergyOverTime) {

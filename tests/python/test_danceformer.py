@@ -164,6 +164,20 @@ def test_options(tmp_path):
     assert (tmp_path / "api.bvh").read_bytes() == (tmp_path / "cli.bvh").read_bytes()
     g = danceformer.generate(SONG, beat_times=[1, 2, 3, 4, 5, 6], max_key_bpm=0)
     assert list(g.beat_times) == [1, 2, 3, 4, 5, 6] and g.tempo == 0
+    # --energy: the same dance as the command; more beat-to-beat motion than at 1.
+    e = danceformer.generate(SONG, seed=1, energy=1.6)
+    e.save(tmp_path / "api_e.bvh")
+    r = run_cli("generate", SONG, "--seed", 1, "--energy", 1.6, "-o", tmp_path / "cli_e.bvh")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "api_e.bvh").read_bytes() == (tmp_path / "cli_e.bvh").read_bytes()
+    one = danceformer.generate(SONG, seed=1)
+
+    def beat_motion(d):
+        p = d.joint_positions(fps=60)
+        p = p - p[:, :1]  # pelvis-relative
+        return np.linalg.norm(np.diff(p[::30], axis=0), axis=2).mean()
+
+    assert beat_motion(e) > 1.2 * beat_motion(one)
 
 
 def test_an_unedited_key_pose_file_gives_the_same_dance(dance, tmp_path):
@@ -190,6 +204,8 @@ def test_bad_input_raises_the_commands_errors(dance, tmp_path):
     with pytest.raises(ValueError, match=r"^--fps must be in \(0, 1000\], got 0$") as e:
         danceformer.generate(SONG, fps=0)
     assert isinstance(e.value, danceformer.UsageError) and e.value.exit_code == 1
+    with pytest.raises(danceformer.UsageError, match=r"^--energy must be in \[0.25, 4\], got 0$"):
+        danceformer.generate(SONG, energy=0)
     with pytest.raises(danceformer.UsageError, match="--bpm and --beats exclude each other"):
         danceformer.generate(SONG, bpm=120, beat_times=[1, 2, 3])
     with pytest.raises(danceformer.UsageError, match="unknown extension"):
