@@ -175,7 +175,7 @@ df::pipeline::Options pipeline_options(const GenerateOptions& o) {
   p.keyposes_file = o.keyposes;
   p.cleanup = !o.no_cleanup;
   p.max_key_bpm = o.max_key_bpm;
-  p.energy = o.energy;
+  p.energy_scale = o.energy;
   return p;
 }
 

@@ -205,7 +205,7 @@ Dance generate(const fs::path& song, const GenerateOptions& options) {
     po.keyposes_file = options.keyposes;
     po.cleanup = options.cleanup;
     po.max_key_bpm = options.max_key_bpm;
-    po.energy = options.energy;
+    po.energy_scale = options.energy;
     df::pipeline::check_options(po);
     if (song.empty()) throw df::usage_error("generate: no song given");
     // Model first: a missing or corrupt model fails before any slow work (as the command).

@@ -140,6 +140,11 @@ void TuningEstimator::add_frame(const float* s) {
   }
 }
 
+void TuningEstimator::append(const TuningEstimator& later) {
+  pitch_hz_.insert(pitch_hz_.end(), later.pitch_hz_.begin(), later.pitch_hz_.end());
+  mags_.insert(mags_.end(), later.mags_.begin(), later.mags_.end());
+}
+
 double TuningEstimator::estimate() const {
   // ref: librosa 0.10 estimate_tuning: threshold = median(mag[pitch > 0]);
   //   pitch_tuning(pitch[(mag >= threshold) & (pitch > 0)])

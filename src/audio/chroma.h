@@ -31,6 +31,9 @@ class TuningEstimator {
  public:
   TuningEstimator(double sr_hz, int n_fft, int bins_per_octave = 12);
   void add_frame(const float* power);  // 1 + n_fft/2 values
+  // The peaks of `later` (frames after this one's, same sr / n_fft) appended: an estimator fed
+  // frames [0, a) and one fed [a, b) give, appended, the estimate of one fed [0, b).
+  void append(const TuningEstimator& later);
   double estimate() const;             // in fractions of a bin, [-0.5, 0.5)
   std::size_t peak_count() const { return mags_.size(); }
 

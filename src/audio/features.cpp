@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
 #include <limits>
 #include <numbers>
+#include <thread>
 
 #include "audio/beats.h"
 #include "audio/chroma.h"
@@ -56,6 +58,46 @@ void savgol_delta(const float* x, std::size_t n, std::size_t stride, int order, 
 
 namespace {
 
+// Frames per worker below which a thread costs more than it saves (a 30 s song has 1 292).
+constexpr std::size_t kMinFramesPerWorker = 256;
+
+int analysis_workers(std::size_t frames, int num_threads) {
+  const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int want = num_threads > 0 ? num_threads : std::min(hw, kMaxAnalysisThreads);
+  return static_cast<int>(std::clamp<std::size_t>(frames / kMinFramesPerWorker, 1, static_cast<std::size_t>(want)));
+}
+
+// fn(begin, end, worker) over `workers` contiguous ranges of [0, n); worker 0 on this thread. The
+// first exception any worker throws is rethrown here once all have finished.
+template <class Fn>
+void in_parallel(std::size_t n, int workers, const Fn& fn) {
+  std::vector<std::exception_ptr> failed(static_cast<std::size_t>(workers));
+  auto run = [&](int w) {
+    const std::size_t begin = n * static_cast<std::size_t>(w) / static_cast<std::size_t>(workers);
+    const std::size_t end = n * static_cast<std::size_t>(w + 1) / static_cast<std::size_t>(workers);
+    try {
+      fn(begin, end, w);
+    } catch (...) {
+      failed[static_cast<std::size_t>(w)] = std::current_exception();
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int w = 1; w < workers; ++w) threads.emplace_back(run, w);
+  run(0);
+  for (auto& t : threads) t.join();
+  for (const auto& e : failed)
+    if (e) std::rethrow_exception(e);
+}
+
+// Worker 0 reports the analysis' progress (done: frames over all workers); the others only stop
+// when an interrupt arrived (base/progress.h), so that an interrupted long song stops at once.
+void progress(int worker, double done, double total) {
+  if (worker == 0)
+    report_progress("analysis", done, total);
+  else
+    check_interrupt();
+}
+
 // MFCC, log energy and the MFCC deltas into ff.values, from the mel spectrogram (`mel_power`,
 // power, frames x kMfccMels; turned into dB in place) and the frames' energies.
 void mfcc_energy_deltas(std::vector<float>& mel_power, const std::vector<float>& energy, std::size_t frames,
@@ -90,16 +132,17 @@ void mfcc_energy_deltas(std::vector<float>& mel_power, const std::vector<float>&
 
 }  // namespace
 
-FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_features, bool source_bands_only) {
+FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_features, bool source_bands_only,
+                             int num_threads) {
   if (audio.samples.empty() || !(audio.sample_rate_hz > 0)) {
     throw input_error(audio.source, ": no audio samples to analyse");
   }
   const double sr = audio.sample_rate_hz;
   const float* x = audio.samples.data();
   const std::size_t n = audio.samples.size();
-  Stft stft(kNfft, kHop, true);
-  const int bins = stft.bins();
-  const std::size_t frames = stft.frames(n);
+  const Stft shape(kNfft, kHop, true);
+  const int bins = shape.bins();
+  const std::size_t frames = shape.frames(n);
   FrameAnalysis out;
 
   // Filterbanks, built once per analysis.
@@ -111,23 +154,31 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
     mfcc_db.resize(frames * kMfccMels);
     energy.resize(frames);
   }
-  TuningEstimator tuning(sr, kNfft, 12);
-  std::vector<float> power(bins);
-
+  // Every frame is independent of the others up to here: the frames are cut into one contiguous
+  // range per worker, each with its own STFT buffers and tuning peaks (appended in frame order,
+  // so the result is the same for any number of workers); worker 0 is this thread and reports.
+  const int workers = analysis_workers(frames, num_threads);
+  std::vector<TuningEstimator> tuning(static_cast<std::size_t>(workers), TuningEstimator(sr, kNfft, 12));
+  const double total = static_cast<double>(frames) * (want_features ? 2 : 1);
   // Pass 1: mel spectrograms, energy, piptrack peaks.
-  for (std::size_t t = 0; t < frames; ++t) {
-    if (t % 4096 == 0) report_progress("analysis", static_cast<double>(t), static_cast<double>(frames) * (want_features ? 2 : 1));
-    stft.power(x, n, t, power.data());
-    if (want_onset) mel_onset.apply(power.data(), onset_db.data() + t * kOnsetMels);
-    if (want_features) {
-      mel_mfcc.apply(power.data(), mfcc_db.data() + t * kMfccMels);
-      // Parseval: sum_n (w x)^2 = (P[0] + P[N/2] + 2 sum_{0<k<N/2} P[k]) / N
-      double e = power[0] + power[bins - 1];
-      for (int k = 1; k < bins - 1; ++k) e += 2.0 * power[k];
-      energy[t] = static_cast<float>(e / kNfft);
-      tuning.add_frame(power.data());
+  in_parallel(frames, workers, [&](std::size_t begin, std::size_t end, int w) {
+    Stft st(kNfft, kHop, true);
+    std::vector<float> power(static_cast<std::size_t>(bins));
+    for (std::size_t t = begin; t < end; ++t) {
+      if (t % 4096 == 0) progress(w, static_cast<double>(t - begin) * workers, total);
+      st.power(x, n, t, power.data());
+      if (want_onset) mel_onset.apply(power.data(), onset_db.data() + t * kOnsetMels);
+      if (want_features) {
+        mel_mfcc.apply(power.data(), mfcc_db.data() + t * kMfccMels);
+        // Parseval: sum_n (w x)^2 = (P[0] + P[N/2] + 2 sum_{0<k<N/2} P[k]) / N
+        double e = power[0] + power[bins - 1];
+        for (int k = 1; k < bins - 1; ++k) e += 2.0 * power[k];
+        energy[t] = static_cast<float>(e / kNfft);
+        tuning[static_cast<std::size_t>(w)].add_frame(power.data());
+      }
     }
-  }
+  });
+  for (int w = 1; w < workers; ++w) tuning[0].append(tuning[static_cast<std::size_t>(w)]);
 
   if (want_onset) {
     // ref: librosa 0.10 onset_strength_multi: power_to_db(melspectrogram) then flux, median
@@ -154,28 +205,33 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
 
   // Pass 2: chroma_stft with the estimated tuning.
   // ref: librosa 0.10 feature.chroma_stft(norm=inf, tuning=estimate_tuning(S=power))
-  ff.tuning = tuning.estimate();
+  ff.tuning = tuning[0].estimate();
   const Filterbank chroma_fb = chroma_filterbank(sr, kNfft, 12, ff.tuning);
-  float chroma[12];
-  for (std::size_t t = 0; t < frames; ++t) {
-    if (t % 4096 == 0) report_progress("analysis", static_cast<double>(frames + t), 2.0 * static_cast<double>(frames));
-    stft.power(x, n, t, power.data());
-    chroma_fb.apply(power.data(), chroma);
-    float mx = 0;
-    for (float c : chroma) mx = std::max(mx, std::abs(c));
-    // ref: util.normalize(norm=inf): frames whose max is below tiny are left as they are
-    const float scale = mx < std::numeric_limits<float>::min() ? 1.0f : 1.0f / mx;
-    float* f = ff.values.data() + t * kFrameFeatureDim + kChromaOffset;
-    for (int c = 0; c < 12; ++c) f[c] = chroma[c] * scale;
-  }
+  in_parallel(frames, workers, [&](std::size_t begin, std::size_t end, int w) {
+    Stft st(kNfft, kHop, true);
+    std::vector<float> power(static_cast<std::size_t>(bins));
+    float chroma[12];
+    for (std::size_t t = begin; t < end; ++t) {
+      if (t % 4096 == 0) progress(w, static_cast<double>(frames) + static_cast<double>(t - begin) * workers, total);
+      st.power(x, n, t, power.data());
+      chroma_fb.apply(power.data(), chroma);
+      float mx = 0;
+      for (float c : chroma) mx = std::max(mx, std::abs(c));
+      // ref: util.normalize(norm=inf): frames whose max is below tiny are left as they are
+      const float scale = mx < std::numeric_limits<float>::min() ? 1.0f : 1.0f / mx;
+      float* f = ff.values.data() + t * kFrameFeatureDim + kChromaOffset;
+      for (int c = 0; c < 12; ++c) f[c] = chroma[c] * scale;
+    }
+  });
   report_progress("analysis", 1, 1);
   return out;
 }
 
-double beat_interval_s(const std::vector<double>& beats, std::size_t i) {
-  const std::size_t n = beats.size();
-  if (i + 1 < n) return beats[i + 1] - beats[i];
-  return n > 1 ? beats[i] - beats[i - 1] : 0.0;
+double beat_interval_s(const std::vector<double>& beat_times_s, std::size_t i) {
+  const std::size_t n = beat_times_s.size();
+  if (i >= n) throw internal_error("beat_interval_s: beat ", i, " of ", n);
+  if (i + 1 < n) return beat_times_s[i + 1] - beat_times_s[i];
+  return n > 1 ? beat_times_s[i] - beat_times_s[i - 1] : 0.0;
 }
 
 MusicFeatures features_from_frames(const FrameFeatures& ff, double duration_s,

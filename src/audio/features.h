@@ -69,14 +69,18 @@ struct FrameAnalysis {
   std::vector<float> onset_envelope;   // empty unless want_onset
   FrameFeatures features;              // empty unless want_features
 };
-// source_bands_only: BeatOptions::source_bands_only.
+// source_bands_only: BeatOptions::source_bands_only. num_threads: workers over the frames (0: up
+// to kMaxAnalysisThreads, at most the machine's cores, one per 256 frames); the result is the
+// same for any number.
+inline constexpr int kMaxAnalysisThreads = 4;
 FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_features,
-                             bool source_bands_only = true);
+                             bool source_bands_only = true, int num_threads = 0);
 
 // The interval a per-beat vector holds at index kFrameFeatureDim: the time from beat i to the next
-// one; the last beat repeats the interval before it; 0 for a single beat. Seconds. The trainer's
-// key grids (train/trainer.cpp) compute theirs on a grid's beats with the same rule.
-double beat_interval_s(const std::vector<double>& beats, std::size_t i);
+// one; the last beat repeats the interval before it; 0 for a single beat. Seconds; i must be
+// below beat_times_s.size(). The trainer's key grids (train/trainer.cpp) compute theirs on a
+// grid's beats with the same rule.
+double beat_interval_s(const std::vector<double>& beat_times_s, std::size_t i);
 
 // Per-beat and per-segment vectors from framewise features (beats already validated).
 MusicFeatures features_from_frames(const FrameFeatures& frames, double duration_s,

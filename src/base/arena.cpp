@@ -5,21 +5,30 @@
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <new>
 
 namespace df {
 
 namespace {
 
-constexpr std::size_t kHugePage = std::size_t{2} << 20;  // x86-64 / arm64 PMD size
+constexpr std::size_t kHugePage = std::size_t{2} << 20;  // x86-64's PMD size (arm64's with 4 KiB pages)
 constexpr std::size_t kAlign = 64;                          // a cache line: SIMD loads never split
 
 std::size_t round_up(std::size_t n, std::size_t to) { return (n + to - 1) / to * to; }
 
+// Requests beyond this many bytes would overflow the size arithmetic below.
+constexpr std::size_t kMaxBytes = (std::numeric_limits<std::size_t>::max() / 4) - 2 * kHugePage;
+
+std::size_t float_bytes(std::size_t n) {
+  if (n > kMaxBytes / sizeof(float)) throw std::bad_alloc();
+  return n * sizeof(float);
+}
+
 }  // namespace
 
 FloatArena::FloatArena(std::size_t expected_floats) {
-  if (expected_floats > 0) add_block(expected_floats * sizeof(float));
+  if (expected_floats > 0) add_block(float_bytes(expected_floats));
 }
 
 FloatArena::~FloatArena() {
@@ -31,6 +40,7 @@ void FloatArena::add_block(std::size_t min_bytes) {
   // boundary, where the kernel can back it with huge pages.
   const std::size_t usable = round_up(std::max(min_bytes, kAlign), kHugePage);
   const std::size_t bytes = usable + kHugePage;
+  blocks_.reserve(blocks_.size() + 1);  // so that recording the mapping cannot throw
   void* p = ::mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
   if (p == MAP_FAILED) throw std::bad_alloc();
   const auto addr = reinterpret_cast<std::uintptr_t>(p);
@@ -38,13 +48,12 @@ void FloatArena::add_block(std::size_t min_bytes) {
 #ifdef MADV_HUGEPAGE
   ::madvise(static_cast<char*>(p) + offset, usable, MADV_HUGEPAGE);  // advice: failure is harmless
 #endif
-  blocks_.push_back({p, bytes, 0, offset});
+  blocks_.push_back({p, bytes, offset, usable, 0});
 }
 
 std::span<float> FloatArena::take(std::size_t n) {
-  const std::size_t need = round_up(std::max<std::size_t>(n, 1) * sizeof(float), kAlign);
-  if (blocks_.empty() || blocks_.back().aligned_offset + blocks_.back().used + need > blocks_.back().bytes)
-    add_block(need);
+  const std::size_t need = round_up(float_bytes(std::max<std::size_t>(n, 1)), kAlign);
+  if (blocks_.empty() || blocks_.back().used + need > blocks_.back().usable) add_block(need);
   Block& b = blocks_.back();
   auto* p = reinterpret_cast<float*>(static_cast<char*>(b.base) + b.aligned_offset + b.used);
   b.used += need;

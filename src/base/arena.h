@@ -33,9 +33,9 @@ class FloatArena {
 
  private:
   struct Block {
-    void* base = nullptr;
-    std::size_t bytes = 0, used = 0;
-    std::size_t aligned_offset = 0;
+    void* base = nullptr;       // the mapping
+    std::size_t bytes = 0;      // its length
+    std::size_t aligned_offset = 0, usable = 0, used = 0;  // the 2 MiB-aligned part and its use
   };
   void add_block(std::size_t min_bytes);
   std::vector<Block> blocks_;

@@ -47,14 +47,15 @@ struct Source {
 // accumulated with contiguous axpy loops.
 struct Dense {
   int in = 0, out = 0;
-  std::span<float> wt, b;
+  std::span<const float> wt, b;
   void load(const Source& src, const layout::Linear& l) {
     const auto w = src.values(l.weight);
     out = l.out;
     in = l.in;
-    wt = src.arena.take(static_cast<size_t>(in) * out);
+    const std::span<float> t = src.arena.take(static_cast<size_t>(in) * out);
     for (int o = 0; o < out; ++o)
-      for (int i = 0; i < in; ++i) wt[static_cast<size_t>(i) * out + o] = w[static_cast<size_t>(o) * in + i];
+      for (int i = 0; i < in; ++i) t[static_cast<size_t>(i) * out + o] = w[static_cast<size_t>(o) * in + i];
+    wt = t;
     b = src.own(l.bias);
   }
   void apply(const float* x, float* y) const {
@@ -69,8 +70,8 @@ struct Dense {
 // JointLinear / a per-joint [J, in, out] weight with a [J, out] bias: y_j = x_j W_j + b_j.
 struct JointDense {
   int in = 0, out = 0;
-  std::span<float> w, b;
-  void load(std::span<float> weight, std::span<float> bias, int in_, int out_) {
+  std::span<const float> w, b;
+  void load(std::span<const float> weight, std::span<const float> bias, int in_, int out_) {
     in = in_;
     out = out_;
     w = weight;
@@ -101,7 +102,7 @@ void layer_norm(float* x, int n, const float* gamma, const float* beta) {
 }
 
 struct LayerNormW {
-  std::span<float> g, b;
+  std::span<const float> g, b;
   void load(const Source& src, const layout::LayerNorm& l) {
     g = src.own(l.weight);
     b = src.own(l.bias);
@@ -123,7 +124,7 @@ struct RelBias {
   bool global = false;
   std::int64_t rmin = 0, rmax = 0;
   int heads = 1;
-  std::span<float> table;  // [heads][rmax - rmin + 1]
+  std::span<const float> table;  // [heads][rmax - rmin + 1]
   void init(const NetConfig& cfg, const Source& src, const layout::RelativeBias& l) {
     heads = l.heads;
     const bool causal = l.causal;
@@ -137,13 +138,14 @@ struct RelBias {
     rmin = causal ? -(w - 1) : -half;
     rmax = causal ? 0 : half;
     const std::int64_t span = rmax - rmin + 1;
-    table = src.arena.take(static_cast<size_t>(heads * span));  // zeros
+    const std::span<float> t = src.arena.take(static_cast<size_t>(heads * span));  // zeros
+    table = t;
     if (cfg.attention == Attention::kGaussian) {
       // ref: paper "Variants of Attention": -r^2 / (2 sigma^2) before the softmax.
       const auto c = static_cast<float>(-0.5 / (cfg.gaussian_sigma * cfg.gaussian_sigma));
       for (int hh = 0; hh < heads; ++hh)
         for (std::int64_t r = rmin; r <= rmax; ++r)
-          table[static_cast<size_t>(hh * span + (r - rmin))] = static_cast<float>(r * r) * c;
+          t[static_cast<size_t>(hh * span + (r - rmin))] = static_cast<float>(r * r) * c;
     } else if (cfg.attention == Attention::kLearned) {
       table = src.own(*l.learned);
     }
@@ -259,7 +261,7 @@ struct KpmRt {
 
 // SkeletonGcn: H' = ReLU(A_hat H W + b) per layer. ref: Kipf & Welling 2017 eq. 2.
 struct GcnRt {
-  std::span<float> adj;
+  std::span<const float> adj;
   std::vector<Dense> layers;
   int f = 0;
   void load(const Source& src, const layout::SkeletonGcn& l, int features) {
@@ -305,7 +307,7 @@ struct MhaRt {
 struct StructRt {
   JointDense wq;
   JointDense wk, wv;               // self-attention: [J, F, F]
-  std::span<float> wk_flat, wv_flat, bk, bv;  // SMAM: [kv_dim][J * F] for one row matmul
+  std::span<const float> wk_flat, wv_flat, bk, bv;  // SMAM: [kv_dim][J * F] for one row matmul
   RelBias rel;
   int kv_dim = 0, f = 0;
   void load(const NetConfig& cfg, const Source& src, const layout::StructuredAttention& l) {
@@ -320,15 +322,16 @@ struct StructRt {
       wk.load(src.arena.copy(k), bk, kv, f);
       wv.load(src.arena.copy(v), bv, kv, f);
     } else {
-      wk_flat = src.arena.take(k.size());
-      wv_flat = src.arena.take(v.size());
+      const std::span<float> kf = src.arena.take(k.size()), vf = src.arena.take(v.size());
+      wk_flat = kf;
+      wv_flat = vf;
       for (int j = 0; j < J; ++j)
         for (int i = 0; i < kv; ++i)
           for (int c = 0; c < f; ++c) {
             const size_t src = (static_cast<size_t>(j) * kv + i) * f + c;
             const size_t dst = static_cast<size_t>(i) * J * f + static_cast<size_t>(j) * f + c;
-            wk_flat[dst] = k[src];
-            wv_flat[dst] = v[src];
+            kf[dst] = k[src];
+            vf[dst] = v[src];
           }
     }
     rel.init(cfg, src, l.rel);

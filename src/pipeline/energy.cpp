@@ -196,7 +196,9 @@ EnergyGains calibrate_energy(std::vector<motion::Pose>& keys, const std::vector<
   std::vector<double> gains(static_cast<size_t>(n));
   for (int k = 0; k < n; ++k) {
     const double vk = local[static_cast<size_t>(k)];
-    gains[static_cast<size_t>(k)] = vk > 0 ? std::clamp(target[static_cast<size_t>(k)] / vk, lo, hi) : hi;
+    // A key whose neighbourhood does not move has nothing to scale: gain 1 (so that it does not
+    // show as a bound in the reported range).
+    gains[static_cast<size_t>(k)] = vk > 0 ? std::clamp(target[static_cast<size_t>(k)] / vk, lo, hi) : 1.0;
   }
   // Fixed-point iteration on the realised local speeds; 8 rounds bring the song's key speed to
   // within 1 % of its target wherever the gains are not at their bounds (measured on the val songs).

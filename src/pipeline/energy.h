@@ -58,10 +58,13 @@ struct EnergyGains {
 // gap are left out (neither measured nor scaled). internal_error when the sizes differ.
 //
 // energy_scale (`generate --energy`, in [kMinEnergyScale, kMaxEnergyScale]): the user's scale
-// of the targets, T and every local target times energy_scale, and the gain bounds widened by
-// the same factor, so that a scale of 2 asks for twice the calibrated key speed and can get it.
-// A model without a calibration then targets its own key speeds times energy_scale (exponents
-// 1, the default largest gain 2). 1 (the default): the calibration as fitted.
+// of the targets, T and every local target times energy_scale, and the gain bounds
+// [1 / max_gain, max_gain] widened by the factor max(energy_scale, 1 / energy_scale), so that a
+// scale of 2 asks for twice the calibrated key speed and can get it. A model without a
+// calibration then targets its own key speeds times energy_scale (exponents 1, largest gain
+// 2 max(energy_scale, 1 / energy_scale)). 1 (the default): the calibration as fitted.
+// The range: a quarter of the motion is near a statue, four times it past any dancer of the
+// data (the calibrated gains already reach 2); the scaled deviations stop at 135 degrees anyway.
 inline constexpr double kMinEnergyScale = 0.25, kMaxEnergyScale = 4;
 EnergyGains calibrate_energy(std::vector<motion::Pose>& keys, const std::vector<double>& times_s,
                              const model::EnergyCalibration& cal, bool hold_first = false, bool hold_last = false,

@@ -116,16 +116,16 @@ void check_options(const Options& o) {
   if (o.bpm != 0 && beats) throw usage_error("--bpm and --beats exclude each other");
   if (!o.keyposes_file.empty() && (o.bpm != 0 || beats))
     throw usage_error("--keyposes brings its own beats: drop --bpm / --beats");
-  if (!(o.energy >= kMinEnergyScale && o.energy <= kMaxEnergyScale))
-    throw usage_error("--energy must be in [", kMinEnergyScale, ", ", kMaxEnergyScale, "], got ", o.energy);
-  if (!o.keyposes_file.empty() && o.energy != 1)
+  if (!(o.energy_scale >= kMinEnergyScale && o.energy_scale <= kMaxEnergyScale))
+    throw usage_error("--energy must be in [", kMinEnergyScale, ", ", kMaxEnergyScale, "], got ", o.energy_scale);
+  if (!o.keyposes_file.empty() && o.energy_scale != 1)
     throw usage_error("--energy scales the generated key poses; --keyposes keeps the file's: drop one");
 }
 
 void check_model(const model::Generator& gen, const Options& o, const std::filesystem::path& model_path) {
   if (is_frames_model(gen) && !o.keyposes_file.empty())
     throw usage_error("--keyposes needs a two-stage (danceformer) model, not ", model_path.string());
-  if (is_frames_model(gen) && o.energy != 1)
+  if (is_frames_model(gen) && o.energy_scale != 1)
     throw usage_error("--energy scales key poses: it needs a two-stage (danceformer) model, not ", model_path.string());
 }
 
@@ -202,7 +202,7 @@ Dance make_dance_from(const model::Generator& gen, const audio::Audio& audio, au
       d.curves.emplace(refill_curves(gen, *in.edited, feats.per_segment, o.seed, &d.kept_segments, &st));
     else
       d.curves.emplace(two_stage_curves(gen, plan.keys, feats.per_beat, feats.per_segment, o.seed, plan.holds,
-                                        "generated curves", &st, &d.energy, o.energy));
+                                        "generated curves", &st, &d.energy, o.energy_scale));
   }
   t.stage1_s = st.stage1_s;
   t.stage2_s = st.stage2_s;

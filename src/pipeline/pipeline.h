@@ -39,7 +39,7 @@ struct Options {
   std::filesystem::path keyposes_file;   // --keyposes: an (edited) dance's .json
   bool cleanup = true;                   // false: --no-cleanup
   double max_key_bpm = 135;              // key poses on every k-th beat above this tempo (0: every beat)
-  double energy = 1;                     // --energy: the key poses' calibrated key speed times this (energy.h)
+  double energy_scale = 1;               // --energy: the key poses' calibrated key speed times this (energy.h)
 };
 
 // Throws usage_error, in the command line's words, for --fps or --bpm outside (0, 1000], a

@@ -688,14 +688,17 @@ RunPlan plan_run(TrainOptions& o, const std::optional<LoadedCheckpoint>& ck, int
     int64_t stored = 0;
     const nlohmann::json given = options_json(o, o.steps);
     apply_options_json(o, stored, nlohmann::json::parse(ck->state.options_json));
-    // Say which of the command line's settings the checkpoint's replace (a resumed run keeps its
-    // mathematics: `--key-grids 2` on a run started with 1 would otherwise pass unnoticed).
+    // Say where the checkpoint's settings differ from this command line's, given or default (a
+    // resumed run keeps its mathematics: `--key-grids 2` on a run started with 1 would otherwise
+    // pass unnoticed). --config and --dropout act on a fresh run only and are not compared.
     const nlohmann::json kept = options_json(o, o.steps);
     std::string replaced;
     for (const auto& [key, value] : kept.items())
       if (key != "steps" && given.contains(key) && given[key] != value)
-        replaced += (replaced.empty() ? "" : ", ") + key + " " + value.dump() + " (given " + given[key].dump() + ")";
-    if (!replaced.empty()) log.line("resume: the checkpoint's settings replace the command line's: " + replaced);
+        replaced += (replaced.empty() ? "" : ", ") + key + " " + value.dump() + " (here " + given[key].dump() + ")";
+    if (!replaced.empty())
+      log.line("resume: the checkpoint's settings are kept where this command line's (flags or defaults) differ: " +
+               replaced);
     if (plan.steps <= 0) plan.steps = stored;
     if (plan.steps != stored)
       log.line("resume: --steps " + std::to_string(plan.steps) + " replaces " + std::to_string(stored) +

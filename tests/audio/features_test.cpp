@@ -46,6 +46,25 @@ TEST(Features, ChromaAndTuningOfATone) {
   for (int k = 0; k < kMfccCount; ++k) EXPECT_NEAR(mid[kMfccCount + k], 0.0, 1e-3);
 }
 
+// The frames are analysed by up to kMaxAnalysisThreads workers over contiguous ranges: any number
+// gives the same values, tuning and onset envelope (a chord with accents every 0.5 s, 25 s =
+// 1 077 frames: enough for 4 workers of at least 256).
+TEST(Features, AnyNumberOfWorkersGivesTheSameAnalysis) {
+  std::vector<float> y = tone(25.0, 440.0 * std::pow(2.0, 0.1 / 12), 0.2);
+  const std::vector<float> fifth = tone(25.0, 660.0, 0.1);
+  for (std::size_t i = 0; i < y.size(); ++i) y[i] += fifth[i] * (i % 11025 < 2000 ? 1.0f : 0.2f);
+  const Audio a = make_audio(y);
+  const FrameAnalysis one = analyze_frames(a, true, true, true, 1);
+  ASSERT_GE(one.features.frames, 4u * 256);
+  for (int w : {2, 3, 4}) {
+    const FrameAnalysis many = analyze_frames(a, true, true, true, w);
+    EXPECT_EQ(many.features.values, one.features.values) << w;
+    EXPECT_EQ(many.features.tuning, one.features.tuning) << w;
+    EXPECT_EQ(many.onset_envelope, one.onset_envelope) << w;
+  }
+  EXPECT_NEAR(one.features.tuning, 0.1, 0.1);
+}
+
 TEST(Features, PerBeatAndPerSegmentVectors) {
   // Frames whose feature 0 equals the frame index: the per-segment mean and the Hamming-weighted
   // per-beat mean can be checked by hand.

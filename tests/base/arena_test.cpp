@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <limits>
+#include <new>
 #include <numeric>
 #include <vector>
 
@@ -14,6 +16,8 @@ namespace {
 TEST(FloatArena, SpansAreAlignedZeroFilledAndDisjoint) {
   FloatArena a(1000);
   const std::span<float> x = a.take(3), y = a.take(17), z = a.take(0);
+  // The first span starts a 2 MiB block: where the kernel can back the arena with huge pages.
+  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(x.data()) % (std::uintptr_t{2} << 20), 0u);
   for (const auto& s : {x, y, z}) EXPECT_EQ(reinterpret_cast<std::uintptr_t>(s.data()) % 64, 0u);
   EXPECT_EQ(x.size(), 3u);
   EXPECT_EQ(y.size(), 17u);
@@ -49,6 +53,8 @@ TEST(FloatArena, GrowsPastTheExpectedSizeWithoutMovingEarlierSpans) {
   FloatArena empty(0);
   EXPECT_EQ(empty.mapped_bytes(), 0u);
   EXPECT_EQ(empty.take(5).size(), 5u);
+  // Sizes whose byte count would overflow are refused, not wrapped into a short block.
+  EXPECT_THROW(empty.take(std::numeric_limits<std::size_t>::max() / 2), std::bad_alloc);
 }
 
 }  // namespace

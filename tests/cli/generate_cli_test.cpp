@@ -468,6 +468,8 @@ TEST(GenerateCli, BadInputIsRefusedWithoutPartialOutput) {
                  inputs2);
   expect_refused(d, {"generate", song, "--model", shared().c2f_model.string(), "-o", out, "--energy", "2"}, 1,
                  "--energy scales key poses", inputs2);
+  expect_refused(d, {"generate", song, "--model", model, "-o", out, "--energy", "2", "--keyposes", in("bad_keys.json")},
+                 1, "--keyposes keeps the file's", inputs2);
   expect_refused(d, {"generate", song, "--model", model, "-o", out, "--preview", in("p.avi")}, 1, "--preview", inputs2);
 }
 

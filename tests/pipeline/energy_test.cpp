@@ -212,6 +212,24 @@ TEST(Energy, TheUsersEnergyScaleMultipliesTheTargets) {
   const df::pipeline::EnergyGains g = df::pipeline::calibrate_energy(k, t, cal, false, false, 1.6);
   EXPECT_NEAR(df::pipeline::key_speed_m_per_s(k, t), 1.3 * 1.6 * v, 0.02 * v);
   EXPECT_GT(g.max, cal.max_gain);
+  for (double edge : {df::pipeline::kMinEnergyScale, df::pipeline::kMaxEnergyScale}) {
+    std::vector<Pose> ke = keys;
+    EXPECT_NO_THROW(df::pipeline::calibrate_energy(ke, t, cal, false, false, edge)) << edge;
+  }
+  // With a hold key at the start: the scale reaches the inner keys, the hold key stays as it is.
+  std::vector<Pose> held = keys;
+  held[0] = held[1];
+  std::vector<double> th = t;
+  th[0] = th[1] - 0.01;
+  std::vector<Pose> inner(held.begin() + 1, held.end());
+  const std::vector<double> ti(th.begin() + 1, th.end());
+  df::pipeline::calibrate_energy(held, th, none, true, false, 1.5);
+  df::pipeline::calibrate_energy(inner, ti, none, false, false, 1.5);
+  EXPECT_EQ(df::motion::angle_between(held[0].local_rotations[kLeftShoulder], keys[1].local_rotations[kLeftShoulder]), 0);
+  for (size_t i = 1; i < held.size(); ++i)
+    EXPECT_EQ(df::motion::angle_between(held[i].local_rotations[kLeftShoulder], inner[i - 1].local_rotations[kLeftShoulder]),
+              0)
+        << i;
   for (double bad : {0.2, 4.5, std::nan("")}) {
     std::vector<Pose> kb = keys;
     EXPECT_THROW(df::pipeline::calibrate_energy(kb, t, cal, false, false, bad), df::Error) << bad;

@@ -206,6 +206,10 @@ def test_bad_input_raises_the_commands_errors(dance, tmp_path):
     assert isinstance(e.value, danceformer.UsageError) and e.value.exit_code == 1
     with pytest.raises(danceformer.UsageError, match=r"^--energy must be in \[0.25, 4\], got 0$"):
         danceformer.generate(SONG, energy=0)
+    (tmp_path / "k.json").write_text("{}")
+    with pytest.raises(danceformer.UsageError, match="--keyposes keeps the file's"):
+        danceformer.generate(SONG, energy=2, keyposes=tmp_path / "k.json")
+    (tmp_path / "k.json").unlink()
     with pytest.raises(danceformer.UsageError, match="--bpm and --beats exclude each other"):
         danceformer.generate(SONG, bpm=120, beat_times=[1, 2, 3])
     with pytest.raises(danceformer.UsageError, match="unknown extension"):

@@ -452,7 +452,7 @@ TEST_F(TrainCli, CheckpointCutShortIsRefusedAndThePreviousOneUsed) {
   EXPECT_TRUE(bytes_of(reference) == bytes_of(dir_ / "run" / "model.dfm"));
 }
 
-TEST_F(TrainCli, ResumeSaysWhichOfTheCommandLinesSettingsTheCheckpointReplaces) {
+TEST_F(TrainCli, ResumeSaysWhereTheCheckpointsSettingsDifferFromTheCommandLine) {
   const auto first = test::run_cli(tiny_args(data_, dir_ / "run", 4));
   ASSERT_EQ(first.exit_code, 0) << first.err;
   // The same settings: nothing to say.
@@ -460,16 +460,17 @@ TEST_F(TrainCli, ResumeSaysWhichOfTheCommandLinesSettingsTheCheckpointReplaces) 
   same.push_back("--resume");
   const auto rs = test::run_cli(same);
   ASSERT_EQ(rs.exit_code, 0) << rs.err;
-  EXPECT_EQ(rs.err.find("settings replace"), std::string::npos) << rs.err;
+  EXPECT_EQ(rs.err.find("settings are kept"), std::string::npos) << rs.err;
   // Another motion weight on the command line: the run keeps the checkpoint's and says so.
   auto other = tiny_args(data_, dir_ / "run", 8);
   other.insert(other.end(), {"--resume", "--lambda-motion", "3"});
   const auto ro = test::run_cli(other);
   ASSERT_EQ(ro.exit_code, 0) << ro.err;
-  EXPECT_NE(ro.err.find("the checkpoint's settings replace the command line's: lambda_motion 1.0 (given 3.0)"),
+  EXPECT_NE(ro.err.find("the checkpoint's settings are kept where this command line's (flags or defaults) differ: "
+                        "lambda_motion 1.0 (here 3.0)"),
             std::string::npos)
       << ro.err;
-  EXPECT_NE(test::read_text(dir_ / "run" / "train.log").find("lambda_motion 1.0 (given 3.0)"), std::string::npos);
+  EXPECT_NE(test::read_text(dir_ / "run" / "train.log").find("lambda_motion 1.0 (here 3.0)"), std::string::npos);
 }
 
 TEST_F(TrainCli, TwoProcessesStayIdenticalAndMatchOneProcess) {
