@@ -120,6 +120,10 @@ class Staging {
     std::vector<fs::path> done;
     for (const auto& [from, to] : moves) {
       std::error_code ec;
+      if (df::is_special_file(to)) {  // a device or FIFO: written into, not replaced (base/file.h)
+        df::write_file_atomic(to, df::read_file_text(from));
+        continue;
+      }
       fs::rename(from, to, ec);
       if (ec) {
         for (const auto& d : done) fs::remove(d, ec);

@@ -14,10 +14,15 @@ else()
   message(STATUS "soxr not found: audio resampling uses libsamplerate SINC_MEDIUM_QUALITY")
 endif()
 if(FFMPEG_FOUND)
-  list(APPEND audio_libs PkgConfig::FFMPEG)
+  # Headers only: decode.cpp loads the libraries with dlopen when a file needs them (linked, their
+  # dependencies cost every process 48 ms at start; docs/PERFORMANCE.md "Process start").
+  list(APPEND audio_libs ${CMAKE_DL_LIBS})
 else()
   message(STATUS "FFmpeg's libraries not found: audio is decoded by libsndfile only (no M4A/AAC)")
 endif()
 danceformer_add_stage(audio DEPS base SYSTEM ${audio_libs})
+if(FFMPEG_FOUND)
+  target_include_directories(danceformer_audio SYSTEM PRIVATE ${FFMPEG_INCLUDE_DIRS})
+endif()
 target_compile_definitions(danceformer_audio PRIVATE DANCEFORMER_HAVE_SOXR=$<BOOL:${SOXR_FOUND}>
                            DANCEFORMER_HAVE_FFMPEG=$<BOOL:${FFMPEG_FOUND}>)

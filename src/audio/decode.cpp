@@ -27,11 +27,16 @@
 #endif
 
 #if DANCEFORMER_HAVE_FFMPEG
+#include <dlfcn.h>
 extern "C" {
 #include <libavcodec/avcodec.h>
+#include <libavcodec/version.h>
 #include <libavformat/avformat.h>
+#include <libavformat/version.h>
 #include <libavutil/opt.h>
+#include <libavutil/version.h>
 #include <libswresample/swresample.h>
+#include <libswresample/version.h>
 }
 #endif
 
@@ -286,38 +291,100 @@ Decoded decode_sndfile(const std::string& src, bool quiet, const Begin& begin, c
 }
 
 #if DANCEFORMER_HAVE_FFMPEG
+// FFmpeg's libraries are loaded when a file needs them (dlopen), not linked: linked, their 130
+// shared objects (every codec's dependencies) cost a process 48 ms at start on this project's
+// VMs, a quarter of a 30 s dance, although WAV, FLAC, Ogg and Opus decode with libsndfile alone
+// (docs/PERFORMANCE.md "Process start"). The sonames are those of the headers compiled against.
+#define DF_FFMPEG_FUNCTIONS(X)                                                                       \
+  X(avutil, av_log_set_level) X(avutil, av_strerror) X(avutil, av_frame_alloc) X(avutil, av_frame_free) \
+  X(avutil, av_frame_unref) X(swresample, swr_alloc_set_opts2) X(swresample, swr_init)                \
+  X(swresample, swr_free) X(swresample, swr_convert) X(avcodec, avcodec_alloc_context3)               \
+  X(avcodec, avcodec_free_context) X(avcodec, avcodec_parameters_to_context) X(avcodec, avcodec_open2) \
+  X(avcodec, avcodec_send_packet) X(avcodec, avcodec_receive_frame) X(avcodec, av_packet_alloc)       \
+  X(avcodec, av_packet_free) X(avcodec, av_packet_unref) X(avformat, avformat_open_input)             \
+  X(avformat, avformat_close_input) X(avformat, avformat_find_stream_info)                            \
+  X(avformat, av_find_best_stream) X(avformat, av_read_frame)
+
+struct Ffmpeg {
+#define DF_FFMPEG_POINTER(lib, fn) decltype(&::fn) fn = nullptr;
+  DF_FFMPEG_FUNCTIONS(DF_FFMPEG_POINTER)
+#undef DF_FFMPEG_POINTER
+  std::string error;  // why the libraries could not be loaded; empty: loaded
+};
+
+// Loaded once per process (thread-safe static initialisation); the libraries stay loaded.
+const Ffmpeg& ffmpeg() {
+  static const Ffmpeg loaded = [] {
+    Ffmpeg f;
+    struct Lib {
+      const char* name;
+      const char* soname;
+      void* handle;
+    };
+    Lib libs[] = {{"avutil", "libavutil.so." AV_STRINGIFY(LIBAVUTIL_VERSION_MAJOR), nullptr},
+                  {"swresample", "libswresample.so." AV_STRINGIFY(LIBSWRESAMPLE_VERSION_MAJOR), nullptr},
+                  {"avcodec", "libavcodec.so." AV_STRINGIFY(LIBAVCODEC_VERSION_MAJOR), nullptr},
+                  {"avformat", "libavformat.so." AV_STRINGIFY(LIBAVFORMAT_VERSION_MAJOR), nullptr}};
+    for (Lib& l : libs) {
+      l.handle = ::dlopen(l.soname, RTLD_NOW | RTLD_LOCAL);
+      if (!l.handle) {
+        const char* why = ::dlerror();
+        f.error = std::string("FFmpeg's libraries could not be loaded (") + (why ? why : l.soname) + ")";
+        return f;
+      }
+    }
+    auto handle = [&](const char* name) {
+      for (const Lib& l : libs)
+        if (std::strcmp(l.name, name) == 0) return l.handle;
+      return static_cast<void*>(nullptr);
+    };
+#define DF_FFMPEG_LOAD(lib, fn)                                                     \
+    f.fn = reinterpret_cast<decltype(&::fn)>(::dlsym(handle(#lib), #fn));          \
+    if (!f.fn && f.error.empty()) f.error = "FFmpeg's lib" #lib " has no " #fn;
+    DF_FFMPEG_FUNCTIONS(DF_FFMPEG_LOAD)
+#undef DF_FFMPEG_LOAD
+    return f;
+  }();
+  return loaded;
+}
+
 std::string av_error_text(int e) {
   char buf[AV_ERROR_MAX_STRING_SIZE] = {};
-  av_strerror(e, buf, sizeof buf);
+  ffmpeg().av_strerror(e, buf, sizeof buf);
   return buf;
 }
 
 Decoded decode_ffmpeg(const std::string& src, const Begin& begin, const ChunkSink& sink, double max_duration_s) {
   Decoded d;
-  av_log_set_level(AV_LOG_QUIET);  // FFmpeg's own notes: our messages say what matters
+  const Ffmpeg& ff = ffmpeg();
+  if (!ff.error.empty()) {
+    d.open_error = ff.error;
+    return d;
+  }
+  ff.av_log_set_level(AV_LOG_QUIET);  // FFmpeg's own notes: our messages say what matters
   AVFormatContext* fmt = nullptr;
-  int e = avformat_open_input(&fmt, src.c_str(), nullptr, nullptr);
+  int e = ff.avformat_open_input(&fmt, src.c_str(), nullptr, nullptr);
   if (e < 0) {
     d.open_error = av_error_text(e);
     return d;
   }
-  std::unique_ptr<AVFormatContext*, void (*)(AVFormatContext**)> fmt_guard(&fmt, avformat_close_input);
-  if ((e = avformat_find_stream_info(fmt, nullptr)) < 0) {
+  std::unique_ptr<AVFormatContext*, void (*)(AVFormatContext**)> fmt_guard(&fmt, ff.avformat_close_input);
+  if ((e = ff.avformat_find_stream_info(fmt, nullptr)) < 0) {
     d.open_error = av_error_text(e);
     return d;
   }
   const AVCodec* codec = nullptr;
-  const int stream = av_find_best_stream(fmt, AVMEDIA_TYPE_AUDIO, -1, -1, &codec, 0);
+  const int stream = ff.av_find_best_stream(fmt, AVMEDIA_TYPE_AUDIO, -1, -1, &codec, 0);
   if (stream < 0 || !codec) {
     d.open_error = stream == AVERROR_DECODER_NOT_FOUND ? "no decoder for its audio" : "no audio stream";
     return d;
   }
   AVStream* st = fmt->streams[stream];
-  std::unique_ptr<AVCodecContext, void (*)(AVCodecContext*)> ctx(avcodec_alloc_context3(codec), [](AVCodecContext* c) {
-    avcodec_free_context(&c);
+  std::unique_ptr<AVCodecContext, void (*)(AVCodecContext*)> ctx(ff.avcodec_alloc_context3(codec), [](AVCodecContext* c) {
+    ffmpeg().avcodec_free_context(&c);
   });
-  if (!ctx || avcodec_parameters_to_context(ctx.get(), st->codecpar) < 0 ||
-      (e = avcodec_open2(ctx.get(), codec, nullptr)) < 0) {
+  if (!ctx || ff.avcodec_parameters_to_context(ctx.get(), st->codecpar) < 0 ||
+      (e = ff.avcodec_open2(ctx.get(), codec, nullptr)) < 0) {
     d.open_error = "cannot open the " + std::string(codec->name) + " decoder";
     return d;
   }
@@ -340,21 +407,21 @@ Decoded decode_ffmpeg(const std::string& src, const Begin& begin, const ChunkSin
   begin(d.rate, estimate_s);
   // Interleaved float at the source rate and channel count (the downmix is ours, as for libsndfile).
   SwrContext* swr = nullptr;
-  if (swr_alloc_set_opts2(&swr, &ctx->ch_layout, AV_SAMPLE_FMT_FLT, ctx->sample_rate, &ctx->ch_layout,
-                          ctx->sample_fmt, ctx->sample_rate, 0, nullptr) < 0 || swr_init(swr) < 0) {
-    swr_free(&swr);
+  if (ff.swr_alloc_set_opts2(&swr, &ctx->ch_layout, AV_SAMPLE_FMT_FLT, ctx->sample_rate, &ctx->ch_layout,
+                          ctx->sample_fmt, ctx->sample_rate, 0, nullptr) < 0 || ff.swr_init(swr) < 0) {
+    ff.swr_free(&swr);
     throw internal_error(src, ": cannot set up FFmpeg's sample format conversion");
   }
-  std::unique_ptr<SwrContext*, void (*)(SwrContext**)> swr_guard(&swr, swr_free);
-  AVPacket* pkt = av_packet_alloc();
-  AVFrame* frame = av_frame_alloc();
-  std::unique_ptr<AVPacket*, void (*)(AVPacket**)> pkt_guard(&pkt, av_packet_free);
-  std::unique_ptr<AVFrame*, void (*)(AVFrame**)> frame_guard(&frame, av_frame_free);
+  std::unique_ptr<SwrContext*, void (*)(SwrContext**)> swr_guard(&swr, ff.swr_free);
+  AVPacket* pkt = ff.av_packet_alloc();
+  AVFrame* frame = ff.av_frame_alloc();
+  std::unique_ptr<AVPacket*, void (*)(AVPacket**)> pkt_guard(&pkt, ff.av_packet_free);
+  std::unique_ptr<AVFrame*, void (*)(AVFrame**)> frame_guard(&frame, ff.av_frame_free);
   std::vector<float> inter, mono;
   int bad_packets = 0;
   auto drain = [&]() {
     while (true) {
-      const int r = avcodec_receive_frame(ctx.get(), frame);
+      const int r = ff.avcodec_receive_frame(ctx.get(), frame);
       if (r == AVERROR(EAGAIN) || r == AVERROR_EOF) return;
       if (r < 0) {
         ++bad_packets;
@@ -364,8 +431,8 @@ Decoded decode_ffmpeg(const std::string& src, const Begin& begin, const ChunkSin
       inter.resize(static_cast<std::size_t>(n) * ch);
       mono.resize(static_cast<std::size_t>(n));
       std::uint8_t* out[1] = {reinterpret_cast<std::uint8_t*>(inter.data())};
-      const int got = swr_convert(swr, out, n, const_cast<const std::uint8_t**>(frame->extended_data), n);
-      av_frame_unref(frame);
+      const int got = ff.swr_convert(swr, out, n, const_cast<const std::uint8_t**>(frame->extended_data), n);
+      ff.av_frame_unref(frame);
       if (got <= 0) continue;
       mix_down(inter.data(), got, ch, mono.data());
       d.frames += got;
@@ -373,19 +440,19 @@ Decoded decode_ffmpeg(const std::string& src, const Begin& begin, const ChunkSin
     }
   };
   while (true) {
-    const int r = av_read_frame(fmt, pkt);
+    const int r = ff.av_read_frame(fmt, pkt);
     if (r == AVERROR_EOF) break;
     if (r < 0) {
       d.stopped = av_error_text(r);
       break;
     }
     if (pkt->stream_index == stream) {
-      if (avcodec_send_packet(ctx.get(), pkt) < 0) ++bad_packets;
+      if (ff.avcodec_send_packet(ctx.get(), pkt) < 0) ++bad_packets;
       drain();
     }
-    av_packet_unref(pkt);
+    ff.av_packet_unref(pkt);
   }
-  avcodec_send_packet(ctx.get(), nullptr);  // flush
+  ff.avcodec_send_packet(ctx.get(), nullptr);  // flush
   drain();
   if (d.stopped.empty() && bad_packets > 0 && d.frames > 0 &&
       static_cast<double>(bad_packets) > 0.01 * static_cast<double>(fmt->streams[stream]->nb_frames + 1))
@@ -395,14 +462,16 @@ Decoded decode_ffmpeg(const std::string& src, const Begin& begin, const ChunkSin
 // The duration an MPEG file's Xing / Info / VBRI header states (0 when it has none: FFmpeg then
 // only estimates it from the bit rate). libsndfile gives no such count for MPEG.
 double mpeg_stated_duration(const std::string& src) {
-  av_log_set_level(AV_LOG_QUIET);
+  const Ffmpeg& ff = ffmpeg();
+  if (!ff.error.empty()) return 0;
+  ff.av_log_set_level(AV_LOG_QUIET);
   AVFormatContext* fmt = nullptr;
-  if (avformat_open_input(&fmt, src.c_str(), nullptr, nullptr) < 0) return 0;
+  if (ff.avformat_open_input(&fmt, src.c_str(), nullptr, nullptr) < 0) return 0;
   double s = 0;
-  if (avformat_find_stream_info(fmt, nullptr) >= 0 && fmt->duration_estimation_method != AVFMT_DURATION_FROM_BITRATE &&
+  if (ff.avformat_find_stream_info(fmt, nullptr) >= 0 && fmt->duration_estimation_method != AVFMT_DURATION_FROM_BITRATE &&
       fmt->duration > 0 && fmt->duration != AV_NOPTS_VALUE)
     s = static_cast<double>(fmt->duration) / AV_TIME_BASE;
-  avformat_close_input(&fmt);
+  ff.avformat_close_input(&fmt);
   return s;
 }
 #endif
@@ -416,7 +485,13 @@ bool short_of_stated(const Decoded& d) {
 
 }  // namespace
 
-bool have_ffmpeg_decoder() { return DANCEFORMER_HAVE_FFMPEG != 0; }
+bool have_ffmpeg_decoder() {
+#if DANCEFORMER_HAVE_FFMPEG
+  return ffmpeg().error.empty();
+#else
+  return false;
+#endif
+}
 
 namespace {
 

@@ -57,6 +57,14 @@ void write_file_atomic(const fs::path& path, const std::function<void(std::ostre
     throw output_error(path.string(), ": cannot write: folder ", parent.string(), " does not exist");
   }
   if (fs::is_directory(path, ec)) throw output_error(path.string(), ": cannot write: is a directory");
+  if (is_special_file(path)) {
+    std::ofstream out(path, std::ios::binary);
+    if (!out) throw output_error(path.string(), ": cannot write (permission denied?)");
+    write(out);
+    out.flush();
+    if (!out) throw output_error(path.string(), ": write failed");
+    return;
+  }
   const auto tmp = temp_sibling(path);
   try {
     {
@@ -76,6 +84,12 @@ void write_file_atomic(const fs::path& path, const std::function<void(std::ostre
 
 void write_file_atomic(const fs::path& path, const std::string& bytes) {
   write_file_atomic(path, [&](std::ostream& os) { os.write(bytes.data(), static_cast<std::streamsize>(bytes.size())); });
+}
+
+bool is_special_file(const fs::path& path) {
+  std::error_code ec;
+  const auto st = fs::status(path, ec);
+  return !ec && fs::exists(st) && !fs::is_regular_file(st) && !fs::is_directory(st);
 }
 
 std::string lower_extension(const fs::path& path) {

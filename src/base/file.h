@@ -20,10 +20,15 @@ std::string read_file_text(const std::filesystem::path& path,
 // Writes `path` atomically: `write` fills a temporary file in the same folder, which is renamed
 // over `path` only when `write` returned without throwing. On any failure the temporary file is
 // removed, the old `path` (if any) is untouched, and output_error (or the callback's exception)
-// propagates.
+// propagates. A `path` that is a device or a FIFO (`-o /dev/null`, `/dev/stdout`, a named pipe)
+// is written in place: a rename would replace the device itself (is_special_file).
 void write_file_atomic(const std::filesystem::path& path,
                        const std::function<void(std::ostream&)>& write);
 void write_file_atomic(const std::filesystem::path& path, const std::string& bytes);
+
+// True when `path` exists and is neither a regular file nor a folder (a character or block
+// device, a FIFO, a socket): what an output is written into rather than renamed over.
+bool is_special_file(const std::filesystem::path& path);
 
 // The lower-case extension of a path without the dot ("glb", "json"); empty when there is none.
 std::string lower_extension(const std::filesystem::path& path);
