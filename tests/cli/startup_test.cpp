@@ -24,7 +24,9 @@ std::string command_output(const std::string& cmd) {
   return out;
 }
 
-TEST(startup_test, danceformer_does_not_link_libtorch) {
+// Nor FFmpeg: its libraries (and their ~120 dependencies: 48 ms of every process start) are
+// loaded only when a file needs them (ffmpeg_is_loaded_only_for_files_that_need_it).
+TEST(startup_test, danceformer_links_neither_libtorch_nor_ffmpeg) {
   const char* bin = std::getenv("DANCEFORMER_BIN");
   ASSERT_NE(bin, nullptr);
   if (!df::test::have_program("ldd")) GTEST_SKIP() << "needs ldd";
@@ -32,18 +34,15 @@ TEST(startup_test, danceformer_does_not_link_libtorch) {
   ASSERT_NE(libs.find("libc.so"), std::string::npos) << "ldd gave no library list:\n" << libs;
   EXPECT_EQ(libs.find("libtorch"), std::string::npos) << bin << " links LibTorch:\n" << libs;
   EXPECT_EQ(libs.find("libc10"), std::string::npos) << bin << " links LibTorch's c10:\n" << libs;
+  EXPECT_EQ(libs.find("libavcodec"), std::string::npos) << bin << " links FFmpeg:\n" << libs;
+  EXPECT_EQ(libs.find("libavformat"), std::string::npos) << bin << " links FFmpeg:\n" << libs;
 }
 
-// FFmpeg's libraries (and their ~120 dependencies: 48 ms of every process start) are loaded only
-// when a file needs them: not for a WAV, loaded for an M4A, which then decodes.
+// FFmpeg's libraries are loaded when a file needs them: not for a WAV, loaded for an M4A, which
+// then decodes.
 TEST(startup_test, ffmpeg_is_loaded_only_for_files_that_need_it) {
   const char* bin = std::getenv("DANCEFORMER_BIN");
   ASSERT_NE(bin, nullptr);
-  if (!df::test::have_program("ldd")) GTEST_SKIP() << "needs ldd";
-  const std::string libs = command_output("ldd '" + std::string(bin) + "' 2>&1");
-  ASSERT_NE(libs.find("libc.so"), std::string::npos) << "ldd gave no library list:\n" << libs;
-  EXPECT_EQ(libs.find("libavcodec"), std::string::npos) << bin << " links FFmpeg:\n" << libs;
-  EXPECT_EQ(libs.find("libavformat"), std::string::npos) << bin << " links FFmpeg:\n" << libs;
   if (!df::test::have_program("ffmpeg")) GTEST_SKIP() << "needs ffmpeg to make the M4A";
   df::test::TempDir d;
   const std::string wav = (d / "a.wav").string(), m4a = (d / "a.m4a").string();
