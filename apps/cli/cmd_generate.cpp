@@ -13,15 +13,19 @@
 // place, so a failure leaves no partial output.
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <exception>
 #include <map>
 #include <memory>
+#include <optional>
 #include <set>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -286,23 +290,45 @@ void run_generate(const GenerateOptions& o) {
   const fs::path song = resolve_song(o.song);
   ReportTimes rt;
 
-  // Model first: a missing or corrupt model fails before any slow work.
-  auto t0 = Clock::now();
+  // The model loads on a second thread while the song decodes (docs/PERFORMANCE.md); a model that
+  // fails stops the decoding at its next chunk and its error is the one reported, so a missing or
+  // corrupt model still fails before any slow work, as if it had loaded first.
   const fs::path model_path = resolve_model(o.model);
-  const df::model::Generator gen(model_path);
-  df::pipeline::check_model(gen, po, model_path);
-  rt.model = seconds_since(t0);
-
-  const df::pipeline::SideInputs side = df::pipeline::read_side_inputs(po);
-  t0 = Clock::now();
-  df::audio::Audio audio = df::audio::load_audio(song);
-  rt.decode = seconds_since(t0);
+  std::optional<df::model::Generator> loaded;
+  std::exception_ptr model_error;
+  std::atomic<bool> model_failed{false};
+  std::thread loader([&] {
+    const auto t = Clock::now();
+    try {
+      loaded.emplace(model_path);
+      df::pipeline::check_model(*loaded, po, model_path);
+    } catch (...) {
+      model_error = std::current_exception();
+      model_failed = true;
+    }
+    rt.model = seconds_since(t);
+  });
+  df::pipeline::SideInputs side;
+  df::audio::Audio audio;
+  std::exception_ptr song_error;
+  try {
+    side = df::pipeline::read_side_inputs(po);
+    const auto t0 = Clock::now();
+    audio = df::audio::load_audio(song, df::audio::kAnalysisRateHz, df::audio::kMaxAudioDurationS, &model_failed);
+    rt.decode = seconds_since(t0);
+  } catch (...) {
+    song_error = std::current_exception();
+  }
+  loader.join();
+  if (model_error) std::rethrow_exception(model_error);
+  if (song_error) std::rethrow_exception(song_error);
+  const df::model::Generator& gen = *loaded;
 
   df::pipeline::Timings timings;
   // The audio given away: its samples are freed as soon as the beats are tracked (pipeline.h).
   const df::pipeline::Dance dance = df::pipeline::make_dance(gen, std::move(audio), po, side, song.string(), &timings);
 
-  t0 = Clock::now();
+  auto t0 = Clock::now();
   const df::pipeline::BeatConsistency bc = df::pipeline::beat_consistency(dance);
   rt.bc = seconds_since(t0);
 

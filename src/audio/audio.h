@@ -7,6 +7,7 @@
 //   df::audio::BeatResult b = df::audio::track_beats(a);
 #pragma once
 
+#include <atomic>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -28,8 +29,11 @@ struct Audio {
 bool have_ffmpeg_decoder();
 
 // Decodes, downmixes to mono and resamples. Throws df::input_error naming the file for a
-// missing, empty, corrupt or unsupported file, or one longer than max_duration_s.
+// missing, empty, corrupt or unsupported file, or one longer than max_duration_s. `stop`, when
+// given and set (by another thread), ends the decoding at its next chunk with df::Error of kind
+// kInterrupted: `generate` stops a song's decoding when the model it loads beside it fails.
+inline constexpr double kMaxAudioDurationS = 3 * 3600.0;
 Audio load_audio(const std::filesystem::path& path, double target_rate_hz = kAnalysisRateHz,
-                 double max_duration_s = 3 * 3600.0);
+                 double max_duration_s = kMaxAudioDurationS, const std::atomic<bool>* stop = nullptr);
 
 }  // namespace df::audio

@@ -540,7 +540,8 @@ void report_decode(const std::filesystem::path& path, const std::string& head, c
 
 }  // namespace
 
-Audio load_audio(const std::filesystem::path& path, double target_rate_hz, double max_duration_s) {
+Audio load_audio(const std::filesystem::path& path, double target_rate_hz, double max_duration_s,
+                 const std::atomic<bool>* stop) {
   const std::string src = path.string();
   check_audio_file(path, target_rate_hz);
   const std::string head = head_bytes(path, 512);
@@ -572,6 +573,7 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
   long long pushed = 0;
   auto sink = [&](const float* mono, std::size_t n) {
     pushed += static_cast<long long>(n);
+    if (stop && stop->load(std::memory_order_relaxed)) throw Error(ErrorKind::kInterrupted, src + ": decoding stopped");
     report_progress("decode", static_cast<double>(pushed), std::max(expect_frames, static_cast<double>(pushed) + 1));
     if (static_cast<double>(pushed) > max_frames) throw input_error(src, ": longer than the ", max_duration_s, " s supported");
     if (rs)

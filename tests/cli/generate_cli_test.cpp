@@ -451,6 +451,9 @@ TEST(GenerateCli, BadInputIsRefusedWithoutPartialOutput) {
   expect_refused(d, {"generate", song, "--model", in("garbage.dfm"), "-o", out}, 3, "garbage.dfm", inputs);
   expect_refused(d, {"generate", song, "--model", in("truncated.dfm"), "-o", out}, 3, "truncated.dfm", inputs);
   expect_refused(d, {"generate", song, "--model", in("flipped.dfm"), "-o", out}, 3, "flipped.dfm", inputs);
+  // The model loads beside the song's decoding; its error still wins over the song's.
+  expect_refused(d, {"generate", in("corrupt.wav"), "--model", in("flipped.dfm"), "-o", out}, 3, "flipped.dfm", inputs);
+  expect_refused(d, {"generate", in("missing.ogg"), "--model", in("garbage.dfm"), "-o", out}, 3, "garbage.dfm", inputs);
   expect_refused(d, {"generate", song, "--model", model, "-o", in("no_such_dir/out.glb")}, 4, "no_such_dir", inputs);
   expect_refused(d, {"generate", song, "--model", model, "-o", out, "--also", in("no_such_dir/x.bvh")}, 4,
                  "no_such_dir", inputs);
