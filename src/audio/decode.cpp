@@ -14,6 +14,7 @@
 #include <memory>
 #include <optional>
 #include <system_error>
+#include <utility>
 
 #include "audio/audio.h"
 #include "base/error.h"
@@ -291,8 +292,8 @@ Decoded decode_sndfile(const std::string& src, bool quiet, const Begin& begin, c
 }
 
 #if DANCEFORMER_HAVE_FFMPEG
-// FFmpeg's libraries are loaded when a file needs them (dlopen), not linked: linked, their 130
-// shared objects (every codec's dependencies) cost a process 48 ms at start on this project's
+// FFmpeg's libraries are loaded when a file needs them (dlopen), not linked: linked, they and their
+// 120 dependencies (every codec's and protocol's) cost a process 48 ms at start on this project's
 // VMs, a quarter of a 30 s dance, although WAV, FLAC, Ogg and Opus decode with libsndfile alone
 // (docs/PERFORMANCE.md "Process start"). The sonames are those of the headers compiled against.
 #define DF_FFMPEG_FUNCTIONS(X)                                                                       \
@@ -316,30 +317,22 @@ struct Ffmpeg {
 const Ffmpeg& ffmpeg() {
   static const Ffmpeg loaded = [] {
     Ffmpeg f;
-    struct Lib {
-      const char* name;
-      const char* soname;
-      void* handle;
-    };
-    Lib libs[] = {{"avutil", "libavutil.so." AV_STRINGIFY(LIBAVUTIL_VERSION_MAJOR), nullptr},
-                  {"swresample", "libswresample.so." AV_STRINGIFY(LIBSWRESAMPLE_VERSION_MAJOR), nullptr},
-                  {"avcodec", "libavcodec.so." AV_STRINGIFY(LIBAVCODEC_VERSION_MAJOR), nullptr},
-                  {"avformat", "libavformat.so." AV_STRINGIFY(LIBAVFORMAT_VERSION_MAJOR), nullptr}};
-    for (Lib& l : libs) {
-      l.handle = ::dlopen(l.soname, RTLD_NOW | RTLD_LOCAL);
-      if (!l.handle) {
+    void *h_avutil = nullptr, *h_swresample = nullptr, *h_avcodec = nullptr, *h_avformat = nullptr;
+    const std::pair<const char*, void**> libs[] = {
+        {"libavutil.so." AV_STRINGIFY(LIBAVUTIL_VERSION_MAJOR), &h_avutil},
+        {"libswresample.so." AV_STRINGIFY(LIBSWRESAMPLE_VERSION_MAJOR), &h_swresample},
+        {"libavcodec.so." AV_STRINGIFY(LIBAVCODEC_VERSION_MAJOR), &h_avcodec},
+        {"libavformat.so." AV_STRINGIFY(LIBAVFORMAT_VERSION_MAJOR), &h_avformat}};
+    for (const auto& [soname, handle] : libs) {
+      *handle = ::dlopen(soname, RTLD_NOW | RTLD_LOCAL);
+      if (!*handle) {
         const char* why = ::dlerror();
-        f.error = std::string("FFmpeg's libraries could not be loaded (") + (why ? why : l.soname) + ")";
+        f.error = std::string("FFmpeg's libraries could not be loaded (") + (why ? why : soname) + ")";
         return f;
       }
     }
-    auto handle = [&](const char* name) {
-      for (const Lib& l : libs)
-        if (std::strcmp(l.name, name) == 0) return l.handle;
-      return static_cast<void*>(nullptr);
-    };
-#define DF_FFMPEG_LOAD(lib, fn)                                                     \
-    f.fn = reinterpret_cast<decltype(&::fn)>(::dlsym(handle(#lib), #fn));          \
+#define DF_FFMPEG_LOAD(lib, fn)                                              \
+    f.fn = reinterpret_cast<decltype(&::fn)>(::dlsym(h_##lib, #fn));        \
     if (!f.fn && f.error.empty()) f.error = "FFmpeg's lib" #lib " has no " #fn;
     DF_FFMPEG_FUNCTIONS(DF_FFMPEG_LOAD)
 #undef DF_FFMPEG_LOAD
