@@ -48,8 +48,15 @@ std::vector<int> processes_mentioning(const std::string& text, int self) {
     if (name.empty() || name.find_first_not_of("0123456789") != std::string::npos) continue;
     const int pid = std::stoi(name);
     if (pid == self) continue;
-    std::ifstream in(e.path() / "cmdline", std::ios::binary);
-    std::string cmd((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    // A process may end while it is read (ESRCH from the read, thrown by the stream): it no
+    // longer runs, so it mentions nothing.
+    std::string cmd;
+    try {
+      std::ifstream in(e.path() / "cmdline", std::ios::binary);
+      cmd.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    } catch (const std::exception&) {
+      continue;
+    }
     if (cmd.find(text) != std::string::npos) out.push_back(pid);
   }
   return out;
