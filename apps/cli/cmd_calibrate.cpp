@@ -12,6 +12,9 @@
 #include "base/log.h"
 #include "command.h"
 #include "data/dataset.h"
+#include "eval/dance_measures.h"
+#include "eval/motion_metrics.h"
+#include "evaluate_data.h"
 #include "model/generator.h"
 #include "model/model_file.h"
 #include "pipeline/energy.h"
@@ -22,6 +25,7 @@ struct CalibrateOptions {
   std::string data, model, output, split = "train";
   std::uint64_t seed = 1;
   double max_gain = 2;
+  int limb_rounds = 5;
 };
 
 struct Fit {
@@ -49,8 +53,76 @@ Fit least_squares(const std::vector<double>& x, const std::vector<double>& y) {
   return f;
 }
 
+// dance_check.py's limb speed of a clip (eval/dance_measures.h), m/s.
+double limb_speed_m_per_s(const df::motion::MotionClip& clip, const std::string& name) {
+  return df::eval::limb_speed_m_per_s(df::eval::clip_joints(clip, df::eval::kDanceMeasuresFps, name));
+}
+
+// The second part of the fit (docs/MODEL.md "Energy calibration", "Limb speed"): the key-speed
+// fit matches the key poses' motion, but what a user sees is the dense motion stage 2, the
+// curves and the cleanup make between them, and on the train pairs that moves less than the
+// dancers (smaller path ratios). Each round generates every pair's dance exactly as `evaluate`
+// does (evaluate_data.h) with the calibration so far and measures r, the mean over the pairs of
+// log(dancer's limb speed / the dance's); log_scale, a factor on every target key speed, then
+// moves by a secant step through the last two rounds (the first round: by r, a proportional
+// response), so that r reaches 0. The limb speed answers less than proportionally (stage 2's own
+// motion, the gains' bound), and not at all once the gains are at their bound: the rounds stop
+// when |r| < 0.01 (1 %), when the last step moved r by less than a quarter of a proportional
+// response (the bound reached), or when the next step would take log_scale more than
+// log(max_gain) from the key-speed fit. The round with the smallest |r| is kept.
+struct LimbFit {
+  double r = 0;      // log(dancers' / dances' limb speed) of the kept round
+  int rounds = 0;
+  std::string stop;  // why the rounds ended
+};
+LimbFit fit_limb_speed(df::model::ModelFile& file, const std::string& source,
+                       const std::vector<const df::data::PairRecord*>& pairs, const CalibrateOptions& o) {
+  std::vector<double> log_ref;
+  for (const auto* p : pairs) log_ref.push_back(std::log(limb_speed_m_per_s(df::cli::reference_pair_clip(*p), p->name)));
+  const double x0 = file.config.energy.log_scale, reach = std::log(o.max_gain);
+  double best_x = x0, best_r = 0, prev_x = 0, prev_r = 0;
+  LimbFit fit;
+  fit.stop = "the rounds (--limb-rounds) ran out";
+  for (int round = 1; round <= o.limb_rounds; ++round) {
+    const double x = file.config.energy.log_scale;
+    const df::model::Generator gen(file, source);
+    double r = 0;
+    for (size_t i = 0; i < pairs.size(); ++i) {
+      const double v = limb_speed_m_per_s(df::cli::danceformer_pair_clip(gen, *pairs[i], o.seed), pairs[i]->name);
+      if (!(v > 0)) throw df::input_error(o.data, ": pair '", pairs[i]->name, "': a generated dance that does not move");
+      r += (log_ref[i] - std::log(v)) / static_cast<double>(pairs.size());
+    }
+    fit.rounds = round;
+    std::fprintf(stderr, "calibrate: limb speed round %d: log_scale %.4f, dancers / dances = %.4f (geometric mean over %zu pairs)\n",
+                 round, x, std::exp(r), pairs.size());
+    if (round == 1 || std::abs(r) < std::abs(best_r)) best_x = x, best_r = r;
+    if (std::abs(r) < 0.01) {
+      fit.stop = "within 1 %";
+      break;
+    }
+    // d r / d log_scale: -1 is proportional.
+    const double slope = round == 1 ? -1.0 : (r - prev_r) / (x - prev_x);
+    if (round > 1 && !(slope < -0.25)) {
+      fit.stop = "the limb speed no longer follows the target (the gains' bound)";
+      break;
+    }
+    const double next = std::clamp(x - r / slope, x0 - reach, x0 + reach);
+    if (std::abs(next - x) < 1e-6) {
+      fit.stop = "log_scale at log(max gain) from the key-speed fit";
+      break;
+    }
+    prev_x = x, prev_r = r;
+    file.config.energy.log_scale = next;
+  }
+  file.config.energy.log_scale = best_x;
+  fit.r = best_r;
+  return fit;
+}
+
 void run_calibrate(const CalibrateOptions& o) {
   if (!(o.max_gain >= 1 && o.max_gain <= 10)) throw df::usage_error("--max-gain must be in [1, 10], got ", o.max_gain);
+  if (!(o.limb_rounds >= 0 && o.limb_rounds <= 10))
+    throw df::usage_error("--limb-rounds must be in [0, 10], got ", o.limb_rounds);
   df::model::ModelFile file = df::model::read_model_file(o.model);
   if (!file.config.has_stage2()) throw df::usage_error("calibrate: ", o.model, " is not a two-stage model");
   file.config.energy = {};  // the fit is of the network's own key poses
@@ -58,6 +130,7 @@ void run_calibrate(const CalibrateOptions& o) {
   const df::data::Dataset ds = df::data::load_dataset(o.data);
   std::vector<double> log_gen, log_ref;
   std::vector<double> local_gen, local_ref;  // log(local key speed / the song's), every key of every pair
+  std::vector<const df::data::PairRecord*> fitted;
   std::fprintf(stderr, "%-14s %10s %10s   (key speed, m/s)\n", "pair", "generated", "dancer");
   for (const auto& p : ds.pairs) {
     if (p.split != o.split) continue;
@@ -78,6 +151,7 @@ void run_calibrate(const CalibrateOptions& o) {
     if (!(vg > 0) || !(vr > 0)) throw df::input_error(o.data, ": pair '", p.name, "': a dance that does not move");
     log_gen.push_back(std::log(vg));
     log_ref.push_back(std::log(vr));
+    fitted.push_back(&p);
     const int n = static_cast<int>(keys.size());
     const auto lg = df::pipeline::local_key_speeds_m_per_s(sg, n);
     const auto lr = df::pipeline::local_key_speeds_m_per_s(sr, n);
@@ -99,12 +173,20 @@ void run_calibrate(const CalibrateOptions& o) {
   file.config.energy.pairs = static_cast<int>(log_gen.size());
   file.config.energy.split = o.split;
   file.config.validate(o.output);
-  df::model::write_model_file(o.output, file);
   std::fprintf(stderr,
                "calibrate: log(dancer) = %.4f + %.4f log(generated) over %zu %s pairs (R^2 %.3f); within the songs "
-               "%.4f (R^2 %.3f, %zu keys); gain at most %g -> %s\n",
+               "%.4f (R^2 %.3f, %zu keys); gain at most %g\n",
                f.log_scale, f.exponent, log_gen.size(), o.split.c_str(), f.r2, local.exponent, local.r2,
-               local_gen.size(), o.max_gain, o.output.c_str());
+               local_gen.size(), o.max_gain);
+  if (o.limb_rounds > 0) {
+    const LimbFit limb = fit_limb_speed(file, o.model, fitted, o);
+    std::fprintf(stderr, "calibrate: limb speed: log_scale %.4f (the key-speed fit %+.4f), dancers / dances %.4f after %d round(s): %s\n",
+                 file.config.energy.log_scale, file.config.energy.log_scale - f.log_scale, std::exp(limb.r),
+                 limb.rounds, limb.stop.c_str());
+    file.config.validate(o.output);
+  }
+  df::model::write_model_file(o.output, file);
+  std::fprintf(stderr, "calibrate: -> %s\n", o.output.c_str());
 }
 
 void setup_calibrate(CLI::App& app) {
@@ -117,6 +199,9 @@ void setup_calibrate(CLI::App& app) {
   cmd->add_option("--split", o->split, "The pairs to fit on (default train)");
   cmd->add_option("--seed", o->seed, "Seed of stage 1's noise (default 1)");
   cmd->add_option("--max-gain", o->max_gain, "Largest gain (and 1 / smallest) generation may apply (default 2)");
+  cmd->add_option("--limb-rounds", o->limb_rounds,
+                  "Rounds of the limb-speed step, which scales the target key speed until the dances' limb speed "
+                  "meets the dancers' on the split (0: key speed only; default 5)");
   cmd->callback([o] { run_calibrate(*o); });
 }
 

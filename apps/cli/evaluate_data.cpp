@@ -63,7 +63,22 @@ motion::MotionClip frames_clip(const model::Generator& gen, const std::vector<mo
   return sample_window(w, [&](double t) { return dense.sample(t); });
 }
 
+void check_pair(const std::string& source, const data::PairRecord& p) {
+  if (p.beat_times_s.size() < 2 || p.motion.frames.empty())
+    throw input_error(source, ": pair '", p.name, "' has no beats or no motion");
+}
+
 }  // namespace
+
+motion::MotionClip reference_pair_clip(const data::PairRecord& p) {
+  check_pair("reference_pair_clip", p);
+  return sample_window(window_of(p), [&](double t) { return p.motion.sample(t); });
+}
+
+motion::MotionClip danceformer_pair_clip(const model::Generator& gen, const data::PairRecord& p, std::uint64_t seed) {
+  check_pair("danceformer_pair_clip", p);
+  return danceformer_clip(gen, p, window_of(p), seed);
+}
 
 DataEvaluation generate_for_split(const DataEvaluationInput& in) {
   for (const auto& [name, file] : in.models) {
@@ -89,12 +104,11 @@ DataEvaluation generate_for_split(const DataEvaluationInput& in) {
   });
   for (const data::PairRecord* p : pairs) {
     const auto t0 = std::chrono::steady_clock::now();
-    if (p->beat_times_s.size() < 2 || p->motion.frames.empty())
-      throw input_error(in.data.string(), ": pair '", p->name, "' has no beats or no motion");
+    check_pair(in.data.string(), *p);
     const Window w = window_of(*p);
     std::vector<double> beats;
     for (double b : p->beat_times_s) beats.push_back(b - w.start_s);
-    out.reference.push_back({p->name, sample_window(w, [&](double t) { return p->motion.sample(t); }), beats});
+    out.reference.push_back({p->name, reference_pair_clip(*p), beats});
     std::optional<data::PairFrames> frames;
     if (any_frames) frames = data::pair_frame_data(*p, 60.0);
     for (size_t i = 0; i < gens.size(); ++i) {

@@ -21,7 +21,10 @@
 #include <utility>
 #include <vector>
 
+#include "data/dataset.h"
 #include "eval/motion_metrics.h"
+#include "model/generator.h"
+#include "motion/clip.h"
 
 namespace df::cli {
 
@@ -41,5 +44,12 @@ struct DataEvaluation {
 // Throws input_error (dataset, split with no pair, a song that cannot be read), model_error
 // (a model file), usage_error (a bad row name).
 DataEvaluation generate_for_split(const DataEvaluationInput& in);
+
+// One pair's clips as generate_for_split makes them, on the pair's window (first beat to last
+// beat at the pair's fps): the dancer's, and a two-stage model's dance (kind "danceformer").
+// `danceformer calibrate` measures the same dances. Throws input_error for a pair without beats
+// or motion.
+motion::MotionClip reference_pair_clip(const data::PairRecord& p);
+motion::MotionClip danceformer_pair_clip(const model::Generator& gen, const data::PairRecord& p, std::uint64_t seed);
 
 }  // namespace df::cli

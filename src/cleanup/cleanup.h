@@ -65,7 +65,7 @@ struct CleanupOptions {
   double contact_max_drift_m = 0.25;
 
   // 4. Locking.
-  double lock_blend_s = 0.2;           // blend in before / out after a contact (smoothstep)
+  double lock_blend_s = 0.3;           // blend in before / out after a contact (smootherstep; docs/CLEANUP.md)
   double step_height_m = 0.06;         // lift of the foot between two contacts that overlap
   double max_leg_extension = 0.99;     // of the leg's full reach
   double pelvis_smooth_sigma_s = 0.08; // Gaussian smoothing of the pelvis moves

@@ -214,17 +214,22 @@ TEST(Cleanup, ASlidingPlantedFootIsHeldWithin1cm) {
   const auto r = df::cleanup::clean_motion(c);
   ASSERT_FALSE(r.report.contacts.empty());
   const auto joints = df::motion::joint_positions(sk(), r.clip);
+  int held = 0;
   for (const auto& ct : r.report.contacts) {
     const auto& leg = ct.foot == 0 ? kLeftLeg : kRightLeg;
     EXPECT_GE(ct.last_frame - ct.first_frame, 15);
     // Held where the contact is not blending into a re-plant of the same foot (lock_blend_s).
-    const int a = ct.first_frame + 12, b = ct.last_frame - 12, mid = (a + b) / 2;
+    const int blend = static_cast<int>(std::lround(df::cleanup::CleanupOptions{}.lock_blend_s * c.fps));
+    const int a = ct.first_frame + blend, b = ct.last_frame - blend, mid = (a + b) / 2;
+    if (a > b) continue;  // a contact as short as its two blends (at the clip's end)
+    ++held;
     const Vec3 a0 = joints[mid][leg.ankle], t0 = joints[mid][leg.foot];
     for (int f = a; f <= b; ++f) {
       EXPECT_LT(df::motion::norm(joints[f][leg.ankle] - a0), 0.01) << f;
       EXPECT_LT(df::motion::norm(joints[f][leg.foot] - t0), 0.01) << f;
     }
   }
+  EXPECT_GE(held, 2);  // each foot at least once
   // The original slid 15 cm; the pelvis still travels (the legs absorb it), the feet are on the floor.
   EXPECT_GT(joints.back()[0].x - joints.front()[0].x, 0.05);
   for (const auto& p : joints) EXPECT_NEAR(lowest_foot(p), 0, 0.02);

@@ -404,6 +404,60 @@ TEST(evaluate_cli_test, calibrate_fits_the_key_speeds_of_a_split_and_generate_ap
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 
+// calibrate's limb-speed step (docs/MODEL.md "Energy calibration"): the rounds it prints move
+// the dances' limb speed towards the dancers', the model keeps the round closest to them, and
+// `evaluate` (the same dances, measured by the table's own code) sees the calibrated model's
+// limb speed closer to the ground truth's than the key-speed fit alone (--limb-rounds 0).
+TEST(evaluate_cli_test, calibrate_limb_step_brings_the_dances_limb_speed_towards_the_dancers) {
+  const auto model = df::test::source_dir() / "models" / "danceformer-default.dfm";
+  if (!std::filesystem::exists(model)) GTEST_SKIP() << "needs the bundled model " << model;
+  PreparedFixture fx;
+  ASSERT_TRUE(fx.models_made) << fx.error;
+  const auto keys_only = fx.dir / "keys.dfm", limb = fx.dir / "limb.dfm";
+  const auto k = run_cli({"calibrate", "--data", fx.data.string(), "--model", model.string(), "--split", "val",
+                          "--limb-rounds", "0", "-o", keys_only.string()});
+  ASSERT_EQ(k.exit_code, 0) << k.err;
+  EXPECT_EQ(k.err.find("limb speed"), std::string::npos) << k.err;
+  const auto r = run_cli({"calibrate", "--data", fx.data.string(), "--model", model.string(), "--split", "val", "-o",
+                          limb.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::vector<double> ratios;
+  double kept = 0;
+  for (size_t pos = 0, end; (end = r.err.find('\n', pos)) != std::string::npos; pos = end + 1) {
+    const std::string line = r.err.substr(pos, end - pos);
+    int round = 0;
+    double x = 0, q = 0;
+    if (std::sscanf(line.c_str(), "calibrate: limb speed round %d: log_scale %lf, dancers / dances = %lf", &round, &x,
+                    &q) == 3)
+      ratios.push_back(q);
+    std::sscanf(line.c_str(), "calibrate: limb speed: log_scale %*f (the key-speed fit %*f), dancers / dances %lf",
+                &kept);
+  }
+  ASSERT_GE(ratios.size(), 1u) << r.err;
+  ASSERT_GT(kept, 0) << r.err;
+  double best = ratios[0];
+  for (double q : ratios)
+    if (std::abs(std::log(q)) < std::abs(std::log(best))) best = q;
+  EXPECT_DOUBLE_EQ(kept, best) << r.err;  // the round closest to the dancers is the one kept
+  if (std::abs(std::log(ratios[0])) < 0.01) GTEST_SKIP() << "the key-speed fit already meets the dancers' limb speed";
+  ASSERT_GE(ratios.size(), 2u) << r.err;
+  EXPECT_LT(std::abs(std::log(kept)), std::abs(std::log(ratios[0]))) << r.err;
+  const auto table = fx.dir / "t.json";
+  const auto e = run_cli({"evaluate", "--data", fx.data.string(), "--split", "val", "--model", limb.string(),
+                          "--baselines", "keys_only=" + keys_only.string(), "--json", table.string()});
+  ASSERT_EQ(e.exit_code, 0) << e.err;
+  const auto j = read_json(table);
+  const double gt = j["rows"][0]["limb"].get<double>(), with = j["rows"][1]["limb"].get<double>(),
+               without = j["rows"][2]["limb"].get<double>();
+  EXPECT_LT(std::abs(std::log(with / gt)), std::abs(std::log(without / gt)))
+      << "limb speed: ground truth " << gt << ", with the step " << with << ", key speed only " << without;
+  const auto bad = run_cli({"calibrate", "--data", fx.data.string(), "--model", model.string(), "--split", "val",
+                            "--limb-rounds", "11", "-o", (fx.dir / "bad.dfm").string()});
+  EXPECT_EQ(bad.exit_code, 1) << bad.err;  // a usage error
+  EXPECT_NE(bad.err.find("--limb-rounds"), std::string::npos) << bad.err;
+  EXPECT_FALSE(std::filesystem::exists(fx.dir / "bad.dfm"));
+}
+
 // The dance measures against their independent reference, ../shared/tools/dance_check.py (with
 // dance_quality.py): a dance of the bundled model baked to .glb, measured by `evaluate` and by
 // the Python tools, which read the .glb as any glTF client and sample it at 60 fps (25 fps for
