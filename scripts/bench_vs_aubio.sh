@@ -15,8 +15,17 @@ tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 command -v aubio >/dev/null || { echo "needs aubio (Debian aubio-tools)" >&2; exit 1; }
 
-# wall and CPU (user + sys) seconds of one run of a command, as "wall cpu"
-measure() { /usr/bin/time -f '%e %U %S' "$@" 2>&1 >/dev/null | tail -1 | awk '{printf "%s %.3f\n", $1, $2 + $3}'; }
+# wall and CPU (user + sys) seconds of one run of a command, as "wall cpu": the wall time from
+# bash's microsecond clock around the run, the CPU time from the subshell's `times` (its
+# children's user and sys, in ms). /usr/bin/time's %e has 10 ms steps (a tenth of a dance).
+measure() {
+  local t0=$EPOCHREALTIME out
+  out=$("$@" >/dev/null 2>&1; times)
+  local t1=$EPOCHREALTIME
+  echo "$out" | awk -v a="$t0" -v b="$t1" 'NR == 2 {
+      split($1, u, "m"); split($2, s, "m"); sub("s", "", u[2]); sub("s", "", s[2])
+      printf "%.4f %.4f\n", b - a, u[1] * 60 + u[2] + s[1] * 60 + s[2] }'
+}
 declare -a gw gc aw ac pw pc
 py=()
 if [[ -e "$build/python" ]] && /usr/bin/python3 -c "import numpy" 2>/dev/null; then
@@ -34,12 +43,12 @@ mg=$(median "${gw[@]}"); ma=$(median "${aw[@]}"); cg=$(median "${gc[@]}"); ca=$(
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//'), load $(cut -d' ' -f1-3 /proc/loadavg)"
 echo "song: $song ($(ffprobe -v error -show_entries format=duration -of csv=p=0 "$song" 2>/dev/null || echo ?) s)"
 printf '| what | median wall s | median CPU s (user + sys) |\n|---|---|---|\n'
-printf '| `danceformer generate SONG --seed 1 -o d.glb` (process start to file) | %.3f | %.3f |\n' "$mg" "$cg"
-printf '| `aubio beat SONG` | %.3f | %.3f |\n' "$ma" "$ca"
-printf '| ratio generate / aubio beat | %.2f | %.2f |\n' "$(echo "$mg / $ma" | bc -l)" "$(echo "$cg / $ca" | bc -l)"
+printf '| `danceformer generate SONG --seed 1 -o d.glb` (process start to file) | %.4f | %.4f |\n' "$mg" "$cg"
+printf '| `aubio beat SONG` | %.4f | %.4f |\n' "$ma" "$ca"
+printf '| ratio generate / aubio beat | %.3f | %.3f |\n' "$(echo "$mg / $ma" | bc -l)" "$(echo "$cg / $ca" | bc -l)"
 echo "($runs runs of each, alternated)"
 if ((${#pw[@]})); then
-  printf '| Python `danceformer.generate(SONG, seed=1).save("d.glb")` (process start to file) | %.3f | %.3f |\n' \
+  printf '| Python `danceformer.generate(SONG, seed=1).save("d.glb")` (process start to file) | %.4f | %.4f |\n' \
     "$(median "${pw[@]}")" "$(median "${pc[@]}")"
   env PYTHONPATH="$build/python" /usr/bin/python3 - "$song" "$tmp/q.glb" <<'PY'
 import sys, time, danceformer

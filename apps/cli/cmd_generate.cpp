@@ -12,6 +12,9 @@
 // staging folder beside its target first; only when all of them succeeded are they renamed into
 // place, so a failure leaves no partial output.
 #include <unistd.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 #include <atomic>
 #include <chrono>
@@ -282,6 +285,25 @@ void report(const df::pipeline::Dance& d, const GenerateOptions& o, const fs::pa
                rt.total);
 }
 
+// main() maps every array of 1 MiB and more on its own, so that a long song's stages give their
+// memory back when freed (the 1-hour song's peak, docs/PERFORMANCE.md). A short song's stages
+// then pay for it: each array is fresh memory, its pages faulted in and zeroed by the kernel,
+// 4 400 page faults for the bundled 30 s example. For a file of at most 16 MB (about 10 minutes
+// of MP3 or Ogg; 90 s of CD-quality WAV) arrays of up to 64 MiB come from the heap instead and
+// freed memory stays for the next stage (up to 128 MiB of it): 3 000 faults, 15-20 ms less
+// ("A dance from a song: 30 seconds and 10 minutes").
+void reuse_memory_for_small_songs(const std::filesystem::path& song) {
+#ifdef __GLIBC__
+  std::error_code ec;
+  const auto bytes = std::filesystem::file_size(song, ec);
+  if (ec || bytes > (16u << 20)) return;
+  mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  mallopt(M_TRIM_THRESHOLD, 128 << 20);
+#else
+  (void)song;
+#endif
+}
+
 void run_generate(const GenerateOptions& o) {
   const auto t_start = Clock::now();
   if (!o.make_model.empty()) return make_model(o);
@@ -297,6 +319,7 @@ void run_generate(const GenerateOptions& o) {
   std::optional<df::model::Generator> loaded;
   std::exception_ptr model_error;
   std::atomic<bool> model_failed{false};
+  reuse_memory_for_small_songs(song);
   std::thread loader([&] {
     const auto t = Clock::now();
     try {

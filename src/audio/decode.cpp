@@ -13,10 +13,14 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <span>
 #include <system_error>
+#include <thread>
+#include <atomic>
 #include <utility>
 
 #include "audio/audio.h"
+#include "base/arena.h"
 #include "base/error.h"
 #include "base/log.h"
 #include "base/progress.h"
@@ -162,6 +166,7 @@ struct Decoded {
   std::string stopped;        // why decoding stopped before the end ("" = it reached the end)
   bool truncated = false;     // libsndfile: fewer frames than the header says
   double stated_s = 0;        // the duration the header states (0 = none, or only an estimate)
+  int parts = 1;              // the parts spliced (decode_sndfile on several threads)
 };
 
 using ChunkSink = std::function<void(const float* mono, std::size_t n)>;
@@ -253,8 +258,73 @@ bool ogg_cut_short(const std::filesystem::path& p, const std::string& head) {
   return any && !last_eos;
 }
 
+// Decoding on several threads (docs/AUDIO.md "Decoding on several threads"): the file is cut
+// into parts at frames s_1 < s_2 < ...; part 0 streams to the sink on the calling thread while
+// each later part, on a thread of its own, seeks a second handle to kSeamFrames before its start
+// and decodes to kSeamFrames past its end into a mono buffer. A seek is not always where it
+// says (libsndfile's Ogg Vorbis seek lands a little off on some files, measured on the bundled
+// example), so no part is trusted by its position: at each seam the last kMatchFrames frames
+// before s_i, from the part before, must occur exactly once, bit for bit, in the part's first
+// 2 kSeamFrames frames; the part continues from there. Where a seam does not match (or a part
+// failed), part 0's handle decodes the rest in sequence, as with one thread. So the samples are
+// always those of the sequential decode.
+constexpr sf_count_t kSeamFrames = 8192;
+constexpr sf_count_t kMatchFrames = 2048;
+constexpr double kMinPartS = 8;                          // no part shorter
+constexpr double kMaxBufferedBytes = 64.0 * 1024 * 1024; // the later parts' buffers, at most
+constexpr int kMaxDecodeThreads = 4;
+constexpr sf_count_t kPartChunkFrames = 8192;            // a part's reads (its interleaved buffer: reused, small)
+
+struct Part {
+  sf_count_t from = 0, to = 0;    // frames asked for: [from, to) (to = end: the file's end)
+  std::unique_ptr<FloatArena> arena;  // huge pages: a fresh buffer's 4 KiB pages cost a fault each
+  std::span<float> buf;           // room for to - from mono frames
+  std::size_t frames = 0;         // of which decoded
+  bool ok = false;                // opened, seeked, read without error as far as asked
+  const float* data() const { return buf.data(); }
+  std::size_t size() const { return frames; }
+};
+
+void decode_part(const std::string& src, Part& part, const std::atomic<bool>& cancel) {
+  try {
+    SF_INFO info{};
+    std::unique_ptr<SNDFILE, SndfileCloser> f(sf_open(src.c_str(), SFM_READ, &info));
+    if (!f || sf_seek(f.get(), part.from, SEEK_SET) < 0) return;
+    const int ch = info.channels;
+    const auto want = static_cast<std::size_t>(part.to - part.from);
+    part.arena = std::make_unique<FloatArena>(want);
+    part.buf = part.arena->take(want);
+    std::vector<float> inter(static_cast<std::size_t>(kPartChunkFrames) * static_cast<std::size_t>(ch));
+    sf_count_t left = part.to - part.from;
+    while (left > 0 && !cancel.load(std::memory_order_relaxed)) {
+      const sf_count_t got = sf_readf_float(f.get(), inter.data(), std::min(kPartChunkFrames, left));
+      if (got <= 0) break;
+      mix_down(inter.data(), got, ch, part.buf.data() + part.frames);
+      part.frames += static_cast<std::size_t>(got);
+      left -= got;
+    }
+    part.ok = sf_error(f.get()) == 0 && !cancel.load(std::memory_order_relaxed);
+  } catch (const std::exception&) {  // out of memory: the sequential decode takes over
+    part.ok = false;
+  }
+}
+
+// Where the part's samples continue the `ref` frames that end at its nominal start: the index of
+// the frame after the unique exact occurrence of ref in its first 2 kSeamFrames + kMatchFrames
+// frames; -1 when ref does not occur or occurs more than once (silence).
+long long seam(const std::vector<float>& ref, const Part& part) {
+  const std::size_t m = ref.size(), span = std::min(part.size(), static_cast<std::size_t>(2 * kSeamFrames + kMatchFrames));
+  long long found = -1;
+  for (std::size_t j = 0; j + m <= span; ++j) {
+    if (std::memcmp(part.data() + j, ref.data(), m * sizeof(float)) != 0) continue;
+    if (found >= 0) return -1;
+    found = static_cast<long long>(j + m);
+  }
+  return found;
+}
+
 Decoded decode_sndfile(const std::string& src, bool quiet, const Begin& begin, const ChunkSink& sink,
-                       double max_duration_s) {
+                       double max_duration_s, int threads) {
   Decoded d;
   std::optional<StderrSilencer> silence;  // mpg123's notes on stderr
   if (quiet) silence.emplace();
@@ -268,24 +338,112 @@ Decoded decode_sndfile(const std::string& src, bool quiet, const Begin& begin, c
   check_header(src, info.channels, info.samplerate);
   d.rate = info.samplerate;
   const bool exact_count = (info.format & SF_FORMAT_TYPEMASK) != SF_FORMAT_MPEG;
-  if (exact_count && info.frames > 0 && info.frames != SF_COUNT_MAX) d.stated_s = info.frames / d.rate;
-  if (info.frames > 0 && info.frames != SF_COUNT_MAX && info.frames / d.rate > max_duration_s) {
+  const bool known = info.frames > 0 && info.frames != SF_COUNT_MAX;
+  if (exact_count && known) d.stated_s = info.frames / d.rate;
+  if (known && info.frames / d.rate > max_duration_s) {
     throw input_error(src, ": ", info.frames / d.rate, " s of audio is longer than the ", max_duration_s,
                       " s supported");
   }
-  begin(d.rate, info.frames > 0 && info.frames != SF_COUNT_MAX ? info.frames / d.rate : 0.0);
+  begin(d.rate, known ? info.frames / d.rate : 0.0);
   const int ch = info.channels;
   std::vector<float> inter(static_cast<std::size_t>(kChunkFrames) * ch), mono(kChunkFrames);
-  while (true) {
-    const sf_count_t got = sf_readf_float(f.get(), inter.data(), kChunkFrames);
-    if (got <= 0) break;
-    mix_down(inter.data(), got, ch, mono.data());
-    d.frames += got;
-    sink(mono.data(), static_cast<std::size_t>(got));
+
+  // The parts (one: no threads).
+  int n = 1;
+  if (exact_count && known && info.seekable && threads != 1) {
+    const int want = threads > 0 ? threads : static_cast<int>(std::min<unsigned>(std::max(1u, std::thread::hardware_concurrency()), kMaxDecodeThreads));
+    const double by_length = std::floor(info.frames / d.rate / kMinPartS);
+    const double by_memory = std::floor(kMaxBufferedBytes / (static_cast<double>(info.frames) * sizeof(float)) + 1);
+    n = static_cast<int>(std::max(1.0, std::min({static_cast<double>(want), by_length, by_memory})));
+  }
+  std::vector<sf_count_t> start(static_cast<std::size_t>(n) + 1);
+  for (int i = 0; i <= n; ++i) start[static_cast<std::size_t>(i)] = info.frames / n * i;
+  start[static_cast<std::size_t>(n)] = n > 1 ? info.frames : SF_COUNT_MAX;
+  std::vector<Part> parts(static_cast<std::size_t>(n));
+  std::atomic<bool> cancel{false};
+  std::vector<std::thread> workers;
+  struct Join {  // the workers end before the parts do, also when the sink throws
+    std::vector<std::thread>& w;
+    std::atomic<bool>& cancel;
+    ~Join() {
+      cancel = true;
+      for (auto& t : w) t.join();
+    }
+  } join{workers, cancel};
+  for (int i = 1; i < n; ++i) {
+    Part& p = parts[static_cast<std::size_t>(i)];
+    p.from = start[static_cast<std::size_t>(i)] - kSeamFrames;
+    p.to = i + 1 < n ? start[static_cast<std::size_t>(i) + 1] + kSeamFrames : info.frames + kSeamFrames;
+    workers.emplace_back([&src, &p, &cancel] { decode_part(src, p, cancel); });
+  }
+
+  std::vector<float> ref;  // the last kMatchFrames frames before the next seam
+  auto read_sequential = [&](sf_count_t limit) {
+    sf_count_t left = limit;
+    while (left > 0) {
+      const sf_count_t got = sf_readf_float(f.get(), inter.data(), std::min(kChunkFrames, left));
+      if (got <= 0) break;
+      mix_down(inter.data(), got, ch, mono.data());
+      d.frames += got;
+      left -= got;
+      if (n > 1 && left < kMatchFrames) {  // keep the tail for the seam
+        const sf_count_t keep = std::min(got, kMatchFrames - left);
+        ref.insert(ref.end(), mono.data() + (got - keep), mono.data() + got);
+      }
+      sink(mono.data(), static_cast<std::size_t>(got));
+    }
+  };
+  read_sequential(start[1]);
+  bool spliced = n > 1 && d.frames == start[1] && sf_error(f.get()) == 0;
+  if (spliced) {
+    for (auto& t : workers) t.join();
+    workers.clear();
+    // Every seam first, so that a failed one falls back before anything past part 0 was passed on.
+    std::vector<long long> at(static_cast<std::size_t>(n), 0);
+    for (int i = 1; i < n && spliced; ++i) {
+      const Part& p = parts[static_cast<std::size_t>(i)];
+      const std::vector<float>& r = ref;
+      std::vector<float> tail;
+      if (i > 1) {  // the part before's last frames up to s_i
+        const Part& q = parts[static_cast<std::size_t>(i) - 1];
+        const long long end = at[static_cast<std::size_t>(i) - 1] + (start[static_cast<std::size_t>(i)] - start[static_cast<std::size_t>(i) - 1]);
+        if (end < kMatchFrames || end > static_cast<long long>(q.size())) {
+          spliced = false;
+          break;
+        }
+        tail.assign(q.data() + (end - kMatchFrames), q.data() + end);
+      }
+      at[static_cast<std::size_t>(i)] = p.ok ? seam(i > 1 ? tail : r, p) : -1;
+      const long long len = i + 1 < n ? start[static_cast<std::size_t>(i) + 1] - start[static_cast<std::size_t>(i)]
+                                      : info.frames - start[static_cast<std::size_t>(i)];
+      // The last part must reach the file's stated end (where the sequential decode stops; a
+      // seek that landed early decodes a little past it: the bundled example's Vorbis stream
+      // starts 448 frames before its first sample, so its seeks land 448 frames early). Short of
+      // it, the file is cut short, and the sequential decode says so.
+      const long long have = static_cast<long long>(p.size()) - at[static_cast<std::size_t>(i)];
+      if (at[static_cast<std::size_t>(i)] < 0 || have < len) spliced = false;
+    }
+    if (spliced) {
+      for (int i = 1; i < n; ++i) {
+        const Part& p = parts[static_cast<std::size_t>(i)];
+        const long long len = i + 1 < n ? start[static_cast<std::size_t>(i) + 1] - start[static_cast<std::size_t>(i)]
+                                        : info.frames - start[static_cast<std::size_t>(i)];
+        for (long long o = 0; o < len; o += kChunkFrames) {
+          const long long k = std::min<long long>(kChunkFrames, len - o);
+          d.frames += k;
+          sink(p.data() + at[static_cast<std::size_t>(i)] + o, static_cast<std::size_t>(k));
+        }
+      }
+    }
+  }
+  if (spliced) d.parts = n;
+  if (n > 1 && !spliced) {  // one thread from where part 0 ended
+    cancel = true;
+    read_sequential(SF_COUNT_MAX);
   }
   if (const int err = sf_error(f.get())) {
     d.stopped = sf_error_number(err);
-  } else if (shorter_than_header(f.get(), info, d.frames)) {
+  } else if (!spliced && shorter_than_header(f.get(), info, d.frames)) {
     d.truncated = true;
   }
   return d;
@@ -534,7 +692,8 @@ void report_decode(const std::filesystem::path& path, const std::string& head, c
 }  // namespace
 
 Audio load_audio(const std::filesystem::path& path, double target_rate_hz, double max_duration_s,
-                 const std::atomic<bool>* stop) {
+                 const std::atomic<bool>* stop, int decode_threads) {
+  if (decode_threads < 0) throw internal_error("load_audio: decode_threads ", decode_threads, " < 0");
   const std::string src = path.string();
   check_audio_file(path, target_rate_hz);
   const std::string head = head_bytes(path, 512);
@@ -558,7 +717,11 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
     a.source = src;
     a.sample_rate_hz = target_rate_hz;
     a.source_rate_hz = rate;
-    if (estimate_s > 0) a.samples.reserve(static_cast<std::size_t>(std::ceil(estimate_s * target_rate_hz)) + 4096);
+    if (estimate_s > 0) {
+      a.samples.reserve(static_cast<std::size_t>(std::ceil(estimate_s * target_rate_hz)) + 4096);
+      // 650 of the 30 s example's 2 500 page faults were its samples' first writes.
+      advise_huge_pages(a.samples.data(), a.samples.capacity() * sizeof(float));
+    }
     const bool resample = std::lround(rate) != std::lround(target_rate_hz) || std::abs(rate - target_rate_hz) > 1e-9;
     rs.reset();
     if (resample) rs = std::make_unique<Resampler>(rate, target_rate_hz, src);
@@ -584,6 +747,7 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
     // Only give back a large slack: shrink_to_fit copies, which would double the peak memory.
     if (a.samples.capacity() > a.samples.size() + a.samples.size() / 8 + 65536) a.samples.shrink_to_fit();
     a.duration_s = static_cast<double>(d.frames) / in_rate;
+    a.decode_parts = d.parts;
     rs.reset();
   };
 
@@ -593,7 +757,7 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
   const bool skip_sndfile = named_mpeg(path) && !mpeg_content;
   if (!skip_sndfile) {
     pushed = 0;
-    sf = decode_sndfile(src, mpeg_content, begin, sink, max_duration_s);
+    sf = decode_sndfile(src, mpeg_content, begin, sink, max_duration_s, decode_threads);
     if (sf.opened) finish(sf);
 #if DANCEFORMER_HAVE_FFMPEG
     if (sf.opened && mpeg_content) sf.stated_s = mpeg_stated_duration(src);

@@ -5,6 +5,8 @@
 #include <limits>
 #include <memory>
 #include <numbers>
+#include <thread>
+#include <functional>
 
 #include "base/fft.h"
 #include "audio/stft.h"
@@ -112,9 +114,15 @@ class Tempogram {
     buf_.resize(nfft_), re_.resize(nfft_ / 2 + 1), im_.resize(nfft_ / 2 + 1), ac_.resize(nfft_);
     frames_ = std::min(n_, padded_.size() >= win_ ? padded_.size() - win_ + 1 : 0);
   }
+  // A copy with a plan and scratch of its own (for another thread).
+  Tempogram(const Tempogram& o)
+      : n_(o.n_), win_(o.win_), half_(o.half_), nfft_(o.nfft_), frames_(o.frames_), padded_(o.padded_),
+        hann_(o.hann_), buf_(o.buf_), re_(o.re_), im_(o.im_), ac_(o.ac_), fft_(std::make_unique<RealFft<double>>(o.nfft_)) {}
+  Tempogram& operator=(const Tempogram&) = delete;
   std::size_t frames() const { return frames_; }
-  // Adds frame t's normalised autocorrelation (win lags) to acc; false for an all-zero frame.
-  bool add_frame(std::size_t t, std::vector<double>& acc) {
+  // Frame t's normalised autocorrelation (win lags) into row; false (row untouched) for an
+  // all-zero frame.
+  bool frame_row(std::size_t t, double* row) {
     std::fill(buf_.begin(), buf_.end(), 0.0);
     bool nonzero = false;
     for (std::size_t j = 0; j < win_; ++j) {
@@ -131,15 +139,64 @@ class Tempogram {
     double mx = 0.0;
     for (std::size_t k = 0; k < win_; ++k) mx = std::max(mx, std::abs(ac_[k]));
     const double scale = mx < std::numeric_limits<float>::min() ? 1.0 : 1.0 / mx;
-    for (std::size_t k = 0; k < win_; ++k) acc[k] += ac_[k] * scale;
+    for (std::size_t k = 0; k < win_; ++k) row[k] = ac_[k] * scale;
     return true;
   }
+  // Adds frame t's row to acc; false for an all-zero frame.
+  bool add_frame(std::size_t t, std::vector<double>& acc) {
+    if (!frame_row(t, ac_.data())) return false;
+    for (std::size_t k = 0; k < win_; ++k) acc[k] += ac_[k];
+    return true;
+  }
+  std::size_t window() const { return win_; }
 
  private:
   std::size_t n_, win_, half_, nfft_ = 0, frames_ = 0;
   std::vector<double> padded_, hann_, buf_, re_, im_, ac_;
   std::unique_ptr<RealFft<double>> fft_;
 };
+
+// The sum over every frame of the tempogram's rows (Tempogram::add_frame for t = 0, 1, ...), the
+// rows of each block of frames computed on up to kTempogramThreads threads and then added in
+// frame order: the sum of the sequential loop, bit for bit. The FFTs are the beat tracker's
+// slowest step (2.5 s of its 2.6 s for a 1-hour song; 10 ms of a 30 s song's 11 ms). Small
+// blocks: their rows are reused memory (blocks of 1024 frames, 3 MB, made the 30 s song's beats
+// slower on two threads than on one: the fresh pages' faults).
+constexpr unsigned kTempogramThreads = 4;
+constexpr std::size_t kTempogramBlock = 128;  // frames per block: 0.4 MB of rows at the 384 lags of 8.9 s
+
+std::vector<double> tempogram_sum(Tempogram& tg) {
+  const std::size_t win = tg.window(), frames = tg.frames();
+  std::vector<double> acc(win, 0.0);
+  const unsigned threads = std::min(kTempogramThreads, std::max(1u, std::thread::hardware_concurrency()));
+  if (threads == 1 || frames < kTempogramBlock) {
+    for (std::size_t t = 0; t < frames; ++t) {
+      if (t % 4096 == 0) report_progress("beats", static_cast<double>(t), static_cast<double>(frames));
+      tg.add_frame(t, acc);
+    }
+    return acc;
+  }
+  std::vector<Tempogram> helpers(threads - 1, tg);  // each thread its own FFT plan and scratch
+  const std::size_t block = std::min(kTempogramBlock, frames);
+  std::vector<double> rows(block * win);
+  std::vector<char> nonzero(block);
+  for (std::size_t b0 = 0; b0 < frames; b0 += block) {
+    report_progress("beats", static_cast<double>(b0), static_cast<double>(frames));
+    const std::size_t n = std::min(block, frames - b0);
+    auto run = [&](Tempogram& g, unsigned part) {
+      for (std::size_t i = n * part / threads; i < n * (part + 1) / threads; ++i)
+        nonzero[i] = g.frame_row(b0 + i, rows.data() + i * win);
+    };
+    std::vector<std::thread> pool;
+    for (unsigned k = 1; k < threads; ++k) pool.emplace_back(run, std::ref(helpers[k - 1]), k);
+    run(tg, 0);
+    for (auto& th : pool) th.join();
+    for (std::size_t i = 0; i < n; ++i)
+      if (nonzero[i])
+        for (std::size_t k = 0; k < win; ++k) acc[k] += rows[i * win + k];
+  }
+  return acc;
+}
 
 // The tempo of a mean autocorrelation (win lags): ref: tempo_frequencies: bpm[k] = 60 sr / (hop k),
 // bpm[0] = inf; logprior = -0.5 ((log2 bpm - log2 start_bpm) / std_bpm)^2; lags before the
@@ -207,12 +264,7 @@ double estimate_tempo(const std::vector<float>& onset, double sr, int hop, const
   if (n == 0) return 0.0;
   const std::size_t win = window_frames(o.ac_size_s, sr, hop);
   Tempogram tg(onset, win);
-  std::vector<double> mean_ac(win, 0.0);
-  for (std::size_t t = 0; t < tg.frames(); ++t) {
-    // The beat tracker's slowest step on a long song (2.5 s of its 2.6 s for an hour).
-    if (t % 4096 == 0) report_progress("beats", static_cast<double>(t), static_cast<double>(tg.frames()));
-    tg.add_frame(t, mean_ac);
-  }
+  std::vector<double> mean_ac = tempogram_sum(tg);
   // ref: aggregate = np.mean over frames
   for (double& v : mean_ac) v /= static_cast<double>(n);
   return tempo_of(mean_ac, sr, hop, o);
@@ -224,8 +276,7 @@ double tempo_strength(const std::vector<float>& onset, double sr, int hop, doubl
   if (n == 0 || !(bpm > 0)) return 0.0;
   const std::size_t win = window_frames(o.ac_size_s, sr, hop);
   Tempogram tg(onset, win);
-  std::vector<double> mean_ac(win, 0.0);
-  for (std::size_t t = 0; t < tg.frames(); ++t) tg.add_frame(t, mean_ac);
+  std::vector<double> mean_ac = tempogram_sum(tg);
   for (double& v : mean_ac) v /= static_cast<double>(n);
   const double lag = 60.0 * sr / (hop * bpm);
   const auto k = static_cast<std::size_t>(std::floor(lag));

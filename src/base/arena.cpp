@@ -51,6 +51,16 @@ void FloatArena::add_block(std::size_t min_bytes) {
   blocks_.push_back({p, bytes, offset, usable, 0});
 }
 
+void advise_huge_pages(void* p, std::size_t bytes) {
+#ifdef MADV_HUGEPAGE
+  const auto addr = reinterpret_cast<std::uintptr_t>(p);
+  const std::uintptr_t first = round_up(addr, kHugePage), end = (addr + bytes) / kHugePage * kHugePage;
+  if (end > first) ::madvise(reinterpret_cast<void*>(first), end - first, MADV_HUGEPAGE);
+#else
+  (void)p, (void)bytes;
+#endif
+}
+
 std::span<float> FloatArena::take(std::size_t n) {
   const std::size_t need = round_up(float_bytes(std::max<std::size_t>(n, 1)), kAlign);
   if (blocks_.empty() || blocks_.back().used + need > blocks_.back().usable) add_block(need);

@@ -41,4 +41,10 @@ class FloatArena {
   std::vector<Block> blocks_;
 };
 
+// Advice that the whole 2 MiB pages inside [p, p + bytes), anonymous memory not yet written
+// (a large vector's reserved buffer), be backed by transparent huge pages when first written:
+// one fault per 2 MiB instead of 512. Harmless where the kernel has none or the range holds no
+// whole huge page; the memory stays the caller's.
+void advise_huge_pages(void* p, std::size_t bytes);
+
 }  // namespace df

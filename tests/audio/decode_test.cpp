@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <cstring>
 #include <fstream>
 
 #include "audio/audio.h"
@@ -134,6 +135,46 @@ void ffmpeg_make(const std::filesystem::path& src, const std::filesystem::path& 
   cmd.push_back(out.string());
   const auto r = test::run_program(cmd);
   ASSERT_EQ(r.exit_code, 0) << r.err;
+}
+
+// Decoding on several threads (load_audio's decode_threads; docs/AUDIO.md) gives the samples of
+// the decoding on one thread, bit for bit: on the bundled example (Ogg Vorbis whose seeks land
+// 448 frames early), on FLAC and WAV made here, in 2 and 3 parts; and where no seam can be
+// matched (digital silence: every position matches) the decoding falls back to one thread.
+TEST(Decode, SeveralThreadsGiveTheSamplesOfOne) {
+  const std::filesystem::path example = test::source_dir() / "samples" / "sectoid_metal_madness_excerpt.ogg";
+  ASSERT_TRUE(std::filesystem::exists(example)) << example;
+  TempDir dir;
+  std::vector<float> y = tone(40.0, 44100, 220.0, 0.3);
+  for (std::size_t i = 0; i < y.size(); ++i) y[i] += static_cast<float>(0.2 * std::sin(0.37 * static_cast<double>(i) + 1e-5 * i * i / 44100.0));
+  test::write_wav16(dir / "tone.wav", test::interleave(y, 2), 44100, 2);
+  std::vector<std::filesystem::path> files = {example, dir / "tone.wav"};
+  if (test::have_program("ffmpeg")) {
+    ffmpeg_make(dir / "tone.wav", dir / "tone.flac", {});
+    files.push_back(dir / "tone.flac");
+  }
+  for (const auto& f : files) {
+    const Audio one = load_audio(f, kAnalysisRateHz, kMaxAudioDurationS, nullptr, 1);
+    EXPECT_EQ(one.decode_parts, 1) << f;
+    for (int threads : {2, 3}) {
+      const Audio many = load_audio(f, kAnalysisRateHz, kMaxAudioDurationS, nullptr, threads);
+      EXPECT_EQ(many.decode_parts, threads) << f;  // 30 and 40 s: parts of at least 8 s
+      ASSERT_EQ(many.samples.size(), one.samples.size()) << f;
+      EXPECT_EQ(std::memcmp(many.samples.data(), one.samples.data(), one.samples.size() * sizeof(float)), 0)
+          << f << " in " << threads << " parts";
+      EXPECT_EQ(many.duration_s, one.duration_s) << f;
+    }
+  }
+  // 20 s of digital silence: the seams match everywhere, so none is trusted.
+  test::write_wav16(dir / "silence.wav", std::vector<float>(20 * 44100, 0.0f), 44100, 1);
+  const Audio quiet = load_audio(dir / "silence.wav", kAnalysisRateHz, kMaxAudioDurationS, nullptr, 2);
+  EXPECT_EQ(quiet.decode_parts, 1);
+  EXPECT_EQ(quiet.samples.size(), static_cast<std::size_t>(20 * 22050));
+  EXPECT_NEAR(quiet.duration_s, 20.0, 1e-9);
+  // A part shorter than 8 s is not made: 10 s decodes in one part whatever is asked.
+  test::write_wav16(dir / "short.wav", tone(10.0, 44100), 44100, 1);
+  EXPECT_EQ(load_audio(dir / "short.wav", kAnalysisRateHz, kMaxAudioDurationS, nullptr, 4).decode_parts, 1);
+  EXPECT_THROW(load_audio(dir / "short.wav", kAnalysisRateHz, kMaxAudioDurationS, nullptr, -1), df::Error);
 }
 
 // Captures what load_audio logs.
