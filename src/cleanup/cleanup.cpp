@@ -363,13 +363,15 @@ namespace {
 // where the legs cannot reach (smoothed). `p` (the frames' joint positions) is updated.
 void lock_feet(MotionClip& c, std::vector<PerJoint<Vec3>>& p, CleanupReport& report, const CleanupOptions& o) {
   const int n = c.num_frames();
-  // 3. Contacts.
-  const FootTrack tracks[2] = {foot_track(p, 0, c.fps, o.floor_height_m), foot_track(p, 1, c.fps, o.floor_height_m)};
-  for (int foot = 0; foot < 2; ++foot) {
-    std::vector<Vec3> ankle(n);
-    for (int t = 0; t < n; ++t) ankle[t] = p[t][kLegs[foot].hip];
-    const auto cs = detect_contacts(tracks[foot], tracks[1 - foot], ankle, foot, c.fps, o);
-    report.contacts.insert(report.contacts.end(), cs.begin(), cs.end());
+  // 3. Contacts (the tracks freed before the locking's arrays exist: 7 MB for a 1-hour dance).
+  {
+    const FootTrack tracks[2] = {foot_track(p, 0, c.fps, o.floor_height_m), foot_track(p, 1, c.fps, o.floor_height_m)};
+    for (int foot = 0; foot < 2; ++foot) {
+      std::vector<Vec3> hip(n);
+      for (int t = 0; t < n; ++t) hip[t] = p[t][kLegs[foot].hip];
+      const auto cs = detect_contacts(tracks[foot], tracks[1 - foot], hip, foot, c.fps, o);
+      report.contacts.insert(report.contacts.end(), cs.begin(), cs.end());
+    }
   }
   // 4. Locking: targets, the pelvis moves the legs cannot absorb (smoothed), then IK.
   FootLock locks[2] = {plan_lock(c, p, report.contacts, 0, o), plan_lock(c, p, report.contacts, 1, o)};
