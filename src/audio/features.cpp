@@ -5,6 +5,7 @@
 #include <exception>
 #include <limits>
 #include <numbers>
+#include <span>
 #include <thread>
 
 #include "audio/beats.h"
@@ -12,6 +13,7 @@
 #include "audio/mel.h"
 #include "audio/onset.h"
 #include "audio/stft.h"
+#include "base/arena.h"
 #include "base/error.h"
 #include "base/log.h"
 #include "base/progress.h"
@@ -133,7 +135,7 @@ void mfcc_energy_deltas(std::vector<float>& mel_power, const std::vector<float>&
 }  // namespace
 
 FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_features, bool source_bands_only,
-                             int num_threads) {
+                             int num_threads, double max_kept_power_bytes) {
   if (audio.samples.empty() || !(audio.sample_rate_hz > 0)) {
     throw input_error(audio.source, ": no audio samples to analyse");
   }
@@ -160,21 +162,30 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
   const int workers = analysis_workers(frames, num_threads);
   std::vector<TuningEstimator> tuning(static_cast<std::size_t>(workers), TuningEstimator(sr, kNfft, 12));
   const double total = static_cast<double>(frames) * (want_features ? 2 : 1);
+  // The chroma needs the tuning of the whole song, so its pass comes second. A song whose power
+  // spectrogram fits in max_kept_power_bytes (about 6 minutes) keeps it from pass 1, in huge pages
+  // (its 4 KiB pages' faults would cost what the second STFT saves); a longer one computes it
+  // again (the 1-hour song's peak memory, docs/PERFORMANCE.md). The same values either way.
+  const bool keep_power =
+      want_features && static_cast<double>(frames) * bins * sizeof(float) <= max_kept_power_bytes;
+  FloatArena kept_arena(keep_power ? frames * static_cast<std::size_t>(bins) : 0);
+  const std::span<float> kept = keep_power ? kept_arena.take(frames * static_cast<std::size_t>(bins)) : std::span<float>();
   // Pass 1: mel spectrograms, energy, piptrack peaks.
   in_parallel(frames, workers, [&](std::size_t begin, std::size_t end, int w) {
     Stft st(kNfft, kHop, true);
-    std::vector<float> power(static_cast<std::size_t>(bins));
+    std::vector<float> row(static_cast<std::size_t>(bins));
     for (std::size_t t = begin; t < end; ++t) {
       if (t % 4096 == 0) progress(w, static_cast<double>(t - begin) * workers, total);
-      st.power(x, n, t, power.data());
-      if (want_onset) mel_onset.apply(power.data(), onset_db.data() + t * kOnsetMels);
+      float* power = keep_power ? kept.data() + t * static_cast<std::size_t>(bins) : row.data();
+      st.power(x, n, t, power);
+      if (want_onset) mel_onset.apply(power, onset_db.data() + t * kOnsetMels);
       if (want_features) {
-        mel_mfcc.apply(power.data(), mfcc_db.data() + t * kMfccMels);
+        mel_mfcc.apply(power, mfcc_db.data() + t * kMfccMels);
         // Parseval: sum_n (w x)^2 = (P[0] + P[N/2] + 2 sum_{0<k<N/2} P[k]) / N
         double e = power[0] + power[bins - 1];
         for (int k = 1; k < bins - 1; ++k) e += 2.0 * power[k];
         energy[t] = static_cast<float>(e / kNfft);
-        tuning[static_cast<std::size_t>(w)].add_frame(power.data());
+        tuning[static_cast<std::size_t>(w)].add_frame(power);
       }
     }
   });
@@ -209,12 +220,13 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
   const Filterbank chroma_fb = chroma_filterbank(sr, kNfft, 12, ff.tuning);
   in_parallel(frames, workers, [&](std::size_t begin, std::size_t end, int w) {
     Stft st(kNfft, kHop, true);
-    std::vector<float> power(static_cast<std::size_t>(bins));
+    std::vector<float> row(keep_power ? 0 : static_cast<std::size_t>(bins));
     float chroma[12];
     for (std::size_t t = begin; t < end; ++t) {
       if (t % 4096 == 0) progress(w, static_cast<double>(frames) + static_cast<double>(t - begin) * workers, total);
-      st.power(x, n, t, power.data());
-      chroma_fb.apply(power.data(), chroma);
+      const float* power = keep_power ? kept.data() + t * static_cast<std::size_t>(bins) : row.data();
+      if (!keep_power) st.power(x, n, t, row.data());
+      chroma_fb.apply(power, chroma);
       float mx = 0;
       for (float c : chroma) mx = std::max(mx, std::abs(c));
       // ref: util.normalize(norm=inf): frames whose max is below tiny are left as they are

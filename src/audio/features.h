@@ -71,10 +71,14 @@ struct FrameAnalysis {
 };
 // source_bands_only: BeatOptions::source_bands_only. num_threads: workers over the frames (0: up
 // to kMaxAnalysisThreads, at most the machine's cores, one per 256 frames); the result is the
-// same for any number.
+// same for any number. max_kept_power_bytes: the chroma's pass reuses the first pass's power
+// spectrogram when it is at most this large (64 MiB: about 6 minutes), else computes it again;
+// the result is the same either way.
 inline constexpr int kMaxAnalysisThreads = 4;
+inline constexpr double kMaxKeptPowerBytes = 64.0 * 1024 * 1024;
 FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_features,
-                             bool source_bands_only = true, int num_threads = 0);
+                             bool source_bands_only = true, int num_threads = 0,
+                             double max_kept_power_bytes = kMaxKeptPowerBytes);
 
 // The interval a per-beat vector holds at index kFrameFeatureDim: the time from beat i to the next
 // one; the last beat repeats the interval before it; 0 for a single beat. Seconds; i must be

@@ -62,6 +62,12 @@ TEST(Features, AnyNumberOfWorkersGivesTheSameAnalysis) {
     EXPECT_EQ(many.features.tuning, one.features.tuning) << w;
     EXPECT_EQ(many.onset_envelope, one.onset_envelope) << w;
   }
+  // The chroma's pass with the power spectrogram computed again (a long song's way) and kept.
+  for (int w : {1, 2}) {
+    const FrameAnalysis again = analyze_frames(a, true, true, true, w, 0);
+    EXPECT_EQ(again.features.values, one.features.values) << w;
+    EXPECT_EQ(again.onset_envelope, one.onset_envelope) << w;
+  }
   EXPECT_NEAR(one.features.tuning, 0.1, 0.1);
 }
 
