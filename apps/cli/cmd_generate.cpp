@@ -12,9 +12,6 @@
 // staging folder beside its target first; only when all of them succeeded are they renamed into
 // place, so a failure leaves no partial output.
 #include <unistd.h>
-#ifdef __GLIBC__
-#include <malloc.h>
-#endif
 
 #include <atomic>
 #include <chrono>
@@ -37,6 +34,7 @@
 #include "base/file.h"
 #include "base/progress.h"
 #include "command.h"
+#include "memory_policy.h"
 #include "model/config.h"
 #include "model/generator.h"
 #include "model/model_file.h"
@@ -285,25 +283,6 @@ void report(const df::pipeline::Dance& d, const GenerateOptions& o, const fs::pa
                rt.total);
 }
 
-// main() maps every array of 1 MiB and more on its own, so that a long song's stages give their
-// memory back when freed (the 1-hour song's peak, docs/PERFORMANCE.md). A short song's stages
-// then pay for it: each array is fresh memory, its pages faulted in and zeroed by the kernel,
-// 4 400 page faults for the bundled 30 s example. For a file of at most 16 MB (about 10 minutes
-// of MP3 or Ogg; 90 s of CD-quality WAV) arrays of up to 64 MiB come from the heap instead and
-// freed memory stays for the next stage (up to 128 MiB of it): 3 000 faults, 15-20 ms less
-// ("A dance from a song: 30 seconds and 10 minutes").
-void reuse_memory_for_small_songs(const std::filesystem::path& song) {
-#ifdef __GLIBC__
-  std::error_code ec;
-  const auto bytes = std::filesystem::file_size(song, ec);
-  if (ec || bytes > (16u << 20)) return;
-  mallopt(M_MMAP_THRESHOLD, 64 << 20);
-  mallopt(M_TRIM_THRESHOLD, 128 << 20);
-#else
-  (void)song;
-#endif
-}
-
 void run_generate(const GenerateOptions& o) {
   const auto t_start = Clock::now();
   if (!o.make_model.empty()) return make_model(o);
@@ -319,7 +298,7 @@ void run_generate(const GenerateOptions& o) {
   std::optional<df::model::Generator> loaded;
   std::exception_ptr model_error;
   std::atomic<bool> model_failed{false};
-  reuse_memory_for_small_songs(song);
+  df::cli::reuse_memory_if_small(song);
   std::thread loader([&] {
     const auto t = Clock::now();
     try {
@@ -346,6 +325,7 @@ void run_generate(const GenerateOptions& o) {
   if (model_error) std::rethrow_exception(model_error);
   if (song_error) std::rethrow_exception(song_error);
   const df::model::Generator& gen = *loaded;
+  df::cli::settle_memory_policy(audio.duration_s);
 
   df::pipeline::Timings timings;
   // The audio given away: its samples are freed as soon as the beats are tracked (pipeline.h).

@@ -6,9 +6,6 @@
 // load). `danceformer train ...` / `danceformer bench ...` replace the process with
 // danceformer-torch beside it (execv, same arguments), so users only ever call danceformer.
 #include <unistd.h>
-#ifdef __GLIBC__
-#include <malloc.h>
-#endif
 
 #include <algorithm>
 #include <cctype>
@@ -26,6 +23,7 @@
 #include "base/progress.h"
 #include "bundled.h"
 #include "command.h"
+#include "memory_policy.h"
 #include "version.h"
 
 namespace df::cli {
@@ -203,13 +201,9 @@ void explain_extras(const CLI::App& app) {
 }  // namespace
 
 int main(int argc, char** argv) {
-#ifdef __GLIBC__
-  // Arrays of 1 MiB and more are mapped and unmapped on their own: a long song's stages
-  // (samples, spectrograms, the dense motion, positions) then give their memory back to the
-  // system when freed, instead of glibc's adaptive threshold keeping them in the heap
-  // (a 1-hour song: peak RSS 520 -> 500 MB; docs/PERFORMANCE.md).
-  mallopt(M_MMAP_THRESHOLD, 1 << 20);
-#endif
+  // Arrays of 1 MiB and more mapped and unmapped on their own (memory_policy.h; `generate`
+  // relaxes it for short songs).
+  df::cli::return_memory_when_freed();
 #ifdef DANCEFORMER_FORWARD_TORCH
   if (const int rc = forward_torch_command(argc, argv); rc >= 0) return rc;
 #endif

@@ -33,8 +33,8 @@ bool have_ffmpeg_decoder();
 // missing, empty, corrupt or unsupported file, or one longer than max_duration_s. `stop`, when
 // given and set (by another thread), ends the decoding at its next chunk with df::Error of kind
 // kInterrupted: `generate` stops a song's decoding when the model it loads beside it fails.
-// `decode_threads`: 0 decodes a seekable file of known length (WAV, FLAC, Ogg Vorbis, Opus; not
-// MP3) on up to 4 threads (the machine's), each part at least 8 s and the song's source-rate
+// `decode_threads`: 0 decodes a seekable file of known length (WAV, FLAC, Ogg Vorbis; not MP3
+// or Opus) on up to 4 threads (the machine's), each part at least 8 s and the song's source-rate
 // mono samples at most 64 MB; 1 on this thread only. The samples are the same either way
 // (docs/AUDIO.md "Decoding on several threads").
 inline constexpr double kMaxAudioDurationS = 3 * 3600.0;

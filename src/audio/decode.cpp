@@ -265,9 +265,9 @@ bool ogg_cut_short(const std::filesystem::path& p, const std::string& head) {
 // says (libsndfile's Ogg Vorbis seek lands a little off on some files, measured on the bundled
 // example), so no part is trusted by its position: at each seam the last kMatchFrames frames
 // before s_i, from the part before, must occur exactly once, bit for bit, in the part's first
-// 2 kSeamFrames frames; the part continues from there. Where a seam does not match (or a part
-// failed), part 0's handle decodes the rest in sequence, as with one thread. So the samples are
-// always those of the sequential decode.
+// 2 kSeamFrames + kMatchFrames frames; the part continues from there. Where a seam does not
+// match (or a part failed, or got no thread), part 0's handle decodes the rest in sequence, as
+// with one thread. So the samples are always those of the sequential decode.
 constexpr sf_count_t kSeamFrames = 8192;
 constexpr sf_count_t kMatchFrames = 2048;
 constexpr double kMinPartS = 8;                          // no part shorter
@@ -285,7 +285,10 @@ struct Part {
   std::size_t size() const { return frames; }
 };
 
-void decode_part(const std::string& src, Part& part, const std::atomic<bool>& cancel) {
+void decode_part(const std::string& src, Part& part, const std::atomic<bool>& cancel, const std::atomic<bool>* stop) {
+  auto cancelled = [&] {
+    return cancel.load(std::memory_order_relaxed) || (stop && stop->load(std::memory_order_relaxed));
+  };
   try {
     SF_INFO info{};
     std::unique_ptr<SNDFILE, SndfileCloser> f(sf_open(src.c_str(), SFM_READ, &info));
@@ -296,14 +299,14 @@ void decode_part(const std::string& src, Part& part, const std::atomic<bool>& ca
     part.buf = part.arena->take(want);
     std::vector<float> inter(static_cast<std::size_t>(kPartChunkFrames) * static_cast<std::size_t>(ch));
     sf_count_t left = part.to - part.from;
-    while (left > 0 && !cancel.load(std::memory_order_relaxed)) {
+    while (left > 0 && !cancelled()) {
       const sf_count_t got = sf_readf_float(f.get(), inter.data(), std::min(kPartChunkFrames, left));
       if (got <= 0) break;
       mix_down(inter.data(), got, ch, part.buf.data() + part.frames);
       part.frames += static_cast<std::size_t>(got);
       left -= got;
     }
-    part.ok = sf_error(f.get()) == 0 && !cancel.load(std::memory_order_relaxed);
+    part.ok = sf_error(f.get()) == 0 && !cancelled();
   } catch (const std::exception&) {  // out of memory: the sequential decode takes over
     part.ok = false;
   }
@@ -324,7 +327,7 @@ long long seam(const std::vector<float>& ref, const Part& part) {
 }
 
 Decoded decode_sndfile(const std::string& src, bool quiet, const Begin& begin, const ChunkSink& sink,
-                       double max_duration_s, int threads) {
+                       double max_duration_s, int threads, const std::atomic<bool>* stop) {
   Decoded d;
   std::optional<StderrSilencer> silence;  // mpg123's notes on stderr
   if (quiet) silence.emplace();
@@ -350,7 +353,10 @@ Decoded decode_sndfile(const std::string& src, bool quiet, const Begin& begin, c
 
   // The parts (one: no threads).
   int n = 1;
-  if (exact_count && known && info.seekable && threads != 1) {
+  // Not Opus: libsndfile states more frames than its Opus decoder gives (ffmpeg-made files:
+  // 4 000-8 000 more), so its last part could never reach the stated end.
+  const bool opus = (info.format & SF_FORMAT_SUBMASK) == SF_FORMAT_OPUS;
+  if (exact_count && known && info.seekable && !opus && threads != 1) {
     const int want = threads > 0 ? threads : static_cast<int>(std::min<unsigned>(std::max(1u, std::thread::hardware_concurrency()), kMaxDecodeThreads));
     const double by_length = std::floor(info.frames / d.rate / kMinPartS);
     const double by_memory = std::floor(kMaxBufferedBytes / (static_cast<double>(info.frames) * sizeof(float)) + 1);
@@ -374,7 +380,10 @@ Decoded decode_sndfile(const std::string& src, bool quiet, const Begin& begin, c
     Part& p = parts[static_cast<std::size_t>(i)];
     p.from = start[static_cast<std::size_t>(i)] - kSeamFrames;
     p.to = i + 1 < n ? start[static_cast<std::size_t>(i) + 1] + kSeamFrames : info.frames + kSeamFrames;
-    workers.emplace_back([&src, &p, &cancel] { decode_part(src, p, cancel); });
+    try {
+      workers.emplace_back([&src, &p, &cancel, stop] { decode_part(src, p, cancel, stop); });
+    } catch (const std::system_error&) {  // no thread to be had: the part stays not ok (sequential)
+    }
   }
 
   std::vector<float> ref;  // the last kMatchFrames frames before the next seam
@@ -443,7 +452,7 @@ Decoded decode_sndfile(const std::string& src, bool quiet, const Begin& begin, c
   }
   if (const int err = sf_error(f.get())) {
     d.stopped = sf_error_number(err);
-  } else if (!spliced && shorter_than_header(f.get(), info, d.frames)) {
+  } else if (shorter_than_header(f.get(), info, d.frames)) {  // after a splice: a WAV's data chunk cut short
     d.truncated = true;
   }
   return d;
@@ -757,7 +766,7 @@ Audio load_audio(const std::filesystem::path& path, double target_rate_hz, doubl
   const bool skip_sndfile = named_mpeg(path) && !mpeg_content;
   if (!skip_sndfile) {
     pushed = 0;
-    sf = decode_sndfile(src, mpeg_content, begin, sink, max_duration_s, decode_threads);
+    sf = decode_sndfile(src, mpeg_content, begin, sink, max_duration_s, decode_threads, stop);
     if (sf.opened) finish(sf);
 #if DANCEFORMER_HAVE_FFMPEG
     if (sf.opened && mpeg_content) sf.stated_s = mpeg_stated_duration(src);

@@ -7,6 +7,7 @@
 #include <numbers>
 #include <thread>
 #include <functional>
+#include <system_error>
 
 #include "base/fft.h"
 #include "audio/stft.h"
@@ -161,17 +162,17 @@ class Tempogram {
 // frame order: the sum of the sequential loop, bit for bit. The FFTs are the beat tracker's
 // slowest step (2.5 s of its 2.6 s for a 1-hour song; 10 ms of a 30 s song's 11 ms). Small
 // blocks: their rows are reused memory (blocks of 1024 frames, 3 MB, made the 30 s song's beats
-// slower on two threads than on one: the fresh pages' faults).
+// slower on two threads than on one: the fresh pages' faults). `report`: the "beats" progress.
 constexpr unsigned kTempogramThreads = 4;
 constexpr std::size_t kTempogramBlock = 128;  // frames per block: 0.4 MB of rows at the 384 lags of 8.9 s
 
-std::vector<double> tempogram_sum(Tempogram& tg) {
+std::vector<double> tempogram_sum(Tempogram& tg, bool report) {
   const std::size_t win = tg.window(), frames = tg.frames();
   std::vector<double> acc(win, 0.0);
   const unsigned threads = std::min(kTempogramThreads, std::max(1u, std::thread::hardware_concurrency()));
   if (threads == 1 || frames < kTempogramBlock) {
     for (std::size_t t = 0; t < frames; ++t) {
-      if (t % 4096 == 0) report_progress("beats", static_cast<double>(t), static_cast<double>(frames));
+      if (report && t % 4096 == 0) report_progress("beats", static_cast<double>(t), static_cast<double>(frames));
       tg.add_frame(t, acc);
     }
     return acc;
@@ -181,15 +182,20 @@ std::vector<double> tempogram_sum(Tempogram& tg) {
   std::vector<double> rows(block * win);
   std::vector<char> nonzero(block);
   for (std::size_t b0 = 0; b0 < frames; b0 += block) {
-    report_progress("beats", static_cast<double>(b0), static_cast<double>(frames));
+    if (report) report_progress("beats", static_cast<double>(b0), static_cast<double>(frames));
     const std::size_t n = std::min(block, frames - b0);
     auto run = [&](Tempogram& g, unsigned part) {
       for (std::size_t i = n * part / threads; i < n * (part + 1) / threads; ++i)
         nonzero[i] = g.frame_row(b0 + i, rows.data() + i * win);
     };
     std::vector<std::thread> pool;
-    for (unsigned k = 1; k < threads; ++k) pool.emplace_back(run, std::ref(helpers[k - 1]), k);
+    unsigned started = 1;
+    try {
+      for (; started < threads; ++started) pool.emplace_back(run, std::ref(helpers[started - 1]), started);
+    } catch (const std::system_error&) {  // no more threads to be had: this one does the rest
+    }
     run(tg, 0);
+    for (unsigned k = started; k < threads; ++k) run(helpers[k - 1], k);
     for (auto& th : pool) th.join();
     for (std::size_t i = 0; i < n; ++i)
       if (nonzero[i])
@@ -264,7 +270,7 @@ double estimate_tempo(const std::vector<float>& onset, double sr, int hop, const
   if (n == 0) return 0.0;
   const std::size_t win = window_frames(o.ac_size_s, sr, hop);
   Tempogram tg(onset, win);
-  std::vector<double> mean_ac = tempogram_sum(tg);
+  std::vector<double> mean_ac = tempogram_sum(tg, true);
   // ref: aggregate = np.mean over frames
   for (double& v : mean_ac) v /= static_cast<double>(n);
   return tempo_of(mean_ac, sr, hop, o);
@@ -276,7 +282,7 @@ double tempo_strength(const std::vector<float>& onset, double sr, int hop, doubl
   if (n == 0 || !(bpm > 0)) return 0.0;
   const std::size_t win = window_frames(o.ac_size_s, sr, hop);
   Tempogram tg(onset, win);
-  std::vector<double> mean_ac = tempogram_sum(tg);
+  std::vector<double> mean_ac = tempogram_sum(tg, false);
   for (double& v : mean_ac) v /= static_cast<double>(n);
   const double lag = 60.0 * sr / (hop * bpm);
   const auto k = static_cast<std::size_t>(std::floor(lag));

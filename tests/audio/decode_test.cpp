@@ -2,6 +2,7 @@
 // that names the file and the problem. Fixtures are made here, in a TempDir.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <cstring>
@@ -236,6 +237,27 @@ TEST(Decode, CutShortFilesWarnHowMuchWasUsed) {
     char used[32];
     std::snprintf(used, sizeof used, "%g s", a.duration_s);
     EXPECT_NE(log.lines[0].find(used), std::string::npos) << log.lines[0] << " (want " << used << ")";
+  }
+}
+
+// A cut-short WAV long enough to be decoded in parts (libsndfile shrinks its frame count to the
+// data present, so only its log says it was cut) warns as on one thread, with the same samples.
+TEST(Decode, ACutShortWavDecodedInPartsStillWarns) {
+  TempDir dir;
+  // Not a pure tone: 440 Hz at 44.1 kHz repeats exactly every 2 205 samples, so its seams would
+  // match in several places and the decoding would (rightly) fall back to one thread.
+  std::vector<float> y = tone(24.0, 44100, 220.0, 0.3);
+  for (std::size_t i = 0; i < y.size(); ++i) y[i] += static_cast<float>(0.2 * std::sin(0.37 * static_cast<double>(i) + 1e-5 * i * i / 44100.0));
+  test::write_wav16(dir / "src.wav", test::interleave(y, 2), 44100, 2);
+  const auto full = test::read_text(dir / "src.wav");
+  test::write_text(dir / "cut.wav", full.substr(0, 44 + 21 * 44100 * 4));  // the header and 21 s of 24
+  for (int threads : {1, 2, 3}) {
+    LogCapture log;
+    const Audio a = load_audio(dir / "cut.wav", kAnalysisRateHz, kMaxAudioDurationS, nullptr, threads);
+    EXPECT_NEAR(a.duration_s, 21.0, 0.01) << threads;
+    EXPECT_EQ(a.decode_parts, std::min(threads, 2)) << threads;  // 21 s: two parts of at least 8 s
+    ASSERT_EQ(log.lines.size(), 1u) << threads << ": " << log.all();
+    EXPECT_NE(log.lines[0].find("truncated?"), std::string::npos) << log.lines[0];
   }
 }
 
