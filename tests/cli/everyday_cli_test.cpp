@@ -10,11 +10,14 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <thread>
+#include <utility>
 
 #include "../audio/wav_writer.h"
 #include "io/motion_io.h"
@@ -173,11 +176,14 @@ TEST(EverydayCli, HelpHasOneStyleOfDefaultsAndEveryOption) {
 }
 
 // A long song on a terminal (script(1) gives generate a pty): the progress line names the stages
-// that come after its 1.5 s delay, those without a fraction too; --quiet prints no line. 15
-// minutes of clicks: the dance, the cleanup and the export start after the features, well
-// after 1.5 s on 2 cores even when idle (3.5 s in all). Which stage with a fraction is on the
-// line when the delay ends, and whether one runs long enough for an ETA, depends on the
-// machine's speed, so neither is required here; their text is ProgressLine's test.
+// that start after its 1.5 s delay, those without a fraction too; --quiet prints no line. 15
+// minutes of clicks (3.3 s in all on 2 cores). Which stages start after the delay depends on the
+// machine's speed (on this project's VMs the dance's stages began at 1.1 s once the decoding
+// and the analysis ran on two threads), so each one's start is read off the run's own timing
+// line, with 0.3 s to spare for the process's start and the line's rounding, and the stages
+// that start later must be on the line; the export, last, always is. Which stage with a
+// fraction is on the line when the delay ends, and whether one runs long enough for an ETA, is
+// not required here; their text is ProgressLine's test.
 TEST(EverydayCli, ProgressOnATerminalNamesEveryLateStage) {
   if (!df::test::have_program("script")) GTEST_SKIP() << "needs script(1) (util-linux) for a terminal";
   TempDir d;
@@ -189,8 +195,26 @@ TEST(EverydayCli, ProgressOnATerminalNamesEveryLateStage) {
   };
   const auto r = under_tty("");
   ASSERT_EQ(r.exit_code, 0) << r.out;
-  for (const char* stage : {"\rdance (stages 1 and 2)", "\rmotion and cleanup", "\rexport"})
-    EXPECT_NE(r.out.find(stage), std::string::npos) << stage + 1 << " not on the line:\n" << r.out;
+  // Each stage's start from the timing line (the model loads beside the decoding).
+  double model = 0, decode = 0, beats = 0, features = 0, st1 = 0, st2 = 0, curves = 0, cleanup = 0, bc = 0;
+  const auto at = r.out.find("timing: model ");
+  ASSERT_NE(at, std::string::npos) << r.out;
+  ASSERT_EQ(std::sscanf(r.out.c_str() + at,
+                        "timing: model %lf s | decode %lf s | beats %lf s | features %lf s | stage 1 %lf s | "
+                        "stage 2 %lf s | curves %lf s | cleanup %lf s | BC %lf s",
+                        &model, &decode, &beats, &features, &st1, &st2, &curves, &cleanup, &bc),
+            9)
+      << r.out;
+  const double dance = std::max(model, decode) + beats + features, motion = dance + st1 + st2 + curves,
+               exported = motion + cleanup + bc;
+  int required = 0;
+  for (const auto& [stage, start] : {std::pair<const char*, double>{"\rdance (stages 1 and 2)", dance},
+                                     {"\rmotion and cleanup", motion}, {"\rexport", exported}}) {
+    if (start < 1.5 + 0.3) continue;
+    ++required;
+    EXPECT_NE(r.out.find(stage), std::string::npos) << stage + 1 << " (from " << start << " s) not on the line:\n" << r.out;
+  }
+  EXPECT_GE(required, 1) << "the 15 minutes should take longer than the delay:\n" << r.out;
   const auto q = under_tty(" --quiet");
   ASSERT_EQ(q.exit_code, 0) << q.out;
   for (const char* stage : {"\rdance (stages 1 and 2)", "\rmotion and cleanup", "\rexport"})
