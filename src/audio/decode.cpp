@@ -23,6 +23,7 @@
 #include "base/arena.h"
 #include "base/error.h"
 #include "base/log.h"
+#include "base/parallel.h"
 #include "base/progress.h"
 
 #if DANCEFORMER_HAVE_SOXR
@@ -357,7 +358,7 @@ Decoded decode_sndfile(const std::string& src, bool quiet, const Begin& begin, c
   // 4 000-8 000 more), so its last part could never reach the stated end.
   const bool opus = (info.format & SF_FORMAT_SUBMASK) == SF_FORMAT_OPUS;
   if (exact_count && known && info.seekable && !opus && threads != 1) {
-    const int want = threads > 0 ? threads : static_cast<int>(std::min<unsigned>(std::max(1u, std::thread::hardware_concurrency()), kMaxDecodeThreads));
+    const int want = threads > 0 ? threads : hardware_workers(kMaxDecodeThreads);
     const double by_length = std::floor(info.frames / d.rate / kMinPartS);
     const double by_memory = std::floor(kMaxBufferedBytes / (static_cast<double>(info.frames) * sizeof(float)) + 1);
     n = static_cast<int>(std::max(1.0, std::min({static_cast<double>(want), by_length, by_memory})));
@@ -408,40 +409,31 @@ Decoded decode_sndfile(const std::string& src, bool quiet, const Begin& begin, c
     for (auto& t : workers) t.join();
     workers.clear();
     // Every seam first, so that a failed one falls back before anything past part 0 was passed on.
+    // at[i]: where part i's frame s_i is in its buffer; `tail`: the kMatchFrames frames before
+    // the next seam (part 0's from the sequential read, then each part's own once it matched).
+    auto len = [&](int i) { return start[static_cast<std::size_t>(i) + 1] - start[static_cast<std::size_t>(i)]; };
     std::vector<long long> at(static_cast<std::size_t>(n), 0);
+    std::vector<float> tail = std::move(ref);
     for (int i = 1; i < n && spliced; ++i) {
       const Part& p = parts[static_cast<std::size_t>(i)];
-      const std::vector<float>& r = ref;
-      std::vector<float> tail;
-      if (i > 1) {  // the part before's last frames up to s_i
-        const Part& q = parts[static_cast<std::size_t>(i) - 1];
-        const long long end = at[static_cast<std::size_t>(i) - 1] + (start[static_cast<std::size_t>(i)] - start[static_cast<std::size_t>(i) - 1]);
-        if (end < kMatchFrames || end > static_cast<long long>(q.size())) {
-          spliced = false;
-          break;
-        }
-        tail.assign(q.data() + (end - kMatchFrames), q.data() + end);
+      const long long k = p.ok ? seam(tail, p) : -1;
+      // The part must reach its end (the last: the file's stated end, where the sequential
+      // decode stops; a seek that landed early decodes a little past it: the bundled example's
+      // Vorbis stream starts 448 frames before its first sample, so its seeks land 448 frames
+      // early). Short of it, the file is cut short, and the sequential decode says so.
+      if (k < 0 || static_cast<long long>(p.size()) - k < len(i)) {
+        spliced = false;
+        break;
       }
-      at[static_cast<std::size_t>(i)] = p.ok ? seam(i > 1 ? tail : r, p) : -1;
-      const long long len = i + 1 < n ? start[static_cast<std::size_t>(i) + 1] - start[static_cast<std::size_t>(i)]
-                                      : info.frames - start[static_cast<std::size_t>(i)];
-      // The last part must reach the file's stated end (where the sequential decode stops; a
-      // seek that landed early decodes a little past it: the bundled example's Vorbis stream
-      // starts 448 frames before its first sample, so its seeks land 448 frames early). Short of
-      // it, the file is cut short, and the sequential decode says so.
-      const long long have = static_cast<long long>(p.size()) - at[static_cast<std::size_t>(i)];
-      if (at[static_cast<std::size_t>(i)] < 0 || have < len) spliced = false;
+      at[static_cast<std::size_t>(i)] = k;
+      tail.assign(p.data() + k + len(i) - kMatchFrames, p.data() + k + len(i));
     }
-    if (spliced) {
-      for (int i = 1; i < n; ++i) {
-        const Part& p = parts[static_cast<std::size_t>(i)];
-        const long long len = i + 1 < n ? start[static_cast<std::size_t>(i) + 1] - start[static_cast<std::size_t>(i)]
-                                        : info.frames - start[static_cast<std::size_t>(i)];
-        for (long long o = 0; o < len; o += kChunkFrames) {
-          const long long k = std::min<long long>(kChunkFrames, len - o);
-          d.frames += k;
-          sink(p.data() + at[static_cast<std::size_t>(i)] + o, static_cast<std::size_t>(k));
-        }
+    for (int i = 1; i < n && spliced; ++i) {
+      const float* from = parts[static_cast<std::size_t>(i)].data() + at[static_cast<std::size_t>(i)];
+      for (long long o = 0; o < len(i); o += kChunkFrames) {
+        const long long k = std::min<long long>(kChunkFrames, len(i) - o);
+        d.frames += k;
+        sink(from + o, static_cast<std::size_t>(k));
       }
     }
   }

@@ -2,11 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <exception>
 #include <limits>
 #include <numbers>
 #include <span>
-#include <thread>
 
 #include "audio/beats.h"
 #include "audio/chroma.h"
@@ -16,6 +14,7 @@
 #include "base/arena.h"
 #include "base/error.h"
 #include "base/log.h"
+#include "base/parallel.h"
 #include "base/progress.h"
 
 namespace df::audio {
@@ -64,31 +63,8 @@ namespace {
 constexpr std::size_t kMinFramesPerWorker = 256;
 
 int analysis_workers(std::size_t frames, int num_threads) {
-  const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  const int want = num_threads > 0 ? num_threads : std::min(hw, kMaxAnalysisThreads);
+  const int want = num_threads > 0 ? num_threads : hardware_workers(kMaxAnalysisThreads);
   return static_cast<int>(std::clamp<std::size_t>(frames / kMinFramesPerWorker, 1, static_cast<std::size_t>(want)));
-}
-
-// fn(begin, end, worker) over `workers` contiguous ranges of [0, n); worker 0 on this thread. The
-// first exception any worker throws is rethrown here once all have finished.
-template <class Fn>
-void in_parallel(std::size_t n, int workers, const Fn& fn) {
-  std::vector<std::exception_ptr> failed(static_cast<std::size_t>(workers));
-  auto run = [&](int w) {
-    const std::size_t begin = n * static_cast<std::size_t>(w) / static_cast<std::size_t>(workers);
-    const std::size_t end = n * static_cast<std::size_t>(w + 1) / static_cast<std::size_t>(workers);
-    try {
-      fn(begin, end, w);
-    } catch (...) {
-      failed[static_cast<std::size_t>(w)] = std::current_exception();
-    }
-  };
-  std::vector<std::thread> threads;
-  for (int w = 1; w < workers; ++w) threads.emplace_back(run, w);
-  run(0);
-  for (auto& t : threads) t.join();
-  for (const auto& e : failed)
-    if (e) std::rethrow_exception(e);
 }
 
 // Worker 0 reports the analysis' progress (done: frames over all workers); the others only stop

@@ -5,11 +5,9 @@
 #include <limits>
 #include <memory>
 #include <numbers>
-#include <thread>
-#include <functional>
-#include <system_error>
 
 #include "base/fft.h"
+#include "base/parallel.h"
 #include "audio/stft.h"
 #include "base/error.h"
 #include "base/progress.h"
@@ -163,13 +161,13 @@ class Tempogram {
 // slowest step (2.5 s of its 2.6 s for a 1-hour song; 10 ms of a 30 s song's 11 ms). Small
 // blocks: their rows are reused memory (blocks of 1024 frames, 3 MB, made the 30 s song's beats
 // slower on two threads than on one: the fresh pages' faults). `report`: the "beats" progress.
-constexpr unsigned kTempogramThreads = 4;
+constexpr int kTempogramThreads = 4;
 constexpr std::size_t kTempogramBlock = 128;  // frames per block: 0.4 MB of rows at the 384 lags of 8.9 s
 
 std::vector<double> tempogram_sum(Tempogram& tg, bool report) {
   const std::size_t win = tg.window(), frames = tg.frames();
   std::vector<double> acc(win, 0.0);
-  const unsigned threads = std::min(kTempogramThreads, std::max(1u, std::thread::hardware_concurrency()));
+  const auto threads = static_cast<unsigned>(hardware_workers(kTempogramThreads));
   if (threads == 1 || frames < kTempogramBlock) {
     for (std::size_t t = 0; t < frames; ++t) {
       if (report && t % 4096 == 0) report_progress("beats", static_cast<double>(t), static_cast<double>(frames));
@@ -184,19 +182,10 @@ std::vector<double> tempogram_sum(Tempogram& tg, bool report) {
   for (std::size_t b0 = 0; b0 < frames; b0 += block) {
     if (report) report_progress("beats", static_cast<double>(b0), static_cast<double>(frames));
     const std::size_t n = std::min(block, frames - b0);
-    auto run = [&](Tempogram& g, unsigned part) {
-      for (std::size_t i = n * part / threads; i < n * (part + 1) / threads; ++i)
-        nonzero[i] = g.frame_row(b0 + i, rows.data() + i * win);
-    };
-    std::vector<std::thread> pool;
-    unsigned started = 1;
-    try {
-      for (; started < threads; ++started) pool.emplace_back(run, std::ref(helpers[started - 1]), started);
-    } catch (const std::system_error&) {  // no more threads to be had: this one does the rest
-    }
-    run(tg, 0);
-    for (unsigned k = started; k < threads; ++k) run(helpers[k - 1], k);
-    for (auto& th : pool) th.join();
+    in_parallel(n, static_cast<int>(threads), [&](std::size_t begin, std::size_t end, int w) {
+      Tempogram& g = w == 0 ? tg : helpers[static_cast<std::size_t>(w) - 1];
+      for (std::size_t i = begin; i < end; ++i) nonzero[i] = g.frame_row(b0 + i, rows.data() + i * win);
+    });
     for (std::size_t i = 0; i < n; ++i)
       if (nonzero[i])
         for (std::size_t k = 0; k < win; ++k) acc[k] += rows[i * win + k];

@@ -45,9 +45,7 @@ void FloatArena::add_block(std::size_t min_bytes) {
   if (p == MAP_FAILED) throw std::bad_alloc();
   const auto addr = reinterpret_cast<std::uintptr_t>(p);
   const std::size_t offset = round_up(addr, kHugePage) - addr;
-#ifdef MADV_HUGEPAGE
-  ::madvise(static_cast<char*>(p) + offset, usable, MADV_HUGEPAGE);  // advice: failure is harmless
-#endif
+  advise_huge_pages(p, bytes);  // the 2 MiB-aligned part (advice: failure is harmless)
   blocks_.push_back({p, bytes, offset, usable, 0});
 }
 
