@@ -146,22 +146,28 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
       want_features && static_cast<double>(frames) * bins * sizeof(float) <= max_kept_power_bytes;
   FloatArena kept_arena(keep_power ? frames * static_cast<std::size_t>(bins) : 0);
   const std::span<float> kept = keep_power ? kept_arena.take(frames * static_cast<std::size_t>(bins)) : std::span<float>();
-  // Pass 1: mel spectrograms, energy, piptrack peaks.
+  // Pass 1: mel spectrograms, energy, piptrack peaks, in blocks of Filterbank::kBlock frames.
+  constexpr int B = Filterbank::kBlock;
   in_parallel(frames, workers, [&](std::size_t begin, std::size_t end, int w) {
     Stft st(kNfft, kHop, true);
-    std::vector<float> row(static_cast<std::size_t>(bins));
-    for (std::size_t t = begin; t < end; ++t) {
-      if (t % 4096 == 0) progress(w, static_cast<double>(t - begin) * workers, total);
-      float* power = keep_power ? kept.data() + t * static_cast<std::size_t>(bins) : row.data();
-      st.power(x, n, t, power);
-      if (want_onset) mel_onset.apply(power, onset_db.data() + t * kOnsetMels);
-      if (want_features) {
-        mel_mfcc.apply(power, mfcc_db.data() + t * kMfccMels);
+    std::vector<float> rows(keep_power ? 0 : static_cast<std::size_t>(B) * bins);
+    Filterbank::SpectraBlock block;
+    for (std::size_t t0 = begin; t0 < end; t0 += B) {
+      const int m = static_cast<int>(std::min<std::size_t>(B, end - t0));
+      if ((t0 - begin) % 4096 == 0) progress(w, static_cast<double>(t0 - begin) * workers, total);
+      float* power = keep_power ? kept.data() + t0 * static_cast<std::size_t>(bins) : rows.data();
+      for (int k = 0; k < m; ++k) st.power(x, n, t0 + k, power + static_cast<std::size_t>(k) * bins);
+      block.fill(power, m, bins, static_cast<std::size_t>(bins));
+      if (want_onset) mel_onset.apply_block(block, onset_db.data() + t0 * kOnsetMels);
+      if (!want_features) continue;
+      mel_mfcc.apply_block(block, mfcc_db.data() + t0 * kMfccMels);
+      for (int k = 0; k < m; ++k) {
+        const float* p = power + static_cast<std::size_t>(k) * bins;
         // Parseval: sum_n (w x)^2 = (P[0] + P[N/2] + 2 sum_{0<k<N/2} P[k]) / N
-        double e = power[0] + power[bins - 1];
-        for (int k = 1; k < bins - 1; ++k) e += 2.0 * power[k];
-        energy[t] = static_cast<float>(e / kNfft);
-        tuning[static_cast<std::size_t>(w)].add_frame(power);
+        double e = p[0] + p[bins - 1];
+        for (int b = 1; b < bins - 1; ++b) e += 2.0 * p[b];
+        energy[t0 + k] = static_cast<float>(e / kNfft);
+        tuning[static_cast<std::size_t>(w)].add_frame(p);
       }
     }
   });
@@ -196,19 +202,27 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
   const Filterbank chroma_fb = chroma_filterbank(sr, kNfft, 12, ff.tuning);
   in_parallel(frames, workers, [&](std::size_t begin, std::size_t end, int w) {
     Stft st(kNfft, kHop, true);
-    std::vector<float> row(keep_power ? 0 : static_cast<std::size_t>(bins));
-    float chroma[12];
-    for (std::size_t t = begin; t < end; ++t) {
-      if (t % 4096 == 0) progress(w, static_cast<double>(frames) + static_cast<double>(t - begin) * workers, total);
-      const float* power = keep_power ? kept.data() + t * static_cast<std::size_t>(bins) : row.data();
-      if (!keep_power) st.power(x, n, t, row.data());
-      chroma_fb.apply(power, chroma);
-      float mx = 0;
-      for (float c : chroma) mx = std::max(mx, std::abs(c));
-      // ref: util.normalize(norm=inf): frames whose max is below tiny are left as they are
-      const float scale = mx < std::numeric_limits<float>::min() ? 1.0f : 1.0f / mx;
-      float* f = ff.values.data() + t * kFrameFeatureDim + kChromaOffset;
-      for (int c = 0; c < 12; ++c) f[c] = chroma[c] * scale;
+    std::vector<float> rows(keep_power ? 0 : static_cast<std::size_t>(B) * bins);
+    Filterbank::SpectraBlock block;
+    float chroma[B * 12];
+    for (std::size_t t0 = begin; t0 < end; t0 += B) {
+      const int m = static_cast<int>(std::min<std::size_t>(B, end - t0));
+      if ((t0 - begin) % 4096 == 0)
+        progress(w, static_cast<double>(frames) + static_cast<double>(t0 - begin) * workers, total);
+      const float* power = keep_power ? kept.data() + t0 * static_cast<std::size_t>(bins) : rows.data();
+      if (!keep_power)
+        for (int k = 0; k < m; ++k) st.power(x, n, t0 + k, rows.data() + static_cast<std::size_t>(k) * bins);
+      block.fill(power, m, bins, static_cast<std::size_t>(bins));
+      chroma_fb.apply_block(block, chroma);
+      for (int k = 0; k < m; ++k) {
+        const float* c = chroma + k * 12;
+        float mx = 0;
+        for (int i = 0; i < 12; ++i) mx = std::max(mx, std::abs(c[i]));
+        // ref: util.normalize(norm=inf): frames whose max is below tiny are left as they are
+        const float scale = mx < std::numeric_limits<float>::min() ? 1.0f : 1.0f / mx;
+        float* f = ff.values.data() + (t0 + k) * kFrameFeatureDim + kChromaOffset;
+        for (int i = 0; i < 12; ++i) f[i] = c[i] * scale;
+      }
     }
   });
   report_progress("analysis", 1, 1);

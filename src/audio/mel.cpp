@@ -32,6 +32,30 @@ void Filterbank::apply(const float* in, float* out) const {
   }
 }
 
+void Filterbank::SpectraBlock::fill(const float* in, int n_, int cols_, std::size_t stride) {
+  if (n_ < 1 || n_ > kBlock) throw internal_error("SpectraBlock::fill: ", n_, " spectra");
+  n = n_;
+  cols = cols_;
+  v.resize(static_cast<std::size_t>(cols) * kBlock);
+  for (int k = 0; k < kBlock; ++k) {
+    const float* row = in + static_cast<std::size_t>(std::min(k, n - 1)) * stride;
+    for (int c = 0; c < cols; ++c) v[static_cast<std::size_t>(c) * kBlock + k] = row[c];
+  }
+}
+
+void Filterbank::apply_block(const SpectraBlock& b, float* out) const {
+  if (b.cols != cols) throw internal_error("Filterbank::apply_block: ", b.cols, " bins for ", cols);
+  for (int r = 0; r < rows; ++r) {
+    const float* w = weights.data() + static_cast<std::size_t>(r) * cols;
+    float acc[kBlock] = {};
+    for (int c = first[r]; c < last[r]; ++c) {
+      const float* s = b.v.data() + static_cast<std::size_t>(c) * kBlock;
+      for (int k = 0; k < kBlock; ++k) acc[k] += w[c] * s[k];
+    }
+    for (int k = 0; k < b.n; ++k) out[static_cast<std::size_t>(k) * rows + r] = acc[k];
+  }
+}
+
 namespace {
 constexpr double kFsp = 200.0 / 3.0;       // ref: librosa hz_to_mel f_sp
 constexpr double kMinLogHz = 1000.0;        // ref: librosa hz_to_mel min_log_hz

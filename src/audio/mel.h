@@ -18,6 +18,18 @@ struct Filterbank {
   void finalize_ranges();              // recomputes first/last from weights
   // out[r] = sum_c w[r][c] * in[c] (in has cols values, out has rows).
   void apply(const float* in, float* out) const;
+  // apply() to up to kBlock spectra at once (SpectraBlock): one weight multiplies every
+  // spectrum of the block in one vector operation; each output is the same sum in the same
+  // order as apply()'s, so the values are bit for bit apply()'s (the tests check it).
+  static constexpr int kBlock = 8;
+  struct SpectraBlock {
+    int n = 0, cols = 0;
+    std::vector<float> v;  // [cols][kBlock], spectrum k in column k (the last one repeated)
+    // n (1..kBlock) spectra of cols values, rows `stride` floats apart.
+    void fill(const float* in, int n, int cols, std::size_t stride);
+  };
+  // out gets b.n rows of `rows` values.
+  void apply_block(const SpectraBlock& b, float* out) const;
 };
 
 // ref: librosa 0.10 core/convert.py hz_to_mel / mel_to_hz (Slaney: linear below 1 kHz at

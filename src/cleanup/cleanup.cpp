@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "base/error.h"
+#include "base/parallel.h"
 #include "cleanup/ik.h"
 #include "motion/skeleton.h"
 
@@ -19,7 +20,24 @@ namespace {
 constexpr double kDeg = M_PI / 180.0;
 constexpr Leg kLegs[2] = {kLeftLeg, kRightLeg};
 
-std::vector<PerJoint<Vec3>> positions(const MotionClip& c) { return motion::joint_positions(motion::smpl_skeleton(), c); }
+// fn(t) for every frame t of [0, n) on up to `workers` threads, each frame's work independent of
+// the others' (so the result is the same for any number of workers); ranges of at least
+// kMinFramesPerWorker frames, below which a thread costs more than it saves.
+constexpr int kMinFramesPerWorker = 512;
+template <class Fn>
+void for_frames(int n, int workers, const Fn& fn) {
+  const int w = std::clamp(n / kMinFramesPerWorker, 1, std::max(1, workers));
+  in_parallel(static_cast<std::size_t>(n), w, [&](std::size_t begin, std::size_t end, int) {
+    for (auto t = static_cast<int>(begin); t < static_cast<int>(end); ++t) fn(t);
+  });
+}
+
+// The frames' joint positions (forward kinematics).
+void positions(const MotionClip& c, int workers, std::vector<PerJoint<Vec3>>& p) {
+  p.resize(c.frames.size());
+  for_frames(c.num_frames(), workers,
+             [&](int t) { p[t] = motion::forward_kinematics(motion::smpl_skeleton(), c.frames[t]).positions_m; });
+}
 
 double lowest_foot_point(const PerJoint<Vec3>& p, int foot) {
   return std::min(p[kLegs[foot].ankle].y, p[kLegs[foot].foot].y);
@@ -147,7 +165,10 @@ GroundResult ground_offsets(const MotionClip& c, const std::vector<PerJoint<Vec3
     local_floor[t] = m;
   }
   for (int t = 0; t < n;) {
-    if (low[t] - local_floor[t] < o.jump_min_height_m) { ++t; continue; }
+    if (low[t] - local_floor[t] < o.jump_min_height_m) {
+      ++t;
+      continue;
+    }
     int e = t;
     while (e + 1 < n && low[e + 1] - local_floor[e + 1] >= o.jump_min_height_m) ++e;
     const double len_s = (e - t + 1) / c.fps;
@@ -182,10 +203,10 @@ GroundResult ground_offsets(const MotionClip& c, const std::vector<PerJoint<Vec3
 
 // ---- 4. Locking. ----
 struct FootLock {
-  std::vector<double> weight;     // 0..1: how much of the frame's ankle target is the lock
-  std::vector<Vec3> position;     // locked ankle position (valid where weight > 0)
-  std::vector<Quat> rotation;     // locked ankle world rotation
-  std::vector<double> step;       // 0..1: a re-plant in progress (the lift's shape)
+  std::vector<double> weight;  // 0..1: how much of the frame's ankle target is the lock
+  std::vector<Vec3> position;  // locked ankle position (valid where weight > 0)
+  std::vector<Quat> rotation;  // locked ankle world rotation
+  std::vector<double> step;    // 0..1: a re-plant in progress (the lift's shape)
 };
 
 Quat mean_rotation(const Quat* qs, const double* w, size_t count) {
@@ -206,7 +227,7 @@ Quat mean_rotation(const std::vector<Quat>& qs, const std::vector<double>& w) {
 // contact of the same foot right after) are normalised, so the target moves continuously from
 // one planted position to the next, and the foot is lifted by step_height_m (4 wA wB) on the way.
 FootLock plan_lock(const MotionClip& c, const std::vector<PerJoint<Vec3>>& p, const std::vector<FootContact>& contacts,
-                   int foot, const CleanupOptions& o) {
+                   int foot, const CleanupOptions& o, int workers) {
   const int n = c.num_frames();
   const Leg& leg = kLegs[foot];
   const auto& sk = motion::smpl_skeleton();
@@ -221,23 +242,30 @@ FootLock plan_lock(const MotionClip& c, const std::vector<PerJoint<Vec3>>& p, co
     Vec3 pos;
     int first, last;
   };
-  std::vector<Held> held;
-  for (const FootContact& ct : contacts) {
-    if (ct.foot != foot) continue;
-    std::vector<Quat> qs;
-    std::vector<double> ones;
-    Vec3 mean{};
-    for (int t = ct.first_frame; t <= ct.last_frame; ++t) {
-      qs.push_back(motion::forward_kinematics(sk, c.frames[t]).rotations[leg.ankle]);
-      ones.push_back(1.0);
-      mean += p[t][leg.ankle];
+  std::vector<FootContact> own;
+  for (const FootContact& ct : contacts)
+    if (ct.foot == foot) own.push_back(ct);
+  std::vector<Held> held(own.size());
+  // Each contact's held pose on its own (contacts on several threads, the same result).
+  const int w = std::clamp(static_cast<int>(own.size()) / 8, 1, std::max(1, workers));
+  in_parallel(own.size(), w, [&](std::size_t begin, std::size_t end, int) {
+    for (std::size_t i = begin; i < end; ++i) {
+      const FootContact& ct = own[i];
+      std::vector<Quat> qs;
+      std::vector<double> ones;
+      Vec3 mean{};
+      for (int t = ct.first_frame; t <= ct.last_frame; ++t) {
+        qs.push_back(motion::forward_kinematics(sk, c.frames[t]).rotations[leg.ankle]);
+        ones.push_back(1.0);
+        mean += p[t][leg.ankle];
+      }
+      mean = mean / static_cast<double>(qs.size());
+      const Quat rot = mean_rotation(qs, ones);
+      // The lowest point of the held foot on the floor.
+      const Vec3 toe = motion::rotate(rot, sk.rest_offsets_m[leg.foot]);
+      held[i] = {rot, Vec3{mean.x, o.floor_height_m + std::max(0.0, -toe.y), mean.z}, ct.first_frame, ct.last_frame};
     }
-    mean = mean / static_cast<double>(qs.size());
-    const Quat rot = mean_rotation(qs, ones);
-    // The lowest point of the held foot on the floor.
-    const Vec3 toe = motion::rotate(rot, sk.rest_offsets_m[leg.foot]);
-    held.push_back({rot, Vec3{mean.x, o.floor_height_m + std::max(0.0, -toe.y), mean.z}, ct.first_frame, ct.last_frame});
-  }
+  });
   auto weight = [&](const Held& h, int t) {
     double w = 1;
     if (t < h.first) w = smoothstep(double(t - (h.first - blend)) / blend);
@@ -260,8 +288,10 @@ FootLock plan_lock(const MotionClip& c, const std::vector<PerJoint<Vec3>>& p, co
       psum[t] += h.pos * w;
       rots[static_cast<size_t>(fill[t])] = h.rot;
       rw[static_cast<size_t>(fill[t]++)] = w;
-      if (w > wmax[t]) wmax2[t] = wmax[t], wmax[t] = w;
-      else if (w > wmax2[t]) wmax2[t] = w;
+      if (w > wmax[t])
+        wmax2[t] = wmax[t], wmax[t] = w;
+      else if (w > wmax2[t])
+        wmax2[t] = w;
     }
   }
   FootLock L{std::vector<double>(n, 0.0), std::vector<Vec3>(n), std::vector<Quat>(n), std::vector<double>(n, 0.0)};
@@ -271,7 +301,8 @@ FootLock plan_lock(const MotionClip& c, const std::vector<PerJoint<Vec3>>& p, co
     L.position[t] = psum[t] / wsum[t];
     L.step[t] = std::min(1.0, 4 * wmax[t] * wmax2[t]);
     const size_t a = static_cast<size_t>(start[static_cast<size_t>(t)]);
-    L.rotation[t] = mean_rotation(rots.data() + a, rw.data() + a, static_cast<size_t>(start[static_cast<size_t>(t) + 1]) - a);
+    L.rotation[t] =
+        mean_rotation(rots.data() + a, rw.data() + a, static_cast<size_t>(start[static_cast<size_t>(t) + 1]) - a);
   }
   return L;
 }
@@ -361,7 +392,8 @@ namespace {
 
 // ---- 3 and 4. Contacts and locking: the planted feet held by IK on the legs, the pelvis moved
 // where the legs cannot reach (smoothed). `p` (the frames' joint positions) is updated.
-void lock_feet(MotionClip& c, std::vector<PerJoint<Vec3>>& p, CleanupReport& report, const CleanupOptions& o) {
+void lock_feet(MotionClip& c, std::vector<PerJoint<Vec3>>& p, CleanupReport& report, const CleanupOptions& o,
+               int workers) {
   const int n = c.num_frames();
   // 3. Contacts (the tracks freed before the locking's arrays exist: 7 MB for a 1-hour dance).
   {
@@ -374,7 +406,8 @@ void lock_feet(MotionClip& c, std::vector<PerJoint<Vec3>>& p, CleanupReport& rep
     }
   }
   // 4. Locking: targets, the pelvis moves the legs cannot absorb (smoothed), then IK.
-  FootLock locks[2] = {plan_lock(c, p, report.contacts, 0, o), plan_lock(c, p, report.contacts, 1, o)};
+  FootLock locks[2] = {plan_lock(c, p, report.contacts, 0, o, workers),
+                       plan_lock(c, p, report.contacts, 1, o, workers)};
   // A re-planted foot is lifted (step_height_m) only while the other foot stands (fully locked,
   // not re-planting itself): the body never loses its support for a step.
   for (int foot = 0; foot < 2; ++foot) {
@@ -397,8 +430,8 @@ void lock_feet(MotionClip& c, std::vector<PerJoint<Vec3>>& p, CleanupReport& rep
   std::vector<Vec3> shift(n);
   for (int round = 0; round < 2; ++round) {
     std::vector<Vec3> need(n);
-    for (int t = 0; t < n; ++t) {
-      if (locks[0].weight[t] <= 0 && locks[1].weight[t] <= 0) continue;
+    for_frames(n, workers, [&](int t) {
+      if (locks[0].weight[t] <= 0 && locks[1].weight[t] <= 0) return;
       motion::Pose pose = c.frames[t];
       pose.root_translation_m += shift[t];
       const auto pt = motion::forward_kinematics(sk, pose).positions_m;
@@ -412,14 +445,16 @@ void lock_feet(MotionClip& c, std::vector<PerJoint<Vec3>>& p, CleanupReport& rep
           const Vec3 to = target_of(foot, t, p[t]) - hip;
           const double dist = motion::norm(to);
           const double hi = o.max_leg_extension * reach.max_m * 0.999, lo = reach.min_m * 1.001;
-          if (dist > hi && dist > 1e-9) step += to * ((dist - hi) / dist);
-          else if (dist < lo && dist > 1e-9) step += to * ((dist - lo) / dist);
+          if (dist > hi && dist > 1e-9)
+            step += to * ((dist - hi) / dist);
+          else if (dist < lo && dist > 1e-9)
+            step += to * ((dist - lo) / dist);
         }
         if (motion::norm(step) < 1e-6) break;
         d += step * 0.7;
       }
       need[t] = d;
-    }
+    });
     // Smooth each component; where smoothing lowered a peak, the next round adds the rest.
     for (int axis = 0; axis < 3; ++axis) {
       std::vector<double> v(n);
@@ -428,8 +463,8 @@ void lock_feet(MotionClip& c, std::vector<PerJoint<Vec3>>& p, CleanupReport& rep
       for (int t = 0; t < n; ++t) (axis == 0 ? shift[t].x : axis == 1 ? shift[t].y : shift[t].z) += v[t];
     }
   }
-  for (int t = 0; t < n; ++t) {
-    report.max_pelvis_shift_m = std::max(report.max_pelvis_shift_m, motion::norm(shift[t]));
+  for (int t = 0; t < n; ++t) report.max_pelvis_shift_m = std::max(report.max_pelvis_shift_m, motion::norm(shift[t]));
+  for_frames(n, workers, [&](int t) {
     motion::Pose& pose = c.frames[t];
     pose.root_translation_m += shift[t];
     for (int foot = 0; foot < 2; ++foot) {
@@ -439,9 +474,8 @@ void lock_feet(MotionClip& c, std::vector<PerJoint<Vec3>>& p, CleanupReport& rep
       const Quat rot = motion::slerp(wp.rotations[kLegs[foot].ankle], locks[foot].rotation[t], w);
       solve_leg(pose, kLegs[foot], target_of(foot, t, p[t]), &rot, ik);
     }
-  }
-  // In place (a second array of positions would be 124 MB for a 1-hour dance).
-  for (int t = 0; t < n; ++t) p[t] = motion::forward_kinematics(motion::smpl_skeleton(), c.frames[t]).positions_m;
+  });
+  positions(c, workers, p);  // in place (a second array would be 124 MB for a 1-hour dance)
 }
 
 // ---- 5. Floor pass: lift what the locking left below the floor (`p`: the frames' positions).
@@ -466,9 +500,13 @@ void floor_pass(MotionClip& c, const std::vector<PerJoint<Vec3>>& p, CleanupRepo
 
 }  // namespace
 
-CleanupResult clean_motion(const MotionClip& in, const CleanupOptions& o) { return clean_motion(MotionClip(in), o); }
+CleanupResult clean_motion(const MotionClip& in, const CleanupOptions& o, int workers) {
+  return clean_motion(MotionClip(in), o, workers);
+}
 
-CleanupResult clean_motion(MotionClip&& in, const CleanupOptions& o) {
+CleanupResult clean_motion(MotionClip&& in, const CleanupOptions& o, int workers) {
+  if (workers < 0) throw internal_error("clean_motion: ", workers, " workers");
+  if (workers == 0) workers = hardware_workers(4);
   o.validate();
   in.validate("cleanup input");
   CleanupResult r{std::move(in), {}};
@@ -480,7 +518,8 @@ CleanupResult clean_motion(MotionClip&& in, const CleanupOptions& o) {
   if (o.limit_knees) r.report.knee_frames_limited = limit_knees(c, o);
 
   // 2. Grounding.
-  auto p = positions(c);
+  std::vector<PerJoint<Vec3>> p;
+  positions(c, workers, p);
   if (o.ground) {
     const GroundResult g = ground_offsets(c, p, o);
     r.report.jumps = g.jumps;
@@ -492,8 +531,8 @@ CleanupResult clean_motion(MotionClip&& in, const CleanupOptions& o) {
     }
   }
 
-  if (o.lock_feet) lock_feet(c, p, r.report, o);  // 3, 4
-  if (o.ground) floor_pass(c, p, r.report, o);     // 5
+  if (o.lock_feet) lock_feet(c, p, r.report, o, workers);  // 3, 4
+  if (o.ground) floor_pass(c, p, r.report, o);             // 5
   for (auto& f : c.frames)
     for (auto& q : f.local_rotations) q = motion::normalized(q);
   c.canonicalize_signs();
@@ -504,7 +543,7 @@ Jerk joint_jerk(const MotionClip& clip, double fps) {
   Jerk j;
   if (clip.num_frames() < 2) return j;
   const MotionClip c = clip.fps == fps ? clip : clip.resampled(fps);
-  const auto p = positions(c);
+  const auto p = motion::joint_positions(motion::smpl_skeleton(), c);
   const int n = static_cast<int>(p.size());
   if (n < 4) return j;
   double sum = 0;

@@ -96,10 +96,11 @@ struct CleanupResult {
 };
 
 // The cleaned clip (same fps and frame count). The input must be valid (MotionClip::validate);
-// a clip of fewer than 3 frames is returned as it is. Deterministic.
-CleanupResult clean_motion(const motion::MotionClip& clip, const CleanupOptions& options = {});
+// a clip of fewer than 3 frames is returned as it is. Deterministic: the per-frame work runs on
+// up to `workers` threads (0: the machine's, at most 4) with the same result for any number.
+CleanupResult clean_motion(const motion::MotionClip& clip, const CleanupOptions& options = {}, int workers = 0);
 // The same, cleaning `clip` in place of a copy (a long dance: one clip in memory, not two).
-CleanupResult clean_motion(motion::MotionClip&& clip, const CleanupOptions& options = {});
+CleanupResult clean_motion(motion::MotionClip&& clip, const CleanupOptions& options = {}, int workers = 0);
 
 // Per-frame heights (lowest of ankle / toe) and horizontal speeds of a foot's lowest point, as
 // the contact detection sees them (foot 0 left, 1 right).

@@ -96,6 +96,9 @@ class ModelView {
   const TensorView* find(const std::string& name) const;
   // The values copied into a ModelFile.
   ModelFile to_model_file() const;
+  // What holds the views' values (the mapping, or an aligned copy of the weights) for as long
+  // as anyone keeps it; empty when the values are another object's (parse of bytes, of).
+  std::shared_ptr<const void> storage() const { return storage_; }
 
  private:
   std::shared_ptr<const void> storage_;  // the mapped file (open), else empty

@@ -28,19 +28,26 @@ inline float dot(const float* __restrict a, const float* __restrict b, int n) {
   return s;
 }
 
-// The tensors of one network in a model: layout names under the network's prefix; the runtime's
-// own copies of them (transposed, folded) go to `arena`.
+// The tensors of one network in a model: layout names under the network's prefix. What the
+// runtime uses as stored is read in place when the file's storage is kept (a mapped file: no
+// copy, no fresh page to fault in and zero, docs/PERFORMANCE.md "Model load"), else copied to
+// `arena`; what it derives (transposed, folded) always goes to `arena`.
 struct Source {
   const ModelView& file;
   std::string prefix;
   FloatArena& arena;
+  bool in_place = false;  // file.storage() is held by the runtime
   const TensorView& tensor(const TensorSpec& spec) const {
     const TensorView* t = file.find(prefix + spec.name);
     if (!t) throw internal_error("runtime: model file has no tensor ", prefix, spec.name, " (not validated?)");
     return *t;
   }
   std::span<const float> values(const TensorSpec& spec) const { return tensor(spec).values; }
-  std::span<float> own(const TensorSpec& spec) const { return arena.copy(values(spec)); }
+  // The values as stored, for as long as the runtime lives.
+  std::span<const float> own(const TensorSpec& spec) const { return own(values(spec)); }
+  std::span<const float> own(std::span<const float> v) const {
+    return in_place ? v : std::span<const float>(arena.copy(v));
+  }
 };
 
 // torch::nn::Linear(in, out): y = x W^T + b. Stored transposed, [in][out], so that a row is
@@ -192,7 +199,7 @@ JointDense folded_fc(const Source& src, const layout::JointFc& l) {
   const auto beta = src.values(l.bn.beta);
   const auto mean = src.values(l.bn.running_mean);
   const auto var = src.values(l.bn.running_var);
-  const std::span<float> wf = src.arena.take(w.size()), bf = src.own(l.lin.bias);
+  const std::span<float> wf = src.arena.take(w.size()), bf = src.arena.copy(src.values(l.lin.bias));
   for (int j = 0; j < J; ++j)
     for (int i = 0; i < in; ++i) {
       const size_t c = static_cast<size_t>(j) * in + i;
@@ -303,47 +310,27 @@ struct MhaRt {
   }
 };
 
-// StructuredAttention's weights: per-joint query linear, per-joint [J, kv_dim, F] key / value.
+// StructuredAttention's weights: per-joint query linear, per-joint [J, in, F] key / value
+// (in = F for the self-attention, kv_dim for the SMAM cross-attention), used as stored.
 struct StructRt {
-  JointDense wq;
-  JointDense wk, wv;               // self-attention: [J, F, F]
-  std::span<const float> wk_flat, wv_flat, bk, bv;  // SMAM: [kv_dim][J * F] for one row matmul
+  JointDense wq, wk, wv;
   RelBias rel;
   int kv_dim = 0, f = 0;
   void load(const NetConfig& cfg, const Source& src, const layout::StructuredAttention& l) {
     f = l.features;
-    const int kv = kv_dim = l.kv_dim;
+    kv_dim = l.kv_dim;
     wq.load(src, l.wq);
-    const auto k = src.values(l.wk);
-    const auto v = src.values(l.wv);
-    bk = src.own(l.bk);
-    bv = src.own(l.bv);
-    if (l.self) {
-      wk.load(src.arena.copy(k), bk, kv, f);
-      wv.load(src.arena.copy(v), bv, kv, f);
-    } else {
-      const std::span<float> kf = src.arena.take(k.size()), vf = src.arena.take(v.size());
-      wk_flat = kf;
-      wv_flat = vf;
-      for (int j = 0; j < J; ++j)
-        for (int i = 0; i < kv; ++i)
-          for (int c = 0; c < f; ++c) {
-            const size_t src = (static_cast<size_t>(j) * kv + i) * f + c;
-            const size_t dst = static_cast<size_t>(i) * J * f + static_cast<size_t>(j) * f + c;
-            kf[dst] = k[src];
-            vf[dst] = v[src];
-          }
-    }
+    const auto bk = src.own(l.bk), bv = src.own(l.bv);
+    wk.load(src.own(l.wk), bk, kv_dim, f);
+    wv.load(src.own(l.wv), bv, kv_dim, f);
     rel.init(cfg, src, l.rel);
   }
-  // SMAM keys / values of one encoder output row m [kv_dim] -> [J * F] each.
+  // SMAM keys / values of one encoder output row m [kv_dim] -> [J * F] each: every joint's
+  // projection of the same row.
   void project_memory(const float* m, float* k, float* v) const {
-    const int n = J * f;
-    std::copy(bk.begin(), bk.end(), k);
-    std::copy(bv.begin(), bv.end(), v);
-    for (int i = 0; i < kv_dim; ++i) {
-      axpy(m[i], wk_flat.data() + static_cast<size_t>(i) * n, k, n);
-      axpy(m[i], wv_flat.data() + static_cast<size_t>(i) * n, v, n);
+    for (int j = 0; j < J; ++j) {
+      wk.apply(j, m, k + static_cast<size_t>(j) * f);
+      wv.apply(j, m, v + static_cast<size_t>(j) * f);
     }
   }
 };
@@ -366,7 +353,9 @@ struct DecoderLayerRt {
 }  // namespace
 
 struct NetRuntime::Impl {
-  // Every weight below is a span into this arena (huge pages: base/arena.h).
+  // Every weight below is a span into the model file's storage (kept here) or into the arena
+  // (huge pages: base/arena.h).
+  std::shared_ptr<const void> storage;
   std::unique_ptr<FloatArena> arena;
   NetConfig cfg;
   int d = 0, f = 0, out_dim = 0;
@@ -475,8 +464,9 @@ NetRuntime::NetRuntime(const NetConfig& cfg, const ModelView& file, const std::s
   std::size_t expected = 0;
   for (const auto& t : file.tensors)
     if (t.name.starts_with(prefix)) expected += t.values.size();
+  m.storage = file.storage();
   m.arena = std::make_unique<FloatArena>(expected + expected / 16);
-  const Source src{file, prefix, *m.arena};
+  const Source src{file, prefix, *m.arena, m.storage != nullptr};
   m.cfg = cfg;
   m.d = cfg.d_model;
   m.f = cfg.joint_features;

@@ -26,8 +26,10 @@ namespace df::model {
 
 class NetRuntime {
  public:
-  // Copies (and folds) the tensors "<prefix>..." of `file` for the network `cfg` into the
-  // runtime's layout; `file` may go away afterwards. A missing tensor throws internal_error.
+  // The network `cfg` from the tensors "<prefix>..." of `file`: those it uses as stored are read
+  // in place from the file's storage, which the runtime keeps (ModelView::storage), or copied
+  // where the view has none; those it derives (transposed, folded) are its own. `file` itself
+  // may go away afterwards. A missing tensor throws internal_error.
   NetRuntime(const NetConfig& cfg, const ModelView& file, const std::string& prefix);
   ~NetRuntime();
   NetRuntime(NetRuntime&&) noexcept;

@@ -7,6 +7,7 @@
 #include <random>
 
 #include "audio/chroma.h"
+#include "base/error.h"
 #include "audio/features.h"
 #include "base/fft.h"
 #include "audio/mel.h"
@@ -80,6 +81,30 @@ TEST(Mel, SlaneyScaleAnchorsAndArea) {
   EXPECT_FLOAT_EQ(db[2], 20.0f);
   clamp_top_db(db.data(), db.size(), 80.0);
   EXPECT_FLOAT_EQ(db[1], -60.0f);
+}
+
+TEST(Mel, ABlockOfSpectraGivesApplysValuesBitForBit) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0.0f, 3.0f);
+  for (const Filterbank& fb : {mel_filterbank(22050, 2048, 128), chroma_filterbank(22050, 2048)}) {
+    for (int n = 1; n <= Filterbank::kBlock; ++n) {
+      const std::size_t stride = static_cast<std::size_t>(fb.cols) + 3;  // rows need not be packed
+      std::vector<float> in(stride * n);
+      for (auto& v : in) v = u(rng);
+      Filterbank::SpectraBlock b;
+      b.fill(in.data(), n, fb.cols, stride);
+      std::vector<float> out(static_cast<std::size_t>(fb.rows) * n, -1.0f), one(static_cast<std::size_t>(fb.rows));
+      fb.apply_block(b, out.data());
+      for (int k = 0; k < n; ++k) {
+        fb.apply(in.data() + k * stride, one.data());
+        for (int r = 0; r < fb.rows; ++r) ASSERT_EQ(out[k * fb.rows + r], one[r]) << fb.rows << " rows, " << n << " spectra, k " << k;
+      }
+    }
+  }
+  Filterbank::SpectraBlock b;
+  std::vector<float> in(10);
+  EXPECT_THROW(b.fill(in.data(), 0, 10, 10), df::Error);
+  EXPECT_THROW(b.fill(in.data(), Filterbank::kBlock + 1, 10, 10), df::Error);
 }
 
 TEST(Chroma, PitchTuningOfKnownFrequencies) {

@@ -266,6 +266,30 @@ TEST(Cleanup, AddsNoJerkSpikes) {
   }
 }
 
+TEST(Cleanup, AnyNumberOfWorkersGivesTheSameClip) {
+  // 30 s at 60 fps travelling: several contacts per foot, frames cut into up to 3 ranges.
+  const MotionClip c = dance_clip(30, 0.3, 0.85);
+  ASSERT_GE(c.num_frames(), 3 * 512);
+  const auto one = df::cleanup::clean_motion(c, {}, 1);
+  ASSERT_GE(one.report.contacts.size(), 4u);
+  for (int workers : {2, 3}) {
+    const auto many = df::cleanup::clean_motion(c, {}, workers);
+    ASSERT_EQ(many.report.contacts.size(), one.report.contacts.size()) << workers;
+    EXPECT_EQ(many.report.max_pelvis_shift_m, one.report.max_pelvis_shift_m) << workers;
+    ASSERT_EQ(many.clip.num_frames(), one.clip.num_frames());
+    for (int f = 0; f < one.clip.num_frames(); ++f) {
+      const Pose &a = one.clip.frames[f], &b = many.clip.frames[f];
+      ASSERT_EQ(a.root_translation_m.x, b.root_translation_m.x) << workers << " frame " << f;
+      ASSERT_EQ(a.root_translation_m.y, b.root_translation_m.y) << workers << " frame " << f;
+      for (int j = 0; j < df::motion::kNumJoints; ++j) {
+        ASSERT_EQ(a.local_rotations[j].w, b.local_rotations[j].w) << workers << " frame " << f << " joint " << j;
+        ASSERT_EQ(a.local_rotations[j].x, b.local_rotations[j].x) << workers << " frame " << f << " joint " << j;
+      }
+    }
+  }
+  EXPECT_THROW(df::cleanup::clean_motion(c, {}, -1), df::Error);
+}
+
 TEST(Cleanup, ImpossibleInputGivesACleanFiniteDance) {
   // Root 100 m below the floor on half the frames, knees bent backwards 180 degrees.
   MotionClip c = dance_clip(4, 0.0, 0.9);
