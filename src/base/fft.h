@@ -11,6 +11,7 @@
 
 #include <complex>
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 namespace df {
@@ -26,7 +27,7 @@ class ComplexFft {
 
  private:
   std::size_t m_ = 0;
-  std::vector<std::size_t> bitrev_;    // m entries
+  std::vector<std::uint32_t> swaps_;   // the bit-reversal permutation as pairs (i, r), i < r
   std::vector<T> tw_re_, tw_im_;       // per-stage twiddles, stage h at [h, 2h)
 };
 

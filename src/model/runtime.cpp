@@ -8,6 +8,7 @@
 
 #include "base/arena.h"
 #include "base/error.h"
+#include "base/parallel.h"
 #include "model/layout.h"
 #include "motion/skeleton.h"
 
@@ -16,6 +17,8 @@ namespace df::model {
 namespace {
 
 constexpr int J = kNumJoints;
+// Fewer encoder rows than this per worker are not worth a thread (Decoder::set_memory).
+constexpr std::int64_t kMinRowsPerWorker = 16;
 
 // y[0..n) += a * w[0..n)
 inline void axpy(float a, const float* __restrict w, float* __restrict y, int n) {
@@ -325,12 +328,30 @@ struct StructRt {
     wv.load(src.own(l.wv), bv, kv_dim, f);
     rel.init(cfg, src, l.rel);
   }
-  // SMAM keys / values of one encoder output row m [kv_dim] -> [J * F] each: every joint's
-  // projection of the same row.
-  void project_memory(const float* m, float* k, float* v) const {
-    for (int j = 0; j < J; ++j) {
-      wk.apply(j, m, k + static_cast<size_t>(j) * f);
-      wv.apply(j, m, v + static_cast<size_t>(j) * f);
+  // SMAM keys / values of n encoder output rows m [n][kv_dim] -> k, v [n][J * F]: every
+  // joint's projection of each row. A block of rows per pass over a joint's weights (each read
+  // once per block, not once per row); every output the same sum in the same order as
+  // JointDense::apply's.
+  static constexpr int kRowsPerPass = 8;
+  void project_memory(const float* m, int n, float* k, float* v) const {
+    const int width = J * f;
+    for (int r0 = 0; r0 < n; r0 += kRowsPerPass) {
+      const int rows = std::min(kRowsPerPass, n - r0);
+      for (int j = 0; j < J; ++j) {
+        const size_t off = static_cast<size_t>(j) * f;
+        for (int r = 0; r < rows; ++r) {
+          std::copy(wk.b.begin() + off, wk.b.begin() + off + f, k + static_cast<size_t>(r0 + r) * width + off);
+          std::copy(wv.b.begin() + off, wv.b.begin() + off + f, v + static_cast<size_t>(r0 + r) * width + off);
+        }
+        const float* kj = wk.w.data() + static_cast<size_t>(j) * kv_dim * f;
+        const float* vj = wv.w.data() + static_cast<size_t>(j) * kv_dim * f;
+        for (int i = 0; i < kv_dim; ++i)
+          for (int r = 0; r < rows; ++r) {
+            const float x = m[static_cast<size_t>(r0 + r) * kv_dim + i];
+            axpy(x, kj + static_cast<size_t>(i) * f, k + static_cast<size_t>(r0 + r) * width + off, f);
+            axpy(x, vj + static_cast<size_t>(i) * f, v + static_cast<size_t>(r0 + r) * width + off, f);
+          }
+      }
     }
   }
 };
@@ -569,16 +590,23 @@ struct NetRuntime::Decoder {
       c.mhi = mhi;
       c.ck.resize(static_cast<size_t>((mhi - mlo) * width));
       c.cv.resize(c.ck.size());
-      for (std::int64_t p = mlo; p < mhi; ++p) {
-        float* ko = c.ck.data() + (p - mlo) * width;
-        float* vo = c.cv.data() + (p - mlo) * width;
+      // Rows independent of each other: on the idle second core when there are enough of them
+      // (the same values for any number of workers).
+      const std::int64_t n = mhi - mlo;
+      const int workers = n >= kMinRowsPerWorker * 2 ? hardware_workers(2) : 1;
+      in_parallel(static_cast<size_t>(n), workers, [&](size_t begin, size_t end, int) {
+        const std::int64_t a = mlo + static_cast<std::int64_t>(begin), b = mlo + static_cast<std::int64_t>(end);
+        float* ko = c.ck.data() + (a - mlo) * width;
+        float* vo = c.cv.data() + (a - mlo) * width;
         if (m.structured()) {
-          m.dec[l].s_cross.project_memory(mem.data() + p * m.d, ko, vo);
+          m.dec[l].s_cross.project_memory(mem.data() + a * m.d, static_cast<int>(b - a), ko, vo);
         } else {
-          m.dec[l].m_cross.wk.apply(mem.data() + p * m.d, ko);
-          m.dec[l].m_cross.wv.apply(mem.data() + p * m.d, vo);
+          for (std::int64_t p = a; p < b; ++p, ko += width, vo += width) {
+            m.dec[l].m_cross.wk.apply(mem.data() + p * m.d, ko);
+            m.dec[l].m_cross.wv.apply(mem.data() + p * m.d, vo);
+          }
         }
-      }
+      });
     }
   }
 
