@@ -80,7 +80,7 @@ void setup_train(CLI::App& app) {
   c->add_flag("--line-offsets{false}", o->spline_offsets,
               "Stage 2's inner-knot offsets from the straight line between keys (default: from the natural cubic spline through them, docs/MODEL.md \"Curve offsets\")");
   c->add_option("--key-grids", o->key_grids,
-                "Stage 1 also on the grids of every 2nd .. K-th beat, as generate keys fast songs (docs/TRAINING.md \"Recipe\")")
+                "Also train on the grids of every 2nd .. K-th beat, as generate keys fast songs; stage 2 with curves fitted on them (docs/TRAINING.md \"Recipe\")")
       ->check(CLI::Range(1, 4))
       ->capture_default_str();
   c->add_flag("--dataset-features{false}", o->song_features,

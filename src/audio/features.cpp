@@ -236,6 +236,24 @@ double beat_interval_s(const std::vector<double>& beat_times_s, std::size_t i) {
   return n > 1 ? beat_times_s[i] - beat_times_s[i - 1] : 0.0;
 }
 
+StepFeatures merged_segment(const std::vector<StepFeatures>& per_segment, const std::vector<double>& beats,
+                            std::size_t first, std::size_t last) {
+  if (!(first < last) || last >= beats.size() || last > per_segment.size())
+    throw internal_error("merged_segment: segments [", first, ", ", last, ") of ", per_segment.size(), " (",
+                         beats.size(), " beats)");
+  double acc[kFrameFeatureDim] = {}, duration = 0;
+  for (std::size_t b = first; b < last; ++b) {
+    const double d = beats[b + 1] - beats[b];
+    for (int c = 0; c < kFrameFeatureDim; ++c) acc[c] += d * per_segment[b][static_cast<std::size_t>(c)];
+    duration += d;
+  }
+  StepFeatures f{};
+  for (int c = 0; c < kFrameFeatureDim; ++c)
+    f[static_cast<std::size_t>(c)] = static_cast<float>(duration > 0 ? acc[c] / duration : per_segment[first][static_cast<std::size_t>(c)]);
+  f[kFrameFeatureDim] = static_cast<float>(beats[last] - beats[first]);
+  return f;
+}
+
 MusicFeatures features_from_frames(const FrameFeatures& ff, double duration_s,
                                    const std::vector<double>& beats) {
   MusicFeatures mf;

@@ -90,6 +90,14 @@ double beat_interval_s(const std::vector<double>& beat_times_s, std::size_t i);
 MusicFeatures features_from_frames(const FrameFeatures& frames, double duration_s,
                                    const std::vector<double>& beat_times_s);
 
+// The per-segment vector of the segment from beat `first` to beat `last` (first < last) made of
+// the segments [first, last) of `per_segment` (the vectors features_from_frames gives on
+// `beat_times_s`): their frame means weighted by their durations, and the duration. That is
+// features_from_frames's vector on a grid holding only those two beats, within one frame at each
+// inner beat (where the beats' own frame ranges meet). The trainer's key grids use it for stage 2.
+StepFeatures merged_segment(const std::vector<StepFeatures>& per_segment, const std::vector<double>& beat_times_s,
+                            std::size_t first, std::size_t last);
+
 // librosa.feature.delta(data, width=9, order, mode='interp') along a sequence with `stride`
 // between consecutive elements (n elements). Writes n values to out (same stride).
 void savgol_delta(const float* data, std::size_t n, std::size_t stride, int order, float* out);

@@ -17,6 +17,7 @@
 #include "base/error.h"
 #include "base/file.h"
 #include "base/log.h"
+#include "curves/fit.h"
 #include "curves/spline_offsets.h"
 #include "nn/dantrans.h"
 #include "model/formats.h"
@@ -97,6 +98,22 @@ Sequence make_frame_sequence(const std::string& name, const PairFrames& fr, cons
   return s;
 }
 
+motion::Pose s_pose(const motion::Pose& p, bool mirror) { return mirror ? motion::mirrored(p) : p; }
+
+// The [m, 693] curve-parameter targets of fitted labels (line-relative offsets; measured from the
+// spline through the labels' own key poses when the model's offsets are).
+Tensor curve_label_tensor(curves::RawCurves labels, const model::ModelConfig& cfg) {
+  if (cfg.curve_offsets == model::CurveOffsetBase::kSpline) curves::add_spline_offsets(labels, -1);
+  const int64_t m = static_cast<int64_t>(labels.segments.size());
+  Tensor y = at::empty({m, model::kCurveParamDim}, at::kFloat);
+  float* q = y.data_ptr<float>();
+  for (int64_t i = 0; i < m; ++i) {
+    const auto v = model::encode_curve_params(labels.segments[static_cast<std::size_t>(i)]);
+    std::copy(v.begin(), v.end(), q + i * model::kCurveParamDim);
+  }
+  return y;
+}
+
 // A pair as tensors; `mirror`: the mirrored dance (left and right exchanged) to the same music.
 Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg, bool mirror = false) {
   Sequence s;
@@ -104,42 +121,45 @@ Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg,
   s.n = static_cast<int64_t>(r.key_poses.size());
   s.f1 = feature_tensor(r.per_beat, cfg.stats1);
   s.f2 = feature_tensor(r.per_segment, cfg.stats2);
-  s.y1 = key_pose_tensor(s.n, [&](int64_t i) {
-    const auto& pose = r.key_poses[static_cast<std::size_t>(i)];
-    return mirror ? motion::mirrored(pose) : pose;
-  }, cfg);
-  // The fitted labels (line-relative offsets), for the mirrored dance mirrored, then measured
-  // from the spline through the pair's own key poses when the model's offsets are.
+  s.y1 = key_pose_tensor(s.n, [&](int64_t i) { return s_pose(r.key_poses[static_cast<std::size_t>(i)], mirror); }, cfg);
+  // The fitted labels, for the mirrored dance mirrored.
   curves::RawCurves labels;
   labels.beat_times_s = r.beat_times_s;
-  for (const auto& pose : r.key_poses) labels.key_poses.push_back(mirror ? motion::mirrored(pose) : pose);
+  for (const auto& pose : r.key_poses) labels.key_poses.push_back(s_pose(pose, mirror));
   for (const auto& seg : r.segments) labels.segments.push_back(mirror ? curves::mirrored(seg) : seg);
-  if (cfg.curve_offsets == model::CurveOffsetBase::kSpline) curves::add_spline_offsets(labels, -1);
-  const int64_t m = static_cast<int64_t>(labels.segments.size());
-  s.y2 = at::empty({m, model::kCurveParamDim}, at::kFloat);
-  float* q = s.y2.data_ptr<float>();
-  for (int64_t i = 0; i < m; ++i) {
-    const auto v = model::encode_curve_params(labels.segments[static_cast<std::size_t>(i)]);
-    std::copy(v.begin(), v.end(), q + i * model::kCurveParamDim);
-  }
+  s.y2 = curve_label_tensor(std::move(labels), cfg);
   return s;
 }
 
-// Stage 1 on a coarser key grid (TrainOptions::key_grids): the pair's key poses and per-beat
-// vectors at beats phase, phase + k, ..., each vector's interval the time to the next key
-// (audio::beat_interval_s on the grid's beats), as generate computes them on a grid of every k-th
-// beat. No stage 2 data.
-Sequence make_key_grid_sequence(const data::PairRecord& r, const model::ModelConfig& cfg, bool mirror, int k, int phase) {
-  std::vector<std::size_t> idx;
-  std::vector<double> grid_s;
+// A coarser key grid (TrainOptions::key_grids): the key poses and per-beat vectors at beats
+// phase, phase + k, ..., each vector's interval the time to the next key (audio::beat_interval_s
+// on the grid's beats), as generate computes them on a grid of every k-th beat. With
+// `stage2_labels` (stage 2 trains on the grid too) also its segments: each k-beat segment's
+// vector audio::merged_segment of its beats' segments (what features_from_frames computes on
+// that grid, within a frame at each inner beat), the labels those fitted curves
+// (`stage2_labels`: curves::fit_curves of the dance at the grid's keys, unmirrored) give,
+// mirrored with the dance.
+struct KeyGrid {
+  std::vector<std::size_t> idx;  // the grid's beats
+  std::vector<double> grid_s;    // their times, pair time
+};
+KeyGrid key_grid_of(const data::PairRecord& r, int k, int phase) {
+  KeyGrid g;
   for (std::size_t b = static_cast<std::size_t>(phase); b < r.per_beat.size(); b += static_cast<std::size_t>(k)) {
-    idx.push_back(b);
-    grid_s.push_back(r.beat_times_s[b]);
+    g.idx.push_back(b);
+    g.grid_s.push_back(r.beat_times_s[b]);
   }
+  return g;
+}
+
+Sequence make_key_grid_sequence(const data::PairRecord& r, const model::ModelConfig& cfg, bool mirror, int k, int phase,
+                                const curves::RawCurves* stage2_labels) {
+  const KeyGrid g = key_grid_of(r, k, phase);
+  const auto& idx = g.idx;
   std::vector<audio::StepFeatures> beats;
   for (std::size_t i = 0; i < idx.size(); ++i) {
     audio::StepFeatures f = r.per_beat[idx[i]];
-    f[audio::kFrameFeatureDim] = static_cast<float>(audio::beat_interval_s(grid_s, i));
+    f[audio::kFrameFeatureDim] = static_cast<float>(audio::beat_interval_s(g.grid_s, i));
     beats.push_back(f);
   }
   // Song-scoped vectors stay standardised over every beat of the pair (scope_features), where
@@ -150,10 +170,18 @@ Sequence make_key_grid_sequence(const data::PairRecord& r, const model::ModelCon
   s.name = r.name + " (every " + std::to_string(k) + ", from beat " + std::to_string(phase) + (mirror ? ", mirrored)" : ")");
   s.n = static_cast<int64_t>(idx.size());
   s.f1 = feature_tensor(beats, cfg.stats1);
-  s.y1 = key_pose_tensor(s.n, [&](int64_t i) {
-    const auto& pose = r.key_poses[idx[static_cast<std::size_t>(i)]];
-    return mirror ? motion::mirrored(pose) : pose;
-  }, cfg);
+  s.y1 = key_pose_tensor(s.n, [&](int64_t i) { return s_pose(r.key_poses[idx[static_cast<std::size_t>(i)]], mirror); }, cfg);
+  if (!stage2_labels) return s;
+  if (stage2_labels->segments.size() + 1 != idx.size())
+    throw internal_error("key grid of ", r.name, ": ", stage2_labels->segments.size(), " fitted segments for ", idx.size(), " keys");
+  std::vector<audio::StepFeatures> segs;
+  for (std::size_t i = 0; i + 1 < idx.size(); ++i) segs.push_back(audio::merged_segment(r.per_segment, r.beat_times_s, idx[i], idx[i + 1]));
+  s.f2 = feature_tensor(segs, cfg.stats2);
+  curves::RawCurves labels;
+  labels.beat_times_s = g.grid_s;
+  for (std::size_t i = 0; i < idx.size(); ++i) labels.key_poses.push_back(s_pose(r.key_poses[idx[i]], mirror));
+  for (const auto& seg : stage2_labels->segments) labels.segments.push_back(mirror ? curves::mirrored(seg) : seg);
+  s.y2 = curve_label_tensor(std::move(labels), cfg);
   return s;
 }
 
@@ -852,15 +880,23 @@ Sequences make_sequences(const TrainOptions& o, const data::Dataset& ds, const F
   }
   // The coarser key grids after the target statistics, which stay those of every beat (a
   // separate stage 2 run computes the same ones: scripts/merge_stages.py checks it).
+  // Stage 2's labels on a grid are curves fitted to the dance at the grid's keys (prepare's fit,
+  // on this machine's threads): about 1 s per pair and grid phase, so only when stage 2 trains.
+  const bool grid_stage2 = o.stage != Stages::kFirst;
   for (const auto& p : ds.pairs) {
     if (c2f || p.split != "train") continue;
     for (int k = 2; k <= o.key_grids; ++k)
-      for (int phase = 0; phase < k; ++phase)
+      for (int phase = 0; phase < k; ++phase) {
+        const KeyGrid g = key_grid_of(p, k, phase);
+        if (static_cast<int64_t>(g.idx.size()) < t + 1) continue;
+        std::optional<curves::RawCurves> fitted;
+        if (grid_stage2) fitted = curves::fit_curves(p.motion, g.grid_s, curves::FitOptions{});
         for (const bool mirror : {false, true}) {
           if (mirror && !o.mirror) continue;
-          Sequence s = make_key_grid_sequence(p, m.config, mirror, k, phase);
-          if (s.n >= t + 1) sq.train.push_back(std::move(s));
+          sq.train.push_back(make_key_grid_sequence(p, m.config, mirror, k, phase, fitted ? &*fitted : nullptr));
         }
+      }
+    if (grid_stage2 && o.key_grids > 1) log.line("key grids of " + p.name + ": curves fitted");
   }
   normalise_targets(sq.train, m.config.targets1, m.config.targets2);
   normalise_targets(sq.val, m.config.targets1, m.config.targets2);
@@ -1069,7 +1105,6 @@ void TrainOptions::validate() const {
   need(std::isfinite(lambda_adv) && lambda_adv >= 0, "--lambda-adv must be >= 0");
   need(std::isfinite(lambda_motion) && lambda_motion >= 0, "--lambda-motion must be >= 0");
   need(key_grids >= 1 && key_grids <= 4, "--key-grids must be in [1, 4]");
-  need(key_grids == 1 || stage == Stages::kFirst, "--key-grids above 1 needs --stage 1 (stage 2's labels are fitted on every beat)");
   need(key_grids == 1 || variant != "curve_to_frames", "--key-grids above 1 is for the key-pose stage, not curve_to_frames");
   need(checkpoint_every >= 0, "--checkpoint-every must be >= 0");
   need(val_every >= 0, "--val-every must be >= 0");

@@ -104,10 +104,11 @@ struct TrainOptions {
   // (config.h FeatureScope::kSong) for a fresh run without --config; false: the raw features
   // (`--dataset-features`).
   bool song_features = true;
-  // Stage 1 (a `--stage 1` run) also learns from the key grids `generate` uses for fast songs
-  // (pipeline/key_times.h: a key on every k-th beat): for k = 2 .. key_grids, every train pair
-  // (and its mirror) once per phase, its key poses and per-beat vectors at every k-th beat, the
-  // interval to the next key. 1: every beat only.
+  // Also learn from the key grids `generate` uses for fast songs (pipeline/key_times.h: a key on
+  // every k-th beat): for k = 2 .. key_grids, every train pair (and its mirror) once per phase,
+  // its key poses and per-beat vectors at every k-th beat, the interval to the next key; when
+  // stage 2 trains, also the grid's segments (audio::merged_segment) with curves fitted to the
+  // dance at the grid's keys as labels. 1: every beat only.
   int key_grids = 1;
   // Keep the FK-IK blocks' BatchNorm layers in eval mode throughout (running statistics at their
   // initial 0 / 1: an affine layer). Batch statistics in training normalise differently from the

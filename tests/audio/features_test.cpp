@@ -102,6 +102,37 @@ TEST(Features, PerBeatAndPerSegmentVectors) {
   EXPECT_NEAR(edge.per_beat[0][0], num / den, 1e-4);
 }
 
+TEST(Features, AMergedSegmentIsTheSegmentOfTheCoarserGrid) {
+  // Frames with smooth, varied features (43.07 frames/s as the analysis), beats at uneven times
+  // off the frame grid: merging beats' segments gives what features_from_frames computes on the
+  // coarser grid itself, within a frame's share at each inner beat.
+  FrameFeatures ff;
+  ff.frame_rate_hz = 22050.0 / 512;
+  ff.frames = 1000;
+  ff.values.assign(ff.frames * kFrameFeatureDim, 0.0f);
+  for (std::size_t t = 0; t < ff.frames; ++t)
+    for (int c = 0; c < kFrameFeatureDim; ++c)
+      ff.values[t * kFrameFeatureDim + c] = static_cast<float>(std::sin(0.05 * t * (c + 1)) + 0.01 * c);
+  std::vector<double> beats;
+  for (double t = 0.31; t < 22.0; t += 0.47 + 0.05 * std::sin(t)) beats.push_back(t);
+  const MusicFeatures fine = features_from_frames(ff, 23.2, beats);
+  for (std::size_t k : {2u, 3u}) {
+    std::vector<double> grid;
+    for (std::size_t b = 0; b < beats.size(); b += k) grid.push_back(beats[b]);
+    const MusicFeatures coarse = features_from_frames(ff, 23.2, grid);
+    for (std::size_t i = 0; i + 1 < grid.size(); ++i) {
+      const StepFeatures m = merged_segment(fine.per_segment, beats, i * k, (i + 1) * k);
+      EXPECT_FLOAT_EQ(m[kFrameFeatureDim], coarse.per_segment[i][kFrameFeatureDim]) << k << " " << i;
+      // A frame's weight is off by at most 1 / (frames in the segment) at each inner beat.
+      const double frames = (grid[i + 1] - grid[i]) * ff.frame_rate_hz;
+      for (int c = 0; c < kFrameFeatureDim; ++c)
+        EXPECT_NEAR(m[c], coarse.per_segment[i][c], 2.0 * (k - 1) / frames) << k << " " << i << " " << c;
+    }
+  }
+  EXPECT_THROW(merged_segment(fine.per_segment, beats, 3, 3), Error);
+  EXPECT_THROW(merged_segment(fine.per_segment, beats, 0, beats.size()), Error);
+}
+
 TEST(Features, ExtractRequiresTwoBeatsInside) {
   const Audio a = make_audio(tone(3.0, 300.0));
   EXPECT_THROW(extract_features(a, {1.0}), df::Error);

@@ -225,7 +225,6 @@ TEST(TrainOptions, EachBadValueIsRefusedByName) {
       {[](TrainOptions& o) { o.sampled_max = 1.5; }, "scheduled sampling p"},
       {[](TrainOptions& o) { o.dropout = 1; }, "--dropout"},
       {[](TrainOptions& o) { o.key_grids = 0; }, "--key-grids"},
-      {[](TrainOptions& o) { o.key_grids = 2; }, "--key-grids"},  // a run of both stages
       {[](TrainOptions& o) {
          o.key_grids = 2;
          o.stage = df::train::Stages::kFirst;
@@ -388,6 +387,24 @@ TEST_F(TrainCli, KeyGridsAddTheEverySecondBeatSequencesToStageOne) {
   EXPECT_EQ(g.config.targets1.mean, p.config.targets1.mean);
   EXPECT_EQ(g.config.targets1.std, p.config.targets1.std);
   EXPECT_EQ(g.config.stats1.mean, p.config.stats1.mean);
+}
+
+// Stage 2 on the grids too: each grid's segments with their own fitted curves as labels.
+TEST_F(TrainCli, KeyGridsAddTheEverySecondBeatSegmentsToStageTwo) {
+  // The dance as a motion that spans its beats (a frame on every beat), so that curves fit.
+  data::Dataset ds = synthetic_dataset();
+  for (auto& p : ds.pairs) p.motion.fps = 2;
+  const fs::path data = dir_ / "spanning.dfdata";
+  data::save_dataset(data, ds);
+  auto args = tiny_args(data, dir_ / "grids2", 2);
+  args.insert(args.end(), {"--stage", "2", "--key-grids", "2"});
+  const auto r = test::run_cli(args);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string log = test::read_text(dir_ / "grids2" / "train.log");
+  EXPECT_NE(log.find("train: 24 train / 1 val pairs, 192 crops"), std::string::npos) << log;
+  EXPECT_NE(log.find("curves fitted"), std::string::npos) << log;
+  const nn::Model g = nn::load_model_file(dir_ / "grids2" / "model.dfm");
+  EXPECT_TRUE(g.config.has_stage2());
 }
 
 TEST_F(TrainCli, KillNineThenResumeEqualsAnUninterruptedRun) {
