@@ -326,6 +326,7 @@ void run_generate(const GenerateOptions& o) {
   if (song_error) std::rethrow_exception(song_error);
   const df::model::Generator& gen = *loaded;
   df::cli::settle_memory_policy(audio.duration_s);
+  if (audio.duration_s > df::cli::kLongSongS) gen.release_derived();  // the 1-hour song's peak
 
   df::pipeline::Timings timings;
   // The audio given away: its samples are freed as soon as the beats are tracked (pipeline.h).

@@ -6,7 +6,9 @@
 // threshold keeping them in the heap (a 1-hour song: peak RSS 520 -> 500 MB).
 // Short songs: each such array is then fresh memory whose pages the kernel faults in and zeroes
 // (4 400 page faults for the bundled 30 s example, about 5 us each on this project's VMs), so
-// arrays of up to 64 MiB come from the heap and freed memory stays for the next stage.
+// arrays of up to 64 MiB come from the heap and freed memory stays for the next stage; 32 MiB of
+// the heap are advised into transparent huge pages (a fresh megabyte costs 2.2 ms in 4 KiB pages,
+// 1.2-1.6 ms in 2 MiB ones on these VMs: 1 800 -> 650 page faults, 144 -> 136 ms of CPU).
 #pragma once
 
 #ifdef __GLIBC__
@@ -14,10 +16,17 @@
 #endif
 
 #include <cstdint>
+#include <cstdlib>
 #include <filesystem>
 #include <system_error>
 
+#include "base/arena.h"
+
 namespace df::cli {
+
+inline constexpr std::size_t kHugeHeapBytes = 32u << 20;
+// Songs longer than this (s) are long: their peak memory counts more than their start.
+inline constexpr double kLongSongS = 600;
 
 // What main() sets: arrays of 1 MiB and more mapped on their own.
 inline void return_memory_when_freed() {
@@ -36,6 +45,12 @@ inline void reuse_memory_if_small(const std::filesystem::path& song) {
   if (ec || bytes > (16u << 20)) return;
   mallopt(M_MMAP_THRESHOLD, 64 << 20);
   mallopt(M_TRIM_THRESHOLD, 128 << 20);
+  // The heap grown once by 32 MiB and that span advised into huge pages, then freed (the trim
+  // threshold keeps it): the arrays later carved from it are faulted in 2 MiB at a time.
+  if (void* p = std::malloc(kHugeHeapBytes)) {
+    advise_huge_pages(p, kHugeHeapBytes);
+    std::free(p);
+  }
 #else
   (void)song;
 #endif
@@ -46,7 +61,7 @@ inline void reuse_memory_if_small(const std::filesystem::path& song) {
 // before the analysis, whose arrays are the large ones.
 inline void settle_memory_policy(double duration_s) {
 #ifdef __GLIBC__
-  if (duration_s <= 600) return;
+  if (duration_s <= kLongSongS) return;
   return_memory_when_freed();
   malloc_trim(0);
 #else

@@ -86,6 +86,11 @@ Generator& Generator::operator=(Generator&&) noexcept = default;
 
 const ModelConfig& Generator::config() const { return impl_->config; }
 
+void Generator::release_derived() const {
+  if (impl_->stage1) impl_->stage1->release_derived();
+  if (impl_->stage2) impl_->stage2->release_derived();
+}
+
 std::int64_t Generator::parameter_count(int stage) const {
   return stage == 1 ? impl_->params1 : stage == 2 ? impl_->params2 : 0;
 }

@@ -357,8 +357,20 @@ ModelView ModelView::open(const std::filesystem::path& path) {
   if (p == MAP_FAILED) throw model_error(source, ": cannot map for reading (", std::strerror(errno), ")");
   auto mapping = std::make_shared<const Mapping>(p, size);
   ModelView v = parse({static_cast<const std::uint8_t*>(p), size}, source);
-  if (!v.storage_) v.storage_ = std::move(mapping);  // else the views are of an aligned copy
+  if (!v.storage_) {  // else the views are of an aligned copy
+    v.storage_ = std::move(mapping);
+    v.mapped_ = true;
+  }
   return v;
+}
+
+void release_mapped_pages(std::span<const float> values) {
+  if (values.empty()) return;
+  const auto page = static_cast<std::uintptr_t>(::sysconf(_SC_PAGESIZE));
+  const auto a = reinterpret_cast<std::uintptr_t>(values.data()), b = a + values.size_bytes();
+  const std::uintptr_t first = (a + page - 1) / page * page, end = b / page * page;
+  // Advice on a read-only private file mapping: the pages come back from the file if touched.
+  if (end > first) ::madvise(reinterpret_cast<void*>(first), end - first, MADV_DONTNEED);
 }
 
 ModelFile model_file_from_bytes(std::span<const std::uint8_t> in, const std::string& source) {

@@ -99,12 +99,23 @@ class ModelView {
   // What holds the views' values (the mapping, or an aligned copy of the weights) for as long
   // as anyone keeps it; empty when the values are another object's (parse of bytes, of).
   std::shared_ptr<const void> storage() const { return storage_; }
+  // Whether the values are those of the file's mapping (open; not an aligned copy, not another
+  // object's): what release_mapped_pages may be given.
+  bool mapped() const { return mapped_; }
 
  private:
   std::shared_ptr<const void> storage_;  // the mapped file (open), else empty
+  bool mapped_ = false;                  // storage_ is the file's mapping
   std::vector<std::pair<std::string_view, std::size_t>> by_name_;  // sorted, for find
   void index();
 };
+
+// For values of a mapped view (ModelView::mapped) that the reader has copied and will not read
+// again: the whole pages inside them leave the process's memory (read back from the file if they
+// are read after all; a read-only private file mapping loses nothing). Advice: failure is
+// harmless. Costs about 2 us per page on this project's VMs, so a long job's memory bound calls
+// it, not every load (NetRuntime::release_derived).
+void release_mapped_pages(std::span<const float> values);
 
 std::vector<std::uint8_t> model_file_to_bytes(const ModelFile& m);
 // `source` names the file in error messages. Validates (ModelFile::validate) before returning.

@@ -51,6 +51,11 @@ struct Source {
   std::span<const float> own(std::span<const float> v) const {
     return in_place ? v : std::span<const float>(arena.copy(v));
   }
+  // A stored tensor the runtime has derived its own copy of (NetRuntime::release_derived).
+  std::vector<std::span<const float>>* derived_from = nullptr;
+  void derived(const TensorSpec& spec) const {
+    if (in_place && file.mapped() && derived_from) derived_from->push_back(values(spec));
+  }
 };
 
 // torch::nn::Linear(in, out): y = x W^T + b. Stored transposed, [in][out], so that a row is
@@ -67,6 +72,7 @@ struct Dense {
       for (int i = 0; i < in; ++i) t[static_cast<size_t>(i) * out + o] = w[static_cast<size_t>(o) * in + i];
     wt = t;
     b = src.own(l.bias);
+    src.derived(l.weight);
   }
   void apply(const float* x, float* y) const {
     std::copy(b.begin(), b.end(), y);
@@ -216,6 +222,7 @@ JointDense folded_fc(const Source& src, const layout::JointFc& l) {
         bf[static_cast<size_t>(j) * out + o] += shift * wr[o];
       }
     }
+  src.derived(l.lin.weight);
   JointDense d;
   d.load(wf, bf, in, out);
   return d;
@@ -378,6 +385,7 @@ struct NetRuntime::Impl {
   // (huge pages: base/arena.h).
   std::shared_ptr<const void> storage;
   std::unique_ptr<FloatArena> arena;
+  std::vector<std::span<const float>> derived;  // mapped stored tensors copied into the arena
   NetConfig cfg;
   int d = 0, f = 0, out_dim = 0;
   Dense in_proj;
@@ -487,7 +495,8 @@ NetRuntime::NetRuntime(const NetConfig& cfg, const ModelView& file, const std::s
     if (t.name.starts_with(prefix)) expected += t.values.size();
   m.storage = file.storage();
   m.arena = std::make_unique<FloatArena>(expected + expected / 16);
-  const Source src{file, prefix, *m.arena, m.storage != nullptr};
+  Source src{file, prefix, *m.arena, m.storage != nullptr};
+  src.derived_from = &m.derived;
   m.cfg = cfg;
   m.d = cfg.d_model;
   m.f = cfg.joint_features;
@@ -534,6 +543,10 @@ NetRuntime::NetRuntime(const NetConfig& cfg, const ModelView& file, const std::s
   if (net.lin_head) m.lin_head.load(src, *net.lin_head);
   if (net.head) m.head.load(src, *net.head);
   if (net.root_head) m.root_head.load(src, *net.root_head);
+}
+
+void NetRuntime::release_derived() const {
+  for (const auto& v : impl_->derived) release_mapped_pages(v);
 }
 
 NetRuntime::~NetRuntime() = default;

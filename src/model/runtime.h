@@ -36,6 +36,10 @@ class NetRuntime {
   NetRuntime& operator=(NetRuntime&&) noexcept;
 
   const NetConfig& config() const;
+  // The mapped file's pages of the tensors this runtime derived its own copies of (transposed,
+  // folded: 43 % of the shipped model) leave the process's memory (release_mapped_pages): for a
+  // job whose peak memory counts more than its start (the 1-hour song, docs/PERFORMANCE.md).
+  void release_derived() const;
   // features: steps x input_dim, already normalised; z: noise_dim values; key_poses:
   // (steps + 1) x 168 for Task::kCurves (else ignored). Returns steps x output_dim values.
   std::vector<float> generate(const float* features, std::int64_t steps, const float* z,

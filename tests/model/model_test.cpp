@@ -244,6 +244,39 @@ TEST(generator_test, plain_outputs_are_valid_poses_and_curve_parameters) {
   EXPECT_THROW(g.generate_key_poses(nan_beats, 1), Error);
 }
 
+TEST(generator_test, a_mapped_model_reads_its_weights_in_place_and_gives_the_dance_of_a_copy) {
+  // The same model from a file (mapped: the stored tensors read in place, the derived ones
+  // copied) and from memory (every tensor copied): the same outputs, also after the mapped
+  // file's pages of the derived tensors have been released (read back from the file if read).
+  test::TempDir dir;
+  const ModelFile m = random_model_file(tiny_model(), false, 21);
+  write_model_file(dir / "m.dfm", m);
+  const Generator mapped(dir / "m.dfm"), copied(m, "memory");
+  EXPECT_TRUE(ModelView::open(dir / "m.dfm").mapped());
+  EXPECT_FALSE(ModelView::of(m, "memory").mapped());
+  const auto beats = random_features(9, 6), segs = random_features(8, 7);
+  auto outputs = [&](const Generator& g) {
+    const auto k = g.generate_key_poses(beats, 3);
+    return std::make_pair(k.raw, g.generate_curve_params(segs, k.poses, 3));
+  };
+  const auto a = outputs(copied), b = outputs(mapped);
+  EXPECT_EQ(a.first, b.first);
+  EXPECT_EQ(a.second, b.second);
+  mapped.release_derived();
+  copied.release_derived();  // nothing of its own to release
+  const auto c = outputs(mapped), d = outputs(copied);
+  EXPECT_EQ(a.first, c.first);
+  EXPECT_EQ(a.second, c.second);
+  EXPECT_EQ(a.first, d.first);
+  // The shipped model's derived tensors span whole pages (128 KiB and more each).
+  const Generator shipped(test::source_dir() / "models" / "danceformer-default.dfm");
+  const auto before = outputs(shipped);
+  shipped.release_derived();
+  const auto after = outputs(shipped);
+  EXPECT_EQ(before.first, after.first);
+  EXPECT_EQ(before.second, after.second);
+}
+
 TEST(generator_test, curve_to_frames_baseline_predicts_one_pose_per_frame) {
   ModelConfig m;
   m.kind = ModelKind::kCurveToFrames;
