@@ -43,7 +43,9 @@ inline void reuse_memory_if_small(const std::filesystem::path& song) {
   std::error_code ec;
   const std::uintmax_t bytes = std::filesystem::file_size(song, ec);
   if (ec || bytes > (16u << 20)) return;
-  mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  // (mallopt refuses thresholds it does not support, e.g. above 32 MiB before glibc 2.35: then
+  // the heap stays as main() set it and nothing is advised.)
+  if (mallopt(M_MMAP_THRESHOLD, 64 << 20) != 1) return;
   mallopt(M_TRIM_THRESHOLD, 128 << 20);
   // The heap grown once by 32 MiB and that span advised into huge pages, then freed (the trim
   // threshold keeps it): the arrays later carved from it are faulted in 2 MiB at a time.

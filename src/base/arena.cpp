@@ -80,4 +80,10 @@ std::size_t FloatArena::mapped_bytes() const {
   return s;
 }
 
+std::size_t FloatArena::used_bytes() const {
+  std::size_t n = 0;
+  for (const Block& b : blocks_) n += b.used;
+  return n;
+}
+
 }  // namespace df

@@ -30,6 +30,8 @@ class FloatArena {
   std::span<float> copy(std::span<const float> values);
   // Bytes mapped in all blocks (for tests and reports).
   std::size_t mapped_bytes() const;
+  // Bytes handed out by take / copy (with their alignment) in all blocks.
+  std::size_t used_bytes() const;
 
  private:
   struct Block {

@@ -22,7 +22,8 @@ class ComplexFft {
   // m must be a power of two >= 1; throws df::internal_error otherwise.
   explicit ComplexFft(std::size_t m);
   std::size_t size() const { return m_; }
-  // In place, unnormalised: forward exp(-2 pi i j k / m), inverse exp(+...).
+  // In place, unnormalised: forward exp(-2 pi i j k / m), inverse exp(+...). re and im are two
+  // arrays that do not overlap (the butterflies are vectorised on that assumption).
   void run(T* re, T* im, bool inverse) const;
 
  private:

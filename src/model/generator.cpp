@@ -91,6 +91,10 @@ void Generator::release_derived() const {
   if (impl_->stage2) impl_->stage2->release_derived();
 }
 
+std::size_t Generator::own_weight_bytes() const {
+  return (impl_->stage1 ? impl_->stage1->own_weight_bytes() : 0) + (impl_->stage2 ? impl_->stage2->own_weight_bytes() : 0);
+}
+
 std::int64_t Generator::parameter_count(int stage) const {
   return stage == 1 ? impl_->params1 : stage == 2 ? impl_->params2 : 0;
 }

@@ -48,6 +48,8 @@ class Generator {
   std::int64_t parameter_count(int stage) const;  // stage 1 or 2
   // NetRuntime::release_derived for both stages (a long song's peak memory).
   void release_derived() const;
+  // NetRuntime::own_weight_bytes of both stages.
+  std::size_t own_weight_bytes() const;
 
   // Stage 1 (kind "danceformer"): N per-beat features -> N key poses. N = 0 gives nothing;
   // non-finite features throw input_error.

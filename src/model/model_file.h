@@ -113,8 +113,9 @@ class ModelView {
 // For values of a mapped view (ModelView::mapped) that the reader has copied and will not read
 // again: the whole pages inside them leave the process's memory (read back from the file if they
 // are read after all; a read-only private file mapping loses nothing). Advice: failure is
-// harmless. Costs about 2 us per page on this project's VMs, so a long job's memory bound calls
-// it, not every load (NetRuntime::release_derived).
+// harmless. Costs about 6 us per page on this project's VMs (6 ms for the shipped model's 4.2 MB
+// of derived tensors), so a long job's memory bound calls it, not every load
+// (NetRuntime::release_derived).
 void release_mapped_pages(std::span<const float> values);
 
 std::vector<std::uint8_t> model_file_to_bytes(const ModelFile& m);

@@ -331,6 +331,8 @@ struct StructRt {
     kv_dim = l.kv_dim;
     wq.load(src, l.wq);
     const auto bk = src.own(l.bk), bv = src.own(l.bv);
+    if (!l.self && kv_dim != cfg.d_model)  // project_memory reads rows of kv_dim = d values
+      throw internal_error("runtime: SMAM kv_dim ", kv_dim, " != d_model ", cfg.d_model);
     wk.load(src.own(l.wk), bk, kv_dim, f);
     wv.load(src.own(l.wv), bv, kv_dim, f);
     rel.init(cfg, src, l.rel);
@@ -544,6 +546,8 @@ NetRuntime::NetRuntime(const NetConfig& cfg, const ModelView& file, const std::s
   if (net.head) m.head.load(src, *net.head);
   if (net.root_head) m.root_head.load(src, *net.root_head);
 }
+
+std::size_t NetRuntime::own_weight_bytes() const { return impl_->arena->used_bytes(); }
 
 void NetRuntime::release_derived() const {
   for (const auto& v : impl_->derived) release_mapped_pages(v);

@@ -28,8 +28,11 @@ class NetRuntime {
  public:
   // The network `cfg` from the tensors "<prefix>..." of `file`: those it uses as stored are read
   // in place from the file's storage, which the runtime keeps (ModelView::storage), or copied
-  // where the view has none; those it derives (transposed, folded) are its own. `file` itself
-  // may go away afterwards. A missing tensor throws internal_error.
+  // where the view has none; those it derives (transposed, folded) are its own. The ModelView
+  // object may go away afterwards, but a mapped file must not be changed in place while the
+  // runtime lives (replace it by rename, as write_model_file does: a file truncated or
+  // rewritten in place under a mapping gives SIGBUS or other weights). A missing tensor throws
+  // internal_error.
   NetRuntime(const NetConfig& cfg, const ModelView& file, const std::string& prefix);
   ~NetRuntime();
   NetRuntime(NetRuntime&&) noexcept;
@@ -40,6 +43,9 @@ class NetRuntime {
   // folded: 43 % of the shipped model) leave the process's memory (release_mapped_pages): for a
   // job whose peak memory counts more than its start (the 1-hour song, docs/PERFORMANCE.md).
   void release_derived() const;
+  // Bytes of weights the runtime holds of its own (derived, or copied from a view without
+  // storage); the rest it reads in place from the mapped file.
+  std::size_t own_weight_bytes() const;
   // features: steps x input_dim, already normalised; z: noise_dim values; key_poses:
   // (steps + 1) x 168 for Task::kCurves (else ignored). Returns steps x output_dim values.
   std::vector<float> generate(const float* features, std::int64_t steps, const float* z,

@@ -880,23 +880,25 @@ Sequences make_sequences(const TrainOptions& o, const data::Dataset& ds, const F
   }
   // The coarser key grids after the target statistics, which stay those of every beat (a
   // separate stage 2 run computes the same ones: scripts/merge_stages.py checks it).
-  // Stage 2's labels on a grid are curves fitted to the dance at the grid's keys (prepare's fit,
-  // on this machine's threads): about 1 s per pair and grid phase, so only when stage 2 trains.
+  // Stage 2's labels on a grid are curves fitted to the dance at the grid's keys (the fit's
+  // default options, which prepare uses; on this machine's threads), so only when stage 2 trains.
   const bool grid_stage2 = o.stage != Stages::kFirst;
   for (const auto& p : ds.pairs) {
     if (c2f || p.split != "train") continue;
+    bool fitted_any = false;
     for (int k = 2; k <= o.key_grids; ++k)
       for (int phase = 0; phase < k; ++phase) {
         const KeyGrid g = key_grid_of(p, k, phase);
         if (static_cast<int64_t>(g.idx.size()) < t + 1) continue;
         std::optional<curves::RawCurves> fitted;
-        if (grid_stage2) fitted = curves::fit_curves(p.motion, g.grid_s, curves::FitOptions{});
+        if (grid_stage2) fitted = curves::fit_curves(p.motion, g.grid_s, curves::FitOptions{});  // prepare's (its defaults)
+        fitted_any = fitted_any || fitted.has_value();
         for (const bool mirror : {false, true}) {
           if (mirror && !o.mirror) continue;
           sq.train.push_back(make_key_grid_sequence(p, m.config, mirror, k, phase, fitted ? &*fitted : nullptr));
         }
       }
-    if (grid_stage2 && o.key_grids > 1) log.line("key grids of " + p.name + ": curves fitted");
+    if (fitted_any) log.line("key grids of " + p.name + ": curves fitted");
   }
   normalise_targets(sq.train, m.config.targets1, m.config.targets2);
   normalise_targets(sq.val, m.config.targets1, m.config.targets2);

@@ -281,9 +281,11 @@ TEST(Cleanup, AnyNumberOfWorkersGivesTheSameClip) {
       const Pose &a = one.clip.frames[f], &b = many.clip.frames[f];
       ASSERT_EQ(a.root_translation_m.x, b.root_translation_m.x) << workers << " frame " << f;
       ASSERT_EQ(a.root_translation_m.y, b.root_translation_m.y) << workers << " frame " << f;
+      ASSERT_EQ(a.root_translation_m.z, b.root_translation_m.z) << workers << " frame " << f;
       for (int j = 0; j < df::motion::kNumJoints; ++j) {
-        ASSERT_EQ(a.local_rotations[j].w, b.local_rotations[j].w) << workers << " frame " << f << " joint " << j;
-        ASSERT_EQ(a.local_rotations[j].x, b.local_rotations[j].x) << workers << " frame " << f << " joint " << j;
+        const Quat &qa = a.local_rotations[j], &qb = b.local_rotations[j];
+        ASSERT_TRUE(qa.w == qb.w && qa.x == qb.x && qa.y == qb.y && qa.z == qb.z)
+            << workers << " frame " << f << " joint " << j;
       }
     }
   }

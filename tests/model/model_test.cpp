@@ -244,7 +244,7 @@ TEST(generator_test, plain_outputs_are_valid_poses_and_curve_parameters) {
   EXPECT_THROW(g.generate_key_poses(nan_beats, 1), Error);
 }
 
-TEST(generator_test, a_mapped_model_reads_its_weights_in_place_and_gives_the_dance_of_a_copy) {
+TEST(generator_test, a_mapped_model_reads_its_stored_weights_in_place_and_gives_the_dance_of_a_copy) {
   // The same model from a file (mapped: the stored tensors read in place, the derived ones
   // copied) and from memory (every tensor copied): the same outputs, also after the mapped
   // file's pages of the derived tensors have been released (read back from the file if read).
@@ -268,8 +268,22 @@ TEST(generator_test, a_mapped_model_reads_its_weights_in_place_and_gives_the_dan
   EXPECT_EQ(a.first, c.first);
   EXPECT_EQ(a.second, c.second);
   EXPECT_EQ(a.first, d.first);
+  // What each holds of its own: the mapped one only the derived tensors (the shipped model: 43 %
+  // of its weights, the transposed and the folded ones), the in-memory one every weight.
+  std::size_t weight_bytes = 0;
+  for (const auto& t : m.tensors) weight_bytes += t.values.size() * sizeof(float);
+  // (the in-memory one: every weight but the BatchNorm statistics, which are folded in)
+  EXPECT_GT(copied.own_weight_bytes(), weight_bytes * 8 / 10);
+  EXPECT_LT(mapped.own_weight_bytes(), copied.own_weight_bytes() * 8 / 10)
+      << mapped.own_weight_bytes() << " of " << copied.own_weight_bytes();
   // The shipped model's derived tensors span whole pages (128 KiB and more each).
-  const Generator shipped(test::source_dir() / "models" / "danceformer-default.dfm");
+  const auto shipped_path = test::source_dir() / "models" / "danceformer-default.dfm";
+  const Generator shipped(shipped_path);
+  const ModelFile shipped_file = read_model_file(shipped_path);
+  std::size_t shipped_bytes = 0;
+  for (const auto& t : shipped_file.tensors) shipped_bytes += t.values.size() * sizeof(float);
+  EXPECT_LT(shipped.own_weight_bytes(), shipped_bytes / 2);
+  EXPECT_GT(shipped.own_weight_bytes(), shipped_bytes / 3);
   const auto before = outputs(shipped);
   shipped.release_derived();
   const auto after = outputs(shipped);
