@@ -13,7 +13,6 @@
 // place, so a failure leaves no partial output.
 #include <unistd.h>
 
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -22,10 +21,8 @@
 #include <exception>
 #include <map>
 #include <memory>
-#include <optional>
 #include <set>
 #include <string>
-#include <thread>
 #include <utility>
 #include <vector>
 
@@ -291,42 +288,18 @@ void run_generate(const GenerateOptions& o) {
   const fs::path song = resolve_song(o.song);
   ReportTimes rt;
 
-  // The model loads on a second thread while the song decodes (docs/PERFORMANCE.md); a model that
-  // fails stops the decoding at its next chunk and its error is the one reported, so a missing or
-  // corrupt model still fails before any slow work, as if it had loaded first.
+  // The model loads beside the decoding (pipeline.h load_model_and_song).
   const fs::path model_path = resolve_model(o.model);
-  std::optional<df::model::Generator> loaded;
-  std::exception_ptr model_error;
-  std::atomic<bool> model_failed{false};
   df::cli::reuse_memory_if_small(song);
-  std::thread loader([&] {
-    const auto t = Clock::now();
-    try {
-      loaded.emplace(model_path);
-      df::pipeline::check_model(*loaded, po, model_path);
-    } catch (...) {
-      model_error = std::current_exception();
-      model_failed = true;
-    }
-    rt.model = seconds_since(t);
-  });
-  df::pipeline::SideInputs side;
-  df::audio::Audio audio;
-  std::exception_ptr song_error;
-  try {
-    side = df::pipeline::read_side_inputs(po);
-    const auto t0 = Clock::now();
-    audio = df::audio::load_audio(song, df::audio::kAnalysisRateHz, df::audio::kMaxAudioDurationS, &model_failed);
-    rt.decode = seconds_since(t0);
-  } catch (...) {
-    song_error = std::current_exception();
-  }
-  loader.join();
-  if (model_error) std::rethrow_exception(model_error);
-  if (song_error) std::rethrow_exception(song_error);
-  const df::model::Generator& gen = *loaded;
-  df::cli::settle_memory_policy(audio.duration_s);
-  if (audio.duration_s > df::cli::kLongSongS) gen.release_derived();  // the 1-hour song's peak
+  df::pipeline::Loaded in = df::pipeline::load_model_and_song(
+      [&] { return std::make_shared<const df::model::Generator>(model_path); }, model_path, song, po);
+  rt.model = in.model_s;
+  rt.decode = in.decode_s;
+  const df::model::Generator& gen = *in.gen;
+  df::cli::settle_memory_policy(in.audio.duration_s);
+  if (in.audio.duration_s > df::cli::kLongSongS) gen.release_derived();  // the 1-hour song's peak
+  df::audio::Audio audio = std::move(in.audio);
+  const df::pipeline::SideInputs& side = in.side;
 
   df::pipeline::Timings timings;
   // The audio given away: its samples are freed as soon as the beats are tracked (pipeline.h).

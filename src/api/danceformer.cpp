@@ -208,15 +208,13 @@ Dance generate(const fs::path& song, const GenerateOptions& options) {
     po.energy_scale = options.energy;
     df::pipeline::check_options(po);
     if (song.empty()) throw df::usage_error("generate: no song given");
-    // Model first: a missing or corrupt model fails before any slow work (as the command).
+    // The model (the last one kept) beside the decoding, its errors first, as the command.
     const fs::path model_path = options.model_path.empty() ? find_default_model() : options.model_path;
-    const std::shared_ptr<const df::model::Generator> gen = load_generator(model_path);
-    df::pipeline::check_model(*gen, po, model_path);
-    const df::pipeline::SideInputs side = df::pipeline::read_side_inputs(po);
-    df::audio::Audio audio = df::audio::load_audio(song);
+    df::pipeline::Loaded in = df::pipeline::load_model_and_song([&] { return load_generator(model_path); },
+                                                                model_path, song, po);
     auto impl = std::make_unique<Dance::Impl>();
     // Given away: make_dance frees the samples once the beats are tracked (docs/PERFORMANCE.md).
-    impl->d = df::pipeline::make_dance(*gen, std::move(audio), po, side, song.string());
+    impl->d = df::pipeline::make_dance(*in.gen, std::move(in.audio), po, in.side, song.string());
     return Dance(std::move(impl));
   });
 }

@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <atomic>
+#include <exception>
+#include <thread>
 
 #include "audio/beats.h"
 #include "audio/features.h"
@@ -261,6 +264,44 @@ BeatConsistency beat_consistency(const Dance& d) {
   r.bc = eval::beat_consistency(eval::kinematic_beats_s(joints), inside, eval::MetricsOptions{}.bc_sigma_s,
                                 at60.duration_s());
   r.beats = inside.size();
+  return r;
+}
+
+Loaded load_model_and_song(const std::function<std::shared_ptr<const model::Generator>()>& load_model,
+                           const std::filesystem::path& model_path, const std::filesystem::path& song,
+                           const Options& o) {
+  using Clock = std::chrono::steady_clock;
+  Loaded r;
+  std::exception_ptr model_failure, song_failure;
+  std::atomic<bool> model_failed{false};
+  auto load = [&] {
+    const auto t = Clock::now();
+    try {
+      r.gen = load_model();
+      check_model(*r.gen, o, model_path);
+    } catch (...) {
+      model_failure = std::current_exception();
+      model_failed = true;
+    }
+    r.model_s = std::chrono::duration<double>(Clock::now() - t).count();
+  };
+  std::thread loader;
+  try {
+    loader = std::thread(load);
+  } catch (const std::system_error&) {  // no thread to be had: the model first, then the song
+    load();
+  }
+  try {
+    r.side = read_side_inputs(o);
+    const auto t0 = Clock::now();
+    if (!model_failed) r.audio = audio::load_audio(song, audio::kAnalysisRateHz, audio::kMaxAudioDurationS, &model_failed);
+    r.decode_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  } catch (...) {
+    song_failure = std::current_exception();
+  }
+  if (loader.joinable()) loader.join();
+  if (model_failure) std::rethrow_exception(model_failure);
+  if (song_failure) std::rethrow_exception(song_failure);
   return r;
 }
 

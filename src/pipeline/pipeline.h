@@ -6,16 +6,17 @@
 //
 //   df::pipeline::Options o;                                       // seed, fps, bpm, cleanup, ...
 //   df::pipeline::check_options(o);                                // usage_error, as the CLI words it
-//   const df::model::Generator gen(df::pipeline::resolve_model(""));  // bundled.h
-//   df::pipeline::check_model(gen, o, model_path);
-//   const df::pipeline::SideInputs in = df::pipeline::read_side_inputs(o);  // --beats, --keyposes
-//   df::audio::Audio audio = df::audio::load_audio(song);
-//   const df::pipeline::Dance d = df::pipeline::make_dance(gen, std::move(audio), o, in, song.string());
+//   const auto model_path = df::pipeline::resolve_model("");      // bundled.h
+//   df::pipeline::Loaded in = df::pipeline::load_model_and_song(   // the model beside the decoding
+//       [&] { return std::make_shared<const df::model::Generator>(model_path); }, model_path, song, o);
+//   const df::pipeline::Dance d = df::pipeline::make_dance(*in.gen, std::move(in.audio), o, in.side, song.string());
 //   df::pipeline::write_output(d, "dance.glb");                    // export.h
 #pragma once
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -61,6 +62,23 @@ struct SideInputs {
 // Throws input_error: an unreadable or malformed file, fewer than two beat times, edited key
 // poses whose root moves faster than a body can (20 m/s between two keys).
 SideInputs read_side_inputs(const Options& o);
+
+// The model, the options' side inputs and the decoded song, the model loading on a second thread
+// while the song decodes (docs/PERFORMANCE.md "A dance from a song"). `load_model` returns the
+// generator for `model_path` (the CLI loads it; the API keeps its last one); check_model runs on
+// it. A model that fails stops the decoding at its next chunk and its error is the one thrown,
+// so a missing or corrupt model fails before any slow work, as if it had loaded first; then the
+// side inputs' and the song's errors, in that order. Seconds in model_s (the loader thread's)
+// and decode_s.
+struct Loaded {
+  std::shared_ptr<const model::Generator> gen;
+  SideInputs side;
+  audio::Audio audio;
+  double model_s = 0, decode_s = 0;
+};
+Loaded load_model_and_song(const std::function<std::shared_ptr<const model::Generator>()>& load_model,
+                           const std::filesystem::path& model_path, const std::filesystem::path& song,
+                           const Options& o);
 
 // Seconds spent in each step of make_dance (the CLI's timing line).
 struct Timings {
