@@ -600,19 +600,25 @@ struct NetRuntime::Decoder {
 
   // The cross-attention keys / values of encoder positions [mlo, mhi) for every layer.
   void set_memory(std::int64_t mlo, std::int64_t mhi) {
+    std::vector<size_t> todo;  // the layers whose window moved (global: computed once)
     for (size_t l = 0; l < caches.size(); ++l) {
       LayerCache& c = caches[l];
-      if (c.mlo == mlo && c.mhi == mhi && !c.ck.empty()) continue;  // global: computed once
+      if (c.mlo == mlo && c.mhi == mhi && !c.ck.empty()) continue;
       c.mlo = mlo;
       c.mhi = mhi;
       c.ck.resize(static_cast<size_t>((mhi - mlo) * width));
       c.cv.resize(c.ck.size());
-      // Rows independent of each other: on the idle second core when there are enough of them
-      // (the same values for any number of workers).
-      const std::int64_t n = mhi - mlo;
-      const int workers = n >= kMinRowsPerWorker * 2 ? hardware_workers(2) : 1;
-      in_parallel(static_cast<size_t>(n), workers, [&](size_t begin, size_t end, int) {
-        const std::int64_t a = mlo + static_cast<std::int64_t>(begin), b = mlo + static_cast<std::int64_t>(end);
+      todo.push_back(l);
+    }
+    if (todo.empty()) return;
+    // Rows independent of each other: every layer's on the idle second core when there are enough
+    // of them, one thread per chunk (the same values for any number of workers).
+    const std::int64_t n = mhi - mlo;
+    const int workers = n >= kMinRowsPerWorker * 2 ? hardware_workers(2) : 1;
+    in_parallel(static_cast<size_t>(n), workers, [&](size_t begin, size_t end, int) {
+      const std::int64_t a = mlo + static_cast<std::int64_t>(begin), b = mlo + static_cast<std::int64_t>(end);
+      for (const size_t l : todo) {
+        LayerCache& c = caches[l];
         float* ko = c.ck.data() + (a - mlo) * width;
         float* vo = c.cv.data() + (a - mlo) * width;
         if (m.structured()) {
@@ -623,8 +629,8 @@ struct NetRuntime::Decoder {
             m.dec[l].m_cross.wv.apply(mem.data() + p * m.d, vo);
           }
         }
-      });
-    }
+      }
+    });
   }
 
   // Layer l at step s on the state w.h (in place).
