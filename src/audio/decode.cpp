@@ -3,11 +3,7 @@
 // libsndfile stops in, WMA, ...); chunked downmix to mono and streaming resampling (soxr HQ, as
 // librosa 0.10's default soxr_hq; libsamplerate SINC_MEDIUM when soxr is not available).
 // Decoding streams: only the resampled mono samples are kept (88 KB per second of audio).
-#include <fcntl.h>
 #include <sndfile.h>
-#include <sys/mman.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -82,65 +78,6 @@ bool shorter_than_header(SNDFILE* f, const SF_INFO& info, sf_count_t decoded) {
 struct SndfileCloser {
   void operator()(SNDFILE* f) const { sf_close(f); }
 };
-
-// A short song's bytes, mapped once and read by every libsndfile handle of it through a virtual
-// IO: libsndfile's own reads are 2 KiB system calls (260 for the 30 s example, several
-// microseconds each on this project's VMs). Files above kMaxMappedSongBytes are read as before,
-// so that a long WAV's bytes do not stay in memory beside its samples.
-constexpr std::uintmax_t kMaxMappedSongBytes = 16u << 20;
-struct MappedSong {
-  const unsigned char* data = nullptr;
-  sf_count_t size = 0;
-  MappedSong(const MappedSong&) = delete;
-  MappedSong& operator=(const MappedSong&) = delete;
-  MappedSong(const unsigned char* d, sf_count_t n) : data(d), size(n) {}
-  ~MappedSong() { ::munmap(const_cast<unsigned char*>(data), static_cast<std::size_t>(size)); }
-  // nullptr where the file is not a regular file of 1 byte to kMaxMappedSongBytes, or cannot be mapped.
-  static std::unique_ptr<MappedSong> open(const std::string& path) {
-    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd < 0) return nullptr;
-    struct stat st {};
-    void* p = MAP_FAILED;
-    if (::fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0 &&
-        static_cast<std::uintmax_t>(st.st_size) <= kMaxMappedSongBytes)
-      p = ::mmap(nullptr, static_cast<std::size_t>(st.st_size), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
-    ::close(fd);
-    if (p == MAP_FAILED) return nullptr;
-    return std::make_unique<MappedSong>(static_cast<const unsigned char*>(p), static_cast<sf_count_t>(st.st_size));
-  }
-};
-
-// One handle's position in a MappedSong (libsndfile's SF_VIRTUAL_IO user data).
-struct SongReader {
-  const MappedSong* song = nullptr;
-  sf_count_t pos = 0;
-};
-sf_count_t song_length(void* u) { return static_cast<SongReader*>(u)->song->size; }
-sf_count_t song_seek(sf_count_t offset, int whence, void* u) {
-  auto* r = static_cast<SongReader*>(u);
-  const sf_count_t base = whence == SEEK_CUR ? r->pos : whence == SEEK_END ? r->song->size : 0;
-  const sf_count_t to = base + offset;
-  if (to < 0) return -1;
-  r->pos = to;
-  return to;
-}
-sf_count_t song_read(void* out, sf_count_t count, void* u) {
-  auto* r = static_cast<SongReader*>(u);
-  const sf_count_t n = std::max<sf_count_t>(0, std::min(count, r->song->size - r->pos));
-  if (n > 0) std::memcpy(out, r->song->data + r->pos, static_cast<std::size_t>(n));
-  r->pos += n;
-  return n;
-}
-sf_count_t song_write(const void*, sf_count_t, void*) { return 0; }
-sf_count_t song_tell(void* u) { return static_cast<SongReader*>(u)->pos; }
-
-// sf_open of `src`, through `reader` on `song` when it is mapped (reader must outlive the handle).
-SNDFILE* open_song(const std::string& src, const MappedSong* song, SongReader& reader, SF_INFO& info) {
-  if (!song) return sf_open(src.c_str(), SFM_READ, &info);
-  static SF_VIRTUAL_IO io = {song_length, song_seek, song_read, song_write, song_tell};
-  reader = SongReader{song, 0};
-  return sf_open_virtual(&io, SFM_READ, &info, &reader);
-}
 
 // Streaming mono resampler: push chunks, then finish(); output appended to `out`.
 class Resampler {
@@ -349,15 +286,13 @@ struct Part {
   std::size_t size() const { return frames; }
 };
 
-void decode_part(const std::string& src, const MappedSong* song, Part& part, const std::atomic<bool>& cancel,
-                 const std::atomic<bool>* stop) {
+void decode_part(const std::string& src, Part& part, const std::atomic<bool>& cancel, const std::atomic<bool>* stop) {
   auto cancelled = [&] {
     return cancel.load(std::memory_order_relaxed) || (stop && stop->load(std::memory_order_relaxed));
   };
   try {
     SF_INFO info{};
-    SongReader reader;
-    std::unique_ptr<SNDFILE, SndfileCloser> f(open_song(src, song, reader, info));
+    std::unique_ptr<SNDFILE, SndfileCloser> f(sf_open(src.c_str(), SFM_READ, &info));
     if (!f || sf_seek(f.get(), part.from, SEEK_SET) < 0) return;
     const int ch = info.channels;
     const auto want = static_cast<std::size_t>(part.to - part.from);
@@ -398,9 +333,7 @@ Decoded decode_sndfile(const std::string& src, bool quiet, const Begin& begin, c
   std::optional<StderrSilencer> silence;  // mpg123's notes on stderr
   if (quiet) silence.emplace();
   SF_INFO info{};
-  const std::unique_ptr<MappedSong> song = MappedSong::open(src);
-  SongReader reader;
-  std::unique_ptr<SNDFILE, SndfileCloser> f(open_song(src, song.get(), reader, info));
+  std::unique_ptr<SNDFILE, SndfileCloser> f(sf_open(src.c_str(), SFM_READ, &info));
   if (!f) {
     d.open_error = sf_strerror(nullptr);
     return d;
@@ -449,7 +382,7 @@ Decoded decode_sndfile(const std::string& src, bool quiet, const Begin& begin, c
     p.from = start[static_cast<std::size_t>(i)] - kSeamFrames;
     p.to = i + 1 < n ? start[static_cast<std::size_t>(i) + 1] + kSeamFrames : info.frames + kSeamFrames;
     try {
-      workers.emplace_back([&src, &song, &p, &cancel, stop] { decode_part(src, song.get(), p, cancel, stop); });
+      workers.emplace_back([&src, &p, &cancel, stop] { decode_part(src, p, cancel, stop); });
     } catch (const std::system_error&) {  // no thread to be had: the part stays not ok (sequential)
     }
   }
