@@ -278,6 +278,7 @@ Loaded load_model_and_song(const std::function<std::shared_ptr<const model::Gene
     const auto t = Clock::now();
     try {
       r.gen = load_model();
+      if (!r.gen) throw internal_error("load_model_and_song: no model for ", model_path.string());
       check_model(*r.gen, o, model_path);
     } catch (...) {
       model_failure = std::current_exception();

@@ -59,6 +59,27 @@ TEST(LoadModelAndSong, TheModelsErrorComesFirst) {
   } catch (const df::Error& e) {
     EXPECT_EQ(e.kind(), df::ErrorKind::kModel);
   }
+  // A missing beats file: its error after the model's, before the song's.
+  df::pipeline::Options with_beats;
+  with_beats.beats_file = "/nonexistent/beats.txt";
+  try {
+    load_model_and_song(
+        []() -> std::shared_ptr<const df::model::Generator> { throw df::model_error("m.dfm: file not found"); },
+        model(), "/nonexistent/song.ogg", with_beats);
+    ADD_FAILURE() << "no error";
+  } catch (const df::Error& e) {
+    EXPECT_EQ(e.kind(), df::ErrorKind::kModel) << e.what();
+  }
+  try {
+    load_model_and_song([] { return std::make_shared<const df::model::Generator>(model()); }, model(),
+                        "/nonexistent/song.ogg", with_beats);
+    ADD_FAILURE() << "no error";
+  } catch (const df::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/beats.txt"), std::string::npos) << e.what();
+  }
+  // A loader that gives no model: an internal error, not a crash.
+  EXPECT_THROW(load_model_and_song([] { return std::shared_ptr<const df::model::Generator>(); }, model(), song(), o),
+               df::Error);
   // A good model and a missing song: the song's error.
   try {
     load_model_and_song([] { return std::make_shared<const df::model::Generator>(model()); }, model(),
