@@ -142,33 +142,43 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
   // spectrogram fits in max_kept_power_bytes (about 6 minutes) keeps it from pass 1, in huge pages
   // (its 4 KiB pages' faults would cost what the second STFT saves); a longer one computes it
   // again (the 1-hour song's peak memory, docs/PERFORMANCE.md). The same values either way.
-  const bool keep_power =
-      want_features && static_cast<double>(frames) * bins * sizeof(float) <= max_kept_power_bytes;
+  const bool keep_power = want_features && static_cast<double>(frames) * bins * sizeof(float) <= max_kept_power_bytes;
   FloatArena kept_arena(keep_power ? frames * static_cast<std::size_t>(bins) : 0);
-  const std::span<float> kept = keep_power ? kept_arena.take(frames * static_cast<std::size_t>(bins)) : std::span<float>();
-  // Pass 1: mel spectrograms, energy, piptrack peaks, in blocks of Filterbank::kBlock frames.
+  const std::span<float> kept =
+      keep_power ? kept_arena.take(frames * static_cast<std::size_t>(bins)) : std::span<float>();
+  // Both passes: every worker's frames in blocks of Filterbank::kBlock, each block's power spectra
+  // (pass 1 computes them, into `kept` when kept; pass 2 reads those or computes them again) and
+  // the block interleaved for the filterbanks; fn(w, t0, m, power, block), power m rows of bins.
+  // `done` frames of the whole analysis precede the pass (progress).
   constexpr int B = Filterbank::kBlock;
-  in_parallel(frames, workers, [&](std::size_t begin, std::size_t end, int w) {
-    Stft st(kNfft, kHop, true);
-    std::vector<float> rows(keep_power ? 0 : static_cast<std::size_t>(B) * bins);
-    Filterbank::SpectraBlock block;
-    for (std::size_t t0 = begin; t0 < end; t0 += B) {
-      const int m = static_cast<int>(std::min<std::size_t>(B, end - t0));
-      if ((t0 - begin) % 4096 == 0) progress(w, static_cast<double>(t0 - begin) * workers, total);
-      float* power = keep_power ? kept.data() + t0 * static_cast<std::size_t>(bins) : rows.data();
-      for (int k = 0; k < m; ++k) st.power(x, n, t0 + k, power + static_cast<std::size_t>(k) * bins);
-      block.fill(power, m, bins, static_cast<std::size_t>(bins));
-      if (want_onset) mel_onset.apply_block(block, onset_db.data() + t0 * kOnsetMels);
-      if (!want_features) continue;
-      mel_mfcc.apply_block(block, mfcc_db.data() + t0 * kMfccMels);
-      for (int k = 0; k < m; ++k) {
-        const float* p = power + static_cast<std::size_t>(k) * bins;
-        // Parseval: sum_n (w x)^2 = (P[0] + P[N/2] + 2 sum_{0<k<N/2} P[k]) / N
-        double e = p[0] + p[bins - 1];
-        for (int b = 1; b < bins - 1; ++b) e += 2.0 * p[b];
-        energy[t0 + k] = static_cast<float>(e / kNfft);
-        tuning[static_cast<std::size_t>(w)].add_frame(p);
+  auto blocks = [&](bool first_pass, double done, const auto& fn) {
+    in_parallel(frames, workers, [&](std::size_t begin, std::size_t end, int w) {
+      Stft st(kNfft, kHop, true);
+      std::vector<float> rows(keep_power ? 0 : static_cast<std::size_t>(B) * bins);
+      Filterbank::SpectraBlock block;
+      for (std::size_t t0 = begin; t0 < end; t0 += B) {
+        const int m = static_cast<int>(std::min<std::size_t>(B, end - t0));
+        if ((t0 - begin) % 4096 == 0) progress(w, done + static_cast<double>(t0 - begin) * workers, total);
+        float* power = keep_power ? kept.data() + t0 * static_cast<std::size_t>(bins) : rows.data();
+        if (first_pass || !keep_power)
+          for (int k = 0; k < m; ++k) st.power(x, n, t0 + k, power + static_cast<std::size_t>(k) * bins);
+        block.fill(power, m, bins, static_cast<std::size_t>(bins));
+        fn(w, t0, m, static_cast<const float*>(power), block);
       }
+    });
+  };
+  // Pass 1: mel spectrograms, energy, piptrack peaks.
+  blocks(true, 0.0, [&](int w, std::size_t t0, int m, const float* power, const Filterbank::SpectraBlock& block) {
+    if (want_onset) mel_onset.apply_block(block, onset_db.data() + t0 * kOnsetMels);
+    if (!want_features) return;
+    mel_mfcc.apply_block(block, mfcc_db.data() + t0 * kMfccMels);
+    for (int k = 0; k < m; ++k) {
+      const float* p = power + static_cast<std::size_t>(k) * bins;
+      // Parseval: sum_n (w x)^2 = (P[0] + P[N/2] + 2 sum_{0<k<N/2} P[k]) / N
+      double e = p[0] + p[bins - 1];
+      for (int b = 1; b < bins - 1; ++b) e += 2.0 * p[b];
+      energy[t0 + k] = static_cast<float>(e / kNfft);
+      tuning[static_cast<std::size_t>(w)].add_frame(p);
     }
   });
   for (int w = 1; w < workers; ++w) tuning[0].append(tuning[static_cast<std::size_t>(w)]);
@@ -200,31 +210,20 @@ FrameAnalysis analyze_frames(const Audio& audio, bool want_onset, bool want_feat
   // ref: librosa 0.10 feature.chroma_stft(norm=inf, tuning=estimate_tuning(S=power))
   ff.tuning = tuning[0].estimate();
   const Filterbank chroma_fb = chroma_filterbank(sr, kNfft, 12, ff.tuning);
-  in_parallel(frames, workers, [&](std::size_t begin, std::size_t end, int w) {
-    Stft st(kNfft, kHop, true);
-    std::vector<float> rows(keep_power ? 0 : static_cast<std::size_t>(B) * bins);
-    Filterbank::SpectraBlock block;
-    float chroma[B * 12];
-    for (std::size_t t0 = begin; t0 < end; t0 += B) {
-      const int m = static_cast<int>(std::min<std::size_t>(B, end - t0));
-      if ((t0 - begin) % 4096 == 0)
-        progress(w, static_cast<double>(frames) + static_cast<double>(t0 - begin) * workers, total);
-      const float* power = keep_power ? kept.data() + t0 * static_cast<std::size_t>(bins) : rows.data();
-      if (!keep_power)
-        for (int k = 0; k < m; ++k) st.power(x, n, t0 + k, rows.data() + static_cast<std::size_t>(k) * bins);
-      block.fill(power, m, bins, static_cast<std::size_t>(bins));
-      chroma_fb.apply_block(block, chroma);
-      for (int k = 0; k < m; ++k) {
-        const float* c = chroma + k * 12;
-        float mx = 0;
-        for (int i = 0; i < 12; ++i) mx = std::max(mx, std::abs(c[i]));
-        // ref: util.normalize(norm=inf): frames whose max is below tiny are left as they are
-        const float scale = mx < std::numeric_limits<float>::min() ? 1.0f : 1.0f / mx;
-        float* f = ff.values.data() + (t0 + k) * kFrameFeatureDim + kChromaOffset;
-        for (int i = 0; i < 12; ++i) f[i] = c[i] * scale;
-      }
-    }
-  });
+  blocks(false, static_cast<double>(frames),
+         [&](int, std::size_t t0, int m, const float*, const Filterbank::SpectraBlock& block) {
+           float chroma[B * 12];
+           chroma_fb.apply_block(block, chroma);
+           for (int k = 0; k < m; ++k) {
+             const float* c = chroma + k * 12;
+             float mx = 0;
+             for (int i = 0; i < 12; ++i) mx = std::max(mx, std::abs(c[i]));
+             // ref: util.normalize(norm=inf): frames whose max is below tiny are left as they are
+             const float scale = mx < std::numeric_limits<float>::min() ? 1.0f : 1.0f / mx;
+             float* f = ff.values.data() + (t0 + k) * kFrameFeatureDim + kChromaOffset;
+             for (int i = 0; i < 12; ++i) f[i] = c[i] * scale;
+           }
+         });
   report_progress("analysis", 1, 1);
   return out;
 }
@@ -249,13 +248,13 @@ StepFeatures merged_segment(const std::vector<StepFeatures>& per_segment, const 
   }
   StepFeatures f{};
   for (int c = 0; c < kFrameFeatureDim; ++c)
-    f[static_cast<std::size_t>(c)] = static_cast<float>(duration > 0 ? acc[c] / duration : per_segment[first][static_cast<std::size_t>(c)]);
+    f[static_cast<std::size_t>(c)] =
+        static_cast<float>(duration > 0 ? acc[c] / duration : per_segment[first][static_cast<std::size_t>(c)]);
   f[kFrameFeatureDim] = static_cast<float>(beats[last] - beats[first]);
   return f;
 }
 
-MusicFeatures features_from_frames(const FrameFeatures& ff, double duration_s,
-                                   const std::vector<double>& beats) {
+MusicFeatures features_from_frames(const FrameFeatures& ff, double duration_s, const std::vector<double>& beats) {
   MusicFeatures mf;
   mf.duration_s = duration_s;
   mf.beat_times_s = beats;
@@ -263,9 +262,7 @@ MusicFeatures features_from_frames(const FrameFeatures& ff, double duration_s,
   if (ff.frames == 0) return mf;
   const double fr = ff.frame_rate_hz;
   const long long last_frame = static_cast<long long>(ff.frames) - 1;
-  auto nearest_frame = [&](double t) {
-    return std::clamp<long long>(std::llround(t * fr), 0, last_frame);
-  };
+  auto nearest_frame = [&](double t) { return std::clamp<long long>(std::llround(t * fr), 0, last_frame); };
   mf.per_beat.resize(nb);
   const double half = kBeatWindowS / 2.0;
   for (std::size_t i = 0; i < nb; ++i) {
@@ -343,7 +340,8 @@ std::vector<double> beats_inside(const Audio& audio, const std::vector<double>& 
 }  // namespace
 
 MusicFeatures extract_features(const Audio& audio, const std::vector<double>& beat_times_s) {
-  const double duration = audio.sample_rate_hz > 0 ? static_cast<double>(audio.samples.size()) / audio.sample_rate_hz : 0.0;
+  const double duration =
+      audio.sample_rate_hz > 0 ? static_cast<double>(audio.samples.size()) / audio.sample_rate_hz : 0.0;
   const std::vector<double> beats = beats_inside(audio, beat_times_s, duration);
   const FrameAnalysis fa = analyze_frames(audio, false, true);
   return features_from_frames(fa.features, audio.duration_s > 0 ? audio.duration_s : duration, beats);
@@ -351,7 +349,8 @@ MusicFeatures extract_features(const Audio& audio, const std::vector<double>& be
 
 AnalysisResult analyze_music(const Audio& audio, const BeatOptions& options, const std::vector<double>* given) {
   AnalysisResult r;
-  const double duration = audio.sample_rate_hz > 0 ? static_cast<double>(audio.samples.size()) / audio.sample_rate_hz : 0.0;
+  const double duration =
+      audio.sample_rate_hz > 0 ? static_cast<double>(audio.samples.size()) / audio.sample_rate_hz : 0.0;
   std::vector<double> beats;
   if (given) beats = beats_inside(audio, *given, duration);  // fail before the analysis
   const FrameAnalysis fa = analyze_frames(audio, given == nullptr, true, options.source_bands_only);

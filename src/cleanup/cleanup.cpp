@@ -20,13 +20,13 @@ namespace {
 constexpr double kDeg = M_PI / 180.0;
 constexpr Leg kLegs[2] = {kLeftLeg, kRightLeg};
 
-// fn(t) for every frame t of [0, n) on up to `workers` threads, each frame's work independent of
-// the others' (so the result is the same for any number of workers); ranges of at least
-// kMinFramesPerWorker frames, below which a thread costs more than it saves.
+// fn(i) for every item i of [0, n) (a frame, a contact) on up to `workers` threads, each item's
+// work independent of the others' (so the result is the same for any number of workers); ranges
+// of at least `min_per_worker` items, below which a thread costs more than it saves.
 constexpr int kMinFramesPerWorker = 512;
 template <class Fn>
-void for_frames(int n, int workers, const Fn& fn) {
-  const int w = std::clamp(n / kMinFramesPerWorker, 1, std::max(1, workers));
+void for_frames(int n, int workers, const Fn& fn, int min_per_worker = kMinFramesPerWorker) {
+  const int w = std::clamp(n / min_per_worker, 1, std::max(1, workers));
   in_parallel(static_cast<std::size_t>(n), w, [&](std::size_t begin, std::size_t end, int) {
     for (auto t = static_cast<int>(begin); t < static_cast<int>(end); ++t) fn(t);
   });
@@ -246,26 +246,28 @@ FootLock plan_lock(const MotionClip& c, const std::vector<PerJoint<Vec3>>& p, co
   for (const FootContact& ct : contacts)
     if (ct.foot == foot) own.push_back(ct);
   std::vector<Held> held(own.size());
-  // Each contact's held pose on its own (contacts on several threads, the same result).
-  const int w = std::clamp(static_cast<int>(own.size()) / 8, 1, std::max(1, workers));
-  in_parallel(own.size(), w, [&](std::size_t begin, std::size_t end, int) {
-    for (std::size_t i = begin; i < end; ++i) {
-      const FootContact& ct = own[i];
-      std::vector<Quat> qs;
-      std::vector<double> ones;
-      Vec3 mean{};
-      for (int t = ct.first_frame; t <= ct.last_frame; ++t) {
-        qs.push_back(motion::forward_kinematics(sk, c.frames[t]).rotations[leg.ankle]);
-        ones.push_back(1.0);
-        mean += p[t][leg.ankle];
-      }
-      mean = mean / static_cast<double>(qs.size());
-      const Quat rot = mean_rotation(qs, ones);
-      // The lowest point of the held foot on the floor.
-      const Vec3 toe = motion::rotate(rot, sk.rest_offsets_m[leg.foot]);
-      held[i] = {rot, Vec3{mean.x, o.floor_height_m + std::max(0.0, -toe.y), mean.z}, ct.first_frame, ct.last_frame};
-    }
-  });
+  // Each contact's held pose on its own (a contact is some 30-60 frames' work).
+  constexpr int kMinContactsPerWorker = 8;
+  for_frames(
+      static_cast<int>(own.size()), workers,
+      [&](int i) {
+        const FootContact& ct = own[static_cast<std::size_t>(i)];
+        std::vector<Quat> qs;
+        std::vector<double> ones;
+        Vec3 mean{};
+        for (int t = ct.first_frame; t <= ct.last_frame; ++t) {
+          qs.push_back(motion::forward_kinematics(sk, c.frames[t]).rotations[leg.ankle]);
+          ones.push_back(1.0);
+          mean += p[t][leg.ankle];
+        }
+        mean = mean / static_cast<double>(qs.size());
+        const Quat rot = mean_rotation(qs, ones);
+        // The lowest point of the held foot on the floor.
+        const Vec3 toe = motion::rotate(rot, sk.rest_offsets_m[leg.foot]);
+        held[static_cast<std::size_t>(i)] = {rot, Vec3{mean.x, o.floor_height_m + std::max(0.0, -toe.y), mean.z},
+                                             ct.first_frame, ct.last_frame};
+      },
+      kMinContactsPerWorker);
   auto weight = [&](const Held& h, int t) {
     double w = 1;
     if (t < h.first) w = smoothstep(double(t - (h.first - blend)) / blend);

@@ -54,7 +54,7 @@ struct Source {
   // A stored tensor the runtime has derived its own copy of (NetRuntime::release_derived).
   std::vector<std::span<const float>>* derived_from = nullptr;
   void derived(const TensorSpec& spec) const {
-    if (in_place && file.mapped() && derived_from) derived_from->push_back(values(spec));
+    if (file.mapped() && derived_from) derived_from->push_back(values(spec));
   }
 };
 
