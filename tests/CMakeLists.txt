@@ -30,7 +30,7 @@ if(danceformer_with_torch)
   danceformer_add_test(train LIBS danceformer::train SPAWNS_CLI)
 endif()
 # The CLI tested as a product: these spawn build/bin/danceformer.
-danceformer_add_test(cli LIBS danceformer::io danceformer::data SPAWNS_CLI)
+danceformer_add_test(cli LIBS danceformer::io danceformer::data danceformer::model SPAWNS_CLI)
 # The public C++ API in process (tests/api): libdanceformer.so against the command.
 danceformer_add_test(api LIBS danceformer::danceformer danceformer::io danceformer::audio SPAWNS_CLI)
 

@@ -1,4 +1,5 @@
-// danceformer calibrate --data FILE --model M -o OUT [--split train] [--seed N]
+// danceformer calibrate --data FILE --model M -o OUT [--split train] [--seed N] [--max-gain G]
+//                       [--limb-rounds N] [--offset-gain G]
 // Fits the energy calibration of a two-stage model (model::EnergyCalibration, docs/MODEL.md
 // "Energy calibration") on a prepared dataset's pairs and writes the model with it (atomically).
 #include <algorithm>
@@ -9,12 +10,14 @@
 #include <vector>
 
 #include "base/error.h"
+#include "curves/spline_offsets.h"
 #include "base/log.h"
 #include "command.h"
 #include "data/dataset.h"
 #include "eval/dance_measures.h"
 #include "eval/motion_metrics.h"
 #include "evaluate_data.h"
+#include "model/formats.h"
 #include "model/generator.h"
 #include "model/model_file.h"
 #include "pipeline/energy.h"
@@ -26,6 +29,7 @@ struct CalibrateOptions {
   std::uint64_t seed = 1;
   double max_gain = 2;
   int limb_rounds = 5;
+  double offset_gain = 1;  // 0: fitted (fit_offset_gain)
 };
 
 struct Fit {
@@ -56,6 +60,52 @@ Fit least_squares(const std::vector<double>& x, const std::vector<double>& y) {
 // dance_check.py's limb speed of a clip (eval/dance_measures.h), m/s.
 double limb_speed_m_per_s(const df::motion::MotionClip& clip, const std::string& name) {
   return df::eval::limb_speed_m_per_s(df::eval::clip_joints(clip, df::eval::kDanceMeasuresFps, name));
+}
+
+// Stage 2's offset gain (config.h EnergyCalibration::offset_gain): stage 2 on each pair's own key
+// poses and segment features, as it was trained, against the pair's fitted curves (its labels,
+// offsets measured from the model's base, curves/spline_offsets.h); the ratio of the mean
+// absolute deviation from the train labels' mean of the labels' inner-knot offsets d1, d2 to the
+// predictions', each offset in units of its labels' std so that every curve counts alike (the
+// root's metres beside a finger of quaternion). A regression's prediction of an unpredictable
+// part is its mean, so the ratio is the amplitude the L2 loss took away (as the key-speed fit is
+// for stage 1). Held to [kMinOffsetGain, kMaxOffsetGain]; 1 for a model without label statistics.
+struct OffsetFit {
+  double ratio = 1, gain = 1, label_mad = 0, predicted_mad = 0;
+};
+OffsetFit fit_offset_gain(const df::model::Generator& gen, const std::vector<const df::data::PairRecord*>& pairs,
+                          std::uint64_t seed, const std::string& data) {
+  namespace model = df::model;
+  const model::FeatureStats& st = gen.config().targets2;
+  OffsetFit fit;
+  if (st.mean.empty()) return fit;
+  double label_sum = 0, predicted_sum = 0;
+  long count = 0;
+  for (const auto* p : pairs) {
+    if (p->segments.size() != p->per_segment.size() || p->key_poses.size() != p->per_segment.size() + 1)
+      throw df::input_error(data, ": pair '", p->name, "' has ", p->segments.size(), " fitted segments and ",
+                            p->key_poses.size(), " key poses for ", p->per_segment.size(), " segment features");
+    const auto predicted = gen.generate_curve_params(p->per_segment, p->key_poses, seed);
+    df::curves::RawCurves labels;
+    labels.beat_times_s = p->beat_times_s;
+    labels.key_poses = p->key_poses;
+    labels.segments.assign(p->segments.begin(), p->segments.end());
+    if (gen.config().curve_offsets == model::CurveOffsetBase::kSpline) df::curves::add_spline_offsets(labels, -1);
+    for (size_t s = 0; s < predicted.size(); ++s) {
+      const model::CurveParamVector y = model::encode_curve_params(labels.segments[s]);
+      for (const int i : model::kOffsetParamIndices) {
+        label_sum += std::abs(y[i] - st.mean[i]) / st.std[i];
+        predicted_sum += std::abs(predicted[s][i] - st.mean[i]) / st.std[i];
+        ++count;
+      }
+    }
+  }
+  if (count == 0 || !(predicted_sum > 0)) return fit;
+  fit.label_mad = label_sum / static_cast<double>(count);
+  fit.predicted_mad = predicted_sum / static_cast<double>(count);
+  fit.ratio = label_sum / predicted_sum;
+  fit.gain = std::clamp(fit.ratio, model::kMinOffsetGain, model::kMaxOffsetGain);
+  return fit;
 }
 
 // The second part of the fit (docs/MODEL.md "Energy calibration", "Limb speed"): the key-speed
@@ -123,8 +173,14 @@ void run_calibrate(const CalibrateOptions& o) {
   if (!(o.max_gain >= 1 && o.max_gain <= 10)) throw df::usage_error("--max-gain must be in [1, 10], got ", o.max_gain);
   if (!(o.limb_rounds >= 0 && o.limb_rounds <= 10))
     throw df::usage_error("--limb-rounds must be in [0, 10], got ", o.limb_rounds);
+  if (o.offset_gain != 0 && !(o.offset_gain >= df::model::kMinOffsetGain && o.offset_gain <= df::model::kMaxOffsetGain))
+    throw df::usage_error("--offset-gain must be 0 (fitted) or in [", df::model::kMinOffsetGain, ", ",
+                          df::model::kMaxOffsetGain, "], got ", o.offset_gain);
   df::model::ModelFile file = df::model::read_model_file(o.model);
   if (!file.config.has_stage2()) throw df::usage_error("calibrate: ", o.model, " is not a two-stage model");
+  if (o.offset_gain != 1 && file.config.targets2.mean.empty())
+    throw df::usage_error("calibrate: ", o.model,
+                          " has no label statistics (targets2): --offset-gain scales stage 2's offsets about their mean");
   file.config.energy = {};  // the fit is of the network's own key poses
   const df::model::Generator gen(file, o.model);
   const df::data::Dataset ds = df::data::load_dataset(o.data);
@@ -172,12 +228,19 @@ void run_calibrate(const CalibrateOptions& o) {
   file.config.energy.max_gain = o.max_gain;
   file.config.energy.pairs = static_cast<int>(log_gen.size());
   file.config.energy.split = o.split;
+  const OffsetFit offsets = fit_offset_gain(gen, fitted, o.seed, o.data);
+  file.config.energy.offset_gain = o.offset_gain > 0 ? o.offset_gain : offsets.gain;
   file.config.validate(o.output);
   std::fprintf(stderr,
                "calibrate: log(dancer) = %.4f + %.4f log(generated) over %zu %s pairs (R^2 %.3f); within the songs "
                "%.4f (R^2 %.3f, %zu keys); gain at most %g\n",
                f.log_scale, f.exponent, log_gen.size(), o.split.c_str(), f.r2, local.exponent, local.r2,
                local_gen.size(), o.max_gain);
+  std::fprintf(stderr,
+               "calibrate: stage 2's offsets d1, d2 on the dancers' key poses: mean |deviation| %.6f against the "
+               "labels' %.6f (their std units), ratio %.6f; offset gain %.6f (%s)\n",
+               offsets.predicted_mad, offsets.label_mad, offsets.ratio, file.config.energy.offset_gain,
+               o.offset_gain == 0 ? "the ratio held to [0.25, 4], --offset-gain 0" : "--offset-gain");
   if (o.limb_rounds > 0) {
     const LimbFit limb = fit_limb_speed(file, o.model, fitted, o);
     std::fprintf(stderr, "calibrate: limb speed: log_scale %.4f (the key-speed fit %+.4f), dancers / dances %.4f after %d round(s): %s\n",
@@ -199,6 +262,10 @@ void setup_calibrate(CLI::App& app) {
   cmd->add_option("--split", o->split, "The pairs to fit on (default train)");
   cmd->add_option("--seed", o->seed, "Seed of stage 1's noise (default 1)");
   cmd->add_option("--max-gain", o->max_gain, "Largest gain (and 1 / smallest) generation may apply (default 2)");
+  cmd->add_option("--offset-gain", o->offset_gain,
+                  "Scale of stage 2's inner-knot offsets about the labels' mean (0: the fitted ratio of the labels' "
+                  "size to the predictions'; default 1: as predicted, docs/MODEL.md \"Energy calibration\")")
+      ->check(CLI::Number);
   cmd->add_option("--limb-rounds", o->limb_rounds,
                   "Rounds of the limb-speed step, which scales the target key speed until the dances' limb speed "
                   "meets the dancers' on the split (0: key speed only; default 5)");

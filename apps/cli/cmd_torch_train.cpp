@@ -93,6 +93,12 @@ void setup_train(CLI::App& app) {
                 "Weight of stage 1's motion loss (the size of each predicted step change against the data's)")
       ->check(CLI::Range(0.0, 1000.0))
       ->capture_default_str();
+  c->add_option("--lambda-offsets", o->lambda_offsets,
+                "Weight of stage 2's offset loss (the size of each predicted inner-knot offset against the labels'; 0: off)")
+      ->check(CLI::Range(0.0, 1000.0))
+      ->capture_default_str();
+  c->add_flag("--offsets-coarse-only", o->offsets_coarse_only,
+              "The offset loss on the coarser key grids' segments only (needs --key-grids above 1)");
   c->add_option("--throttle-ms", o->throttle_ms, "Test aid: sleep this long after every step")->group("");
   c->add_option("--dump-params", *dump, "Test aid: every rank writes FILE.rank<r> at the end")->group("");
   c->callback([=] {

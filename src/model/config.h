@@ -6,6 +6,7 @@
 //   std::string text = to_json_text(cfg);  // what the model file stores
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -31,6 +32,13 @@ inline constexpr int kNumCurves = curves::kNumCurves;                     // 99
 inline constexpr int kCurveParamDim = kNumCurves * kParamsPerCurve;       // 693
 inline constexpr int kRootExtraParams = 3 * kParamsPerCurve;              // 21
 inline constexpr int kCurveParamsPerJoint = 4 * kParamsPerCurve;          // 28
+// The inner-knot offsets d1, d2 of every curve in that layout (parameters 4 and 6 of a curve).
+inline constexpr int kNumOffsetParams = 2 * kNumCurves;                   // 198
+inline constexpr std::array<int, kNumOffsetParams> kOffsetParamIndices = [] {
+  std::array<int, kNumOffsetParams> idx{};
+  for (int c = 0; c < kNumCurves; ++c) idx[2 * c] = c * kParamsPerCurve + 4, idx[2 * c + 1] = c * kParamsPerCurve + 6;
+  return idx;
+}();
 
 // What a network predicts per step.
 enum class Task {
@@ -155,12 +163,18 @@ enum class CurveOffsetBase { kLine, kSpline };
 // pairs, and within a song the same for the local key speed around each key relative to the
 // song's (local_exponent); generation scales the key poses' beat-to-beat motion so that the dance
 // moves at the fits' predictions, each key's gain held to [1 / max_gain, max_gain].
-// Absent (pairs == 0): off.
+// Stage 2 regresses its inner-knot offsets d1, d2 towards their mean in the same way:
+// offset_gain (fitted on the same pairs: the labels' mean |d - mean| over the predictions', in
+// the labels' std units, stage 2 on the dancers' own key poses) scales every predicted offset's
+// deviation from the train labels' mean before the offsets are held to the labels' range
+// (generator.h). Absent (pairs == 0): off.
+inline constexpr double kMinOffsetGain = 0.25, kMaxOffsetGain = 4;
 struct EnergyCalibration {
   double log_scale = 0;
   double exponent = 1;
   double local_exponent = 1;  // 1: the song's shape of energy over time is kept
   double max_gain = 2;
+  double offset_gain = 1;  // 1: stage 2's offsets as predicted (files without the field)
   int pairs = 0;          // pairs of the fit; 0 = no calibration
   std::string split;      // the split it was fitted on
   bool enabled() const { return pairs > 0; }

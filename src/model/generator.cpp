@@ -57,16 +57,18 @@ void normalise(float* y, std::int64_t n, int dim, const FeatureStats& st) {
 // The inner-knot offsets d1, d2 held to the range of the curve fits the model learned from:
 // the train labels' mean +- kOffsetRangeStd std per curve (docs/DESIGN.md §4; a network's offset
 // far outside what any fitted dance has is noise that makes the limbs flail between keys).
+// Before that, the energy calibration's offset_gain (config.h EnergyCalibration) scales each
+// offset's deviation from the labels' mean: an L2 regression shrinks it towards the mean.
 constexpr float kOffsetRangeStd = 3.0f;
-void hold_offsets_to_labels(CurveParamVector& p, const FeatureStats& labels) {
+void hold_offsets_to_labels(CurveParamVector& p, const FeatureStats& labels, double gain) {
   if (labels.mean.empty()) return;
-  for (int c = 0; c < kNumCurves; ++c)
-    for (int k : {4, 6}) {  // d1, d2 (config.h layout)
-      const int i = c * kParamsPerCurve + k;
-      const float lo = labels.mean[i] - kOffsetRangeStd * labels.std[i];
-      const float hi = labels.mean[i] + kOffsetRangeStd * labels.std[i];
-      if (std::isfinite(p[i])) p[i] = std::clamp(p[i], lo, hi);
-    }
+  const auto g = static_cast<float>(gain);
+  for (const int i : kOffsetParamIndices) {
+    const float lo = labels.mean[i] - kOffsetRangeStd * labels.std[i];
+    const float hi = labels.mean[i] + kOffsetRangeStd * labels.std[i];
+    if (g != 1.0f) p[i] = labels.mean[i] + g * (p[i] - labels.mean[i]);
+    if (std::isfinite(p[i])) p[i] = std::clamp(p[i], lo, hi);
+  }
 }
 }  // namespace
 
@@ -146,7 +148,7 @@ std::vector<CurveParamVector> Generator::generate_curve_params(
   for (std::int64_t i = 0; i < n; ++i) {
     std::memcpy(out[i].data(), y.data() + i * kCurveParamDim, kCurveParamDim * sizeof(float));
     if (sanitize) {
-      hold_offsets_to_labels(out[i], m.config.targets2);
+      hold_offsets_to_labels(out[i], m.config.targets2, m.config.energy.enabled() ? m.config.energy.offset_gain : 1.0);
       sanitize_curve_params(out[i]);
     }
   }

@@ -56,8 +56,9 @@ class Generator {
   KeyPoseResult generate_key_poses(const std::vector<audio::StepFeatures>& per_beat,
                                    std::uint64_t seed) const;
   // Stage 2: N - 1 per-segment features and the N key poses -> N - 1 curve-parameter vectors
-  // (formats.h layout). Unless `sanitize` is false: the offsets d1 / d2 held to the train
-  // labels' mean +- 3 std (when the model has targets2), then sanitize_curve_params.
+  // (formats.h layout). Unless `sanitize` is false: the offsets d1 / d2 scaled about the train
+  // labels' mean by the energy calibration's offset_gain and held to the labels' mean +- 3 std
+  // (when the model has targets2), then sanitize_curve_params.
   // Throws input_error when key_poses.size() != per_segment.size() + 1.
   std::vector<CurveParamVector> generate_curve_params(
       const std::vector<audio::StepFeatures>& per_segment,

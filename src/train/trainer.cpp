@@ -61,6 +61,7 @@ struct Sequence {
                         // (Curve-to-Frames: [N, 52] per-frame windows, [N, 168] poses)
   Tensor f2, y2;        // [N-1, 53] normalised per-segment features, [N-1, 693] curve params
                         // (undefined for Curve-to-Frames)
+  int every = 1;        // keys on every `every`-th beat of the pair (TrainOptions::key_grids)
 };
 
 template <std::size_t D>
@@ -167,6 +168,7 @@ Sequence make_key_grid_sequence(const data::PairRecord& r, const model::ModelCon
   // downbeats of one phase). Standardising over the grid's keys instead was trained and measured
   // on val: NPSS 665 against 528, PFD 0.616 against 0.554 (docs/TRAINING.md "Recipe", key grids).
   Sequence s;
+  s.every = k;
   s.name = r.name + " (every " + std::to_string(k) + ", from beat " + std::to_string(phase) + (mirror ? ", mirrored)" : ")");
   s.n = static_cast<int64_t>(idx.size());
   s.f1 = feature_tensor(beats, cfg.stats1);
@@ -253,6 +255,21 @@ Tensor motion_loss(const Tensor& pred, const Tensor& history, const Tensor& targ
   return ((predicted - real) / scale).pow(2).mean();
 }
 
+// TrainOptions::lambda_offsets: pred, target [B, T, 693] in normalised units (mean 0 per
+// dimension over the train labels); the offsets d1, d2 of every curve (config.h layout). `use`
+// [B]: the crops it is measured on (1) or not (0); the mean over those (0 when none is).
+Tensor offsets_loss(const Tensor& pred, const Tensor& target, const Tensor& use) {
+  const std::vector<int64_t> idx(model::kOffsetParamIndices.begin(), model::kOffsetParamIndices.end());
+  const Tensor i = at::tensor(idx, at::kLong);
+  const Tensor predicted = pred.index_select(2, i).abs().mean(1);  // [B, 198]
+  const Tensor real = target.index_select(2, i).abs().mean(1);
+  // As motion_loss, relative to the batch's typical size of each offset; 0.1 (a tenth of the
+  // labels' std) keeps the offsets that the labels hardly use (a joint that stays on its spline)
+  // from dominating the mean: with 0.01 the first steps' loss was ~850 against L2's ~1.
+  const Tensor scale = (real * use.unsqueeze(1)).sum(0, /*keepdim=*/true).detach() / use.sum().clamp_min(1) + 0.1;
+  return (((predicted - real) / scale).pow(2).mean(1) * use).sum() / use.sum().clamp_min(1);
+}
+
 // Mean joint displacement (metres) between consecutive key poses of raw [N, 168] key-pose
 // vectors, on the pelvis-relative joint positions (joints 1..23) with the heading removed, as
 // ../shared/tools/dance_check.py measures "beat" (heading = atan2 of forward = left x up,
@@ -288,24 +305,28 @@ struct Crop {
 
 struct Batch {
   Tensor f1, y1, z1, f2, y2, kp, z2;
+  Tensor coarse;  // [B] 1 for a crop of a coarser key grid (Sequence::every > 1), else 0
 };
 
 Batch make_batch(const std::vector<Sequence>& seqs, const std::vector<Crop>& crops, int64_t t,
                  const model::ModelConfig& cfg) {
   std::vector<Tensor> f1, y1, f2, y2, kp, z1, z2;
+  std::vector<float> coarse;
   for (const auto& c : crops) {
     const Sequence& s = seqs[static_cast<std::size_t>(c.pair)];
     f1.push_back(s.f1.narrow(0, c.start, t));
     y1.push_back(s.y1.narrow(0, c.start, t));
     z1.push_back(nn::noise_for_seed(c.z_seed, cfg.stage1.noise_dim));
-    if (!s.f2.defined()) continue;  // Curve-to-Frames: one network
+    if (!s.f2.defined()) continue;  // Curve-to-Frames (and stage 1's grids without stage 2): one network
+    coarse.push_back(s.every > 1 ? 1.0f : 0.0f);
     f2.push_back(s.f2.narrow(0, c.start, t));
     y2.push_back(s.y2.narrow(0, c.start, t));
     kp.push_back(s.y1.narrow(0, c.start, t + 1));
     z2.push_back(nn::noise_for_seed(model::stage2_seed(c.z_seed), cfg.stage2.noise_dim));
   }
-  if (f2.empty()) return {at::stack(f1), at::stack(y1), at::cat(z1), {}, {}, {}, {}};
-  return {at::stack(f1), at::stack(y1), at::cat(z1), at::stack(f2), at::stack(y2), at::stack(kp), at::cat(z2)};
+  if (f2.empty()) return {at::stack(f1), at::stack(y1), at::cat(z1), {}, {}, {}, {}, {}};
+  return {at::stack(f1), at::stack(y1), at::cat(z1), at::stack(f2), at::stack(y2), at::stack(kp), at::cat(z2),
+          at::tensor(coarse, at::kFloat)};
 }
 
 // Uniform over all (pair, start) windows of the train split.
@@ -362,7 +383,8 @@ nlohmann::json options_json(const TrainOptions& o, int64_t steps) {
           {"lr", o.lr}, {"lambda_adv", o.lambda_adv}, {"checkpoint_every", o.checkpoint_every},
           {"val_every", o.val_every}, {"log_every", o.log_every}, {"free_running_val", o.free_running_val},
           {"normalize_targets", o.normalize_targets}, {"mirror", o.mirror}, {"sampled_passes", o.sampled_passes},
-          {"sampled_max", o.sampled_max}, {"lambda_motion", o.lambda_motion},
+          {"sampled_max", o.sampled_max}, {"lambda_motion", o.lambda_motion}, {"lambda_offsets", o.lambda_offsets},
+          {"offsets_coarse_only", o.offsets_coarse_only},
           {"stage1_feedback", o.stage1_feedback}, {"heading_key_poses", o.heading_key_poses},
           {"spline_offsets", o.spline_offsets}, {"freeze_batchnorm", o.freeze_batchnorm},
           {"song_features", o.song_features}, {"key_grids", o.key_grids}};
@@ -386,6 +408,8 @@ void apply_options_json(TrainOptions& o, int64_t& steps, const nlohmann::json& j
   o.sampled_passes = j.value("sampled_passes", 0);
   o.sampled_max = j.value("sampled_max", 0.0);
   o.lambda_motion = j.value("lambda_motion", 0.0);
+  o.lambda_offsets = j.value("lambda_offsets", 0.0);
+  o.offsets_coarse_only = j.value("offsets_coarse_only", false);
   o.stage1_feedback = j.value("stage1_feedback", true);
   o.heading_key_poses = j.value("heading_key_poses", false);
   o.spline_offsets = j.value("spline_offsets", false);
@@ -922,13 +946,14 @@ struct Optimisation {
 };
 
 // One training step on a local batch: the discriminators' step, then the generators' (L2 +
-// lambda_adv x adversarial + lambda_motion x motion), gradients and BatchNorm statistics
-// averaged over the ranks. -> the losses {l2_1, adv_1, d_1, l2_2, adv_2, d_2, motion_1}, averaged
+// lambda_adv x adversarial + lambda_motion x motion + lambda_offsets x offsets), gradients and
+// BatchNorm statistics averaged over the ranks. -> the losses {l2_1, adv_1, d_1, l2_2, adv_2, d_2,
+// motion_1, offsets_2}, averaged
 // over the ranks.
 Tensor train_step(nn::Model& m, Optimisation& opt, Communicator& comm, const Batch& b, const TrainOptions& o,
                   const RunPlan& plan, int64_t step) {
   Tensor zero = at::zeros({}, at::kFloat);
-  Tensor l2_1 = zero, l2_2 = zero, motion_1 = zero, p1, p2;
+  Tensor l2_1 = zero, l2_2 = zero, motion_1 = zero, offsets_2 = zero, p1, p2;
   if (plan.on1) {
     // Scheduled sampling (TrainOptions::sampled_passes): the decoder input mixes the ground
     // truth with the network's own predictions, as it will see them when generating.
@@ -952,6 +977,8 @@ Tensor train_step(nn::Model& m, Optimisation& opt, Communicator& comm, const Bat
   if (plan.on2) {
     p2 = m.stage2->forward(b.f2, m.stage2->decoder_input(nn::shift_right(b.y2), b.kp), b.z2);
     l2_2 = at::mse_loss(p2, b.y2);
+    if (o.lambda_offsets > 0)
+      offsets_2 = offsets_loss(p2, b.y2, o.offsets_coarse_only ? b.coarse : at::ones_like(b.coarse));
   }
   // Discriminator step. ref: Goodfellow et al. 2014, the standard (non-saturating) GAN losses.
   opt.opt_d.zero_grad();
@@ -968,12 +995,12 @@ Tensor train_step(nn::Model& m, Optimisation& opt, Communicator& comm, const Bat
   Tensor a1 = zero, a2 = zero;
   if (plan.on1) a1 = at::softplus(-m.disc1->forward(b.f1, p1)).mean();
   if (plan.on2) a2 = at::softplus(-m.disc2->forward(b.f2, p2)).mean();
-  (l2_1 + l2_2 + o.lambda_adv * (a1 + a2) + o.lambda_motion * motion_1).backward();
+  (l2_1 + l2_2 + o.lambda_adv * (a1 + a2) + o.lambda_motion * motion_1 + o.lambda_offsets * offsets_2).backward();
   comm.allreduce_mean(grads_of(opt.g_params));
   opt.opt_g.step();
   at::NoGradGuard ng;
   comm.allreduce_mean(opt.buffers);  // BatchNorm running statistics: the mean over the ranks
-  Tensor l = at::stack({l2_1, a1, d1, l2_2, a2, d2, motion_1}).detach().to(at::kFloat);
+  Tensor l = at::stack({l2_1, a1, d1, l2_2, a2, d2, motion_1, offsets_2}).detach().to(at::kFloat);
   comm.allreduce_mean({l});
   return l;
 }
@@ -984,9 +1011,9 @@ std::string progress_line(int64_t step, int64_t steps, int64_t until, const Tens
   const auto* q = mean_losses.data_ptr<double>();
   char line[480];
   std::snprintf(line, sizeof line,
-                "step %lld/%lld  l2_1 %.5f adv_1 %.3f d_1 %.3f motion_1 %.4f  l2_2 %.5f adv_2 %.3f d_2 %.3f  lr %.1e  "
+                "step %lld/%lld  l2_1 %.5f adv_1 %.3f d_1 %.3f motion_1 %.4f  l2_2 %.5f adv_2 %.3f d_2 %.3f offsets_2 %.4f  lr %.1e  "
                 "%.2f steps/s %.1f samples/s  ETA %s",
-                static_cast<long long>(step), static_cast<long long>(steps), q[0], q[1], q[2], q[6], q[3], q[4], q[5],
+                static_cast<long long>(step), static_cast<long long>(steps), q[0], q[1], q[2], q[6], q[3], q[4], q[5], q[7],
                 lr, steps_per_s, steps_per_s * batch,
                 format_duration(steps_per_s > 0 ? (until - step) / steps_per_s : -1).c_str());
   return line;
@@ -1050,7 +1077,7 @@ class StepLog {
   }
 
  private:
-  Tensor acc_ = at::zeros({7}, at::kDouble);
+  Tensor acc_ = at::zeros({8}, at::kDouble);
   int n_ = 0;
   std::chrono::steady_clock::time_point last_;
   int64_t last_step_;
@@ -1106,6 +1133,12 @@ void TrainOptions::validate() const {
   need(std::isfinite(lr) && lr >= 0, "--lr must be >= 0");
   need(std::isfinite(lambda_adv) && lambda_adv >= 0, "--lambda-adv must be >= 0");
   need(std::isfinite(lambda_motion) && lambda_motion >= 0, "--lambda-motion must be >= 0");
+  need(std::isfinite(lambda_offsets) && lambda_offsets >= 0, "--lambda-offsets must be >= 0");
+  need(lambda_offsets == 0 || normalize_targets, "--lambda-offsets needs normalised targets (drop --raw-targets)");
+  need(!offsets_coarse_only || key_grids > 1, "--offsets-coarse-only needs --key-grids above 1");
+  need(!offsets_coarse_only || lambda_offsets > 0, "--offsets-coarse-only needs --lambda-offsets above 0");
+  need(lambda_offsets == 0 || (stage != Stages::kFirst && variant != "curve_to_frames"),
+       "--lambda-offsets is a loss of stage 2: not with --stage 1 or curve_to_frames");
   need(key_grids >= 1 && key_grids <= 4, "--key-grids must be in [1, 4]");
   need(key_grids == 1 || variant != "curve_to_frames", "--key-grids above 1 is for the key-pose stage, not curve_to_frames");
   need(checkpoint_every >= 0, "--checkpoint-every must be >= 0");

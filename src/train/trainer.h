@@ -90,6 +90,16 @@ struct TrainOptions {
   // shrinks every predicted change towards the conditional mean (the next beat's direction is
   // uncertain), so a generated dance creeps towards a statue; this term keeps its size.
   double lambda_motion = 1.0;
+  // Weight of stage 2's offset loss: per crop and inner-knot offset (d1, d2 of every curve), the
+  // mean size of the predicted offset |y^| against the labels' |y| (normalised units: the
+  // deviation from the train labels' mean), squared difference relative to the batch's mean size
+  // of that offset (+ 0.1). L2 alone predicts the conditional mean, which for the part of a
+  // path between keys that the music does not fix is the spline itself: a segment without a
+  // dancer's swing. Needs normalised targets. 0: off.
+  double lambda_offsets = 0.0;
+  // The offset loss on the segments of the coarser key grids only (key_grids > 1): the spans of
+  // two beats and more, where the inner beats' motion leaves the spline through the keys.
+  bool offsets_coarse_only = false;
   // Stage 1's (and Curve-to-Frames') decoder feedback (config.h NetConfig::feedback) for a fresh
   // run without --config.
   bool stage1_feedback = true;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "io/motion_io.h"
+#include "model/model_file.h"
 #include "test_util.h"
 
 using df::test::run_cli;
@@ -402,6 +403,58 @@ TEST(evaluate_cli_test, calibrate_fits_the_key_speeds_of_a_split_and_generate_ap
   EXPECT_NE(bad.exit_code, 0);
   EXPECT_NE(bad.err.find("none.dfdata"), std::string::npos) << bad.err;
   EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+// calibrate's offset gain (docs/MODEL.md "Energy calibration", offset gain): by default 1 and
+// not written; --offset-gain 0 stores the ratio it prints, a given value is stored as given and
+// changes the dance; out of range, or on a model without label statistics, it is refused.
+TEST(evaluate_cli_test, calibrate_stores_the_offset_gain_it_is_asked_for) {
+  PreparedFixture fx;
+  ASSERT_TRUE(fx.models_made) << fx.error;
+  // The made model has no target statistics; the offsets' gain is about the labels' mean.
+  df::model::ModelFile file = df::model::read_model_file(fx.dm);
+  file.config.targets2.mean.assign(df::model::kCurveParamDim, 0.f);
+  file.config.targets2.std.assign(df::model::kCurveParamDim, 1.f);
+  const auto with_labels = fx.dir / "labels.dfm";
+  df::model::write_model_file(with_labels, file);
+  auto calibrate = [&](const std::string& out, const std::string& gain, const std::filesystem::path& model) {
+    return run_cli({"calibrate", "--data", fx.data.string(), "--model", model.string(), "--split", "val",
+                    "--limb-rounds", "0", "--offset-gain", gain, "-o", (fx.dir / out).string()});
+  };
+  const auto one = calibrate("one.dfm", "1", with_labels);
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  EXPECT_EQ(df::model::read_model_file(fx.dir / "one.dfm").config.energy.offset_gain, 1.0);
+  const auto fitted = calibrate("fit.dfm", "0", with_labels);
+  ASSERT_EQ(fitted.exit_code, 0) << fitted.err;
+  double pred = 0, labels = 0, ratio = 0, gain = 0;
+  const size_t at = fitted.err.find("mean |deviation| ");
+  ASSERT_NE(at, std::string::npos) << fitted.err;
+  ASSERT_EQ(std::sscanf(fitted.err.c_str() + at, "mean |deviation| %lf against the labels' %lf (their std units), ratio %lf; offset gain %lf",
+                        &pred, &labels, &ratio, &gain),
+            4)
+      << fitted.err;
+  EXPECT_GT(pred, 0);
+  EXPECT_GT(labels, 0);
+  EXPECT_NEAR(ratio, labels / pred, 1e-4 * ratio + 1e-5);
+  EXPECT_NEAR(gain, std::clamp(ratio, 0.25, 4.0), 1e-6);
+  EXPECT_NEAR(df::model::read_model_file(fx.dir / "fit.dfm").config.energy.offset_gain, gain, 1e-6);
+  const auto given = calibrate("given.dfm", "1.5", with_labels);
+  ASSERT_EQ(given.exit_code, 0) << given.err;
+  EXPECT_EQ(df::model::read_model_file(fx.dir / "given.dfm").config.energy.offset_gain, 1.5);
+  const auto song = fx.dir / "src" / "p1.wav";
+  for (const char* m : {"one", "given"})
+    ASSERT_EQ(run_cli({"generate", song.string(), "--model", (fx.dir / (std::string(m) + ".dfm")).string(), "-o",
+                       (fx.dir / (std::string(m) + ".glb")).string()})
+                  .exit_code,
+              0);
+  EXPECT_NE(df::test::read_text(fx.dir / "one.glb"), df::test::read_text(fx.dir / "given.glb"));
+  auto bad = calibrate("bad.dfm", "5", with_labels);
+  EXPECT_EQ(bad.exit_code, 1) << bad.err;
+  EXPECT_NE(bad.err.find("--offset-gain"), std::string::npos) << bad.err;
+  bad = calibrate("bad.dfm", "0", fx.dm);
+  EXPECT_EQ(bad.exit_code, 1) << bad.err;
+  EXPECT_NE(bad.err.find("dm.dfm has no label statistics (targets2)"), std::string::npos) << bad.err;
+  EXPECT_FALSE(std::filesystem::exists(fx.dir / "bad.dfm"));
 }
 
 // calibrate's limb-speed step (docs/MODEL.md "Energy calibration"): the rounds it prints move

@@ -336,6 +336,45 @@ TEST(generator_test, target_statistics_map_outputs_back_and_hold_the_offsets) {
   EXPECT_GT(widest_d, 3e-3);  // the raw network's offsets do go beyond: the clamp is what holds them
 }
 
+TEST(generator_test, the_offset_gain_scales_stage_twos_offsets_about_the_labels_mean) {
+  // EnergyCalibration::offset_gain: every d1 / d2 moves away from the labels' mean by the gain,
+  // then the labels' +- 3 std hold it; nothing else changes. Without a calibration (pairs 0) or
+  // without label statistics the field is refused.
+  ModelFile one = random_model_file(tiny_model(), false, 23);
+  one.config.targets1.mean.assign(kKeyPoseDim, 0.f);
+  one.config.targets1.std.assign(kKeyPoseDim, 1.f);
+  one.config.targets2.mean.assign(kCurveParamDim, 0.01f);
+  one.config.targets2.std.assign(kCurveParamDim, 1.f);
+  for (int c = 0; c < kNumCurves; ++c) one.config.targets2.std[7 * c + 6] = 1e-3f;  // d2 within 0.01 +- 3 mm
+  one.config.energy.pairs = 3;
+  ModelFile two = one;
+  two.config.energy.offset_gain = 2;
+  ModelConfig off = two.config, unlabelled = two.config;
+  off.energy.pairs = 0;
+  unlabelled.targets2 = {};
+  EXPECT_THROW(off.validate(), Error);
+  EXPECT_THROW(unlabelled.validate(), Error);
+  const Generator g1(one), g2(two);
+  const auto segs = random_features(6, 5);
+  const auto keys = g1.generate_key_poses(random_features(7, 6), 4).poses;
+  const auto a = g1.generate_curve_params(segs, keys, 4), b = g2.generate_curve_params(segs, keys, 4);
+  int scaled = 0, held = 0;
+  for (size_t s = 0; s < a.size(); ++s)
+    for (int i = 0; i < kCurveParamDim; ++i) {
+      if (i % 7 == 4) {  // d1: within 0.01 +- 3
+        EXPECT_NEAR(b[s][i] - 0.01f, std::clamp(2 * (a[s][i] - 0.01f), -3.0f, 3.0f), 1e-5) << s << " " << i;
+        scaled += std::abs(a[s][i] - 0.01f) > 1e-3f && std::abs(a[s][i] - 0.01f) < 1.4f;
+      } else if (i % 7 == 6) {
+        EXPECT_LE(std::abs(b[s][i] - 0.01f), 3e-3f + 1e-6f) << s << " " << i;
+        held += std::abs(b[s][i] - 0.01f) > 2.9e-3f;
+      } else {
+        EXPECT_EQ(b[s][i], a[s][i]) << s << " " << i;
+      }
+    }
+  EXPECT_GT(scaled, 0);  // the network's offsets do deviate from the mean (d1 shows the gain)
+  EXPECT_GT(held, 0);    // d2: the bound still holds the scaled ones (it would without the gain too)
+}
+
 TEST(formats_test, standardise_over_song_gives_each_feature_mean_0_std_1_and_keeps_the_interval) {
   const int n = 40, dim = audio::kStepFeatureDim;
   std::vector<float> x(static_cast<size_t>(n * dim));
@@ -522,7 +561,15 @@ TEST(config_test, json_round_trip_and_validation) {
   EXPECT_EQ(eb.energy.pairs, 28);
   EXPECT_EQ(eb.energy.split, "train");
   EXPECT_EQ(to_json_text(eb), to_json_text(e));
+  // Stage 2's offset gain: written only when it is not 1, absent is 1, and it round-trips.
+  EXPECT_EQ(eb.energy.offset_gain, 1.0);
+  EXPECT_EQ(to_json_text(e).find("offset_gain"), std::string::npos);
+  ModelConfig og = e;
+  og.energy.offset_gain = 1.57;
+  EXPECT_NE(to_json_text(og).find(R"("offset_gain":1.57)"), std::string::npos) << to_json_text(og);
+  EXPECT_EQ(model_config_from_json_text(to_json_text(og), "t").energy.offset_gain, 1.57);
   for (auto breaks : {+[](EnergyCalibration& c) { c.exponent = -1; }, +[](EnergyCalibration& c) { c.max_gain = 0.5; },
+                      +[](EnergyCalibration& c) { c.offset_gain = 0.1; }, +[](EnergyCalibration& c) { c.offset_gain = 5; },
                       +[](EnergyCalibration& c) { c.log_scale = std::nan(""); }}) {
     ModelConfig x = e;
     breaks(x.energy);

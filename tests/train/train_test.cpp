@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -219,6 +220,27 @@ TEST(TrainOptions, EachBadValueIsRefusedByName) {
       {[](TrainOptions& o) { o.lr = std::nan(""); }, "--lr"},
       {[](TrainOptions& o) { o.lambda_adv = -0.1; }, "--lambda-adv"},
       {[](TrainOptions& o) { o.lambda_motion = -1; }, "--lambda-motion"},
+      {[](TrainOptions& o) { o.lambda_offsets = -1; }, "--lambda-offsets"},
+      {[](TrainOptions& o) {
+         o.lambda_offsets = 1;
+         o.normalize_targets = false;
+       },
+       "--lambda-offsets"},
+      {[](TrainOptions& o) {
+         o.offsets_coarse_only = true;
+         o.lambda_offsets = 1;
+       },
+       "--offsets-coarse-only"},
+      {[](TrainOptions& o) {
+         o.offsets_coarse_only = true;
+         o.key_grids = 2;
+       },
+       "--offsets-coarse-only"},
+      {[](TrainOptions& o) {
+         o.lambda_offsets = 1;
+         o.stage = df::train::Stages::kFirst;
+       },
+       "--lambda-offsets"},
       {[](TrainOptions& o) { o.checkpoint_every = -1; }, "--checkpoint-every"},
       {[](TrainOptions& o) { o.log_every = 0; }, "--log-every"},
       {[](TrainOptions& o) { o.threads = -1; }, "--threads"},
@@ -405,6 +427,56 @@ TEST_F(TrainCli, KeyGridsAddTheEverySecondBeatSegmentsToStageTwo) {
   EXPECT_NE(log.find("curves fitted"), std::string::npos) << log;
   const nn::Model g = nn::load_model_file(dir_ / "grids2" / "model.dfm");
   EXPECT_TRUE(g.config.has_stage2());
+}
+
+// --lambda-offsets with --offsets-coarse-only: the offset loss is measured on the crops of the
+// every-2nd-beat grids (here a third of the train crops), so it is above 0 in every logged
+// window of a batch of 8; without the flag, on every crop; with weight 0, not at all; and with
+// crops longer than any grid (13 beats: the grids have 12 keys) it has no crop to measure.
+TEST_F(TrainCli, OffsetLossIsMeasuredOnTheChosenSegments) {
+  data::Dataset ds = synthetic_dataset();
+  for (auto& p : ds.pairs) p.motion.fps = 2;
+  const fs::path data = dir_ / "spanning.dfdata";
+  data::save_dataset(data, ds);
+  auto offsets_in_log = [&](const std::string& run, std::vector<std::string> extra, const char* crop = "8") {
+    auto args = tiny_args(data, dir_ / run, 4);
+    *(std::find(args.begin(), args.end(), "--batch") + 1) = "8";
+    *(std::find(args.begin(), args.end(), "--crop") + 1) = crop;
+    *(std::find(args.begin(), args.end(), "--log-every") + 1) = "1";
+    args.insert(args.end(), {"--stage", "2", "--key-grids", "2"});
+    args.insert(args.end(), extra.begin(), extra.end());
+    const auto r = test::run_cli(args);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    std::vector<double> v;
+    std::istringstream log(test::read_text(dir_ / run / "train.log"));
+    for (std::string line; std::getline(log, line);) {
+      const auto at = line.find("offsets_2 ");
+      if (at != std::string::npos) v.push_back(std::stod(line.substr(at + 10)));
+    }
+    return v;
+  };
+  const auto coarse = offsets_in_log("coarse", {"--lambda-offsets", "5", "--offsets-coarse-only"});
+  const auto all = offsets_in_log("all", {"--lambda-offsets", "5"});
+  const auto off = offsets_in_log("off", {"--lambda-offsets", "0"});
+  const auto no_grid = offsets_in_log("no_grid", {"--lambda-offsets", "5", "--offsets-coarse-only"}, "12");
+  const auto no_grid_all = offsets_in_log("no_grid_all", {"--lambda-offsets", "5"}, "12");
+  ASSERT_EQ(no_grid.size(), 4u);
+  ASSERT_EQ(no_grid_all.size(), 4u);
+  for (size_t i = 0; i < 4; ++i) {
+    EXPECT_EQ(no_grid[i], 0) << i;
+    EXPECT_GT(no_grid_all[i], 0) << i;
+  }
+  ASSERT_EQ(coarse.size(), 4u);
+  ASSERT_EQ(all.size(), 4u);
+  ASSERT_EQ(off.size(), 4u);
+  for (size_t i = 0; i < 4; ++i) {
+    EXPECT_GT(coarse[i], 0) << i;
+    EXPECT_TRUE(std::isfinite(coarse[i])) << i;
+    EXPECT_GT(all[i], 0) << i;
+    EXPECT_EQ(off[i], 0) << i;
+  }
+  // The same crops, the same first step: a loss over a subset of them is another number.
+  EXPECT_NE(coarse[0], all[0]);
 }
 
 TEST_F(TrainCli, KillNineThenResumeEqualsAnUninterruptedRun) {
