@@ -10,9 +10,9 @@
 #include <vector>
 
 #include "base/error.h"
-#include "curves/spline_offsets.h"
 #include "base/log.h"
 #include "command.h"
+#include "curves/spline_offsets.h"
 #include "data/dataset.h"
 #include "eval/dance_measures.h"
 #include "eval/motion_metrics.h"

@@ -164,10 +164,11 @@ enum class CurveOffsetBase { kLine, kSpline };
 // song's (local_exponent); generation scales the key poses' beat-to-beat motion so that the dance
 // moves at the fits' predictions, each key's gain held to [1 / max_gain, max_gain].
 // Stage 2 regresses its inner-knot offsets d1, d2 towards their mean in the same way:
-// offset_gain (fitted on the same pairs: the labels' mean |d - mean| over the predictions', in
-// the labels' std units, stage 2 on the dancers' own key poses) scales every predicted offset's
-// deviation from the train labels' mean before the offsets are held to the labels' range
-// (generator.h). Absent (pairs == 0): off.
+// offset_gain scales every predicted offset's deviation from the train labels' mean before the
+// offsets are held to the labels' range (generator.h); `calibrate --offset-gain` sets it (0: the
+// ratio of the labels' mean |d - mean| to the predictions', in the labels' std units, stage 2 on
+// the dancers' own key poses; default 1, and 1 in the shipped model: docs/MODEL.md).
+// Absent (pairs == 0): off.
 inline constexpr double kMinOffsetGain = 0.25, kMaxOffsetGain = 4;
 struct EnergyCalibration {
   double log_scale = 0;
