@@ -1,17 +1,20 @@
 // danceformer calibrate --data FILE --model M -o OUT [--split train] [--seed N] [--max-gain G]
-//                       [--limb-rounds N] [--offset-gain G]
+//                       [--limb-rounds N] [--offset-gain G] [--coarse-offset-gain G]
 // Fits the energy calibration of a two-stage model (model::EnergyCalibration, docs/MODEL.md
 // "Energy calibration") on a prepared dataset's pairs and writes the model with it (atomically).
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "audio/features.h"
 #include "base/error.h"
 #include "base/log.h"
 #include "command.h"
+#include "curves/fit.h"
 #include "curves/spline_offsets.h"
 #include "data/dataset.h"
 #include "eval/dance_measures.h"
@@ -29,7 +32,8 @@ struct CalibrateOptions {
   std::uint64_t seed = 1;
   double max_gain = 2;
   int limb_rounds = 5;
-  double offset_gain = 1;  // 0: fitted (fit_offset_gain)
+  double offset_gain = 1;         // 0: fitted (fit_offset_gains)
+  double coarse_offset_gain = 1;  // 0: fitted on the every-2nd-beat grids
 };
 
 struct Fit {
@@ -62,34 +66,33 @@ double limb_speed_m_per_s(const df::motion::MotionClip& clip, const std::string&
   return df::eval::limb_speed_m_per_s(df::eval::clip_joints(clip, df::eval::kDanceMeasuresFps, name));
 }
 
-// Stage 2's offset gain (config.h EnergyCalibration::offset_gain): stage 2 on each pair's own key
-// poses and segment features, as it was trained, against the pair's fitted curves (its labels,
-// offsets measured from the model's base, curves/spline_offsets.h); the ratio of the mean
-// absolute deviation from the train labels' mean of the labels' inner-knot offsets d1, d2 to the
-// predictions', each offset in units of its labels' std so that every curve counts alike (the
-// root's metres beside a finger of quaternion). A regression's prediction of an unpredictable
-// part is its mean, so the ratio is the amplitude the L2 loss took away (as the key-speed fit is
-// for stage 1). Held to [kMinOffsetGain, kMaxOffsetGain]; 1 for a model without label statistics.
+// Stage 2's offset gains (config.h EnergyCalibration::offset_gain, coarse_offset_gain): stage 2
+// on each pair's own key poses and segment features, as it was trained, against the pair's
+// fitted curves (its labels, offsets measured from the model's base, curves/spline_offsets.h);
+// the ratio of the mean absolute deviation from the train labels' mean of the labels' inner-knot
+// offsets d1, d2 to the predictions', each offset in units of its labels' std so that every
+// curve counts alike (the root's metres beside a finger of quaternion). A regression's prediction
+// of an unpredictable part is its mean, so the ratio is the amplitude the L2 loss took away (as
+// the key-speed fit is for stage 1). On every beat: the prepared beats, keys and curves. On the
+// coarse grids: every 2nd beat from beat 0 and from beat 1, the keys the dancer's poses there,
+// each segment's vector audio::merged_segment of its beats', the labels curves fitted to the
+// dance at those keys (prepare's fit options), as the trainer's key grids. Held to
+// [kMinOffsetGain, kMaxOffsetGain]; 1 for a model without label statistics.
 struct OffsetFit {
   double ratio = 1, gain = 1, label_mad = 0, predicted_mad = 0;
-};
-OffsetFit fit_offset_gain(const df::model::Generator& gen, const std::vector<const df::data::PairRecord*>& pairs,
-                          std::uint64_t seed, const std::string& data) {
-  namespace model = df::model;
-  const model::FeatureStats& st = gen.config().targets2;
-  OffsetFit fit;
-  if (st.mean.empty()) return fit;
   double label_sum = 0, predicted_sum = 0;
   long count = 0;
-  for (const auto* p : pairs) {
-    if (p->segments.size() != p->per_segment.size() || p->key_poses.size() != p->per_segment.size() + 1)
-      throw df::input_error(data, ": pair '", p->name, "' has ", p->segments.size(), " fitted segments and ",
-                            p->key_poses.size(), " key poses for ", p->per_segment.size(), " segment features");
-    const auto predicted = gen.generate_curve_params(p->per_segment, p->key_poses, seed);
+  void add(const df::model::Generator& gen, const std::vector<df::audio::StepFeatures>& per_segment,
+           const std::vector<df::motion::Pose>& keys, const std::vector<double>& times,
+           const std::vector<std::array<df::curves::TcbParams, df::curves::kNumCurves>>& segments, std::uint64_t seed,
+           int key_every) {
+    namespace model = df::model;
+    const model::FeatureStats& st = gen.config().targets2;
+    const auto predicted = gen.generate_curve_params(per_segment, keys, seed, true, key_every);
     df::curves::RawCurves labels;
-    labels.beat_times_s = p->beat_times_s;
-    labels.key_poses = p->key_poses;
-    labels.segments.assign(p->segments.begin(), p->segments.end());
+    labels.beat_times_s = times;
+    labels.key_poses = keys;
+    labels.segments = segments;
     if (gen.config().curve_offsets == model::CurveOffsetBase::kSpline) df::curves::add_spline_offsets(labels, -1);
     for (size_t s = 0; s < predicted.size(); ++s) {
       const model::CurveParamVector y = model::encode_curve_params(labels.segments[s]);
@@ -100,12 +103,46 @@ OffsetFit fit_offset_gain(const df::model::Generator& gen, const std::vector<con
       }
     }
   }
-  if (count == 0 || !(predicted_sum > 0)) return fit;
-  fit.label_mad = label_sum / static_cast<double>(count);
-  fit.predicted_mad = predicted_sum / static_cast<double>(count);
-  fit.ratio = label_sum / predicted_sum;
-  fit.gain = std::clamp(fit.ratio, model::kMinOffsetGain, model::kMaxOffsetGain);
-  return fit;
+  void finish() {
+    if (count == 0 || !(predicted_sum > 0)) return;
+    label_mad = label_sum / static_cast<double>(count);
+    predicted_mad = predicted_sum / static_cast<double>(count);
+    ratio = label_sum / predicted_sum;
+    gain = std::clamp(ratio, df::model::kMinOffsetGain, df::model::kMaxOffsetGain);
+  }
+};
+struct OffsetFits {
+  OffsetFit every_beat, coarse;
+};
+OffsetFits fit_offset_gains(const df::model::Generator& gen, const std::vector<const df::data::PairRecord*>& pairs,
+                            std::uint64_t seed, const std::string& data, bool coarse) {
+  OffsetFits fits;
+  if (gen.config().targets2.mean.empty()) return fits;
+  for (const auto* p : pairs) {
+    if (p->segments.size() != p->per_segment.size() || p->key_poses.size() != p->per_segment.size() + 1)
+      throw df::input_error(data, ": pair '", p->name, "' has ", p->segments.size(), " fitted segments and ",
+                            p->key_poses.size(), " key poses for ", p->per_segment.size(), " segment features");
+    fits.every_beat.add(gen, p->per_segment, p->key_poses, p->beat_times_s, p->segments, seed, 1);
+    if (!coarse) continue;
+    for (std::size_t phase = 0; phase < 2; ++phase) {
+      std::vector<std::size_t> idx;
+      for (std::size_t b = phase; b < p->beat_times_s.size(); b += 2) idx.push_back(b);
+      if (idx.size() < 3) continue;
+      std::vector<double> times;
+      std::vector<df::motion::Pose> keys;
+      std::vector<df::audio::StepFeatures> segs;
+      for (std::size_t i = 0; i < idx.size(); ++i) {
+        times.push_back(p->beat_times_s[idx[i]]);
+        keys.push_back(p->key_poses[idx[i]]);
+        if (i + 1 < idx.size()) segs.push_back(df::audio::merged_segment(p->per_segment, p->beat_times_s, idx[i], idx[i + 1]));
+      }
+      const df::curves::RawCurves fitted = df::curves::fit_curves(p->motion, times, df::curves::FitOptions{});
+      fits.coarse.add(gen, segs, keys, times, fitted.segments, seed, 2);
+    }
+  }
+  fits.every_beat.finish();
+  fits.coarse.finish();
+  return fits;
 }
 
 // The second part of the fit (docs/MODEL.md "Energy calibration", "Limb speed"): the key-speed
@@ -173,14 +210,16 @@ void run_calibrate(const CalibrateOptions& o) {
   if (!(o.max_gain >= 1 && o.max_gain <= 10)) throw df::usage_error("--max-gain must be in [1, 10], got ", o.max_gain);
   if (!(o.limb_rounds >= 0 && o.limb_rounds <= 10))
     throw df::usage_error("--limb-rounds must be in [0, 10], got ", o.limb_rounds);
-  if (o.offset_gain != 0 && !(o.offset_gain >= df::model::kMinOffsetGain && o.offset_gain <= df::model::kMaxOffsetGain))
-    throw df::usage_error("--offset-gain must be 0 (fitted) or in [", df::model::kMinOffsetGain, ", ",
-                          df::model::kMaxOffsetGain, "], got ", o.offset_gain);
+  for (const auto& [name, g] : {std::pair{"--offset-gain", o.offset_gain}, std::pair{"--coarse-offset-gain", o.coarse_offset_gain}})
+    if (g != 0 && !(g >= df::model::kMinOffsetGain && g <= df::model::kMaxOffsetGain))
+      throw df::usage_error(name, " must be 0 (fitted) or in [", df::model::kMinOffsetGain, ", ",
+                            df::model::kMaxOffsetGain, "], got ", g);
   df::model::ModelFile file = df::model::read_model_file(o.model);
   if (!file.config.has_stage2()) throw df::usage_error("calibrate: ", o.model, " is not a two-stage model");
-  if (o.offset_gain != 1 && file.config.targets2.mean.empty())
+  if ((o.offset_gain != 1 || o.coarse_offset_gain != 1) && file.config.targets2.mean.empty())
     throw df::usage_error("calibrate: ", o.model,
-                          " has no label statistics (targets2): --offset-gain scales stage 2's offsets about their mean");
+                          " has no label statistics (targets2): --offset-gain / --coarse-offset-gain scale stage 2's "
+                          "offsets about their mean");
   file.config.energy = {};  // the fit is of the network's own key poses
   const df::model::Generator gen(file, o.model);
   const df::data::Dataset ds = df::data::load_dataset(o.data);
@@ -228,8 +267,10 @@ void run_calibrate(const CalibrateOptions& o) {
   file.config.energy.max_gain = o.max_gain;
   file.config.energy.pairs = static_cast<int>(log_gen.size());
   file.config.energy.split = o.split;
-  const OffsetFit offsets = fit_offset_gain(gen, fitted, o.seed, o.data);
+  const OffsetFits fits = fit_offset_gains(gen, fitted, o.seed, o.data, o.coarse_offset_gain == 0);
+  const OffsetFit& offsets = fits.every_beat;
   file.config.energy.offset_gain = o.offset_gain > 0 ? o.offset_gain : offsets.gain;
+  file.config.energy.coarse_offset_gain = o.coarse_offset_gain > 0 ? o.coarse_offset_gain : fits.coarse.gain;
   file.config.validate(o.output);
   std::fprintf(stderr,
                "calibrate: log(dancer) = %.4f + %.4f log(generated) over %zu %s pairs (R^2 %.3f); within the songs "
@@ -241,6 +282,12 @@ void run_calibrate(const CalibrateOptions& o) {
                "labels' %.6f (their std units), ratio %.6f; offset gain %.6f (%s)\n",
                offsets.predicted_mad, offsets.label_mad, offsets.ratio, file.config.energy.offset_gain,
                o.offset_gain == 0 ? "the ratio held to [0.25, 4], --offset-gain 0" : "--offset-gain");
+  if (o.coarse_offset_gain == 0)
+    std::fprintf(stderr,
+                 "calibrate: on the every-2nd-beat grids: mean |deviation| %.6f against the labels' %.6f, ratio %.6f "
+                 "(%ld offsets); coarse offset gain %.6f\n",
+                 fits.coarse.predicted_mad, fits.coarse.label_mad, fits.coarse.ratio, fits.coarse.count,
+                 file.config.energy.coarse_offset_gain);
   if (o.limb_rounds > 0) {
     const LimbFit limb = fit_limb_speed(file, o.model, fitted, o);
     std::fprintf(stderr, "calibrate: limb speed: log_scale %.4f (the key-speed fit %+.4f), dancers / dances %.4f after %d round(s): %s\n",
@@ -265,6 +312,10 @@ void setup_calibrate(CLI::App& app) {
   cmd->add_option("--offset-gain", o->offset_gain,
                   "Scale of stage 2's inner-knot offsets about the labels' mean (0: the fitted ratio of the labels' "
                   "size to the predictions'; default 1: as predicted, docs/MODEL.md \"Energy calibration\")")
+      ->check(CLI::Number);
+  cmd->add_option("--coarse-offset-gain", o->coarse_offset_gain,
+                  "The same for the segments of a coarser key grid (generate's every k-th beat above --max-key-bpm; 0: "
+                  "fitted on every pair's every-2nd-beat grids; default 1)")
       ->check(CLI::Number);
   cmd->add_option("--limb-rounds", o->limb_rounds,
                   "Rounds of the limb-speed step, which scales the target key speed until the dances' limb speed "

@@ -136,11 +136,12 @@ void ModelConfig::validate(const std::string& what) const {
   }
   energy.validate(what + " energy");
   if (energy.enabled() && !has_stage2()) throw model_error(what, ": energy calibration needs a two-stage model");
-  if (energy.offset_gain != 1 && !energy.enabled())
-    throw model_error(what, ": energy offset_gain ", energy.offset_gain, " without a calibration (pairs 0)");
-  if (energy.offset_gain != 1 && targets2.mean.empty())
-    throw model_error(what, ": energy offset_gain ", energy.offset_gain,
-                      " scales stage 2's offsets about the labels' mean: the model has no label statistics (targets2)");
+  const bool offset_gains = energy.offset_gain != 1 || energy.coarse_offset_gain != 1;
+  if (offset_gains && !energy.enabled())
+    throw model_error(what, ": energy offset_gain / coarse_offset_gain other than 1 without a calibration (pairs 0)");
+  if (offset_gains && targets2.mean.empty())
+    throw model_error(what, ": energy offset_gain / coarse_offset_gain scale stage 2's offsets about the labels' mean: "
+                      "the model has no label statistics (targets2)");
 }
 
 void EnergyCalibration::validate(const std::string& what) const {
@@ -153,8 +154,9 @@ void EnergyCalibration::validate(const std::string& what) const {
     throw model_error(what, ": local_exponent must be within [0, 4], got ", local_exponent);
   if (!std::isfinite(max_gain) || max_gain < 1 || max_gain > 10)
     throw model_error(what, ": max_gain must be within [1, 10], got ", max_gain);
-  if (!std::isfinite(offset_gain) || offset_gain < kMinOffsetGain || offset_gain > kMaxOffsetGain)
-    throw model_error(what, ": offset_gain must be within [", kMinOffsetGain, ", ", kMaxOffsetGain, "], got ", offset_gain);
+  for (const auto& [name, g] : {std::pair{"offset_gain", offset_gain}, std::pair{"coarse_offset_gain", coarse_offset_gain}})
+    if (!std::isfinite(g) || g < kMinOffsetGain || g > kMaxOffsetGain)
+      throw model_error(what, ": ", name, " must be within [", kMinOffsetGain, ", ", kMaxOffsetGain, "], got ", g);
 }
 
 NetConfig default_net_config(Task task, const std::string& size) {
@@ -356,6 +358,7 @@ std::string to_json_text(const ModelConfig& c) {
                          {"max_gain", c.energy.max_gain}, {"pairs", c.energy.pairs}, {"split", c.energy.split}};
       // Written only where it acts, so that a model without it keeps its bytes.
       if (c.energy.offset_gain != 1) j["energy"]["offset_gain"] = c.energy.offset_gain;
+      if (c.energy.coarse_offset_gain != 1) j["energy"]["coarse_offset_gain"] = c.energy.coarse_offset_gain;
     }
   }
   return j.dump();
@@ -419,7 +422,7 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
       const std::string w = what + " energy";
       if (!e.is_object()) throw model_error(w, ": must be a JSON object");
       for (auto it = e.begin(); it != e.end(); ++it) {
-        static const char* kEnergyKeys[] = {"log_scale", "exponent", "local_exponent", "max_gain", "offset_gain", "pairs", "split"};
+        static const char* kEnergyKeys[] = {"log_scale", "exponent", "local_exponent", "max_gain", "offset_gain", "coarse_offset_gain", "pairs", "split"};
         if (std::find(std::begin(kEnergyKeys), std::end(kEnergyKeys), it.key()) == std::end(kEnergyKeys))
           throw model_error(w, ": unknown field '", it.key(), "'");
       }
@@ -430,6 +433,7 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
       get_field(e, "exponent", m.energy.exponent, w);
       get_field(e, "max_gain", m.energy.max_gain, w);
       get_field(e, "offset_gain", m.energy.offset_gain, w);
+      get_field(e, "coarse_offset_gain", m.energy.coarse_offset_gain, w);
       get_field(e, "pairs", m.energy.pairs, w);
       get_field(e, "split", m.energy.split, w);
       if (m.energy.pairs < 1) throw model_error(w, ": pairs must be >= 1, got ", m.energy.pairs);

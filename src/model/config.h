@@ -168,7 +168,9 @@ enum class CurveOffsetBase { kLine, kSpline };
 // offsets are held to the labels' range (generator.h); `calibrate --offset-gain` sets it (0: the
 // ratio of the labels' mean |d - mean| to the predictions', in the labels' std units, stage 2 on
 // the dancers' own key poses; default 1, and 1 in the shipped model: docs/MODEL.md).
-// Absent (pairs == 0): off.
+// coarse_offset_gain does the same for the segments of a coarser key grid (`generate` keys a
+// fast song on every k-th beat, k > 1: generator.h key_every), fitted on the train pairs'
+// every-2nd-beat grids. Absent (pairs == 0): off.
 inline constexpr double kMinOffsetGain = 0.25, kMaxOffsetGain = 4;
 struct EnergyCalibration {
   double log_scale = 0;
@@ -176,6 +178,8 @@ struct EnergyCalibration {
   double local_exponent = 1;  // 1: the song's shape of energy over time is kept
   double max_gain = 2;
   double offset_gain = 1;  // 1: stage 2's offsets as predicted (files without the field)
+  double coarse_offset_gain = 1;  // the same on segments spanning k > 1 beats (files without it: 1)
+  double offset_gain_for(int key_every) const { return key_every > 1 ? coarse_offset_gain : offset_gain; }
   int pairs = 0;          // pairs of the fit; 0 = no calibration
   std::string split;      // the split it was fitted on
   bool enabled() const { return pairs > 0; }

@@ -124,7 +124,7 @@ KeyPoseResult Generator::generate_key_poses(const std::vector<audio::StepFeature
 
 std::vector<CurveParamVector> Generator::generate_curve_params(
     const std::vector<audio::StepFeatures>& per_segment, const std::vector<motion::Pose>& key_poses,
-    std::uint64_t seed, bool sanitize) const {
+    std::uint64_t seed, bool sanitize, int key_every) const {
   const Impl& m = *impl_;
   if (!m.stage2) throw usage_error(m.source, ": a ", to_string(m.config.kind), " model has no curve stage");
   if (key_poses.size() != per_segment.size() + 1)
@@ -148,7 +148,8 @@ std::vector<CurveParamVector> Generator::generate_curve_params(
   for (std::int64_t i = 0; i < n; ++i) {
     std::memcpy(out[i].data(), y.data() + i * kCurveParamDim, kCurveParamDim * sizeof(float));
     if (sanitize) {
-      hold_offsets_to_labels(out[i], m.config.targets2, m.config.energy.enabled() ? m.config.energy.offset_gain : 1.0);
+      hold_offsets_to_labels(out[i], m.config.targets2,
+                             m.config.energy.enabled() ? m.config.energy.offset_gain_for(key_every) : 1.0);
       sanitize_curve_params(out[i]);
     }
   }

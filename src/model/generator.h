@@ -57,12 +57,13 @@ class Generator {
                                    std::uint64_t seed) const;
   // Stage 2: N - 1 per-segment features and the N key poses -> N - 1 curve-parameter vectors
   // (formats.h layout). Unless `sanitize` is false: the offsets d1 / d2 scaled about the train
-  // labels' mean by the energy calibration's offset_gain and held to the labels' mean +- 3 std
+  // labels' mean by the energy calibration's offset_gain (coarse_offset_gain when the keys sit
+  // on every key_every > 1-th beat) and held to the labels' mean +- 3 std
   // (when the model has targets2), then sanitize_curve_params.
   // Throws input_error when key_poses.size() != per_segment.size() + 1.
   std::vector<CurveParamVector> generate_curve_params(
       const std::vector<audio::StepFeatures>& per_segment,
-      const std::vector<motion::Pose>& key_poses, std::uint64_t seed, bool sanitize = true) const;
+      const std::vector<motion::Pose>& key_poses, std::uint64_t seed, bool sanitize = true, int key_every = 1) const;
   // Curve-to-Frames baseline (kind "curve_to_frames"): per-frame window features
   // (curve_to_frames_features) -> one pose per frame.
   std::vector<motion::Pose> generate_frames(const std::vector<FrameFeatures>& per_frame,

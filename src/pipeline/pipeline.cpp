@@ -205,7 +205,7 @@ Dance make_dance_from(const model::Generator& gen, const audio::Audio& audio, au
       d.curves.emplace(refill_curves(gen, *in.edited, feats.per_segment, o.seed, &d.kept_segments, &st));
     else
       d.curves.emplace(two_stage_curves(gen, plan.keys, feats.per_beat, feats.per_segment, o.seed, plan.holds,
-                                        "generated curves", &st, &d.energy, o.energy_scale));
+                                        "generated curves", &st, &d.energy, o.energy_scale, plan.every));
   }
   t.stage1_s = st.stage1_s;
   t.stage2_s = st.stage2_s;

@@ -119,7 +119,7 @@ curves::Curves two_stage_curves(const model::Generator& gen, const std::vector<d
                                 const std::vector<audio::StepFeatures>& per_beat,
                                 const std::vector<audio::StepFeatures>& per_segment, std::uint64_t seed, Holds holds,
                                 const std::string& what, StageTimes* times, EnergyGains* energy,
-                                double energy_scale) {
+                                double energy_scale, int key_every) {
   StageTimes local;
   StageTimes& t = times ? *times : local;
   auto t0 = Clock::now();
@@ -134,7 +134,7 @@ curves::Curves two_stage_curves(const model::Generator& gen, const std::vector<d
   if (hold_last) keys.back() = keys[keys.size() - 2];
   t.stage1_s = seconds_since(t0);
   t0 = Clock::now();
-  const std::vector<model::CurveParamVector> params = gen.generate_curve_params(per_segment, keys, seed);
+  const std::vector<model::CurveParamVector> params = gen.generate_curve_params(per_segment, keys, seed, true, key_every);
   t.stage2_s = seconds_since(t0);
   t0 = Clock::now();
   curves::RawCurves raw = raw_curves(key_times, keys, params, gen.config().curve_offsets, what);

@@ -66,12 +66,13 @@ struct Holds {
 // the curves through `key_times`, grounded on the dense motion (grounded_curves). The key poses'
 // amplitude is calibrated by the model's energy calibration (energy.h) before the grounding,
 // its targets times energy_scale (`generate --energy`); `energy`, when given, receives its gains
-// (1 without a calibration and a scale of 1).
+// (1 without a calibration and a scale of 1). key_every: the keys sit on every key_every-th
+// music beat (key_times.h key_grid; stage 2's offset gain for such segments, generator.h).
 curves::Curves two_stage_curves(const model::Generator& gen, const std::vector<double>& key_times,
                                 const std::vector<audio::StepFeatures>& per_beat,
                                 const std::vector<audio::StepFeatures>& per_segment, std::uint64_t seed, Holds holds,
                                 const std::string& what, StageTimes* times = nullptr, EnergyGains* energy = nullptr,
-                                double energy_scale = 1);
+                                double energy_scale = 1, int key_every = 1);
 
 // `generate --keyposes`: the edited dance's beats and key poses kept as given (not grounded);
 // every segment whose two key poses and beat times are the ones it was made for

@@ -417,9 +417,11 @@ TEST(evaluate_cli_test, calibrate_stores_the_offset_gain_it_is_asked_for) {
   file.config.targets2.std.assign(df::model::kCurveParamDim, 1.f);
   const auto with_labels = fx.dir / "labels.dfm";
   df::model::write_model_file(with_labels, file);
-  auto calibrate = [&](const std::string& out, const std::string& gain, const std::filesystem::path& model) {
+  auto calibrate = [&](const std::string& out, const std::string& gain, const std::filesystem::path& model,
+                       const std::string& coarse = "1") {
     return run_cli({"calibrate", "--data", fx.data.string(), "--model", model.string(), "--split", "val",
-                    "--limb-rounds", "0", "--offset-gain", gain, "-o", (fx.dir / out).string()});
+                    "--limb-rounds", "0", "--offset-gain", gain, "--coarse-offset-gain", coarse, "-o",
+                    (fx.dir / out).string()});
   };
   const auto one = calibrate("one.dfm", "1", with_labels);
   ASSERT_EQ(one.exit_code, 0) << one.err;
@@ -438,16 +440,42 @@ TEST(evaluate_cli_test, calibrate_stores_the_offset_gain_it_is_asked_for) {
   EXPECT_NEAR(ratio, labels / pred, 1e-4 * ratio + 1e-5);
   EXPECT_NEAR(gain, std::clamp(ratio, 0.25, 4.0), 1e-6);
   EXPECT_NEAR(df::model::read_model_file(fx.dir / "fit.dfm").config.energy.offset_gain, gain, 1e-6);
+  EXPECT_EQ(df::model::read_model_file(fx.dir / "fit.dfm").config.energy.coarse_offset_gain, 1.0);
+  // The coarse grids' gain: fitted on the every-2nd-beat grids when asked, the other kept.
+  const auto coarse = calibrate("coarse.dfm", "1", with_labels, "0");
+  ASSERT_EQ(coarse.exit_code, 0) << coarse.err;
+  double cpred = 0, clabels = 0, cratio = 0;
+  long cn = 0;
+  const size_t cat = coarse.err.find("on the every-2nd-beat grids: ");
+  ASSERT_NE(cat, std::string::npos) << coarse.err;
+  ASSERT_EQ(std::sscanf(coarse.err.c_str() + cat,
+                        "on the every-2nd-beat grids: mean |deviation| %lf against the labels' %lf, ratio %lf (%ld offsets)",
+                        &cpred, &clabels, &cratio, &cn),
+            4)
+      << coarse.err;
+  EXPECT_GT(cn, 0);
+  EXPECT_NEAR(cratio, clabels / cpred, 1e-4 * cratio + 1e-5);
+  const auto cfile = df::model::read_model_file(fx.dir / "coarse.dfm");
+  EXPECT_NEAR(cfile.config.energy.coarse_offset_gain, std::clamp(cratio, 0.25, 4.0), 1e-6);
+  EXPECT_EQ(cfile.config.energy.offset_gain, 1.0);
   const auto given = calibrate("given.dfm", "1.5", with_labels);
   ASSERT_EQ(given.exit_code, 0) << given.err;
   EXPECT_EQ(df::model::read_model_file(fx.dir / "given.dfm").config.energy.offset_gain, 1.5);
+  // The dances: keys on every beat (--max-key-bpm 0) or on a coarser grid (--max-key-bpm 30);
+  // the every-beat gain acts on the first only, the coarse grids' gain on the second only.
   const auto song = fx.dir / "src" / "p1.wav";
-  for (const char* m : {"one", "given"})
-    ASSERT_EQ(run_cli({"generate", song.string(), "--model", (fx.dir / (std::string(m) + ".dfm")).string(), "-o",
-                       (fx.dir / (std::string(m) + ".glb")).string()})
-                  .exit_code,
-              0);
-  EXPECT_NE(df::test::read_text(fx.dir / "one.glb"), df::test::read_text(fx.dir / "given.glb"));
+  auto dance = [&](const char* m, const char* max_bpm) {
+    const std::string out = (fx.dir / (std::string(m) + "_" + max_bpm + ".glb")).string();
+    const auto g = run_cli({"generate", song.string(), "--model", (fx.dir / (std::string(m) + ".dfm")).string(),
+                            "--max-key-bpm", max_bpm, "-o", out});
+    EXPECT_EQ(g.exit_code, 0) << g.err;
+    return df::test::read_text(out);
+  };
+  ASSERT_NE(cfile.config.energy.coarse_offset_gain, 1.0);
+  EXPECT_TRUE(dance("one", "0") != dance("given", "0"));
+  EXPECT_TRUE(dance("one", "30") == dance("given", "30"));
+  EXPECT_TRUE(dance("one", "0") == dance("coarse", "0"));
+  EXPECT_TRUE(dance("one", "30") != dance("coarse", "30"));
   auto bad = calibrate("bad.dfm", "5", with_labels);
   EXPECT_EQ(bad.exit_code, 1) << bad.err;
   EXPECT_NE(bad.err.find("--offset-gain"), std::string::npos) << bad.err;

@@ -349,6 +349,17 @@ TEST(generator_test, the_offset_gain_scales_stage_twos_offsets_about_the_labels_
   one.config.energy.pairs = 3;
   ModelFile two = one;
   two.config.energy.offset_gain = 2;
+  // The coarse grids' gain acts on segments of every k > 1-th beat only, the other on every beat.
+  ModelFile coarse = one;
+  coarse.config.energy.coarse_offset_gain = 2;
+  {
+    const Generator gc(coarse), gt(two), g(one);
+    const auto segs = random_features(6, 5);
+    const auto keys = g.generate_key_poses(random_features(7, 6), 4).poses;
+    EXPECT_EQ(gc.generate_curve_params(segs, keys, 4, true, 1), g.generate_curve_params(segs, keys, 4, true, 1));
+    EXPECT_EQ(gc.generate_curve_params(segs, keys, 4, true, 2), gt.generate_curve_params(segs, keys, 4, true, 1));
+    EXPECT_NE(gc.generate_curve_params(segs, keys, 4, true, 2), g.generate_curve_params(segs, keys, 4, true, 2));
+  }
   ModelConfig off = two.config, unlabelled = two.config;
   off.energy.pairs = 0;
   unlabelled.targets2 = {};
@@ -566,10 +577,15 @@ TEST(config_test, json_round_trip_and_validation) {
   EXPECT_EQ(to_json_text(e).find("offset_gain"), std::string::npos);
   ModelConfig og = e;
   og.energy.offset_gain = 1.57;
+  og.energy.coarse_offset_gain = 3.11;
   EXPECT_NE(to_json_text(og).find(R"("offset_gain":1.57)"), std::string::npos) << to_json_text(og);
+  EXPECT_NE(to_json_text(og).find(R"("coarse_offset_gain":3.11)"), std::string::npos) << to_json_text(og);
   EXPECT_EQ(model_config_from_json_text(to_json_text(og), "t").energy.offset_gain, 1.57);
+  EXPECT_EQ(model_config_from_json_text(to_json_text(og), "t").energy.coarse_offset_gain, 3.11);
+  EXPECT_EQ(eb.energy.coarse_offset_gain, 1.0);
   for (auto breaks : {+[](EnergyCalibration& c) { c.exponent = -1; }, +[](EnergyCalibration& c) { c.max_gain = 0.5; },
                       +[](EnergyCalibration& c) { c.offset_gain = 0.1; }, +[](EnergyCalibration& c) { c.offset_gain = 5; },
+                      +[](EnergyCalibration& c) { c.coarse_offset_gain = 4.5; },
                       +[](EnergyCalibration& c) { c.log_scale = std::nan(""); }}) {
     ModelConfig x = e;
     breaks(x.energy);
