@@ -14,9 +14,9 @@
 #include "base/error.h"
 #include "base/log.h"
 #include "command.h"
-#include "curves/fit.h"
 #include "curves/spline_offsets.h"
 #include "data/dataset.h"
+#include "data/key_grid.h"
 #include "eval/dance_measures.h"
 #include "eval/motion_metrics.h"
 #include "evaluate_data.h"
@@ -79,8 +79,7 @@ double limb_speed_m_per_s(const df::motion::MotionClip& clip, const std::string&
 // dance at those keys (prepare's fit options), as the trainer's key grids. Held to
 // [kMinOffsetGain, kMaxOffsetGain]; 1 for a model without label statistics.
 struct OffsetFit {
-  double ratio = 1, gain = 1, label_mad = 0, predicted_mad = 0;
-  double label_sum = 0, predicted_sum = 0;
+  double label_sum = 0, predicted_sum = 0;  // of |offset - mean| / std
   long count = 0;
   void add(const df::model::Generator& gen, const std::vector<df::audio::StepFeatures>& per_segment,
            const std::vector<df::motion::Pose>& keys, const std::vector<double>& times,
@@ -103,13 +102,11 @@ struct OffsetFit {
       }
     }
   }
-  void finish() {
-    if (count == 0 || !(predicted_sum > 0)) return;
-    label_mad = label_sum / static_cast<double>(count);
-    predicted_mad = predicted_sum / static_cast<double>(count);
-    ratio = label_sum / predicted_sum;
-    gain = std::clamp(ratio, df::model::kMinOffsetGain, df::model::kMaxOffsetGain);
-  }
+  bool measured() const { return count > 0 && predicted_sum > 0; }
+  double label_mad() const { return count > 0 ? label_sum / static_cast<double>(count) : 0; }
+  double predicted_mad() const { return count > 0 ? predicted_sum / static_cast<double>(count) : 0; }
+  double ratio() const { return measured() ? label_sum / predicted_sum : 1; }
+  double gain() const { return std::clamp(ratio(), df::model::kMinOffsetGain, df::model::kMaxOffsetGain); }
 };
 struct OffsetFits {
   OffsetFit every_beat, coarse;
@@ -124,24 +121,13 @@ OffsetFits fit_offset_gains(const df::model::Generator& gen, const std::vector<c
                             p->key_poses.size(), " key poses for ", p->per_segment.size(), " segment features");
     fits.every_beat.add(gen, p->per_segment, p->key_poses, p->beat_times_s, p->segments, seed, 1);
     if (!coarse) continue;
-    for (std::size_t phase = 0; phase < 2; ++phase) {
-      std::vector<std::size_t> idx;
-      for (std::size_t b = phase; b < p->beat_times_s.size(); b += 2) idx.push_back(b);
-      if (idx.size() < 3) continue;
-      std::vector<double> times;
-      std::vector<df::motion::Pose> keys;
-      std::vector<df::audio::StepFeatures> segs;
-      for (std::size_t i = 0; i < idx.size(); ++i) {
-        times.push_back(p->beat_times_s[idx[i]]);
-        keys.push_back(p->key_poses[idx[i]]);
-        if (i + 1 < idx.size()) segs.push_back(df::audio::merged_segment(p->per_segment, p->beat_times_s, idx[i], idx[i + 1]));
-      }
-      const df::curves::RawCurves fitted = df::curves::fit_curves(p->motion, times, df::curves::FitOptions{});
-      fits.coarse.add(gen, segs, keys, times, fitted.segments, seed, 2);
+    for (int phase = 0; phase < 2; ++phase) {
+      const std::vector<std::size_t> beats = df::data::key_grid_beats(p->beat_times_s.size(), 2, phase);
+      if (beats.size() < 3) continue;
+      const df::data::KeyGridPair g = df::data::key_grid_pair(*p, beats, true);
+      fits.coarse.add(gen, g.per_segment, g.key_poses, g.times_s, g.segments, seed, 2);
     }
   }
-  fits.every_beat.finish();
-  fits.coarse.finish();
   return fits;
 }
 
@@ -269,8 +255,8 @@ void run_calibrate(const CalibrateOptions& o) {
   file.config.energy.split = o.split;
   const OffsetFits fits = fit_offset_gains(gen, fitted, o.seed, o.data, o.coarse_offset_gain == 0);
   const OffsetFit& offsets = fits.every_beat;
-  file.config.energy.offset_gain = o.offset_gain > 0 ? o.offset_gain : offsets.gain;
-  file.config.energy.coarse_offset_gain = o.coarse_offset_gain > 0 ? o.coarse_offset_gain : fits.coarse.gain;
+  file.config.energy.offset_gain = o.offset_gain > 0 ? o.offset_gain : offsets.gain();
+  file.config.energy.coarse_offset_gain = o.coarse_offset_gain > 0 ? o.coarse_offset_gain : fits.coarse.gain();
   file.config.validate(o.output);
   std::fprintf(stderr,
                "calibrate: log(dancer) = %.4f + %.4f log(generated) over %zu %s pairs (R^2 %.3f); within the songs "
@@ -280,13 +266,13 @@ void run_calibrate(const CalibrateOptions& o) {
   std::fprintf(stderr,
                "calibrate: stage 2's offsets d1, d2 on the dancers' key poses: mean |deviation| %.6f against the "
                "labels' %.6f (their std units), ratio %.6f; offset gain %.6f (%s)\n",
-               offsets.predicted_mad, offsets.label_mad, offsets.ratio, file.config.energy.offset_gain,
+               offsets.predicted_mad(), offsets.label_mad(), offsets.ratio(), file.config.energy.offset_gain,
                o.offset_gain == 0 ? "the ratio held to [0.25, 4], --offset-gain 0" : "--offset-gain");
   if (o.coarse_offset_gain == 0)
     std::fprintf(stderr,
                  "calibrate: on the every-2nd-beat grids: mean |deviation| %.6f against the labels' %.6f, ratio %.6f "
                  "(%ld offsets); coarse offset gain %.6f\n",
-                 fits.coarse.predicted_mad, fits.coarse.label_mad, fits.coarse.ratio, fits.coarse.count,
+                 fits.coarse.predicted_mad(), fits.coarse.label_mad(), fits.coarse.ratio(), fits.coarse.count,
                  file.config.energy.coarse_offset_gain);
   if (o.limb_rounds > 0) {
     const LimbFit limb = fit_limb_speed(file, o.model, fitted, o);

@@ -179,7 +179,10 @@ struct EnergyCalibration {
   double max_gain = 2;
   double offset_gain = 1;  // 1: stage 2's offsets as predicted (files without the field)
   double coarse_offset_gain = 1;  // the same on segments spanning k > 1 beats (files without it: 1)
-  double offset_gain_for(int key_every) const { return key_every > 1 ? coarse_offset_gain : offset_gain; }
+  // The gain for segments of every key_every-th beat (1 when the calibration is off).
+  double offset_gain_for(int key_every) const {
+    return !enabled() ? 1 : key_every > 1 ? coarse_offset_gain : offset_gain;
+  }
   int pairs = 0;          // pairs of the fit; 0 = no calibration
   std::string split;      // the split it was fitted on
   bool enabled() const { return pairs > 0; }

@@ -148,8 +148,7 @@ std::vector<CurveParamVector> Generator::generate_curve_params(
   for (std::int64_t i = 0; i < n; ++i) {
     std::memcpy(out[i].data(), y.data() + i * kCurveParamDim, kCurveParamDim * sizeof(float));
     if (sanitize) {
-      hold_offsets_to_labels(out[i], m.config.targets2,
-                             m.config.energy.enabled() ? m.config.energy.offset_gain_for(key_every) : 1.0);
+      hold_offsets_to_labels(out[i], m.config.targets2, m.config.energy.offset_gain_for(key_every));
       sanitize_curve_params(out[i]);
     }
   }

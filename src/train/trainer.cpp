@@ -17,7 +17,6 @@
 #include "base/error.h"
 #include "base/file.h"
 #include "base/log.h"
-#include "curves/fit.h"
 #include "curves/spline_offsets.h"
 #include "nn/dantrans.h"
 #include "model/formats.h"
@@ -25,6 +24,7 @@
 #include "train/checkpoint.h"
 #include "train/distributed.h"
 #include "data/frame_data.h"
+#include "data/key_grid.h"
 
 namespace df::train {
 
@@ -132,37 +132,13 @@ Sequence make_sequence(const data::PairRecord& r, const model::ModelConfig& cfg,
   return s;
 }
 
-// A coarser key grid (TrainOptions::key_grids): the key poses and per-beat vectors at beats
-// phase, phase + k, ..., each vector's interval the time to the next key (audio::beat_interval_s
-// on the grid's beats), as generate computes them on a grid of every k-th beat. With
-// `stage2_labels` (stage 2 trains on the grid too) also its segments: each k-beat segment's
-// vector audio::merged_segment of its beats' segments (what features_from_frames computes on
-// that grid, within a frame at each inner beat), the labels those fitted curves
-// (`stage2_labels`: curves::fit_curves of the dance at the grid's keys, unmirrored) give,
-// mirrored with the dance.
-struct KeyGrid {
-  std::vector<std::size_t> idx;  // the grid's beats
-  std::vector<double> grid_s;    // their times, pair time
-};
-KeyGrid key_grid_of(const data::PairRecord& r, int k, int phase) {
-  KeyGrid g;
-  for (std::size_t b = static_cast<std::size_t>(phase); b < r.per_beat.size(); b += static_cast<std::size_t>(k)) {
-    g.idx.push_back(b);
-    g.grid_s.push_back(r.beat_times_s[b]);
-  }
-  return g;
-}
-
-Sequence make_key_grid_sequence(const data::PairRecord& r, const model::ModelConfig& cfg, bool mirror, int k, int phase,
-                                const curves::RawCurves* stage2_labels) {
-  const KeyGrid g = key_grid_of(r, k, phase);
-  const auto& idx = g.idx;
-  std::vector<audio::StepFeatures> beats;
-  for (std::size_t i = 0; i < idx.size(); ++i) {
-    audio::StepFeatures f = r.per_beat[idx[i]];
-    f[audio::kFrameFeatureDim] = static_cast<float>(audio::beat_interval_s(g.grid_s, i));
-    beats.push_back(f);
-  }
+// A coarser key grid (TrainOptions::key_grids, data/key_grid.h): the key poses and per-beat
+// vectors at the grid's beats, each vector's interval the time to the next key, as generate
+// computes them on a grid of every k-th beat; when the grid has fitted labels (stage 2 trains on
+// the grid too) also its segments, their vectors audio::merged_segment of their beats' segments
+// and their labels those fitted curves, mirrored with the dance.
+Sequence make_key_grid_sequence(const data::PairRecord& r, const data::KeyGridPair& g, const model::ModelConfig& cfg,
+                                bool mirror, int k, int phase) {
   // Song-scoped vectors stay standardised over every beat of the pair (scope_features), where
   // generate standardises over the grid's own keys: the two differ by the beats' accents (the
   // downbeats of one phase). Standardising over the grid's keys instead was trained and measured
@@ -170,19 +146,15 @@ Sequence make_key_grid_sequence(const data::PairRecord& r, const model::ModelCon
   Sequence s;
   s.every = k;
   s.name = r.name + " (every " + std::to_string(k) + ", from beat " + std::to_string(phase) + (mirror ? ", mirrored)" : ")");
-  s.n = static_cast<int64_t>(idx.size());
-  s.f1 = feature_tensor(beats, cfg.stats1);
-  s.y1 = key_pose_tensor(s.n, [&](int64_t i) { return s_pose(r.key_poses[idx[static_cast<std::size_t>(i)]], mirror); }, cfg);
-  if (!stage2_labels) return s;
-  if (stage2_labels->segments.size() + 1 != idx.size())
-    throw internal_error("key grid of ", r.name, ": ", stage2_labels->segments.size(), " fitted segments for ", idx.size(), " keys");
-  std::vector<audio::StepFeatures> segs;
-  for (std::size_t i = 0; i + 1 < idx.size(); ++i) segs.push_back(audio::merged_segment(r.per_segment, r.beat_times_s, idx[i], idx[i + 1]));
-  s.f2 = feature_tensor(segs, cfg.stats2);
+  s.n = static_cast<int64_t>(g.times_s.size());
+  s.f1 = feature_tensor(g.per_beat, cfg.stats1);
+  s.y1 = key_pose_tensor(s.n, [&](int64_t i) { return s_pose(g.key_poses[static_cast<std::size_t>(i)], mirror); }, cfg);
+  if (g.segments.empty()) return s;
+  s.f2 = feature_tensor(g.per_segment, cfg.stats2);
   curves::RawCurves labels;
-  labels.beat_times_s = g.grid_s;
-  for (std::size_t i = 0; i < idx.size(); ++i) labels.key_poses.push_back(s_pose(r.key_poses[idx[i]], mirror));
-  for (const auto& seg : stage2_labels->segments) labels.segments.push_back(mirror ? curves::mirrored(seg) : seg);
+  labels.beat_times_s = g.times_s;
+  for (const auto& pose : g.key_poses) labels.key_poses.push_back(s_pose(pose, mirror));
+  for (const auto& seg : g.segments) labels.segments.push_back(mirror ? curves::mirrored(seg) : seg);
   s.y2 = curve_label_tensor(std::move(labels), cfg);
   return s;
 }
@@ -912,14 +884,13 @@ Sequences make_sequences(const TrainOptions& o, const data::Dataset& ds, const F
     bool fitted_any = false;
     for (int k = 2; k <= o.key_grids; ++k)
       for (int phase = 0; phase < k; ++phase) {
-        const KeyGrid g = key_grid_of(p, k, phase);
-        if (static_cast<int64_t>(g.idx.size()) < t + 1) continue;
-        std::optional<curves::RawCurves> fitted;
-        if (grid_stage2) fitted = curves::fit_curves(p.motion, g.grid_s, curves::FitOptions{});  // prepare's (its defaults)
-        fitted_any = fitted_any || fitted.has_value();
+        const std::vector<std::size_t> beats = data::key_grid_beats(p.beat_times_s.size(), k, phase);
+        if (static_cast<int64_t>(beats.size()) < t + 1) continue;
+        const data::KeyGridPair g = data::key_grid_pair(p, beats, grid_stage2);
+        fitted_any = fitted_any || grid_stage2;
         for (const bool mirror : {false, true}) {
           if (mirror && !o.mirror) continue;
-          sq.train.push_back(make_key_grid_sequence(p, m.config, mirror, k, phase, fitted ? &*fitted : nullptr));
+          sq.train.push_back(make_key_grid_sequence(p, g, m.config, mirror, k, phase));
         }
       }
     if (fitted_any) log.line("key grids of " + p.name + ": curves fitted");
