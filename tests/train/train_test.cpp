@@ -336,6 +336,15 @@ class TrainCli : public ::testing::Test {
     data_ = dir_ / "tiny.dfdata";
     data::save_dataset(data_, synthetic_dataset());
   }
+  // The dance as a motion that spans its beats (a frame on every beat), so that curves fit (the
+  // stage-2 key grids' labels).
+  fs::path spanning_data() {
+    data::Dataset ds = synthetic_dataset();
+    for (auto& p : ds.pairs) p.motion.fps = 2;
+    const fs::path data = dir_ / "spanning.dfdata";
+    data::save_dataset(data, ds);
+    return data;
+  }
   test::TempDir dir_;
   fs::path data_;
 };
@@ -413,11 +422,7 @@ TEST_F(TrainCli, KeyGridsAddTheEverySecondBeatSequencesToStageOne) {
 
 // Stage 2 on the grids too: each grid's segments with their own fitted curves as labels.
 TEST_F(TrainCli, KeyGridsAddTheEverySecondBeatSegmentsToStageTwo) {
-  // The dance as a motion that spans its beats (a frame on every beat), so that curves fit.
-  data::Dataset ds = synthetic_dataset();
-  for (auto& p : ds.pairs) p.motion.fps = 2;
-  const fs::path data = dir_ / "spanning.dfdata";
-  data::save_dataset(data, ds);
+  const fs::path data = spanning_data();
   auto args = tiny_args(data, dir_ / "grids2", 2);
   args.insert(args.end(), {"--stage", "2", "--key-grids", "2"});
   const auto r = test::run_cli(args);
@@ -434,10 +439,7 @@ TEST_F(TrainCli, KeyGridsAddTheEverySecondBeatSegmentsToStageTwo) {
 // window of a batch of 8; without the flag, on every crop; with weight 0, not at all; and with
 // crops longer than any grid (13 beats: the grids have 12 keys) it has no crop to measure.
 TEST_F(TrainCli, OffsetLossIsMeasuredOnTheChosenSegments) {
-  data::Dataset ds = synthetic_dataset();
-  for (auto& p : ds.pairs) p.motion.fps = 2;
-  const fs::path data = dir_ / "spanning.dfdata";
-  data::save_dataset(data, ds);
+  const fs::path data = spanning_data();
   auto offsets_in_log = [&](const std::string& run, std::vector<std::string> extra, const char* crop = "8") {
     auto args = tiny_args(data, dir_ / run, 4);
     *(std::find(args.begin(), args.end(), "--batch") + 1) = "8";
