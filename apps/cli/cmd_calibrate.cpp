@@ -1,5 +1,5 @@
 // danceformer calibrate --data FILE --model M -o OUT [--split train] [--seed N] [--max-gain G]
-//                       [--limb-rounds N] [--offset-gain G] [--coarse-offset-gain G]
+//                       [--limb-rounds N] [--offset-gain G] [--coarse-offset-gain G] [--max-key-bpm B]
 // Fits the energy calibration of a two-stage model (model::EnergyCalibration, docs/MODEL.md
 // "Energy calibration") on a prepared dataset's pairs and writes the model with it (atomically).
 #include <algorithm>
@@ -24,6 +24,8 @@
 #include "model/generator.h"
 #include "model/model_file.h"
 #include "pipeline/energy.h"
+#include "pipeline/key_times.h"
+#include "pipeline/pipeline.h"
 
 namespace {
 
@@ -33,7 +35,8 @@ struct CalibrateOptions {
   double max_gain = 2;
   int limb_rounds = 5;
   double offset_gain = 1;         // 0: fitted (fit_offset_gains)
-  double coarse_offset_gain = 1;  // 0: fitted on the every-2nd-beat grids
+  double coarse_offset_gain = 0;  // 0: fitted (fit_coarse_offset_gain)
+  double max_key_bpm = df::pipeline::Options{}.max_key_bpm;  // which pairs generate keys coarsely
 };
 
 struct Fit {
@@ -66,28 +69,24 @@ double limb_speed_m_per_s(const df::motion::MotionClip& clip, const std::string&
   return df::eval::limb_speed_m_per_s(df::eval::clip_joints(clip, df::eval::kDanceMeasuresFps, name));
 }
 
-// Stage 2's offset gains (config.h EnergyCalibration::offset_gain, coarse_offset_gain): stage 2
+// Stage 2's offset gain (config.h EnergyCalibration::offset_gain): stage 2
 // on each pair's own key poses and segment features, as it was trained, against the pair's
 // fitted curves (its labels, offsets measured from the model's base, curves/spline_offsets.h);
 // the ratio of the mean absolute deviation from the train labels' mean of the labels' inner-knot
 // offsets d1, d2 to the predictions', each offset in units of its labels' std so that every
 // curve counts alike (the root's metres beside a finger of quaternion). A regression's prediction
 // of an unpredictable part is its mean, so the ratio is the amplitude the L2 loss took away (as
-// the key-speed fit is for stage 1). On every beat: the prepared beats, keys and curves. On the
-// coarse grids: every 2nd beat from beat 0 and from beat 1, the keys the dancer's poses there,
-// each segment's vector audio::merged_segment of its beats', the labels curves fitted to the
-// dance at those keys (prepare's fit options), as the trainer's key grids. Held to
+// the key-speed fit is for stage 1): the prepared beats, keys and curves. Held to
 // [kMinOffsetGain, kMaxOffsetGain]; 1 for a model without label statistics.
 struct OffsetFit {
   double label_sum = 0, predicted_sum = 0;  // of |offset - mean| / std
   long count = 0;
   void add(const df::model::Generator& gen, const std::vector<df::audio::StepFeatures>& per_segment,
            const std::vector<df::motion::Pose>& keys, const std::vector<double>& times,
-           const std::vector<std::array<df::curves::TcbParams, df::curves::kNumCurves>>& segments, std::uint64_t seed,
-           int key_every) {
+           const std::vector<std::array<df::curves::TcbParams, df::curves::kNumCurves>>& segments, std::uint64_t seed) {
     namespace model = df::model;
     const model::FeatureStats& st = gen.config().targets2;
-    const auto predicted = gen.generate_curve_params(per_segment, keys, seed, true, key_every);
+    const auto predicted = gen.generate_curve_params(per_segment, keys, seed, true);
     df::curves::RawCurves labels;
     labels.beat_times_s = times;
     labels.key_poses = keys;
@@ -108,88 +107,154 @@ struct OffsetFit {
   double ratio() const { return measured() ? label_sum / predicted_sum : 1; }
   double gain() const { return std::clamp(ratio(), df::model::kMinOffsetGain, df::model::kMaxOffsetGain); }
 };
-struct OffsetFits {
-  OffsetFit every_beat, coarse;
-};
-OffsetFits fit_offset_gains(const df::model::Generator& gen, const std::vector<const df::data::PairRecord*>& pairs,
-                            std::uint64_t seed, const std::string& data, bool coarse) {
-  OffsetFits fits;
-  if (gen.config().targets2.mean.empty()) return fits;
+OffsetFit fit_offset_gain(const df::model::Generator& gen, const std::vector<const df::data::PairRecord*>& pairs,
+                          std::uint64_t seed, const std::string& data) {
+  OffsetFit fit;
+  if (gen.config().targets2.mean.empty()) return fit;
   for (const auto* p : pairs) {
     if (p->segments.size() != p->per_segment.size() || p->key_poses.size() != p->per_segment.size() + 1)
       throw df::input_error(data, ": pair '", p->name, "' has ", p->segments.size(), " fitted segments and ",
                             p->key_poses.size(), " key poses for ", p->per_segment.size(), " segment features");
-    fits.every_beat.add(gen, p->per_segment, p->key_poses, p->beat_times_s, p->segments, seed, 1);
-    if (!coarse) continue;
-    for (int phase = 0; phase < 2; ++phase) {
-      const std::vector<std::size_t> beats = df::data::key_grid_beats(p->beat_times_s.size(), 2, phase);
-      if (beats.size() < 3) continue;
-      const df::data::KeyGridPair g = df::data::key_grid_pair(*p, beats, true);
-      fits.coarse.add(gen, g.per_segment, g.key_poses, g.times_s, g.segments, seed, 2);
-    }
+    fit.add(gen, p->per_segment, p->key_poses, p->beat_times_s, p->segments, seed);
   }
-  return fits;
+  return fit;
+}
+
+// The secant rounds of both limb-speed fits below: each round measures r(x), the mean over the
+// pairs of log(dancer's limb speed / the dance's), and moves x by a secant step through the last
+// two rounds (the first: by -r / slope0), so that r reaches 0 (ref: the secant method, Press et
+// al., "Numerical Recipes", 3rd ed., §9.2). The rounds stop when |r| < 0.01 (1 %), when the last
+// step moved r by less than min_response times the step (the dance no longer follows x), or when
+// the next step would leave [lo, hi]. The round with the smallest |r| is kept.
+struct SecantFit {
+  double x = 0, r = 0;  // of the kept round
+  int rounds = 0;
+  std::string stop;     // why the rounds ended
+};
+struct SecantStops {
+  double slope0, min_response;
+  const char *no_response, *at_bound;
+};
+template <class RoundR>
+SecantFit secant_rounds(double x0, double lo, double hi, int rounds, const SecantStops& stops, RoundR&& r_of) {
+  double x = x0, prev_x = 0, prev_r = 0;
+  SecantFit fit{x0, 0, 0, "the rounds (--limb-rounds) ran out"};
+  for (int round = 1; round <= rounds; ++round) {
+    const double r = r_of(round, x);
+    fit.rounds = round;
+    if (round == 1 || std::abs(r) < std::abs(fit.r)) fit.x = x, fit.r = r;
+    if (std::abs(r) < 0.01) {
+      fit.stop = "within 1 %";
+      break;
+    }
+    const double slope = round == 1 ? stops.slope0 : (r - prev_r) / (x - prev_x);
+    if (round > 1 && !(slope < -stops.min_response)) {
+      fit.stop = stops.no_response;
+      break;
+    }
+    const double next = std::clamp(x - r / slope, lo, hi);
+    if (std::abs(next - x) < 1e-6) {
+      fit.stop = stops.at_bound;
+      break;
+    }
+    prev_x = x, prev_r = r;
+    x = next;
+  }
+  return fit;
 }
 
 // The second part of the fit (docs/MODEL.md "Energy calibration", "Limb speed"): the key-speed
 // fit matches the key poses' motion, but what a user sees is the dense motion stage 2, the
 // curves and the cleanup make between them, and on the train pairs that moves less than the
 // dancers (smaller path ratios). Each round generates every pair's dance exactly as `evaluate`
-// does (evaluate_data.h) with the calibration so far and measures r, the mean over the pairs of
-// log(dancer's limb speed / the dance's); log_scale, a factor on every target key speed, then
-// moves by a secant step through the last two rounds (the first round: by r, a proportional
-// response), so that r reaches 0. The limb speed answers less than proportionally (stage 2's own
-// motion, the gains' bound), and not at all once the gains are at their bound: the rounds stop
-// when |r| < 0.01 (1 %), when the last step moved r by less than a quarter of a proportional
-// response (the bound reached), or when the next step would take log_scale more than
-// log(max_gain) from the key-speed fit. The round with the smallest |r| is kept.
-struct LimbFit {
-  double r = 0;      // log(dancers' / dances' limb speed) of the kept round
-  int rounds = 0;
-  std::string stop;  // why the rounds ended
-};
-LimbFit fit_limb_speed(df::model::ModelFile& file, const std::string& source,
-                       const std::vector<const df::data::PairRecord*>& pairs, const CalibrateOptions& o) {
+// does (evaluate_data.h) with the calibration so far; x is log_scale, a factor on every target key
+// speed, its first step proportional (slope -1). The limb speed answers less than proportionally
+// (stage 2's own motion, the gains' bound), and not at all once the gains are at their bound: a
+// step that moved r by less than a quarter of a proportional response stops the rounds, as does
+// log_scale more than log(max_gain) from the key-speed fit.
+SecantFit fit_limb_speed(df::model::ModelFile& file, const std::string& source,
+                         const std::vector<const df::data::PairRecord*>& pairs, const CalibrateOptions& o) {
   std::vector<double> log_ref;
   for (const auto* p : pairs) log_ref.push_back(std::log(limb_speed_m_per_s(df::cli::reference_pair_clip(*p), p->name)));
   const double x0 = file.config.energy.log_scale, reach = std::log(o.max_gain);
-  double best_x = x0, best_r = 0, prev_x = 0, prev_r = 0;
-  LimbFit fit;
-  fit.stop = "the rounds (--limb-rounds) ran out";
-  for (int round = 1; round <= o.limb_rounds; ++round) {
-    const double x = file.config.energy.log_scale;
-    const df::model::Generator gen(file, source);
-    double r = 0;
-    for (size_t i = 0; i < pairs.size(); ++i) {
-      const double v = limb_speed_m_per_s(df::cli::danceformer_pair_clip(gen, *pairs[i], o.seed), pairs[i]->name);
-      if (!(v > 0)) throw df::input_error(o.data, ": pair '", pairs[i]->name, "': a generated dance that does not move");
-      r += (log_ref[i] - std::log(v)) / static_cast<double>(pairs.size());
-    }
-    fit.rounds = round;
-    std::fprintf(stderr, "calibrate: limb speed round %d: log_scale %.4f, dancers / dances = %.4f (geometric mean over %zu pairs)\n",
-                 round, x, std::exp(r), pairs.size());
-    if (round == 1 || std::abs(r) < std::abs(best_r)) best_x = x, best_r = r;
-    if (std::abs(r) < 0.01) {
-      fit.stop = "within 1 %";
-      break;
-    }
-    // d r / d log_scale: -1 is proportional.
-    const double slope = round == 1 ? -1.0 : (r - prev_r) / (x - prev_x);
-    if (round > 1 && !(slope < -0.25)) {
-      fit.stop = "the limb speed no longer follows the target (the gains' bound)";
-      break;
-    }
-    const double next = std::clamp(x - r / slope, x0 - reach, x0 + reach);
-    if (std::abs(next - x) < 1e-6) {
-      fit.stop = "log_scale at log(max gain) from the key-speed fit";
-      break;
-    }
-    prev_x = x, prev_r = r;
-    file.config.energy.log_scale = next;
-  }
-  file.config.energy.log_scale = best_x;
-  fit.r = best_r;
+  const SecantFit fit = secant_rounds(
+      x0, x0 - reach, x0 + reach, o.limb_rounds,
+      {-1.0, 0.25, "the limb speed no longer follows the target (the gains' bound)",
+       "log_scale at log(max gain) from the key-speed fit"},
+      [&](int round, double x) {
+        file.config.energy.log_scale = x;
+        const df::model::Generator gen(file, source);
+        double r = 0;
+        for (size_t i = 0; i < pairs.size(); ++i) {
+          const double v = limb_speed_m_per_s(df::cli::danceformer_pair_clip(gen, *pairs[i], o.seed), pairs[i]->name);
+          if (!(v > 0)) throw df::input_error(o.data, ": pair '", pairs[i]->name, "': a generated dance that does not move");
+          r += (log_ref[i] - std::log(v)) / static_cast<double>(pairs.size());
+        }
+        std::fprintf(stderr,
+                     "calibrate: limb speed round %d: log_scale %.4f, dancers / dances = %.4f (geometric mean over %zu "
+                     "pairs)\n",
+                     round, x, std::exp(r), pairs.size());
+        return r;
+      });
+  file.config.energy.log_scale = fit.x;
   return fit;
+}
+
+// The coarse grids' offset gain (config.h EnergyCalibration::coarse_offset_gain; docs/MODEL.md
+// "Energy calibration"): the limb-speed step for the pairs that `generate` keys on a coarser grid
+// (their beats' tempo above --max-key-bpm, pipeline/key_times.h key_grid), each keyed as generate
+// keys it (evaluate_data.h grid_pair_clips); x is log(gain) from 0 (gain 1), within
+// [kMinOffsetGain, kMaxOffsetGain]. The gain scales the offsets, which answer less than
+// proportionally in the limb speed (the keys' motion stays), so every step that moves r the right
+// way counts, the first taken as a proportional response. After the limb step: the every-beat
+// dances do not see this gain, the coarse ones see log_scale.
+struct CoarseFit {
+  SecantFit fit;
+  std::size_t pairs = 0;
+};
+CoarseFit fit_coarse_offset_gain(df::model::ModelFile& file, const std::string& source,
+                                 const std::vector<const df::data::PairRecord*>& all, const CalibrateOptions& o) {
+  struct Coarse {
+    const df::data::PairRecord* pair;
+    int every;
+    double log_ref;
+  };
+  std::vector<Coarse> coarse;
+  for (const auto* p : all) {
+    int every = 1;
+    df::pipeline::key_grid(p->beat_times_s, o.max_key_bpm, &every);
+    if (every > 1 && df::data::key_grid_beats(p->beat_times_s.size(), every, 0).size() >= 3) coarse.push_back({p, every, 0});
+  }
+  CoarseFit out;
+  out.pairs = coarse.size();
+  file.config.energy.coarse_offset_gain = 1;
+  if (coarse.empty()) return out;
+  std::string names;
+  for (const auto& c : coarse) names += " " + c.pair->name + " (every " + std::to_string(c.every) + ")";
+  std::fprintf(stderr, "calibrate: the %s pairs above %g BPM:%s\n", o.split.c_str(), o.max_key_bpm, names.c_str());
+  bool first = true;
+  out.fit = secant_rounds(
+      0, std::log(df::model::kMinOffsetGain), std::log(df::model::kMaxOffsetGain), o.limb_rounds,
+      {-1.0, 0.0, "the limb speed no longer follows the gain", "the gain at its bound"}, [&](int round, double x) {
+        file.config.energy.coarse_offset_gain = std::exp(x);
+        const df::model::Generator gen(file, source);
+        double r = 0;
+        for (auto& c : coarse) {
+          const df::cli::PairClips clips = df::cli::grid_pair_clips(gen, *c.pair, c.every, o.seed);
+          if (first) c.log_ref = std::log(limb_speed_m_per_s(clips.reference, c.pair->name));
+          const double v = limb_speed_m_per_s(clips.dance, c.pair->name);
+          if (!(v > 0)) throw df::input_error(o.data, ": pair '", c.pair->name, "': a generated dance that does not move");
+          r += (c.log_ref - std::log(v)) / static_cast<double>(coarse.size());
+        }
+        first = false;
+        std::fprintf(stderr,
+                     "calibrate: coarse offset gain round %d: gain %.4f, dancers / dances = %.4f (geometric mean over "
+                     "%zu pairs above %g BPM)\n",
+                     round, std::exp(x), std::exp(r), coarse.size(), o.max_key_bpm);
+        return r;
+      });
+  file.config.energy.coarse_offset_gain = std::exp(out.fit.x);
+  return out;
 }
 
 void run_calibrate(const CalibrateOptions& o) {
@@ -202,7 +267,9 @@ void run_calibrate(const CalibrateOptions& o) {
                             df::model::kMaxOffsetGain, "], got ", g);
   df::model::ModelFile file = df::model::read_model_file(o.model);
   if (!file.config.has_stage2()) throw df::usage_error("calibrate: ", o.model, " is not a two-stage model");
-  if ((o.offset_gain != 1 || o.coarse_offset_gain != 1) && file.config.targets2.mean.empty())
+  if (!(o.max_key_bpm >= 0 && o.max_key_bpm <= 1000))
+    throw df::usage_error("--max-key-bpm must be in [0, 1000], got ", o.max_key_bpm);
+  if ((o.offset_gain != 1 || (o.coarse_offset_gain != 1 && o.coarse_offset_gain != 0)) && file.config.targets2.mean.empty())
     throw df::usage_error("calibrate: ", o.model,
                           " has no label statistics (targets2): --offset-gain / --coarse-offset-gain scale stage 2's "
                           "offsets about their mean");
@@ -253,10 +320,9 @@ void run_calibrate(const CalibrateOptions& o) {
   file.config.energy.max_gain = o.max_gain;
   file.config.energy.pairs = static_cast<int>(log_gen.size());
   file.config.energy.split = o.split;
-  const OffsetFits fits = fit_offset_gains(gen, fitted, o.seed, o.data, o.coarse_offset_gain == 0);
-  const OffsetFit& offsets = fits.every_beat;
+  const OffsetFit offsets = fit_offset_gain(gen, fitted, o.seed, o.data);
   file.config.energy.offset_gain = o.offset_gain > 0 ? o.offset_gain : offsets.gain();
-  file.config.energy.coarse_offset_gain = o.coarse_offset_gain > 0 ? o.coarse_offset_gain : fits.coarse.gain();
+  file.config.energy.coarse_offset_gain = o.coarse_offset_gain > 0 ? o.coarse_offset_gain : 1;
   file.config.validate(o.output);
   std::fprintf(stderr,
                "calibrate: log(dancer) = %.4f + %.4f log(generated) over %zu %s pairs (R^2 %.3f); within the songs "
@@ -268,17 +334,29 @@ void run_calibrate(const CalibrateOptions& o) {
                "labels' %.6f (their std units), ratio %.6f; offset gain %.6f (%s)\n",
                offsets.predicted_mad(), offsets.label_mad(), offsets.ratio(), file.config.energy.offset_gain,
                o.offset_gain == 0 ? "the ratio held to [0.25, 4], --offset-gain 0" : "--offset-gain");
-  if (o.coarse_offset_gain == 0)
-    std::fprintf(stderr,
-                 "calibrate: on the every-2nd-beat grids: mean |deviation| %.6f against the labels' %.6f, ratio %.6f "
-                 "(%ld offsets); coarse offset gain %.6f\n",
-                 fits.coarse.predicted_mad(), fits.coarse.label_mad(), fits.coarse.ratio(), fits.coarse.count,
-                 file.config.energy.coarse_offset_gain);
   if (o.limb_rounds > 0) {
-    const LimbFit limb = fit_limb_speed(file, o.model, fitted, o);
+    const SecantFit limb = fit_limb_speed(file, o.model, fitted, o);
     std::fprintf(stderr, "calibrate: limb speed: log_scale %.4f (the key-speed fit %+.4f), dancers / dances %.4f after %d round(s): %s\n",
                  file.config.energy.log_scale, file.config.energy.log_scale - f.log_scale, std::exp(limb.r),
                  limb.rounds, limb.stop.c_str());
+    file.config.validate(o.output);
+  }
+  if (o.coarse_offset_gain == 0) {
+    if (file.config.targets2.mean.empty() || o.limb_rounds == 0) {
+      std::fprintf(stderr, "calibrate: coarse offset gain 1 (%s)\n",
+                   o.limb_rounds == 0 ? "--limb-rounds 0" : "the model has no label statistics");
+    } else {
+      const CoarseFit c = fit_coarse_offset_gain(file, o.model, fitted, o);
+      if (c.pairs == 0)
+        std::fprintf(stderr, "calibrate: coarse offset gain 1 (no %s pair is keyed on a coarser grid at --max-key-bpm %g)\n",
+                     o.split.c_str(), o.max_key_bpm);
+      else
+        std::fprintf(stderr,
+                     "calibrate: coarse offset gain %.4f, dancers / dances %.4f on the %zu pairs above %g BPM after %d "
+                     "round(s): %s\n",
+                     file.config.energy.coarse_offset_gain, std::exp(c.fit.r), c.pairs, o.max_key_bpm, c.fit.rounds,
+                     c.fit.stop.c_str());
+    }
     file.config.validate(o.output);
   }
   df::model::write_model_file(o.output, file);
@@ -300,9 +378,13 @@ void setup_calibrate(CLI::App& app) {
                   "size to the predictions'; default 1: as predicted, docs/MODEL.md \"Energy calibration\")")
       ->check(CLI::Number);
   cmd->add_option("--coarse-offset-gain", o->coarse_offset_gain,
-                  "The same for the segments of a coarser key grid (generate's every k-th beat above --max-key-bpm; 0: "
-                  "fitted on every pair's every-2nd-beat grids; default 1)")
+                  "The same for the segments of a coarser key grid (generate's every k-th beat above --max-key-bpm; "
+                  "default 0: fitted so that the pairs above --max-key-bpm, keyed as generate keys them, move as their "
+                  "dancers; 1 where no pair is)")
       ->check(CLI::Number);
+  cmd->add_option("--max-key-bpm", o->max_key_bpm,
+                  "The tempo above which generate keys a song on every k-th beat (its --max-key-bpm, default 135): "
+                  "which pairs the coarse offset gain is fitted on");
   cmd->add_option("--limb-rounds", o->limb_rounds,
                   "Rounds of the limb-speed step, which scales the target key speed until the dances' limb speed "
                   "meets the dancers' on the split (0: key speed only; default 5)");

@@ -19,6 +19,7 @@
 #include "motion/skeleton.h"
 #include "evaluate_data.h"
 #include "data/frame_data.h"
+#include "data/key_grid.h"
 #include "pipeline/steps.h"
 
 namespace df::cli {
@@ -29,13 +30,14 @@ struct Window {
   double start_s = 0, fps = 0;
   int frames = 0;
 };
-Window window_of(const data::PairRecord& p) {
+Window window_of(const data::PairRecord& p, double last_s) {
   Window w;
   w.start_s = p.beat_times_s.front();
   w.fps = p.motion.fps;
-  w.frames = static_cast<int>(std::floor((p.beat_times_s.back() - w.start_s) * w.fps + 1e-9)) + 1;
+  w.frames = static_cast<int>(std::floor((last_s - w.start_s) * w.fps + 1e-9)) + 1;
   return w;
 }
+Window window_of(const data::PairRecord& p) { return window_of(p, p.beat_times_s.back()); }
 
 template <class PoseAt>
 motion::MotionClip sample_window(const Window& w, PoseAt&& pose_at) {
@@ -78,6 +80,23 @@ motion::MotionClip reference_pair_clip(const data::PairRecord& p) {
 motion::MotionClip danceformer_pair_clip(const model::Generator& gen, const data::PairRecord& p, std::uint64_t seed) {
   check_pair("danceformer_pair_clip", p);
   return danceformer_clip(gen, p, window_of(p), seed);
+}
+
+PairClips grid_pair_clips(const model::Generator& gen, const data::PairRecord& p, int every, std::uint64_t seed) {
+  check_pair("grid_pair_clips", p);
+  const std::vector<std::size_t> beats = data::key_grid_beats(p.beat_times_s.size(), every, 0);
+  if (every < 2 || beats.size() < 2)
+    throw input_error("grid_pair_clips: pair '", p.name, "' has ", beats.size(), " keys on every ", every,
+                      "-th beat; 2 needed");
+  const data::KeyGridPair g = data::key_grid_pair(p, beats, false);
+  const curves::Curves curves =
+      pipeline::two_stage_curves(gen, g.times_s, g.per_beat, g.per_segment, seed, {},
+                                 "generated curves for " + p.name + " on every " + std::to_string(every) + "-th beat",
+                                 nullptr, nullptr, 1, every);
+  const motion::MotionClip dense = pipeline::dance_motion(curves, 60);
+  const Window w = window_of(p, g.times_s.back());
+  return {sample_window(w, [&](double t) { return p.motion.sample(t); }),
+          sample_window(w, [&](double t) { return dense.sample(t); })};
 }
 
 DataEvaluation generate_for_split(const DataEvaluationInput& in) {

@@ -418,10 +418,11 @@ TEST(evaluate_cli_test, calibrate_stores_the_offset_gain_it_is_asked_for) {
   const auto with_labels = fx.dir / "labels.dfm";
   df::model::write_model_file(with_labels, file);
   auto calibrate = [&](const std::string& out, const std::string& gain, const std::filesystem::path& model,
-                       const std::string& coarse = "1") {
-    return run_cli({"calibrate", "--data", fx.data.string(), "--model", model.string(), "--split", "val",
-                    "--limb-rounds", "0", "--offset-gain", gain, "--coarse-offset-gain", coarse, "-o",
-                    (fx.dir / out).string()});
+                       std::vector<std::string> more = {"--limb-rounds", "0", "--coarse-offset-gain", "1"}) {
+    std::vector<std::string> args{"calibrate", "--data", fx.data.string(), "--model", model.string(), "--split", "val",
+                                  "--offset-gain", gain, "-o", (fx.dir / out).string()};
+    args.insert(args.end(), more.begin(), more.end());
+    return run_cli(args);
   };
   const auto one = calibrate("one.dfm", "1", with_labels);
   ASSERT_EQ(one.exit_code, 0) << one.err;
@@ -441,23 +442,46 @@ TEST(evaluate_cli_test, calibrate_stores_the_offset_gain_it_is_asked_for) {
   EXPECT_NEAR(gain, std::clamp(ratio, 0.25, 4.0), 1e-6);
   EXPECT_NEAR(df::model::read_model_file(fx.dir / "fit.dfm").config.energy.offset_gain, gain, 1e-6);
   EXPECT_EQ(df::model::read_model_file(fx.dir / "fit.dfm").config.energy.coarse_offset_gain, 1.0);
-  // The coarse grids' gain: fitted on the every-2nd-beat grids when asked, the other kept.
-  const auto coarse = calibrate("coarse.dfm", "1", with_labels, "0");
+  // The coarse grids' gain (by default fitted): the limb-speed rounds on the pairs that generate
+  // keys on a coarser grid (here every 2nd beat: the clicks are at 109-133 BPM), the round closest
+  // to the dancers kept and stored, the every-beat gain left alone.
+  const auto coarse = calibrate("coarse.dfm", "1", with_labels, {"--limb-rounds", "3", "--max-key-bpm", "70"});
   ASSERT_EQ(coarse.exit_code, 0) << coarse.err;
-  double cpred = 0, clabels = 0, cratio = 0;
-  long cn = 0;
-  const size_t cat = coarse.err.find("on the every-2nd-beat grids: ");
-  ASSERT_NE(cat, std::string::npos) << coarse.err;
-  ASSERT_EQ(std::sscanf(coarse.err.c_str() + cat,
-                        "on the every-2nd-beat grids: mean |deviation| %lf against the labels' %lf, ratio %lf (%ld offsets)",
-                        &cpred, &clabels, &cratio, &cn),
-            4)
+  EXPECT_NE(coarse.err.find("calibrate: the val pairs above 70 BPM: p1 (every 2) p2 (every 2) p3 (every 2)"),
+            std::string::npos)
       << coarse.err;
-  EXPECT_GT(cn, 0);
-  EXPECT_NEAR(cratio, clabels / cpred, 1e-4 * cratio + 1e-5);
+  std::vector<std::pair<double, double>> rounds;  // (gain, dancers / dances)
+  double kept_gain = 0, kept_ratio = 0;
+  for (size_t pos = 0, end; (end = coarse.err.find('\n', pos)) != std::string::npos; pos = end + 1) {
+    const std::string line = coarse.err.substr(pos, end - pos);
+    int round = 0;
+    double g = 0, q = 0;
+    if (std::sscanf(line.c_str(), "calibrate: coarse offset gain round %d: gain %lf, dancers / dances = %lf", &round, &g,
+                    &q) == 3)
+      rounds.emplace_back(g, q);
+    std::sscanf(line.c_str(), "calibrate: coarse offset gain %lf, dancers / dances %lf on the 3 pairs", &kept_gain,
+                &kept_ratio);
+  }
+  ASSERT_GE(rounds.size(), 2u) << coarse.err;
+  EXPECT_EQ(rounds[0].first, 1.0);
+  ASSERT_GT(kept_gain, 0) << coarse.err;
+  double best = rounds[0].second;
+  for (const auto& [g, q] : rounds) {
+    EXPECT_GE(g, 0.25);
+    EXPECT_LE(g, 4.0);
+    if (std::abs(std::log(q)) < std::abs(std::log(best))) best = q;
+  }
+  EXPECT_NEAR(kept_ratio, best, 1e-4) << coarse.err;
   const auto cfile = df::model::read_model_file(fx.dir / "coarse.dfm");
-  EXPECT_NEAR(cfile.config.energy.coarse_offset_gain, std::clamp(cratio, 0.25, 4.0), 1e-6);
+  EXPECT_NEAR(cfile.config.energy.coarse_offset_gain, kept_gain, 1e-4 * kept_gain);
   EXPECT_EQ(cfile.config.energy.offset_gain, 1.0);
+  // Nothing to fit on: no pair above --max-key-bpm, or no rounds.
+  for (const auto& more : {std::vector<std::string>{"--max-key-bpm", "0"}, std::vector<std::string>{"--limb-rounds", "0"}}) {
+    const auto none = calibrate("none.dfm", "1", with_labels, more);
+    ASSERT_EQ(none.exit_code, 0) << none.err;
+    EXPECT_NE(none.err.find("calibrate: coarse offset gain 1 ("), std::string::npos) << none.err;
+    EXPECT_EQ(df::model::read_model_file(fx.dir / "none.dfm").config.energy.coarse_offset_gain, 1.0);
+  }
   const auto given = calibrate("given.dfm", "1.5", with_labels);
   ASSERT_EQ(given.exit_code, 0) << given.err;
   EXPECT_EQ(df::model::read_model_file(fx.dir / "given.dfm").config.energy.offset_gain, 1.5);
@@ -479,6 +503,9 @@ TEST(evaluate_cli_test, calibrate_stores_the_offset_gain_it_is_asked_for) {
   auto bad = calibrate("bad.dfm", "5", with_labels);
   EXPECT_EQ(bad.exit_code, 1) << bad.err;
   EXPECT_NE(bad.err.find("--offset-gain"), std::string::npos) << bad.err;
+  bad = calibrate("bad.dfm", "1", with_labels, {"--max-key-bpm", "-1"});
+  EXPECT_EQ(bad.exit_code, 1) << bad.err;
+  EXPECT_NE(bad.err.find("--max-key-bpm"), std::string::npos) << bad.err;
   bad = calibrate("bad.dfm", "0", fx.dm);
   EXPECT_EQ(bad.exit_code, 1) << bad.err;
   EXPECT_NE(bad.err.find("dm.dfm has no label statistics (targets2)"), std::string::npos) << bad.err;
