@@ -34,7 +34,7 @@ struct CalibrateOptions {
   std::uint64_t seed = 1;
   double max_gain = 2;
   int limb_rounds = 5;
-  double offset_gain = 1;         // 0: fitted (fit_offset_gains)
+  double offset_gain = 1;         // 0: fitted (fit_offset_gain)
   double coarse_offset_gain = 0;  // 0: fitted (fit_coarse_offset_gain)
   double max_key_bpm = df::pipeline::Options{}.max_key_bpm;  // which pairs generate keys coarsely
 };
@@ -122,7 +122,7 @@ OffsetFit fit_offset_gain(const df::model::Generator& gen, const std::vector<con
 
 // The secant rounds of both limb-speed fits below: each round measures r(x), the mean over the
 // pairs of log(dancer's limb speed / the dance's), and moves x by a secant step through the last
-// two rounds (the first: by -r / slope0), so that r reaches 0 (ref: the secant method, Press et
+// two rounds (the first: as if the response were proportional, slope -1), so that r reaches 0 (ref: the secant method, Press et
 // al., "Numerical Recipes", 3rd ed., §9.2). The rounds stop when |r| < 0.01 (1 %), when the last
 // step moved r by less than min_response times the step (the dance no longer follows x), or when
 // the next step would leave [lo, hi]. The round with the smallest |r| is kept.
@@ -132,13 +132,13 @@ struct SecantFit {
   std::string stop;     // why the rounds ended
 };
 struct SecantStops {
-  double slope0, min_response;
+  double min_response;
   const char *no_response, *at_bound;
 };
 template <class RoundR>
 SecantFit secant_rounds(double x0, double lo, double hi, int rounds, const SecantStops& stops, RoundR&& r_of) {
   double x = x0, prev_x = 0, prev_r = 0;
-  SecantFit fit{x0, 0, 0, "the rounds (--limb-rounds) ran out"};
+  SecantFit fit{x0, 0, 0, "the rounds ran out (--limb-rounds)"};
   for (int round = 1; round <= rounds; ++round) {
     const double r = r_of(round, x);
     fit.rounds = round;
@@ -147,7 +147,7 @@ SecantFit secant_rounds(double x0, double lo, double hi, int rounds, const Secan
       fit.stop = "within 1 %";
       break;
     }
-    const double slope = round == 1 ? stops.slope0 : (r - prev_r) / (x - prev_x);
+    const double slope = round == 1 ? -1.0 : (r - prev_r) / (x - prev_x);
     if (round > 1 && !(slope < -stops.min_response)) {
       fit.stop = stops.no_response;
       break;
@@ -168,7 +168,7 @@ SecantFit secant_rounds(double x0, double lo, double hi, int rounds, const Secan
 // curves and the cleanup make between them, and on the train pairs that moves less than the
 // dancers (smaller path ratios). Each round generates every pair's dance exactly as `evaluate`
 // does (evaluate_data.h) with the calibration so far; x is log_scale, a factor on every target key
-// speed, its first step proportional (slope -1). The limb speed answers less than proportionally
+// speed. The limb speed answers less than proportionally
 // (stage 2's own motion, the gains' bound), and not at all once the gains are at their bound: a
 // step that moved r by less than a quarter of a proportional response stops the rounds, as does
 // log_scale more than log(max_gain) from the key-speed fit.
@@ -179,7 +179,7 @@ SecantFit fit_limb_speed(df::model::ModelFile& file, const std::string& source,
   const double x0 = file.config.energy.log_scale, reach = std::log(o.max_gain);
   const SecantFit fit = secant_rounds(
       x0, x0 - reach, x0 + reach, o.limb_rounds,
-      {-1.0, 0.25, "the limb speed no longer follows the target (the gains' bound)",
+      {0.25, "the limb speed no longer follows the target (the gains' bound)",
        "log_scale at log(max gain) from the key-speed fit"},
       [&](int round, double x) {
         file.config.energy.log_scale = x;
@@ -206,7 +206,7 @@ SecantFit fit_limb_speed(df::model::ModelFile& file, const std::string& source,
 // keys it (evaluate_data.h grid_pair_clips); x is log(gain) from 0 (gain 1), within
 // [kMinOffsetGain, kMaxOffsetGain]. The gain scales the offsets, which answer less than
 // proportionally in the limb speed (the keys' motion stays), so every step that moves r the right
-// way counts, the first taken as a proportional response. After the limb step: the every-beat
+// way counts. After the limb step: the every-beat
 // dances do not see this gain, the coarse ones see log_scale.
 struct CoarseFit {
   SecantFit fit;
@@ -223,7 +223,8 @@ CoarseFit fit_coarse_offset_gain(df::model::ModelFile& file, const std::string& 
   for (const auto* p : all) {
     int every = 1;
     df::pipeline::key_grid(p->beat_times_s, o.max_key_bpm, &every);
-    if (every > 1 && df::data::key_grid_beats(p->beat_times_s.size(), every, 0).size() >= 3) coarse.push_back({p, every, 0});
+    if (every > 1 && df::data::key_grid_beats(p->beat_times_s.size(), every, 0).size() >= 2)
+      coarse.push_back({p, every, std::log(limb_speed_m_per_s(df::cli::reference_grid_pair_clip(*p, every), p->name))});
   }
   CoarseFit out;
   out.pairs = coarse.size();
@@ -232,21 +233,18 @@ CoarseFit fit_coarse_offset_gain(df::model::ModelFile& file, const std::string& 
   std::string names;
   for (const auto& c : coarse) names += " " + c.pair->name + " (every " + std::to_string(c.every) + ")";
   std::fprintf(stderr, "calibrate: the %s pairs above %g BPM:%s\n", o.split.c_str(), o.max_key_bpm, names.c_str());
-  bool first = true;
   out.fit = secant_rounds(
       0, std::log(df::model::kMinOffsetGain), std::log(df::model::kMaxOffsetGain), o.limb_rounds,
-      {-1.0, 0.0, "the limb speed no longer follows the gain", "the gain at its bound"}, [&](int round, double x) {
+      {0.0, "the limb speed no longer follows the gain", "the gain at its bound"}, [&](int round, double x) {
         file.config.energy.coarse_offset_gain = std::exp(x);
         const df::model::Generator gen(file, source);
         double r = 0;
-        for (auto& c : coarse) {
-          const df::cli::PairClips clips = df::cli::grid_pair_clips(gen, *c.pair, c.every, o.seed);
-          if (first) c.log_ref = std::log(limb_speed_m_per_s(clips.reference, c.pair->name));
-          const double v = limb_speed_m_per_s(clips.dance, c.pair->name);
+        for (const auto& c : coarse) {
+          const double v =
+              limb_speed_m_per_s(df::cli::danceformer_grid_pair_clip(gen, *c.pair, c.every, o.seed), c.pair->name);
           if (!(v > 0)) throw df::input_error(o.data, ": pair '", c.pair->name, "': a generated dance that does not move");
           r += (c.log_ref - std::log(v)) / static_cast<double>(coarse.size());
         }
-        first = false;
         std::fprintf(stderr,
                      "calibrate: coarse offset gain round %d: gain %.4f, dancers / dances = %.4f (geometric mean over "
                      "%zu pairs above %g BPM)\n",
@@ -265,10 +263,11 @@ void run_calibrate(const CalibrateOptions& o) {
     if (g != 0 && !(g >= df::model::kMinOffsetGain && g <= df::model::kMaxOffsetGain))
       throw df::usage_error(name, " must be 0 (fitted) or in [", df::model::kMinOffsetGain, ", ",
                             df::model::kMaxOffsetGain, "], got ", g);
+  df::pipeline::Options keying;
+  keying.max_key_bpm = o.max_key_bpm;
+  df::pipeline::check_options(keying);
   df::model::ModelFile file = df::model::read_model_file(o.model);
   if (!file.config.has_stage2()) throw df::usage_error("calibrate: ", o.model, " is not a two-stage model");
-  if (!(o.max_key_bpm >= 0 && o.max_key_bpm <= 1000))
-    throw df::usage_error("--max-key-bpm must be in [0, 1000], got ", o.max_key_bpm);
   if ((o.offset_gain != 1 || (o.coarse_offset_gain != 1 && o.coarse_offset_gain != 0)) && file.config.targets2.mean.empty())
     throw df::usage_error("calibrate: ", o.model,
                           " has no label statistics (targets2): --offset-gain / --coarse-offset-gain scale stage 2's "
@@ -382,12 +381,16 @@ void setup_calibrate(CLI::App& app) {
                   "default 0: fitted so that the pairs above --max-key-bpm, keyed as generate keys them, move as their "
                   "dancers; 1 where no pair is)")
       ->check(CLI::Number);
+  char max_key_bpm[32];
+  std::snprintf(max_key_bpm, sizeof max_key_bpm, "%g", o->max_key_bpm);
   cmd->add_option("--max-key-bpm", o->max_key_bpm,
-                  "The tempo above which generate keys a song on every k-th beat (its --max-key-bpm, default 135): "
-                  "which pairs the coarse offset gain is fitted on");
+                  std::string("The tempo above which generate keys a song on every k-th beat (its --max-key-bpm, "
+                              "default ") +
+                      max_key_bpm + "): the pairs the coarse offset gain is fitted on (unused when the gain is given)");
   cmd->add_option("--limb-rounds", o->limb_rounds,
                   "Rounds of the limb-speed step, which scales the target key speed until the dances' limb speed "
-                  "meets the dancers' on the split (0: key speed only; default 5)");
+                  "meets the dancers' on the split, and of the coarse offset gain's fit (0: key speed only, coarse "
+                  "offset gain 1 unless given; default 5)");
   cmd->callback([o] { run_calibrate(*o); });
 }
 

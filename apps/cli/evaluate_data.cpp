@@ -82,21 +82,30 @@ motion::MotionClip danceformer_pair_clip(const model::Generator& gen, const data
   return danceformer_clip(gen, p, window_of(p), seed);
 }
 
-PairClips grid_pair_clips(const model::Generator& gen, const data::PairRecord& p, int every, std::uint64_t seed) {
-  check_pair("grid_pair_clips", p);
-  const std::vector<std::size_t> beats = data::key_grid_beats(p.beat_times_s.size(), every, 0);
-  if (every < 2 || beats.size() < 2)
-    throw input_error("grid_pair_clips: pair '", p.name, "' has ", beats.size(), " keys on every ", every,
-                      "-th beat; 2 needed");
-  const data::KeyGridPair g = data::key_grid_pair(p, beats, false);
+// The grid's beats and its window (reference_grid_pair_clip).
+std::vector<std::size_t> grid_beats(const data::PairRecord& p, int every, const char* what) {
+  check_pair(what, p);
+  std::vector<std::size_t> beats;
+  if (every >= 2) beats = data::key_grid_beats(p.beat_times_s.size(), every, 0);
+  if (beats.size() < 2)
+    throw input_error(what, ": pair '", p.name, "' has ", beats.size(), " keys on every ", every, "-th beat; 2 needed");
+  return beats;
+}
+
+motion::MotionClip reference_grid_pair_clip(const data::PairRecord& p, int every) {
+  const std::vector<std::size_t> beats = grid_beats(p, every, "reference_grid_pair_clip");
+  return sample_window(window_of(p, p.beat_times_s[beats.back()]), [&](double t) { return p.motion.sample(t); });
+}
+
+motion::MotionClip danceformer_grid_pair_clip(const model::Generator& gen, const data::PairRecord& p, int every,
+                                              std::uint64_t seed) {
+  const data::KeyGridPair g = data::key_grid_pair(p, grid_beats(p, every, "danceformer_grid_pair_clip"), false);
   const curves::Curves curves =
       pipeline::two_stage_curves(gen, g.times_s, g.per_beat, g.per_segment, seed, {},
                                  "generated curves for " + p.name + " on every " + std::to_string(every) + "-th beat",
                                  nullptr, nullptr, 1, every);
   const motion::MotionClip dense = pipeline::dance_motion(curves, 60);
-  const Window w = window_of(p, g.times_s.back());
-  return {sample_window(w, [&](double t) { return p.motion.sample(t); }),
-          sample_window(w, [&](double t) { return dense.sample(t); })};
+  return sample_window(window_of(p, g.times_s.back()), [&](double t) { return dense.sample(t); });
 }
 
 DataEvaluation generate_for_split(const DataEvaluationInput& in) {

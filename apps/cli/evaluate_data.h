@@ -52,15 +52,15 @@ DataEvaluation generate_for_split(const DataEvaluationInput& in);
 motion::MotionClip reference_pair_clip(const data::PairRecord& p);
 motion::MotionClip danceformer_pair_clip(const model::Generator& gen, const data::PairRecord& p, std::uint64_t seed);
 
-// The pair keyed on every `every`-th of its beats from the first, as `generate` keys a song above
+// The pair keyed on every `every`-th of its beats from its first, as `generate` keys a song above
 // --max-key-bpm (pipeline/key_times.h key_grid): stage 1 on the grid's per-beat vectors, stage 2
 // on its merged segments with key_every = `every` (data/key_grid.h key_grid_pair), the rest as
-// danceformer_pair_clip; and the dancer, both on the window from the first to the grid's last key.
-// `danceformer calibrate` fits the coarse grids' offset gain on these. every >= 2, and the pair
-// needs 2 keys on the grid (input_error otherwise).
-struct PairClips {
-  motion::MotionClip reference, dance;
-};
-PairClips grid_pair_clips(const model::Generator& gen, const data::PairRecord& p, int every, std::uint64_t seed);
+// danceformer_pair_clip; and the dancer; both on the window from the first to the grid's last
+// key. Unlike `generate`, the grid starts at the pair's first beat (the dance's, not the song's)
+// and gets no keys added to cover the song. `danceformer calibrate` fits the coarse grids' offset
+// gain on these. every >= 2, and the grid needs 2 keys (input_error otherwise).
+motion::MotionClip reference_grid_pair_clip(const data::PairRecord& p, int every);
+motion::MotionClip danceformer_grid_pair_clip(const model::Generator& gen, const data::PairRecord& p, int every,
+                                              std::uint64_t seed);
 
 }  // namespace df::cli

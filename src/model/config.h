@@ -169,8 +169,8 @@ enum class CurveOffsetBase { kLine, kSpline };
 // ratio of the labels' mean |d - mean| to the predictions', in the labels' std units, stage 2 on
 // the dancers' own key poses; default 1, and 1 in the shipped model: docs/MODEL.md).
 // coarse_offset_gain does the same for the segments of a coarser key grid (`generate` keys a
-// fast song on every k-th beat, k > 1: generator.h key_every), fitted on the train pairs'
-// every-2nd-beat grids. Absent (pairs == 0): off.
+// fast song on every k-th beat, k > 1: generator.h key_every), fitted by `calibrate` so that the
+// train pairs keyed that way move as their dancers. Absent (pairs == 0): off.
 inline constexpr double kMinOffsetGain = 0.25, kMaxOffsetGain = 4;
 struct EnergyCalibration {
   double log_scale = 0;

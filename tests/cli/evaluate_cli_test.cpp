@@ -405,9 +405,11 @@ TEST(evaluate_cli_test, calibrate_fits_the_key_speeds_of_a_split_and_generate_ap
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 
-// calibrate's offset gain (docs/MODEL.md "Energy calibration", offset gain): by default 1 and
-// not written; --offset-gain 0 stores the ratio it prints, a given value is stored as given and
-// changes the dance; out of range, or on a model without label statistics, it is refused.
+// calibrate's offset gains (docs/MODEL.md "Energy calibration"): the every-beat one by default 1
+// and not written, --offset-gain 0 stores the ratio it prints; the coarse grids' one fitted by
+// limb-speed rounds on the pairs above --max-key-bpm, 1 where there are none; a given value is
+// stored as given and changes only the dances of its grid; out of range, or on a model without
+// label statistics, it is refused.
 TEST(evaluate_cli_test, calibrate_stores_the_offset_gain_it_is_asked_for) {
   PreparedFixture fx;
   ASSERT_TRUE(fx.models_made) << fx.error;
@@ -465,15 +467,16 @@ TEST(evaluate_cli_test, calibrate_stores_the_offset_gain_it_is_asked_for) {
   ASSERT_GE(rounds.size(), 2u) << coarse.err;
   EXPECT_EQ(rounds[0].first, 1.0);
   ASSERT_GT(kept_gain, 0) << coarse.err;
-  double best = rounds[0].second;
+  std::pair<double, double> best = rounds[0];
   for (const auto& [g, q] : rounds) {
     EXPECT_GE(g, 0.25);
     EXPECT_LE(g, 4.0);
-    if (std::abs(std::log(q)) < std::abs(std::log(best))) best = q;
+    if (std::abs(std::log(q)) < std::abs(std::log(best.second))) best = {g, q};
   }
-  EXPECT_NEAR(kept_ratio, best, 1e-4) << coarse.err;
+  EXPECT_NEAR(kept_ratio, best.second, 1e-4) << coarse.err;
+  EXPECT_NEAR(kept_gain, best.first, 1e-4) << coarse.err;
   const auto cfile = df::model::read_model_file(fx.dir / "coarse.dfm");
-  EXPECT_NEAR(cfile.config.energy.coarse_offset_gain, kept_gain, 1e-4 * kept_gain);
+  EXPECT_NEAR(cfile.config.energy.coarse_offset_gain, kept_gain, 5e-5);
   EXPECT_EQ(cfile.config.energy.offset_gain, 1.0);
   // Nothing to fit on: no pair above --max-key-bpm, or no rounds.
   for (const auto& more : {std::vector<std::string>{"--max-key-bpm", "0"}, std::vector<std::string>{"--limb-rounds", "0"}}) {
