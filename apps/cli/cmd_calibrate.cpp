@@ -120,12 +120,43 @@ OffsetFit fit_offset_gain(const df::model::Generator& gen, const std::vector<con
   return fit;
 }
 
-// The secant rounds of both limb-speed fits below: each round measures r(x), the mean over the
-// pairs of log(dancer's limb speed / the dance's), and moves x by a secant step through the last
-// two rounds (the first: as if the response were proportional, slope -1), so that r reaches 0 (ref: the secant method, Press et
-// al., "Numerical Recipes", 3rd ed., §9.2). The rounds stop when |r| < 0.01 (1 %), when the last
-// step moved r by less than min_response times the step (the dance no longer follows x), or when
-// the next step would leave [lo, hi]. The round with the smallest |r| is kept.
+// A pair the limb-speed fits below measure: keyed on every beat (every 1, as `evaluate` keys it)
+// or on every every-th beat (as `generate` keys a song above --max-key-bpm), and its dancer's
+// log limb speed on the same window.
+struct LimbPair {
+  const df::data::PairRecord* pair;
+  int every;
+  double log_ref;
+};
+LimbPair limb_pair(const df::data::PairRecord& p, int every) {
+  const df::motion::MotionClip ref =
+      every == 1 ? df::cli::reference_pair_clip(p) : df::cli::reference_grid_pair_clip(p, every);
+  return {&p, every, std::log(limb_speed_m_per_s(ref, p.name))};
+}
+
+// r, the mean over the pairs of log(dancer's limb speed / the dance's), the dances made with
+// `file`'s calibration as it stands.
+double limb_log_ratio(const df::model::ModelFile& file, const std::string& source, const std::vector<LimbPair>& pairs,
+                      const CalibrateOptions& o) {
+  const df::model::Generator gen(file, source);
+  double r = 0;
+  for (const LimbPair& c : pairs) {
+    const df::motion::MotionClip dance = c.every == 1
+                                             ? df::cli::danceformer_pair_clip(gen, *c.pair, o.seed)
+                                             : df::cli::danceformer_grid_pair_clip(gen, *c.pair, c.every, o.seed);
+    const double v = limb_speed_m_per_s(dance, c.pair->name);
+    if (!(v > 0)) throw df::input_error(o.data, ": pair '", c.pair->name, "': a generated dance that does not move");
+    r += (c.log_ref - std::log(v)) / static_cast<double>(pairs.size());
+  }
+  return r;
+}
+
+// The secant rounds of both limb-speed fits below: each round measures r(x) (limb_log_ratio) and
+// moves x by a secant step through the last two rounds (the first: as if the response were
+// proportional, slope -1), so that r reaches 0 (ref: the secant method, Press et al., "Numerical
+// Recipes", 3rd ed., §9.2). The rounds stop when |r| < 0.01 (1 %), when the last step moved r by
+// less than min_response times the step (the dance no longer follows x), or when the next step
+// would leave [lo, hi]. The round with the smallest |r| is kept.
 struct SecantFit {
   double x = 0, r = 0;  // of the kept round
   int rounds = 0;
@@ -138,7 +169,7 @@ struct SecantStops {
 template <class RoundR>
 SecantFit secant_rounds(double x0, double lo, double hi, int rounds, const SecantStops& stops, RoundR&& r_of) {
   double x = x0, prev_x = 0, prev_r = 0;
-  SecantFit fit{x0, 0, 0, "the rounds ran out (--limb-rounds)"};
+  SecantFit fit{x0, 0, 0, "the rounds (--limb-rounds) ran out"};
   for (int round = 1; round <= rounds; ++round) {
     const double r = r_of(round, x);
     fit.rounds = round;
@@ -168,14 +199,14 @@ SecantFit secant_rounds(double x0, double lo, double hi, int rounds, const Secan
 // curves and the cleanup make between them, and on the train pairs that moves less than the
 // dancers (smaller path ratios). Each round generates every pair's dance exactly as `evaluate`
 // does (evaluate_data.h) with the calibration so far; x is log_scale, a factor on every target key
-// speed. The limb speed answers less than proportionally
-// (stage 2's own motion, the gains' bound), and not at all once the gains are at their bound: a
-// step that moved r by less than a quarter of a proportional response stops the rounds, as does
-// log_scale more than log(max_gain) from the key-speed fit.
+// speed. The limb speed answers less than proportionally (stage 2's own motion, the gains'
+// bound), and not at all once the gains are at their bound: a step that moved r by less than a
+// quarter of a proportional response stops the rounds, as does log_scale more than log(max_gain)
+// from the key-speed fit.
 SecantFit fit_limb_speed(df::model::ModelFile& file, const std::string& source,
                          const std::vector<const df::data::PairRecord*>& pairs, const CalibrateOptions& o) {
-  std::vector<double> log_ref;
-  for (const auto* p : pairs) log_ref.push_back(std::log(limb_speed_m_per_s(df::cli::reference_pair_clip(*p), p->name)));
+  std::vector<LimbPair> measured;
+  for (const auto* p : pairs) measured.push_back(limb_pair(*p, 1));
   const double x0 = file.config.energy.log_scale, reach = std::log(o.max_gain);
   const SecantFit fit = secant_rounds(
       x0, x0 - reach, x0 + reach, o.limb_rounds,
@@ -183,13 +214,7 @@ SecantFit fit_limb_speed(df::model::ModelFile& file, const std::string& source,
        "log_scale at log(max gain) from the key-speed fit"},
       [&](int round, double x) {
         file.config.energy.log_scale = x;
-        const df::model::Generator gen(file, source);
-        double r = 0;
-        for (size_t i = 0; i < pairs.size(); ++i) {
-          const double v = limb_speed_m_per_s(df::cli::danceformer_pair_clip(gen, *pairs[i], o.seed), pairs[i]->name);
-          if (!(v > 0)) throw df::input_error(o.data, ": pair '", pairs[i]->name, "': a generated dance that does not move");
-          r += (log_ref[i] - std::log(v)) / static_cast<double>(pairs.size());
-        }
+        const double r = limb_log_ratio(file, source, measured, o);
         std::fprintf(stderr,
                      "calibrate: limb speed round %d: log_scale %.4f, dancers / dances = %.4f (geometric mean over %zu "
                      "pairs)\n",
@@ -203,28 +228,23 @@ SecantFit fit_limb_speed(df::model::ModelFile& file, const std::string& source,
 // The coarse grids' offset gain (config.h EnergyCalibration::coarse_offset_gain; docs/MODEL.md
 // "Energy calibration"): the limb-speed step for the pairs that `generate` keys on a coarser grid
 // (their beats' tempo above --max-key-bpm, pipeline/key_times.h key_grid), each keyed as generate
-// keys it (evaluate_data.h grid_pair_clips); x is log(gain) from 0 (gain 1), within
+// keys it (evaluate_data.h danceformer_grid_pair_clip); x is log(gain) from 0 (gain 1), within
 // [kMinOffsetGain, kMaxOffsetGain]. The gain scales the offsets, which answer less than
 // proportionally in the limb speed (the keys' motion stays), so every step that moves r the right
-// way counts. After the limb step: the every-beat
-// dances do not see this gain, the coarse ones see log_scale.
+// way counts. After the limb step: the every-beat dances do not see this gain, the coarse ones
+// see log_scale.
 struct CoarseFit {
   SecantFit fit;
   std::size_t pairs = 0;
 };
 CoarseFit fit_coarse_offset_gain(df::model::ModelFile& file, const std::string& source,
                                  const std::vector<const df::data::PairRecord*>& all, const CalibrateOptions& o) {
-  struct Coarse {
-    const df::data::PairRecord* pair;
-    int every;
-    double log_ref;
-  };
-  std::vector<Coarse> coarse;
+  std::vector<LimbPair> coarse;
   for (const auto* p : all) {
     int every = 1;
     df::pipeline::key_grid(p->beat_times_s, o.max_key_bpm, &every);
     if (every > 1 && df::data::key_grid_beats(p->beat_times_s.size(), every, 0).size() >= 2)
-      coarse.push_back({p, every, std::log(limb_speed_m_per_s(df::cli::reference_grid_pair_clip(*p, every), p->name))});
+      coarse.push_back(limb_pair(*p, every));
   }
   CoarseFit out;
   out.pairs = coarse.size();
@@ -237,14 +257,7 @@ CoarseFit fit_coarse_offset_gain(df::model::ModelFile& file, const std::string& 
       0, std::log(df::model::kMinOffsetGain), std::log(df::model::kMaxOffsetGain), o.limb_rounds,
       {0.0, "the limb speed no longer follows the gain", "the gain at its bound"}, [&](int round, double x) {
         file.config.energy.coarse_offset_gain = std::exp(x);
-        const df::model::Generator gen(file, source);
-        double r = 0;
-        for (const auto& c : coarse) {
-          const double v =
-              limb_speed_m_per_s(df::cli::danceformer_grid_pair_clip(gen, *c.pair, c.every, o.seed), c.pair->name);
-          if (!(v > 0)) throw df::input_error(o.data, ": pair '", c.pair->name, "': a generated dance that does not move");
-          r += (c.log_ref - std::log(v)) / static_cast<double>(coarse.size());
-        }
+        const double r = limb_log_ratio(file, source, coarse, o);
         std::fprintf(stderr,
                      "calibrate: coarse offset gain round %d: gain %.4f, dancers / dances = %.4f (geometric mean over "
                      "%zu pairs above %g BPM)\n",

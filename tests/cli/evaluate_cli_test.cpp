@@ -186,6 +186,14 @@ namespace {
 
 
 // A prepared set of four BVH + WAV pairs (three in "val"), and two tiny untrained models.
+// The complete lines of a command's output.
+std::vector<std::string> lines_of(const std::string& text) {
+  std::vector<std::string> lines;
+  for (size_t pos = 0, end; (end = text.find('\n', pos)) != std::string::npos; pos = end + 1)
+    lines.push_back(text.substr(pos, end - pos));
+  return lines;
+}
+
 struct PreparedFixture {
   TempDir dir;
   std::filesystem::path data, dm, c2f;
@@ -353,8 +361,7 @@ TEST(evaluate_cli_test, calibrate_fits_the_key_speeds_of_a_split_and_generate_ap
   ASSERT_EQ(r.exit_code, 0) << r.err;
   std::vector<double> x, y;
   double a = 0, b = 0;
-  for (size_t pos = 0, end; (end = r.err.find('\n', pos)) != std::string::npos; pos = end + 1) {
-    const std::string line = r.err.substr(pos, end - pos);
+  for (const std::string& line : lines_of(r.err)) {
     char name[32];
     double g = 0, d = 0;
     if (std::sscanf(line.c_str(), "%31s %lf %lf", name, &g, &d) == 3 && name[0] == 'p') {
@@ -454,8 +461,7 @@ TEST(evaluate_cli_test, calibrate_stores_the_offset_gain_it_is_asked_for) {
       << coarse.err;
   std::vector<std::pair<double, double>> rounds;  // (gain, dancers / dances)
   double kept_gain = 0, kept_ratio = 0;
-  for (size_t pos = 0, end; (end = coarse.err.find('\n', pos)) != std::string::npos; pos = end + 1) {
-    const std::string line = coarse.err.substr(pos, end - pos);
+  for (const std::string& line : lines_of(coarse.err)) {
     int round = 0;
     double g = 0, q = 0;
     if (std::sscanf(line.c_str(), "calibrate: coarse offset gain round %d: gain %lf, dancers / dances = %lf", &round, &g,
@@ -534,8 +540,7 @@ TEST(evaluate_cli_test, calibrate_limb_step_brings_the_dances_limb_speed_towards
   ASSERT_EQ(r.exit_code, 0) << r.err;
   std::vector<double> ratios;
   double kept = 0;
-  for (size_t pos = 0, end; (end = r.err.find('\n', pos)) != std::string::npos; pos = end + 1) {
-    const std::string line = r.err.substr(pos, end - pos);
+  for (const std::string& line : lines_of(r.err)) {
     int round = 0;
     double x = 0, q = 0;
     if (std::sscanf(line.c_str(), "calibrate: limb speed round %d: log_scale %lf, dancers / dances = %lf", &round, &x,
