@@ -1,5 +1,6 @@
 // danceformer calibrate --data FILE --model M -o OUT [--split train] [--seed N] [--max-gain G]
 //                       [--limb-rounds N] [--offset-gain G] [--coarse-offset-gain G] [--max-key-bpm B]
+//                       [--coarse-pulse-depth D]
 // Fits the energy calibration of a two-stage model (model::EnergyCalibration, docs/MODEL.md
 // "Energy calibration") on a prepared dataset's pairs and writes the model with it (atomically).
 #include <algorithm>
@@ -37,6 +38,7 @@ struct CalibrateOptions {
   double offset_gain = 1;         // 0: fitted (fit_offset_gain)
   double coarse_offset_gain = 0;  // 0: fitted (fit_coarse_offset_gain)
   double max_key_bpm = df::pipeline::Options{}.max_key_bpm;  // which pairs generate keys coarsely
+  double coarse_pulse_depth = -1;  // < 0: fitted (fit_coarse_pulse_depth)
 };
 
 struct Fit {
@@ -268,6 +270,80 @@ CoarseFit fit_coarse_offset_gain(df::model::ModelFile& file, const std::string& 
   return out;
 }
 
+// The coarse grids' beat pulse (config.h EnergyCalibration::coarse_pulse_depth; docs/MODEL.md
+// "Coarse beat pulse"). A dance keyed on every beat slows at its keys, the beats; keyed on every
+// k-th beat its curves pass the beats between keys, and the keys themselves, at speed. The
+// measure is a dance's beat consistency above chance on its pair's beats (eval::beat_alignment:
+// BC minus its mean over 30 random beat phases, the clip at 60 fps, as dance_check.py measures a
+// .glb); the target is its mean over the pairs `generate` keys on every beat, their dances as
+// `evaluate` makes them; the depth is the smallest in [0, kMaxPulseDepth] (bisection, 7 rounds:
+// to 0.9 / 128) at which the mean over the pairs keyed coarsely (danceformer_grid_pair_clip, the
+// pulse beats the pair's) meets it: as far above chance on a coarse grid as on every beat, no
+// further. 0 when the coarse pairs meet it without a pulse. After the coarse offset gain: the
+// pulse plays the dance that gain makes.
+struct PulseFit {
+  double target = 0, margin0 = 0, margin = 0;
+  std::size_t every_pairs = 0, coarse_pairs = 0;
+};
+double beat_margin(const df::motion::MotionClip& dance, const df::data::PairRecord& p, std::size_t last_beat) {
+  std::vector<double> beats;
+  for (std::size_t k = 0; k <= last_beat; ++k) beats.push_back(p.beat_times_s[k] - p.beat_times_s[0]);
+  const df::eval::BeatAlignment a =
+      df::eval::beat_alignment(df::eval::clip_joints(dance, df::eval::kDanceMeasuresFps, p.name, false), beats);
+  return a.bc01 - a.bc01_chance;
+}
+PulseFit fit_coarse_pulse_depth(df::model::ModelFile& file, const std::string& source,
+                                const std::vector<const df::data::PairRecord*>& all, const CalibrateOptions& o) {
+  std::vector<const df::data::PairRecord*> every_beat;
+  std::vector<std::pair<const df::data::PairRecord*, int>> coarse;
+  for (const auto* p : all) {
+    int every = 1;
+    df::pipeline::key_grid(p->beat_times_s, o.max_key_bpm, &every);
+    if (every == 1)
+      every_beat.push_back(p);
+    else if (df::data::key_grid_beats(p->beat_times_s.size(), every, 0).size() >= 2)
+      coarse.emplace_back(p, every);
+  }
+  PulseFit out;
+  out.every_pairs = every_beat.size();
+  out.coarse_pairs = coarse.size();
+  file.config.energy.coarse_pulse_depth = 0;
+  if (every_beat.empty() || coarse.empty()) return out;
+  {
+    const df::model::Generator gen(file, source);
+    for (const auto* p : every_beat)
+      out.target += beat_margin(df::cli::danceformer_pair_clip(gen, *p, o.seed), *p, p->beat_times_s.size() - 1) /
+                    static_cast<double>(every_beat.size());
+  }
+  auto coarse_margin = [&](double depth) {
+    file.config.energy.coarse_pulse_depth = depth;
+    const df::model::Generator gen(file, source);
+    double m = 0;
+    for (const auto& [p, every] : coarse)
+      m += beat_margin(df::cli::danceformer_grid_pair_clip(gen, *p, every, o.seed), *p,
+                       df::data::key_grid_beats(p->beat_times_s.size(), every, 0).back()) /
+           static_cast<double>(coarse.size());
+    std::fprintf(stderr,
+                 "calibrate: coarse beat pulse depth %.4f: BC - chance %.4f on the %zu pairs above %g BPM (target %.4f, "
+                 "the mean over the %zu pairs keyed on every beat)\n",
+                 depth, m, coarse.size(), o.max_key_bpm, out.target, every_beat.size());
+    return m;
+  };
+  out.margin0 = out.margin = coarse_margin(0);
+  if (out.margin0 >= out.target) return out;
+  double lo = 0, hi = df::curves::kMaxPulseDepth, at_hi = coarse_margin(hi);
+  for (int round = 0; round < 7 && at_hi >= out.target; ++round) {
+    const double mid = (lo + hi) / 2, m = coarse_margin(mid);
+    if (m >= out.target)
+      hi = mid, at_hi = m;
+    else
+      lo = mid;
+  }
+  file.config.energy.coarse_pulse_depth = hi;
+  out.margin = at_hi;
+  return out;
+}
+
 void run_calibrate(const CalibrateOptions& o) {
   if (!(o.max_gain >= 1 && o.max_gain <= 10)) throw df::usage_error("--max-gain must be in [1, 10], got ", o.max_gain);
   if (!(o.limb_rounds >= 0 && o.limb_rounds <= 10))
@@ -276,6 +352,9 @@ void run_calibrate(const CalibrateOptions& o) {
     if (g != 0 && !(g >= df::model::kMinOffsetGain && g <= df::model::kMaxOffsetGain))
       throw df::usage_error(name, " must be 0 (fitted) or in [", df::model::kMinOffsetGain, ", ",
                             df::model::kMaxOffsetGain, "], got ", g);
+  if (!(o.coarse_pulse_depth < 0) && !(o.coarse_pulse_depth >= 0 && o.coarse_pulse_depth <= df::curves::kMaxPulseDepth))
+    throw df::usage_error("--coarse-pulse-depth must be negative (fitted) or in [0, ", df::curves::kMaxPulseDepth,
+                          "], got ", o.coarse_pulse_depth);
   df::pipeline::Options keying;
   keying.max_key_bpm = o.max_key_bpm;
   df::pipeline::check_options(keying);
@@ -371,6 +450,21 @@ void run_calibrate(const CalibrateOptions& o) {
     }
     file.config.validate(o.output);
   }
+  if (!(o.coarse_pulse_depth < 0)) {
+    file.config.energy.coarse_pulse_depth = o.coarse_pulse_depth;
+  } else {
+    const PulseFit p = fit_coarse_pulse_depth(file, o.model, fitted, o);
+    if (p.coarse_pairs == 0 || p.every_pairs == 0)
+      std::fprintf(stderr, "calibrate: coarse beat pulse 0 (no %s pair keyed %s at --max-key-bpm %g)\n", o.split.c_str(),
+                   p.coarse_pairs == 0 ? "on a coarser grid" : "on every beat", o.max_key_bpm);
+    else
+      std::fprintf(stderr,
+                   "calibrate: coarse beat pulse depth %.4f: BC - chance %.4f (%.4f without a pulse) on the %zu pairs "
+                   "above %g BPM, target %.4f (the %zu pairs keyed on every beat)\n",
+                   file.config.energy.coarse_pulse_depth, p.margin, p.margin0, p.coarse_pairs, o.max_key_bpm,
+                   p.target, p.every_pairs);
+  }
+  file.config.validate(o.output);
   df::model::write_model_file(o.output, file);
   std::fprintf(stderr, "calibrate: -> %s\n", o.output.c_str());
 }
@@ -400,6 +494,11 @@ void setup_calibrate(CLI::App& app) {
                   std::string("The tempo above which generate keys a song on every k-th beat (its --max-key-bpm, "
                               "default ") +
                       max_key_bpm + "): the pairs the coarse offset gain is fitted on (unused when the gain is given)");
+  cmd->add_option("--coarse-pulse-depth", o->coarse_pulse_depth,
+                  "The beat pulse generate plays a coarse key grid's dance on, in [0, 0.9] (default -1: fitted so that "
+                  "the pairs above --max-key-bpm are as far above chance in beat consistency as the pairs keyed on "
+                  "every beat; 0 where they are without one; docs/MODEL.md \"Coarse beat pulse\")")
+      ->check(CLI::Number);
   cmd->add_option("--limb-rounds", o->limb_rounds,
                   "Rounds of the limb-speed step, which scales the target key speed until the dances' limb speed "
                   "meets the dancers' on the split, and of the coarse offset gain's fit (0: key speed only, coarse "

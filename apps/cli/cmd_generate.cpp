@@ -60,6 +60,7 @@ struct GenerateOptions {
   bool no_cleanup = false;
   double max_key_bpm = 135;
   double energy = 1;
+  double pulse = -1;  // -1: the model's (coarse grids)
   std::string rig = "smpl";  // joint names of the .glb/.gltf/.fbx/.bvh skeleton (motion::Rig)
   int preview_width = 640, preview_height = 480;
   double preview_fps = 30;
@@ -157,6 +158,14 @@ std::string energy_note(const df::pipeline::EnergyGains& g) {
   return buf;
 }
 
+// ", beat pulse 0.19": the depth of the pulse the dance is played on (none: empty).
+std::string pulse_note(const df::curves::BeatPulse& p) {
+  if (!p.active()) return {};
+  char buf[48];
+  std::snprintf(buf, sizeof buf, ", beat pulse %.2f", p.depth);
+  return buf;
+}
+
 void make_model(const GenerateOptions& o) {
   df::model::ModelConfig cfg = df::model::default_model_config(o.make_size);
   if (o.make_kind == "curve_to_frames") {
@@ -182,6 +191,7 @@ df::pipeline::Options pipeline_options(const GenerateOptions& o) {
   p.cleanup = !o.no_cleanup;
   p.max_key_bpm = o.max_key_bpm;
   p.energy_scale = o.energy;
+  p.pulse_depth = o.pulse;
   return p;
 }
 
@@ -260,7 +270,7 @@ void report(const df::pipeline::Dance& d, const GenerateOptions& o, const fs::pa
                  n_keys, d.music_beats.size(),
                  d.key_every > 1 ? (", a key on every " + std::to_string(d.key_every) + (d.key_every == 2 ? "nd" : "th") + " (--max-key-bpm)").c_str() : "",
                  d.added_keys, edit_note.c_str(), model_path.string().c_str(),
-                 energy_note(d.energy).c_str());
+                 (energy_note(d.energy) + pulse_note(d.curves->raw().pulse)).c_str());
   }
   if (d.cleanup) {
     const df::cleanup::CleanupReport& r = d.report;
@@ -364,6 +374,10 @@ void setup_generate(CLI::App& app) {
                   "Scale the dance's beat-to-beat motion: the key poses' calibrated key speed times this, in "
                   "[0.25, 4] (1: as the model was calibrated on its training dances; docs/GENERATE.md)")
       ->capture_default_str();
+  cmd->add_option("--pulse", o->pulse,
+                  "Slow the motion down on every music beat and speed it up between, along the same path, by "
+                  "this depth in [0, 0.9] on any key grid (0: none; default: the model's, on a coarse key grid "
+                  "only; docs/GENERATE.md)");
   cmd->add_flag("--no-cleanup", o->no_cleanup,
                 "Write the model's raw motion: no knee limits, per-frame grounding or foot locking (docs/CLEANUP.md)");
   cmd->add_option("--keyposes", o->keyposes,

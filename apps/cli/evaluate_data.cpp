@@ -99,11 +99,15 @@ motion::MotionClip reference_grid_pair_clip(const data::PairRecord& p, int every
 
 motion::MotionClip danceformer_grid_pair_clip(const model::Generator& gen, const data::PairRecord& p, int every,
                                               std::uint64_t seed) {
-  const data::KeyGridPair g = data::key_grid_pair(p, grid_beats(p, every, "danceformer_grid_pair_clip"), false);
+  const std::vector<std::size_t> beats = grid_beats(p, every, "danceformer_grid_pair_clip");
+  const data::KeyGridPair g = data::key_grid_pair(p, beats, false);
+  // The pulse's beats: the pair's music beats over the grid's span, as generate's are the song's.
+  const std::vector<double> music(p.beat_times_s.begin(),
+                                  p.beat_times_s.begin() + static_cast<std::ptrdiff_t>(beats.back()) + 1);
   const curves::Curves curves =
       pipeline::two_stage_curves(gen, g.times_s, g.per_beat, g.per_segment, seed, {},
                                  "generated curves for " + p.name + " on every " + std::to_string(every) + "-th beat",
-                                 nullptr, nullptr, 1, every);
+                                 nullptr, nullptr, 1, every, music);
   const motion::MotionClip dense = pipeline::dance_motion(curves, 60);
   return sample_window(window_of(p, g.times_s.back()), [&](double t) { return dense.sample(t); });
 }

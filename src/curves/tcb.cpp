@@ -24,6 +24,55 @@ std::string curve_name(int curve) {
   return std::string(motion::smpl_skeleton().names[j]) + ".rotation." + axes[c];
 }
 
+namespace {
+// The pulse beat interval holding t, or -1 outside [first, last] pulse beat (w(t) = t there).
+int pulse_interval(const std::vector<double>& b, double t) {
+  if (b.size() < 3 || !(t > b.front()) || !(t < b.back())) return -1;
+  return static_cast<int>(std::upper_bound(b.begin(), b.end(), t) - b.begin()) - 1;
+}
+constexpr double kTwoPi = 6.283185307179586476925286766559;
+
+// The ease of the first interval: g(u) = -12 u^2 + 28 u^3 - 15 u^4, the quartic with g(0) = 0,
+// g'(0) = 0 (the clock's rate 1 and flat, as before the pulse), g(1) = 1, g'(1) = 0 (cos(2 pi u)
+// at the next beat) and integral 0 over [0, 1] (the interval's duration kept); G its integral
+// from 0, G(1) = 0. The last interval is its mirror image.
+double ease_in(double u) { return u * u * (-12 + u * (28 - 15 * u)); }
+double ease_in_integral(double u) { return u * u * u * (-4 + u * (7 - 3 * u)); }
+
+// The interval i's phase u, the pulse's shape g(u) and its integral (ends eased in and out).
+struct PulsePhase {
+  double b = 0, L = 0, u = 0, g = 0, G = 0;
+};
+PulsePhase pulse_phase(const std::vector<double>& beats, int i, double t) {
+  PulsePhase p;
+  p.b = beats[static_cast<size_t>(i)];
+  p.L = beats[static_cast<size_t>(i) + 1] - p.b;
+  p.u = (t - p.b) / p.L;
+  const int last = static_cast<int>(beats.size()) - 2;
+  if (i == 0) {
+    p.g = ease_in(p.u), p.G = ease_in_integral(p.u);
+  } else if (i == last) {
+    p.g = ease_in(1 - p.u), p.G = -ease_in_integral(1 - p.u);
+  } else {
+    p.g = std::cos(kTwoPi * p.u), p.G = std::sin(kTwoPi * p.u) / kTwoPi;
+  }
+  return p;
+}
+}  // namespace
+
+double BeatPulse::curve_time_s(double time_s) const {
+  const int i = active() ? pulse_interval(beat_times_s, time_s) : -1;
+  if (i < 0) return time_s;
+  const PulsePhase p = pulse_phase(beat_times_s, i, time_s);
+  return p.b + p.L * (p.u - depth * p.G);
+}
+
+double BeatPulse::curve_rate(double time_s) const {
+  const int i = active() ? pulse_interval(beat_times_s, time_s) : -1;
+  if (i < 0) return 1;
+  return 1 - depth * pulse_phase(beat_times_s, i, time_s).g;
+}
+
 std::string RawCurves::validation_error() const {
   std::ostringstream os;
   const int n = num_keys();
@@ -91,6 +140,21 @@ std::string RawCurves::validation_error() const {
         return where(5) + " is not above u1 " + std::to_string(p.u1) + " by the knot margin 0.01";
       }
     }
+  }
+  if (!(pulse.depth >= 0 && pulse.depth <= kMaxPulseDepth)) {
+    os << "pulse depth " << pulse.depth << " is outside [0, " << kMaxPulseDepth << "]";
+    return os.str();
+  }
+  const auto& pb = pulse.beat_times_s;
+  for (size_t k = 0; k < pb.size(); ++k) {
+    if (!std::isfinite(pb[k]) || pb[k] < 0 || (k > 0 && !(pb[k] > pb[k - 1]))) {
+      os << "pulse beat " << k << " time " << pb[k] << " is not a finite time >= 0 after the one before";
+      return os.str();
+    }
+  }
+  if (pulse.depth > 0 && pb.size() < 3) {
+    os << "a pulse of depth " << pulse.depth << " needs at least 3 pulse beats, has " << pb.size();
+    return os.str();
   }
   return {};
 }
@@ -214,7 +278,7 @@ int Curves::segment_of(double time_s) const {
 }
 
 double Curves::value(int curve, double time_s) const {
-  const double t = std::clamp(time_s, start_s(), end_s());
+  const double t = std::clamp(raw_.pulse.curve_time_s(time_s), start_s(), end_s());
   const SegmentKnots& s = knots(segment_of(t), curve);
   return hermite_piece(s, piece_of(s, t), t);
 }
@@ -232,13 +296,13 @@ double hermite_derivative(const SegmentKnots& s, int i, double t) {
 }  // namespace
 
 double Curves::derivative(int curve, double time_s) const {
-  const double t = std::clamp(time_s, start_s(), end_s());
+  const double t = std::clamp(raw_.pulse.curve_time_s(time_s), start_s(), end_s());
   const SegmentKnots& s = knots(segment_of(t), curve);
-  return hermite_derivative(s, piece_of(s, t), t);
+  return hermite_derivative(s, piece_of(s, t), t) * raw_.pulse.curve_rate(time_s);
 }
 
 motion::Pose Curves::pose_at(double time_s) const {
-  const double t = std::clamp(time_s, start_s(), end_s());
+  const double t = std::clamp(raw_.pulse.curve_time_s(time_s), start_s(), end_s());
   const int k = segment_of(t);
   std::array<double, kNumCurves> v;
   for (int c = 0; c < kNumCurves; ++c) {
@@ -339,7 +403,82 @@ std::vector<std::pair<double, int>> track_times(const Curves& curves, int first,
 
 }  // namespace
 
+namespace {
+
+// to_keyframes with a pulse. Per track: a key at every knot of its components (track_times, at
+// the time the pulse plays it: w(t) = knot, by bisection, w being increasing) with the knot's in-
+// and out-tangents, and every 1 / kPulseKeyFps s between (not within an eighth of a step of a
+// knot) with the value and derivative there; tangents in curve time times the clock's rate. Within
+// a piece the played curve is a cubic of the smooth w(t), so the Hermite pieces between keys err
+// by about h^4 / 384 times its fourth derivative.
+double pulse_time_of(const BeatPulse& p, double curve_time_s, double lo, double hi) {
+  for (int i = 0; i < 80 && hi - lo > 1e-13; ++i) {
+    const double mid = (lo + hi) / 2;
+    (p.curve_time_s(mid) < curve_time_s ? lo : hi) = mid;
+  }
+  return (lo + hi) / 2;
+}
+
+std::vector<std::pair<double, int>> pulse_track_times(const Curves& curves, int first, int count, bool float_times) {
+  const BeatPulse& pulse = curves.raw().pulse;
+  std::vector<std::pair<double, int>> keys;  // (time, segment)
+  for (const auto& [tau, k] : track_times(curves, first, count, false)) {
+    const double t = pulse_time_of(pulse, tau, curves.start_s(), curves.end_s());
+    const double tf = float_times ? to_float_time(t) : t;
+    if (keys.empty() || tf > keys.back().first) keys.emplace_back(tf, k);
+  }
+  const double step = 1 / Curves::kPulseKeyFps, gap = step / 8;
+  std::vector<std::pair<double, int>> out;
+  size_t next = 0;
+  for (long f = static_cast<long>(std::ceil(curves.start_s() / step)); f * step < curves.end_s(); ++f) {
+    const double t = float_times ? to_float_time(f * step) : f * step;
+    while (next < keys.size() && keys[next].first <= t + gap) out.push_back(keys[next++]);
+    if (t - out.back().first > gap && (next == keys.size() || keys[next].first - t > gap))
+      out.emplace_back(t, curves.segment_of(pulse.curve_time_s(t)));
+  }
+  while (next < keys.size()) out.push_back(keys[next++]);
+  return out;
+}
+
+template <typename V, int N>
+void pulse_track(const Curves& curves, int first, bool float_times, motion::Track<V>& tr) {
+  tr.interpolation = motion::Interpolation::kCubicSpline;
+  for (const auto& [t, k] : pulse_track_times(curves, first, N, float_times)) {
+    const double tau = curves.raw().pulse.curve_time_s(t), rate = curves.raw().pulse.curve_rate(t);
+    const double tol = match_tolerance(t, float_times);
+    double in[N], v[N], out[N];
+    for (int i = 0; i < N; ++i) {
+      const ComponentKey c = component_key(curves, k, first + i, tau, tol);
+      in[i] = c.in * rate, v[i] = c.value, out[i] = c.out * rate;
+    }
+    tr.times_s.push_back(t);
+    if constexpr (N == 3) {
+      tr.values.push_back({in[0], in[1], in[2]});
+      tr.values.push_back({v[0], v[1], v[2]});
+      tr.values.push_back({out[0], out[1], out[2]});
+    } else {
+      tr.values.push_back({in[0], in[1], in[2], in[3]});
+      tr.values.push_back({v[0], v[1], v[2], v[3]});
+      tr.values.push_back({out[0], out[1], out[2], out[3]});
+    }
+  }
+  V zero{};
+  if constexpr (N == 4) zero.w = 0;
+  tr.values.front() = tr.values.back() = zero;  // ref: glTF 2.0 App. C: a_1 and b_n should be zero
+}
+
+motion::Keyframes pulse_keyframes(const Curves& curves, bool float_times) {
+  motion::Keyframes kf;
+  pulse_track<motion::Vec3, 3>(curves, 0, float_times, kf.root_translation_m);
+  for (int j = 0; j < motion::kNumJoints; ++j)
+    pulse_track<motion::Quat, 4>(curves, rotation_curve(j, 0), float_times, kf.rotations[j]);
+  return kf;
+}
+
+}  // namespace
+
 motion::Keyframes Curves::to_keyframes(bool float_times) const {
+  if (raw_.pulse.active()) return pulse_keyframes(*this, float_times);
   motion::Keyframes kf;
   {
     auto& tr = kf.root_translation_m;

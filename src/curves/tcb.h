@@ -74,6 +74,30 @@ using TcbParams = TcbParamsT<double>;
 // Catmull-Rom-like defaults: t = c = b = 0, knots at thirds on the straight line.
 inline TcbParams default_params() { return {0, 0, 0, 1.0 / 3.0, 0, 2.0 / 3.0, 0}; }
 
+// The beat pulse of a dance ("slow in and slow out" on the beat; docs/CURVES.md "Beat pulse"):
+// between consecutive pulse beats b_i < b_{i+1}, with L = b_{i+1} - b_i and u = (t - b_i) / L,
+// the curves are played at the curve time
+//   w(t) = b_i + L (u - depth / (2 pi) sin(2 pi u)),   w'(t) = 1 - depth cos(2 pi u),
+// so that the motion slows to (1 - depth) of its speed at every pulse beat and speeds up to
+// (1 + depth) halfway between, along the same path: the pose at each pulse beat and the time
+// spent between two of them are unchanged (ref: Lasseter 1987, "Principles of traditional
+// animation applied to 3D computer animation", SIGGRAPH, "slow in and slow out"). Before the
+// first and after the last pulse beat, w(t) = t; in the first interval the pulse eases in, its
+// cos(2 pi u) replaced by the quartic g(u) = -12 u^2 + 28 u^3 - 15 u^4 (g = g' = 0 at the first
+// beat, g = 1, g' = 0 at the second, integral 0), and out in the last (g(1 - u)), so that the
+// clock's rate is C1 everywhere (no kink of speed where the pulse starts or ends). Fewer than 3
+// pulse beats: no pulse (w(t) = t). `generate` sets it on a coarse key grid, the
+// pulse beats the music's (keys on every 2nd of them), so that the dance still marks every beat.
+inline constexpr double kMaxPulseDepth = 0.9;  // w' >= 0.1: the motion never stops
+struct BeatPulse {
+  std::vector<double> beat_times_s;  // finite, >= 0, strictly increasing; >= 3 when depth > 0
+  double depth = 0;                  // [0, kMaxPulseDepth]; 0: no pulse (w(t) = t)
+  bool active() const { return depth > 0 && beat_times_s.size() >= 3; }
+  // w(t) and w'(t) above.
+  double curve_time_s(double time_s) const;
+  double curve_rate(double time_s) const;
+};
+
 // The whole dance as curves: the plain, validated structure between stages.
 struct RawCurves {
   std::vector<double> beat_times_s;      // N >= 2, finite, >= 0, strictly increasing
@@ -85,6 +109,9 @@ struct RawCurves {
   // (stamp_segment_keys); the JSON file carries them, so that `generate --keyposes` can tell the
   // segments whose keys were edited since from those it can keep (segment_unchanged).
   std::vector<std::uint64_t> segment_keys;
+  // Optional (depth 0: none): the clock the curves are played on (BeatPulse). The key poses,
+  // segments and fingerprints are those of the curve time.
+  BeatPulse pulse;
 
   int num_keys() const { return static_cast<int>(beat_times_s.size()); }
   int num_segments() const { return static_cast<int>(segments.size()); }
@@ -93,7 +120,9 @@ struct RawCurves {
   // not finite / negative / not increasing, key pose count or segment count mismatch (also of
   // segment_keys when it is not empty), a
   // non-finite or non-unit key pose, tension / continuity / bias outside [-1, 1], u1 / u2 not
-  // ordered in (0, 1) with the margin kKnotMargin, d1 / d2 not finite.
+  // ordered in (0, 1) with the margin kKnotMargin, d1 / d2 not finite, a pulse depth outside
+  // [0, kMaxPulseDepth], pulse beats not finite / negative / not increasing, or fewer than 3 of
+  // them for a depth above 0.
   std::string validation_error() const;
   // Throws df::input_error("<source>: <problem>") when invalid.
   void validate(const std::string& source) const;
@@ -227,9 +256,11 @@ class Curves {
   double start_s() const { return raw_.beat_times_s.front(); }
   double end_s() const { return raw_.beat_times_s.back(); }
 
-  // The value of one curve at time t (seconds; clamped to [first beat, last beat]).
+  // The value of one curve at time t (seconds; clamped to [first beat, last beat]), played on
+  // the pulse's clock (raw().pulse: the curve time w(t); t itself without a pulse).
   double value(int curve, double time_s) const;
-  // Its derivative (units per second); at a knot, the outgoing one.
+  // Its derivative (units per second, d/dt of value(): the pulse's rate included); at a knot,
+  // the outgoing one.
   double derivative(int curve, double time_s) const;
   // The pose at time t: root translation and normalised rotations (clamped like value()).
   motion::Pose pose_at(double time_s) const;
@@ -247,7 +278,13 @@ class Curves {
   // to single precision and merged when equal; a component's knot data is then used at the
   // rounded time, an error of about the knot's tangent jump times one float ulp of the time
   // (~1e-6 s at 20 s), well under 1e-5 in practice.
+  // With a pulse (no longer a cubic in t): a key at every knot as above, at the time the pulse
+  // plays it, and at every 1 / kPulseKeyFps s between, tangents times the clock's rate: within a
+  // piece the played curve is a cubic of the smooth w(t), which the Hermite pieces between keys
+  // follow to about h^4 / 384 times its fourth derivative (in the test, pulse beats 0.15-0.4 s
+  // apart, 0.2 mm and 2e-4 of a quaternion component at most).
   motion::Keyframes to_keyframes(bool float_times = true) const;
+  static constexpr double kPulseKeyFps = 60;
 
   // Knots and tangents of one curve on one segment.
   const SegmentKnots& knots(int segment, int curve) const {

@@ -90,6 +90,7 @@ std::string curves_to_json(const curves::RawCurves& raw) {
     }
     j["segment_keys"] = keys_of;
   }
+  if (raw.pulse.depth > 0) j["pulse"] = {{"depth", raw.pulse.depth}, {"beat_times_s", raw.pulse.beat_times_s}};
   return j.dump() + "\n";
 }
 
@@ -157,6 +158,12 @@ curves::RawCurves curves_from_json(const std::string& text, const std::string& s
                  " segments: ignored (every segment is treated as edited)");
         raw.segment_keys.clear();
       }
+    }
+    if (auto it = j.find("pulse"); it != j.end()) {
+      raw.pulse.depth = number(field(*it, "depth", "pulse"), "pulse.depth");
+      const json& pb = array_of(field(*it, "beat_times_s", "pulse"), -1, "pulse.beat_times_s");
+      for (size_t k = 0; k < pb.size(); ++k)
+        raw.pulse.beat_times_s.push_back(number(pb[k], "pulse.beat_times_s[" + std::to_string(k) + "]"));
     }
   } catch (const std::runtime_error& e) {
     throw input_error(source, ": ", e.what());

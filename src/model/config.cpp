@@ -157,6 +157,11 @@ void EnergyCalibration::validate(const std::string& what) const {
   for (const auto& [name, g] : {std::pair{"offset_gain", offset_gain}, std::pair{"coarse_offset_gain", coarse_offset_gain}})
     if (!std::isfinite(g) || g < kMinOffsetGain || g > kMaxOffsetGain)
       throw model_error(what, ": ", name, " must be within [", kMinOffsetGain, ", ", kMaxOffsetGain, "], got ", g);
+  if (!(coarse_pulse_depth >= 0 && coarse_pulse_depth <= curves::kMaxPulseDepth))
+    throw model_error(what, ": coarse_pulse_depth must be within [0, ", curves::kMaxPulseDepth, "], got ",
+                      coarse_pulse_depth);
+  if (coarse_pulse_depth > 0 && pairs == 0)
+    throw model_error(what, ": coarse_pulse_depth other than 0 without a calibration (pairs 0)");
 }
 
 NetConfig default_net_config(Task task, const std::string& size) {
@@ -359,6 +364,7 @@ std::string to_json_text(const ModelConfig& c) {
       // Written only where it acts, so that a model without it keeps its bytes.
       if (c.energy.offset_gain != 1) j["energy"]["offset_gain"] = c.energy.offset_gain;
       if (c.energy.coarse_offset_gain != 1) j["energy"]["coarse_offset_gain"] = c.energy.coarse_offset_gain;
+      if (c.energy.coarse_pulse_depth != 0) j["energy"]["coarse_pulse_depth"] = c.energy.coarse_pulse_depth;
     }
   }
   return j.dump();
@@ -422,7 +428,7 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
       const std::string w = what + " energy";
       if (!e.is_object()) throw model_error(w, ": must be a JSON object");
       for (auto it = e.begin(); it != e.end(); ++it) {
-        static const char* kEnergyKeys[] = {"log_scale", "exponent", "local_exponent", "max_gain", "offset_gain", "coarse_offset_gain", "pairs", "split"};
+        static const char* kEnergyKeys[] = {"log_scale", "exponent", "local_exponent", "max_gain", "offset_gain", "coarse_offset_gain", "coarse_pulse_depth", "pairs", "split"};
         if (std::find(std::begin(kEnergyKeys), std::end(kEnergyKeys), it.key()) == std::end(kEnergyKeys))
           throw model_error(w, ": unknown field '", it.key(), "'");
       }
@@ -434,6 +440,7 @@ ModelConfig model_config_from_json_text(const std::string& text, const std::stri
       get_field(e, "max_gain", m.energy.max_gain, w);
       get_field(e, "offset_gain", m.energy.offset_gain, w);
       get_field(e, "coarse_offset_gain", m.energy.coarse_offset_gain, w);
+      get_field(e, "coarse_pulse_depth", m.energy.coarse_pulse_depth, w);
       get_field(e, "pairs", m.energy.pairs, w);
       get_field(e, "split", m.energy.split, w);
       if (m.energy.pairs < 1) throw model_error(w, ": pairs must be >= 1, got ", m.energy.pairs);

@@ -170,7 +170,13 @@ enum class CurveOffsetBase { kLine, kSpline };
 // the dancers' own key poses; default 1, and 1 in the shipped model: docs/MODEL.md).
 // coarse_offset_gain does the same for the segments of a coarser key grid (`generate` keys a
 // fast song on every k-th beat, k > 1: generator.h key_every), fitted by `calibrate` so that the
-// train pairs keyed that way move as their dancers. Absent (pairs == 0): off.
+// train pairs keyed that way move as their dancers. coarse_pulse_depth is the beat pulse
+// (curves/tcb.h BeatPulse) `generate` plays such a dance on, the pulse beats the music's: on a
+// coarse grid the curves pass the beats between keys at full speed and the keys themselves lose
+// their stop, and the pulse gives the dance back the beat that an every-beat dance has from its
+// keys; fitted by `calibrate` so that the train pairs keyed that way are as far above chance in
+// beat consistency as the train pairs keyed on every beat (docs/MODEL.md "Coarse beat pulse").
+// Absent (pairs == 0): off.
 inline constexpr double kMinOffsetGain = 0.25, kMaxOffsetGain = 4;
 struct EnergyCalibration {
   double log_scale = 0;
@@ -183,6 +189,9 @@ struct EnergyCalibration {
   double offset_gain_for(int key_every) const {
     return !enabled() ? 1 : key_every > 1 ? coarse_offset_gain : offset_gain;
   }
+  double coarse_pulse_depth = 0;  // [0, curves::kMaxPulseDepth]; 0: none (files without it)
+  // The pulse depth for keys on every key_every-th beat (0 on every beat or without calibration).
+  double pulse_depth_for(int key_every) const { return enabled() && key_every > 1 ? coarse_pulse_depth : 0; }
   int pairs = 0;          // pairs of the fit; 0 = no calibration
   std::string split;      // the split it was fitted on
   bool enabled() const { return pairs > 0; }

@@ -123,6 +123,10 @@ void check_options(const Options& o) {
     throw usage_error("--energy must be in [", kMinEnergyScale, ", ", kMaxEnergyScale, "], got ", o.energy_scale);
   if (!o.keyposes_file.empty() && o.energy_scale != 1)
     throw usage_error("--energy scales the generated key poses; --keyposes keeps the file's: drop one");
+  if (!(o.pulse_depth < 0) && !(o.pulse_depth >= 0 && o.pulse_depth <= curves::kMaxPulseDepth))
+    throw usage_error("--pulse must be in [0, ", curves::kMaxPulseDepth, "], got ", o.pulse_depth);
+  if (!o.keyposes_file.empty() && !(o.pulse_depth < 0))
+    throw usage_error("--pulse sets the generated dance's beat pulse; --keyposes keeps the file's: drop one");
 }
 
 void check_model(const model::Generator& gen, const Options& o, const std::filesystem::path& model_path) {
@@ -130,6 +134,9 @@ void check_model(const model::Generator& gen, const Options& o, const std::files
     throw usage_error("--keyposes needs a two-stage (danceformer) model, not ", model_path.string());
   if (is_frames_model(gen) && o.energy_scale != 1)
     throw usage_error("--energy scales key poses: it needs a two-stage (danceformer) model, not ", model_path.string());
+  if (is_frames_model(gen) && !(o.pulse_depth < 0))
+    throw usage_error("--pulse plays curves on the beat: it needs a two-stage (danceformer) model, not ",
+                      model_path.string());
 }
 
 SideInputs read_side_inputs(const Options& o) {
@@ -205,7 +212,8 @@ Dance make_dance_from(const model::Generator& gen, const audio::Audio& audio, au
       d.curves.emplace(refill_curves(gen, *in.edited, feats.per_segment, o.seed, &d.kept_segments, &st));
     else
       d.curves.emplace(two_stage_curves(gen, plan.keys, feats.per_beat, feats.per_segment, o.seed, plan.holds,
-                                        "generated curves", &st, &d.energy, o.energy_scale, plan.every));
+                                        "generated curves", &st, &d.energy, o.energy_scale, plan.every,
+                                        inside_song(plan.music_beats, audio.duration_s), o.pulse_depth));
   }
   t.stage1_s = st.stage1_s;
   t.stage2_s = st.stage2_s;

@@ -41,11 +41,15 @@ struct Options {
   bool cleanup = true;                   // false: --no-cleanup
   double max_key_bpm = 135;              // key poses on every k-th beat above this tempo (0: every beat)
   double energy_scale = 1;               // --energy: the key poses' calibrated key speed times this (energy.h)
+  // --pulse: the beat pulse's depth on any key grid (curves/tcb.h BeatPulse; 0: none); < 0 (the
+  // default): the model's, on a coarse grid only (model::EnergyCalibration::pulse_depth_for).
+  double pulse_depth = -1;
 };
 
 // Throws usage_error, in the command line's words, for --fps or --bpm outside (0, 1000], a
-// negative --max-key-bpm, --energy outside [0.25, 4], and options that exclude each other
-// (--bpm / --beats / --keyposes; --energy / --keyposes, whose key poses are the file's).
+// negative --max-key-bpm, --energy outside [0.25, 4], --pulse outside [0, 0.9], and options that
+// exclude each other (--bpm / --beats / --keyposes; --energy / --pulse / --keyposes, whose key
+// poses and pulse are the file's).
 void check_options(const Options& o);
 
 // Throws usage_error when the model cannot run these options (--keyposes and --energy need a

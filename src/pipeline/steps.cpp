@@ -119,7 +119,8 @@ curves::Curves two_stage_curves(const model::Generator& gen, const std::vector<d
                                 const std::vector<audio::StepFeatures>& per_beat,
                                 const std::vector<audio::StepFeatures>& per_segment, std::uint64_t seed, Holds holds,
                                 const std::string& what, StageTimes* times, EnergyGains* energy,
-                                double energy_scale, int key_every) {
+                                double energy_scale, int key_every, const std::vector<double>& music_beats_s,
+                                double pulse_depth) {
   StageTimes local;
   StageTimes& t = times ? *times : local;
   auto t0 = Clock::now();
@@ -140,6 +141,9 @@ curves::Curves two_stage_curves(const model::Generator& gen, const std::vector<d
   curves::RawCurves raw = raw_curves(key_times, keys, params, gen.config().curve_offsets, what);
   if (hold_first && !raw.segments.empty()) flatten(raw.segments.front());
   if (hold_last && !raw.segments.empty()) flatten(raw.segments.back());
+  const double depth = pulse_depth >= 0 ? pulse_depth : gen.config().energy.pulse_depth_for(key_every);
+  if (depth > 0 && music_beats_s.size() >= 3) raw.pulse = {music_beats_s, depth};
+  raw.validate(what);
   curves::Curves c = grounded_curves(std::move(raw));
   t.curves_s = seconds_since(t0);
   return c;
@@ -164,6 +168,7 @@ curves::Curves refill_curves(const model::Generator& gen, const curves::RawCurve
     raw = edited;
   } else {
     raw = raw_curves(edited.beat_times_s, edited.key_poses, params, gen.config().curve_offsets, "generated curves");
+    raw.pulse = edited.pulse;
     for (int s = 0; s < edited.num_segments(); ++s)
       if (keep[static_cast<size_t>(s)]) raw.segments[static_cast<size_t>(s)] = edited.segments[static_cast<size_t>(s)];
   }

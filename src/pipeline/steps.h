@@ -68,11 +68,16 @@ struct Holds {
 // its targets times energy_scale (`generate --energy`); `energy`, when given, receives its gains
 // (1 without a calibration and a scale of 1). key_every: the keys sit on every key_every-th
 // music beat (key_times.h key_grid; stage 2's offset gain for such segments, generator.h).
+// music_beats_s: the beats the keys were taken from (inside the keys' span), the beats of the
+// dance's pulse (curves/tcb.h BeatPulse) of depth pulse_depth; pulse_depth < 0: the model's for
+// the grid (model::EnergyCalibration::pulse_depth_for(key_every): on a coarse grid only). No
+// pulse with fewer than 3 music beats or a depth of 0.
 curves::Curves two_stage_curves(const model::Generator& gen, const std::vector<double>& key_times,
                                 const std::vector<audio::StepFeatures>& per_beat,
                                 const std::vector<audio::StepFeatures>& per_segment, std::uint64_t seed, Holds holds,
                                 const std::string& what, StageTimes* times = nullptr, EnergyGains* energy = nullptr,
-                                double energy_scale = 1, int key_every = 1);
+                                double energy_scale = 1, int key_every = 1,
+                                const std::vector<double>& music_beats_s = {}, double pulse_depth = -1);
 
 // `generate --keyposes`: the edited dance's beats and key poses kept as given (not grounded);
 // every segment whose two key poses and beat times are the ones it was made for

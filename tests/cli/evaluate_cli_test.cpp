@@ -427,7 +427,8 @@ TEST(evaluate_cli_test, calibrate_stores_the_offset_gain_it_is_asked_for) {
   const auto with_labels = fx.dir / "labels.dfm";
   df::model::write_model_file(with_labels, file);
   auto calibrate = [&](const std::string& out, const std::string& gain, const std::filesystem::path& model,
-                       std::vector<std::string> more = {"--limb-rounds", "0", "--coarse-offset-gain", "1"}) {
+                       std::vector<std::string> more = {"--limb-rounds", "0", "--coarse-offset-gain", "1",
+                                                        "--coarse-pulse-depth", "0"}) {
     std::vector<std::string> args{"calibrate", "--data", fx.data.string(), "--model", model.string(), "--split", "val",
                                   "--offset-gain", gain, "-o", (fx.dir / out).string()};
     args.insert(args.end(), more.begin(), more.end());
@@ -518,6 +519,84 @@ TEST(evaluate_cli_test, calibrate_stores_the_offset_gain_it_is_asked_for) {
   bad = calibrate("bad.dfm", "0", fx.dm);
   EXPECT_EQ(bad.exit_code, 1) << bad.err;
   EXPECT_NE(bad.err.find("dm.dfm has no label statistics (targets2)"), std::string::npos) << bad.err;
+  EXPECT_FALSE(std::filesystem::exists(fx.dir / "bad.dfm"));
+}
+
+// calibrate's coarse beat pulse (docs/MODEL.md "Coarse beat pulse"): the target is the
+// every-beat pairs' BC above chance, the rounds bisect the depth on the pairs keyed coarsely, the
+// depth kept is the smallest measured that meets the target, and generate plays the coarse
+// grid's dance (only) on it; a given depth is stored as given, a bad one refused.
+TEST(evaluate_cli_test, calibrate_fits_the_coarse_beat_pulse) {
+  PreparedFixture fx;
+  ASSERT_TRUE(fx.models_made) << fx.error;
+  // The clicks of p1, p2, p3 are at 133, 120 and 109 BPM: above 115 BPM p1 and p2 are keyed on
+  // every 2nd beat, p3 on every beat.
+  auto calibrate = [&](const std::string& out, std::vector<std::string> more) {
+    std::vector<std::string> args{"calibrate", "--data", fx.data.string(), "--model", fx.dm.string(), "--split", "val",
+                                  "--limb-rounds", "0", "--max-key-bpm", "115", "-o", (fx.dir / out).string()};
+    args.insert(args.end(), more.begin(), more.end());
+    return run_cli(args);
+  };
+  const auto fit = calibrate("pulse.dfm", {});
+  ASSERT_EQ(fit.exit_code, 0) << fit.err;
+  std::vector<std::pair<double, double>> rounds;  // (depth, BC - chance)
+  double target = NAN, kept = NAN, kept_margin = NAN;
+  for (const std::string& line : lines_of(fit.err)) {
+    double d = 0, m = 0, t = 0;
+    std::size_t n = 0;
+    if (std::sscanf(line.c_str(), "calibrate: coarse beat pulse depth %lf: BC - chance %lf on the %zu pairs above 115 BPM (target %lf",
+                    &d, &m, &n, &t) == 4) {
+      EXPECT_EQ(n, 2u) << line;
+      rounds.emplace_back(d, m);
+      target = t;
+    }
+    std::sscanf(line.c_str(), "calibrate: coarse beat pulse depth %lf: BC - chance %lf (", &kept, &kept_margin);
+  }
+  ASSERT_GE(rounds.size(), 1u) << fit.err;
+  ASSERT_FALSE(std::isnan(kept)) << fit.err;
+  EXPECT_NE(fit.err.find("target " + std::to_string(target).substr(0, 6)), std::string::npos) << fit.err;
+  EXPECT_EQ(rounds[0].first, 0.0);
+  double smallest_meeting = NAN;
+  for (const auto& [d, m] : rounds) {
+    EXPECT_GE(d, 0.0);
+    EXPECT_LE(d, 0.9);
+    if (m >= target && !(d >= smallest_meeting)) smallest_meeting = d;
+  }
+  if (rounds[0].second >= target) {
+    EXPECT_EQ(rounds.size(), 1u) << fit.err;
+    EXPECT_EQ(kept, 0.0);
+  } else if (rounds.size() > 2) {
+    EXPECT_NEAR(kept, smallest_meeting, 1e-4) << fit.err;
+    // The bisection's last lower bound: within 0.9 / 128 below, short of the target.
+    bool bracketed = false;
+    for (const auto& [d, m] : rounds) bracketed |= d < kept && d >= kept - 0.9 / 128 - 1e-4 && m < target;
+    EXPECT_TRUE(bracketed) << fit.err;
+  }
+  const double stored = df::model::read_model_file(fx.dir / "pulse.dfm").config.energy.coarse_pulse_depth;
+  EXPECT_NEAR(stored, kept, 5e-5);
+  // Given: stored as given; generate plays the coarse grid's dance on it, the every-beat dance not.
+  for (const char* d : {"0", "0.5"}) {
+    const auto given = calibrate(std::string("given") + d + ".dfm", {"--coarse-pulse-depth", d});
+    ASSERT_EQ(given.exit_code, 0) << given.err;
+    EXPECT_EQ(df::model::read_model_file(fx.dir / (std::string("given") + d + ".dfm")).config.energy.coarse_pulse_depth,
+              std::stod(d));
+  }
+  const auto song = fx.dir / "src" / "p1.wav";
+  auto dance = [&](const std::string& m, const char* max_bpm) {
+    const std::string out = (fx.dir / (m + "_" + max_bpm + ".glb")).string();
+    const auto g = run_cli({"generate", song.string(), "--model", (fx.dir / (m + ".dfm")).string(), "--max-key-bpm",
+                            max_bpm, "-o", out});
+    EXPECT_EQ(g.exit_code, 0) << g.err;
+    EXPECT_EQ(g.err.find("beat pulse") != std::string::npos, m == "given0.5" && std::string(max_bpm) == "30") << g.err;
+    return df::test::read_text(out);
+  };
+  EXPECT_TRUE(dance("given0", "0") == dance("given0.5", "0"));
+  EXPECT_TRUE(dance("given0", "30") != dance("given0.5", "30"));
+  for (const char* bad : {"0.95", "nan"}) {
+    const auto b = calibrate("bad.dfm", {"--coarse-pulse-depth", bad});
+    EXPECT_NE(b.exit_code, 0) << b.err;
+    EXPECT_NE(b.err.find("--coarse-pulse-depth"), std::string::npos) << b.err;
+  }
   EXPECT_FALSE(std::filesystem::exists(fx.dir / "bad.dfm"));
 }
 

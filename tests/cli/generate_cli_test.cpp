@@ -307,6 +307,67 @@ TEST(GenerateCli, EnergyScalesTheKeyPosesMotion) {
   EXPECT_GT(beat_motion(df::io::read_motion(d / "more.bvh")), 1.2 * beat_motion(df::io::read_motion(d / "plain.bvh")));
 }
 
+// --pulse: the dance played on the beat pulse (docs/GENERATE.md "Beat pulse"): the same key poses
+// and curves (the .json adds the pulse), the same poses on the beats, slower on the beats and
+// faster between them; 0 is the model's own dance on this every-beat song (whose default has no
+// pulse), and generate says the depth it played.
+TEST(GenerateCli, PulseSlowsTheDanceOnTheBeats) {
+  REQUIRE_GENERATE();
+  TempDir d;
+  const auto plain = run_cli(gen_args({"--no-cleanup", "-o", (d / "plain.json").string(), "--also", (d / "plain.bvh").string()}));
+  const auto zero = run_cli(gen_args({"--no-cleanup", "-o", (d / "zero.json").string(), "--pulse", "0"}));
+  const auto pulsed = run_cli(gen_args({"--no-cleanup", "-o", (d / "pulsed.json").string(), "--also",
+                                        (d / "pulsed.bvh").string(), "--also", (d / "pulsed.glb").string(),
+                                        "--pulse", "0.5"}));
+  ASSERT_EQ(plain.exit_code, 0) << plain.err;
+  ASSERT_EQ(zero.exit_code, 0) << zero.err;
+  ASSERT_EQ(pulsed.exit_code, 0) << pulsed.err;
+  EXPECT_EQ(plain.err.find("beat pulse"), std::string::npos) << plain.err;
+  EXPECT_NE(pulsed.err.find(", beat pulse 0.50"), std::string::npos) << pulsed.err;
+  EXPECT_EQ(df::test::read_text(d / "plain.json"), df::test::read_text(d / "zero.json"));
+  const auto a = df::io::read_curves_json(d / "plain.json"), b = df::io::read_curves_json(d / "pulsed.json");
+  EXPECT_EQ(a.pulse.depth, 0.0);
+  EXPECT_EQ(b.pulse.depth, 0.5);
+  EXPECT_GE(b.pulse.beat_times_s.size(), 20u);
+  EXPECT_EQ(a.beat_times_s, b.beat_times_s);
+  ASSERT_EQ(a.num_keys(), b.num_keys());
+  // The same keys but for the grounding's one height shift (measured on the played motion).
+  const double dy = b.key_poses[0].root_translation_m.y - a.key_poses[0].root_translation_m.y;
+  EXPECT_LT(std::abs(dy), 0.01);
+  for (int k = 0; k < a.num_keys(); ++k) {
+    EXPECT_EQ(a.key_poses[k].root_translation_m.x, b.key_poses[k].root_translation_m.x) << k;
+    EXPECT_NEAR(b.key_poses[k].root_translation_m.y - a.key_poses[k].root_translation_m.y, dy, 1e-12) << k;
+    EXPECT_EQ(a.key_poses[k].local_rotations, b.key_poses[k].local_rotations) << k;
+  }
+  // The speed (mean joint speed, world) on the beats against halfway between them.
+  const df::motion::MotionClip p = df::io::read_motion(d / "plain.bvh"), q = df::io::read_motion(d / "pulsed.bvh");
+  auto speed = [](const df::motion::MotionClip& c, double t) {
+    const auto& sk = df::motion::smpl_skeleton();
+    const double h = 1.0 / 120;
+    const auto x = df::motion::forward_kinematics(sk, c.sample(t - h)).positions_m;
+    const auto y = df::motion::forward_kinematics(sk, c.sample(t + h)).positions_m;
+    double v = 0;
+    for (int j = 0; j < df::motion::kNumJoints; ++j) v += df::motion::norm(y[j] - x[j]) / (2 * h) / df::motion::kNumJoints;
+    return v;
+  };
+  double on_p = 0, mid_p = 0, on_q = 0, mid_q = 0, pose_gap = 0;
+  const auto& beats = b.pulse.beat_times_s;
+  for (size_t i = 2; i + 3 < beats.size(); ++i) {
+    on_p += speed(p, beats[i]), on_q += speed(q, beats[i]);
+    const double mid = (beats[i] + beats[i + 1]) / 2;
+    mid_p += speed(p, mid), mid_q += speed(q, mid);
+    pose_gap = std::max(pose_gap, max_joint_step_m(df::motion::MotionClip{60, {p.sample(beats[i]), q.sample(beats[i])}}, 0, 1));
+  }
+  EXPECT_LT(on_q / mid_q, 0.6 * on_p / mid_p) << on_p << " " << mid_p << " " << on_q << " " << mid_q;
+  EXPECT_LT(pose_gap, 0.01);  // the same pose on every beat (the .bvh's frames a 60th of a second apart)
+  // The .glb (no cleanup: the curves' keys) plays the pulsed dance.
+  const df::motion::MotionClip g = df::io::read_motion(d / "pulsed.glb");
+  double glb_gap = 0;
+  for (double t = 1; t < 10; t += 0.37)
+    glb_gap = std::max(glb_gap, max_joint_step_m(df::motion::MotionClip{60, {g.sample(t), q.sample(t)}}, 0, 1));
+  EXPECT_LT(glb_gap, 0.02);
+}
+
 TEST(GenerateCli, BakedGltfAndBeatsFile) {
   REQUIRE_GENERATE();
   TempDir d;
@@ -472,6 +533,12 @@ TEST(GenerateCli, BadInputIsRefusedWithoutPartialOutput) {
   expect_refused(d, {"generate", song, "--model", shared().c2f_model.string(), "-o", out, "--energy", "2"}, 1,
                  "--energy scales key poses", inputs2);
   expect_refused(d, {"generate", song, "--model", model, "-o", out, "--energy", "2", "--keyposes", in("bad_keys.json")},
+                 1, "--keyposes keeps the file's", inputs2);
+  expect_refused(d, {"generate", song, "--model", model, "-o", out, "--pulse", "0.95"}, 1,
+                 "--pulse must be in [0, 0.9], got 0.95", inputs2);
+  expect_refused(d, {"generate", song, "--model", shared().c2f_model.string(), "-o", out, "--pulse", "0.2"}, 1,
+                 "--pulse plays curves on the beat", inputs2);
+  expect_refused(d, {"generate", song, "--model", model, "-o", out, "--pulse", "0.2", "--keyposes", in("bad_keys.json")},
                  1, "--keyposes keeps the file's", inputs2);
   expect_refused(d, {"generate", song, "--model", model, "-o", out, "--preview", in("p.avi")}, 1, "--preview", inputs2);
 }

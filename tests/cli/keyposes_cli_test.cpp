@@ -11,6 +11,7 @@
 #include "curves/tcb.h"
 #include "io/curves_json.h"
 #include "io/motion_io.h"
+#include "model/model_file.h"
 #include "motion/clip.h"
 #include "motion/skeleton.h"
 #include "test_util.h"
@@ -58,6 +59,14 @@ TEST(KeyposesCli, AnUneditedFileGivesItsOwnDance) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto raw = df::io::read_curves_json(d / "a.json");
   ASSERT_EQ(raw.segment_keys.size(), raw.segments.size());
+  // The example is keyed on every 2nd beat: the file carries the shipped model's beat pulse, and
+  // the dance made from the file plays on it (the same bytes below).
+  EXPECT_NE(r.err.find("a key on every 2nd"), std::string::npos) << r.err;
+  const double depth =
+      df::model::read_model_file(df::test::source_dir() / "models" / "danceformer-default.dfm").config.energy.coarse_pulse_depth;
+  EXPECT_GT(depth, 0);
+  EXPECT_EQ(raw.pulse.depth, depth);
+  EXPECT_GE(raw.pulse.beat_times_s.size(), 2u * (raw.beat_times_s.size() - 3));  // two beats per key, less the cover keys
   r = run_cli(gen({"--keyposes", (d / "a.json").string(), "-o", (d / "b.glb").string(), "--also",
                    (d / "b.bvh").string(), "--also", (d / "b.json").string()}));
   ASSERT_EQ(r.exit_code, 0) << r.err;

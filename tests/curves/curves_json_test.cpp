@@ -13,10 +13,18 @@ using namespace df::curves;
 
 TEST(curves_json_test, round_trips_exactly) {
   std::mt19937 rng(8);
-  const RawCurves raw = df::test::random_curves(rng);
+  RawCurves raw = df::test::random_curves(rng);
   df::test::TempDir dir;
+  // Without a pulse the document has no "pulse"; with one it round-trips.
+  df::io::write_curves_json(dir / "plain.json", raw);
+  EXPECT_FALSE(nlohmann::json::parse(df::test::read_text(dir / "plain.json")).contains("pulse"));
+  EXPECT_EQ(df::io::read_curves_json(dir / "plain.json").pulse.depth, 0.0);
+  raw.pulse.beat_times_s = {raw.beat_times_s[0], 0.1 + raw.beat_times_s[0], raw.beat_times_s[1] + 1.0 / 3};
+  raw.pulse.depth = 0.2320312;
   df::io::write_curves_json(dir / "c.json", raw);
   const RawCurves back = df::io::read_curves_json(dir / "c.json");
+  EXPECT_EQ(back.pulse.depth, raw.pulse.depth);
+  EXPECT_EQ(back.pulse.beat_times_s, raw.pulse.beat_times_s);
   ASSERT_EQ(back.num_keys(), raw.num_keys());
   ASSERT_EQ(back.num_segments(), raw.num_segments());
   for (int k = 0; k < raw.num_keys(); ++k) {
@@ -88,6 +96,14 @@ TEST(curves_json_test, bad_documents_get_errors_naming_the_problem) {
                 .find("bad.json: invalid curves: segment 0 root_translation.x: tension 3"),
             std::string::npos);
   EXPECT_NE(error_of(edited([](auto& j) { j["beat_times_s"][1] = 0.0; })).find("not strictly increasing"),
+            std::string::npos);
+  EXPECT_NE(error_of(edited([](auto& j) { j["pulse"] = {{"depth", 0.3}}; })).find("pulse has no \"beat_times_s\""),
+            std::string::npos);
+  EXPECT_NE(error_of(edited([](auto& j) { j["pulse"] = {{"depth", "deep"}, {"beat_times_s", {0, 1}}}; }))
+                .find("pulse.depth is not a number"),
+            std::string::npos);
+  EXPECT_NE(error_of(edited([](auto& j) { j["pulse"] = {{"depth", 1.5}, {"beat_times_s", {0, 1}}}; }))
+                .find("bad.json: invalid curves: pulse depth 1.5 is outside [0, 0.9]"),
             std::string::npos);
   // Missing file.
   EXPECT_THROW(df::io::read_curves_json("/nonexistent/c.json"), df::Error);

@@ -395,3 +395,99 @@ TEST(tcb_test, mirrored_parameters_give_the_mirrored_motion) {
     EXPECT_EQ(p.u2, q.u2);
   }
 }
+
+// The beat pulse (BeatPulse): the curves played on the warped clock w(t), the path unchanged,
+// the poses at the pulse beats unchanged, slow on them (rate 1 - depth) and fast halfway (1 +
+// depth), t itself outside the pulse beats; derivative() is d/dt of value() with the rate; the
+// keyframes of a pulsed dance reproduce it by the glTF formula; bad pulses are refused.
+TEST(tcb_test, a_beat_pulse_slows_the_curves_on_its_beats_along_the_same_path) {
+  std::mt19937 rng(31);
+  df::test::RandomCurveSpec spec;
+  spec.num_beats = 9;
+  RawCurves raw = df::test::random_curves(rng, spec);
+  const Curves plain(raw);
+  // Pulse beats: every key and a beat halfway between keys (a grid of every 2nd beat), not
+  // reaching the last key.
+  for (int k = 0; k + 1 < raw.num_keys(); ++k) {
+    raw.pulse.beat_times_s.push_back(raw.beat_times_s[k]);
+    raw.pulse.beat_times_s.push_back((raw.beat_times_s[k] + raw.beat_times_s[k + 1]) / 2);
+  }
+  raw.pulse.depth = 0.4;
+  ASSERT_EQ(raw.validation_error(), "");
+  const Curves pulsed(raw);
+  const BeatPulse& p = raw.pulse;
+  const auto& b = p.beat_times_s;
+  for (size_t i = 0; i < b.size(); ++i) {
+    EXPECT_NEAR(p.curve_time_s(b[i]), b[i], 1e-12);
+    // Eased in and out: the rate 1 and flat at the first and last pulse beat.
+    const bool end = i == 0 || i + 1 == b.size();
+    EXPECT_NEAR(p.curve_rate(b[i]), end ? 1.0 : 0.6, 1e-12) << i;
+    for (double side : {-1e-5, 1e-5})
+      EXPECT_NEAR(p.curve_rate(b[i] + side), end ? 1.0 : 0.6, 1e-7) << i;  // flat: no kink
+    // Halfway: 1 + depth, in the first and last interval 1 - depth g(1/2), g(1/2) = -0.4375.
+    if (i + 1 < b.size())
+      EXPECT_NEAR(p.curve_rate((b[i] + b[i + 1]) / 2), i == 0 || i + 2 == b.size() ? 1.175 : 1.4, 1e-12) << i;
+    for (int c = 0; c < kNumCurves; c += 7) EXPECT_NEAR(pulsed.value(c, b[i]), plain.value(c, b[i]), 1e-12);
+  }
+  // Outside the pulse beats (after the last): the clock is t.
+  const double after = (b.back() + raw.beat_times_s.back()) / 2;
+  EXPECT_EQ(p.curve_time_s(after), after);
+  EXPECT_EQ(p.curve_rate(after), 1.0);
+  std::uniform_real_distribution<double> U(pulsed.start_s(), pulsed.end_s());
+  double prev_w = -1;
+  std::vector<double> ts;
+  for (int i = 0; i < 300; ++i) ts.push_back(U(rng));
+  std::sort(ts.begin(), ts.end());
+  for (double t : ts) {
+    const double w = p.curve_time_s(t);
+    EXPECT_GT(w, prev_w);  // monotone: the dance never runs backwards
+    prev_w = w;
+    EXPECT_NEAR((p.curve_time_s(t + 1e-6) - p.curve_time_s(t - 1e-6)) / 2e-6, p.curve_rate(t), 1e-5);
+    for (int c : {0, 1, rotation_curve(16, 2)}) {
+      EXPECT_NEAR(pulsed.value(c, t), plain.value(c, w), 1e-12);
+      if (std::abs(t - w) > 1e-4) EXPECT_NE(pulsed.value(c, t), plain.value(c, t));
+      EXPECT_NEAR(pulsed.derivative(c, t), plain.derivative(c, w) * p.curve_rate(t), 1e-9);
+    }
+  }
+  // The keyframes: a key every 1/60 s, the curves reproduced by the glTF formula.
+  const df::motion::Keyframes kf = pulsed.to_keyframes();
+  EXPECT_EQ(kf.validation_error(), "");
+  // A key every 1/60 s and at the 1 + 3 x 2 knots of each segment (some merged with the grid).
+  EXPECT_GE(kf.root_translation_m.num_keys(), (pulsed.end_s() - pulsed.start_s()) * 60);
+  EXPECT_LE(kf.root_translation_m.num_keys(), (pulsed.end_s() - pulsed.start_s()) * 60 + 2 + 7 * raw.num_segments());
+  double worst = 0;
+  for (double t : ts) {
+    const Vec3 r{gltf_cubic(kf.root_translation_m, t, [](const Vec3& v) { return v.x; }),
+                 gltf_cubic(kf.root_translation_m, t, [](const Vec3& v) { return v.y; }),
+                 gltf_cubic(kf.root_translation_m, t, [](const Vec3& v) { return v.z; })};
+    worst = std::max(worst, df::motion::norm(r - pulsed.pose_at(t).root_translation_m));
+    const auto& tr = kf.rotations[9];
+    const Quat q = df::motion::normalized(Quat{gltf_cubic(tr, t, [](const Quat& v) { return v.x; }),
+                                                gltf_cubic(tr, t, [](const Quat& v) { return v.y; }),
+                                                gltf_cubic(tr, t, [](const Quat& v) { return v.z; }),
+                                                gltf_cubic(tr, t, [](const Quat& v) { return v.w; })});
+    const Quat o = pulsed.pose_at(t).local_rotations[9];
+    worst = std::max({worst, std::abs(q.x - o.x), std::abs(q.y - o.y), std::abs(q.z - o.z), std::abs(q.w - o.w)});
+  }
+  // Pulse beats 0.15-0.4 s apart here, about 0.2 mm / 2e-4 at most (docs/CURVES.md "Beat pulse").
+  EXPECT_LT(worst, 3e-4);
+  // Bad pulses.
+  const double nan = std::nan("");
+  const std::vector<std::pair<std::string, std::function<void(RawCurves&)>>> cases = {
+      {"pulse depth -0.1 is outside", [](RawCurves& r) { r.pulse.depth = -0.1; }},
+      {"pulse depth 0.95 is outside", [](RawCurves& r) { r.pulse.depth = 0.95; }},
+      {"pulse depth nan", [&](RawCurves& r) { r.pulse.depth = nan; }},
+      {"pulse beat 3 time", [](RawCurves& r) { r.pulse.beat_times_s[3] = r.pulse.beat_times_s[2]; }},
+      {"pulse beat 0 time -1", [](RawCurves& r) { r.pulse.beat_times_s[0] = -1; }},
+      {"needs at least 3 pulse beats, has 2", [](RawCurves& r) { r.pulse.beat_times_s.resize(2); }},
+  };
+  for (const auto& [expect, mutate] : cases) {
+    RawCurves r = raw;
+    mutate(r);
+    EXPECT_NE(r.validation_error().find(expect), std::string::npos) << expect << " in " << r.validation_error();
+  }
+  RawCurves none = raw;
+  none.pulse.beat_times_s.clear();
+  none.pulse.depth = 0;
+  EXPECT_EQ(none.validation_error(), "");
+}
