@@ -150,7 +150,7 @@ PYBIND11_MODULE(danceformer, m) {
       "generate",
       [](const std::filesystem::path& song, std::uint64_t seed, double fps, std::optional<std::filesystem::path> model_path,
          double bpm, std::optional<std::vector<double>> beat_times, bool cleanup, double max_key_bpm,
-         std::optional<std::filesystem::path> keyposes, double energy) {
+         std::optional<std::filesystem::path> keyposes, double energy, std::optional<double> pulse) {
         danceformer::GenerateOptions o;
         o.seed = seed;
         o.fps = fps;
@@ -161,16 +161,19 @@ PYBIND11_MODULE(danceformer, m) {
         o.max_key_bpm = max_key_bpm;
         if (keyposes) o.keyposes = *keyposes;
         o.energy = energy;
+        if (pulse) o.pulse = *pulse;
         py::gil_scoped_release release;
         return danceformer::generate(song, o);
       },
       py::arg("song"), py::kw_only(), py::arg("seed") = 1, py::arg("fps") = 60.0, py::arg("model_path") = py::none(),
       py::arg("bpm") = 0.0, py::arg("beat_times") = py::none(), py::arg("cleanup") = true,
       py::arg("max_key_bpm") = 135.0, py::arg("keyposes") = py::none(), py::arg("energy") = 1.0,
+      py::arg("pulse") = py::none(),
       "Makes a dance for a song (WAV, FLAC, OGG, MP3, ...), as `danceformer generate` does.\n"
       "seed, fps, model_path (default: the installed model), bpm (0: estimate), beat_times (instead of\n"
       "tracking), cleanup, max_key_bpm, keyposes (an edited dance's .json), energy (the key poses'\n"
-      "calibrated key speed times this, in [0.25, 4]). Raises danceformer.Error.");
+      "calibrated key speed times this, in [0.25, 4]), pulse (the beat pulse's depth\n"
+      "on any key grid, in [0, 0.9]; None: the model's, on a coarse grid). Raises danceformer.Error.");
   m.def("default_model_path", &danceformer::default_model_path, "Where generate finds the default model.");
   std::vector<std::string> names(danceformer::joint_names().begin(), danceformer::joint_names().end());
   m.attr("joint_names") = py::tuple(py::cast(names));

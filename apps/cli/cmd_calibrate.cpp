@@ -279,7 +279,8 @@ CoarseFit fit_coarse_offset_gain(df::model::ModelFile& file, const std::string& 
 // `evaluate` makes them; the depth is the smallest in [0, kMaxPulseDepth] (bisection, 7 rounds:
 // to 0.9 / 128) at which the mean over the pairs keyed coarsely (danceformer_grid_pair_clip, the
 // pulse beats the pair's) meets it: as far above chance on a coarse grid as on every beat, no
-// further. 0 when the coarse pairs meet it without a pulse. After the coarse offset gain: the
+// further. 0 when the coarse pairs meet it without a pulse, 0.9 (said) when even that does not.
+// After the coarse offset gain: the
 // pulse plays the dance that gain makes.
 struct PulseFit {
   double target = 0, margin0 = 0, margin = 0;
@@ -460,9 +461,10 @@ void run_calibrate(const CalibrateOptions& o) {
     else
       std::fprintf(stderr,
                    "calibrate: coarse beat pulse depth %.4f: BC - chance %.4f (%.4f without a pulse) on the %zu pairs "
-                   "above %g BPM, target %.4f (the %zu pairs keyed on every beat)\n",
+                   "above %g BPM, target %.4f (the %zu pairs keyed on every beat)%s\n",
                    file.config.energy.coarse_pulse_depth, p.margin, p.margin0, p.coarse_pairs, o.max_key_bpm,
-                   p.target, p.every_pairs);
+                   p.target, p.every_pairs,
+                   p.margin < p.target ? "; the target not met at the largest depth, 0.9, kept" : "");
   }
   file.config.validate(o.output);
   df::model::write_model_file(o.output, file);

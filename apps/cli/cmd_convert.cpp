@@ -39,7 +39,8 @@ void run_convert(const ConvertOptions& o) {
   df::io::WriteOptions w;
   w.fps = o.fps;
   w.rig = rig;
-  // generate's curves JSON to glTF without --fps: the exact curves (CUBICSPLINE keys), as
+  // generate's curves JSON to glTF without --fps: the curves' CUBICSPLINE keys (exact; on a beat
+  // pulse within 0.2 mm, curves::Curves::to_keyframes), as
   // `generate --no-cleanup` writes them; to anything else: sampled at --fps (default 60).
   const std::string out_ext = df::lower_extension(o.output);
   if (format == MotionFormat::kJson && o.fps == 0 && (out_ext == "glb" || out_ext == "gltf")) {
@@ -52,7 +53,7 @@ void run_convert(const ConvertOptions& o) {
     if (df::io::is_curves_json(head)) {
       const df::curves::Curves curves(df::io::read_curves_json(o.input));
       df::io::write_gltf(o.output, curves.to_keyframes(), df::io::GltfOptions{rig});
-      df::log_info("wrote ", o.output, ": the exact curves of ", o.input);
+      df::log_info("wrote ", o.output, ": the curves of ", o.input, " (CUBICSPLINE keys)");
       return;
     }
   }

@@ -6,7 +6,7 @@
 // export. The work is the pipeline's (src/pipeline, shared with the public API); this file
 // parses the command line, checks the outputs, reports and writes. OUT's extension picks the
 // format: .glb / .gltf (cleaned: LINEAR keys at every frame of --fps; --no-cleanup:
-// CUBICSPLINE keys = the exact curves, --bake: LINEAR keys at --fps),
+// CUBICSPLINE keys = the curves, exact or on a beat pulse within 0.2 mm, --bake: LINEAR keys at --fps),
 // .bvh and .fbx (baked at --fps), .json (the curves JSON of io/curves_json.h: beats, key poses, curve
 // parameters, readable back by --keyposes). Every output is computed and written into a hidden
 // staging folder beside its target first; only when all of them succeeded are they renamed into
@@ -355,7 +355,7 @@ void setup_generate(CLI::App& app) {
   cmd->add_option("--fps", o->fps, "Frame rate of baked outputs (.bvh, .fbx, --bake)")->capture_default_str();
   cmd->add_option("--bpm", o->bpm, "Use this tempo instead of estimating it");
   cmd->add_option("--beats", o->beats, "Use these beat times (one per line, seconds) instead of tracking");
-  cmd->add_flag("--bake", o->bake, "glTF: LINEAR keys at --fps instead of the exact CUBICSPLINE curves");
+  cmd->add_flag("--bake", o->bake, "glTF: LINEAR keys at --fps instead of the CUBICSPLINE curves");
   cmd->add_option("--preview", o->preview, "Also render an MP4 preview with the song (and FILE.keyposes.png)");
   cmd->add_option("--also", o->also, "One more output of the same dance (any of the formats); repeat for more")
       ->expected(1)

@@ -87,13 +87,14 @@ struct GenerateOptions {
   bool cleanup = true;                    // false: [--no-cleanup] the model's raw curves
   double max_key_bpm = 135;               // [--max-key-bpm] key poses on every k-th beat above this tempo; 0: every beat
   double energy = 1;                      // [--energy] the key poses' calibrated key speed times this, in [0.25, 4]
+  double pulse = -1;                      // [--pulse] the beat pulse's depth on any key grid, in [0, 0.9]; < 0: the model's
   std::filesystem::path keyposes;         // [--keyposes] an (edited) dance's .json: its beats and key poses
 };
 
 // How Dance::save writes (the flag in brackets).
 struct SaveOptions {
   std::string rig = "smpl";  // [--rig] joint names: smpl, mixamo, unreal or unity (docs/FORMATS.md)
-  bool bake = false;         // [--bake] glTF of an uncleaned dance: LINEAR keys at the fps, not the exact curves
+  bool bake = false;         // [--bake] glTF of an uncleaned dance: LINEAR keys at the fps, not the curves' CUBICSPLINE keys
 };
 
 inline constexpr int kNumJoints = 24;
@@ -109,7 +110,8 @@ class DANCEFORMER_API Dance {
   ~Dance();
 
   // Writes the dance; the format from the extension, as `danceformer generate -o`: .glb / .gltf
-  // (cleaned: LINEAR keys at every frame; no cleanup: CUBICSPLINE keys, the exact curves),
+  // (cleaned: LINEAR keys at every frame; no cleanup: CUBICSPLINE keys, the curves: exact, or on
+  // a beat pulse within 0.2 mm),
   // .fbx, .bvh (every frame), .json (beats, key poses, curves: the file to edit for keyposes).
   // The file is written atomically. Throws UsageError (extension, rig), OutputError.
   void save(const std::filesystem::path& path, const SaveOptions& options = {}) const;

@@ -206,6 +206,7 @@ Dance generate(const fs::path& song, const GenerateOptions& options) {
     po.cleanup = options.cleanup;
     po.max_key_bpm = options.max_key_bpm;
     po.energy_scale = options.energy;
+    po.pulse_depth = options.pulse;
     df::pipeline::check_options(po);
     if (song.empty()) throw df::usage_error("generate: no song given");
     // The model (the last one kept) beside the decoding, its errors first, as the command.

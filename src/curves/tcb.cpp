@@ -152,6 +152,11 @@ std::string RawCurves::validation_error() const {
       return os.str();
     }
   }
+  if (!pb.empty() && (pb.front() < beat_times_s.front() || pb.back() > beat_times_s.back())) {
+    os << "pulse beats " << pb.front() << " .. " << pb.back() << " s reach outside the key poses' " << beat_times_s.front()
+       << " .. " << beat_times_s.back() << " s";
+    return os.str();
+  }
   if (pulse.depth > 0 && pb.size() < 3) {
     os << "a pulse of depth " << pulse.depth << " needs at least 3 pulse beats, has " << pb.size();
     return os.str();
@@ -423,7 +428,9 @@ std::vector<std::pair<double, int>> pulse_track_times(const Curves& curves, int 
   const BeatPulse& pulse = curves.raw().pulse;
   std::vector<std::pair<double, int>> keys;  // (time, segment)
   for (const auto& [tau, k] : track_times(curves, first, count, false)) {
-    const double t = pulse_time_of(pulse, tau, curves.start_s(), curves.end_s());
+    // Outside the pulse's span the clock is t (and w maps the span onto itself).
+    const auto& pb = pulse.beat_times_s;
+    const double t = tau <= pb.front() || tau >= pb.back() ? tau : pulse_time_of(pulse, tau, pb.front(), pb.back());
     const double tf = float_times ? to_float_time(t) : t;
     if (keys.empty() || tf > keys.back().first) keys.emplace_back(tf, k);
   }
@@ -433,7 +440,7 @@ std::vector<std::pair<double, int>> pulse_track_times(const Curves& curves, int 
   for (long f = static_cast<long>(std::ceil(curves.start_s() / step)); f * step < curves.end_s(); ++f) {
     const double t = float_times ? to_float_time(f * step) : f * step;
     while (next < keys.size() && keys[next].first <= t + gap) out.push_back(keys[next++]);
-    if (t - out.back().first > gap && (next == keys.size() || keys[next].first - t > gap))
+    if ((out.empty() || t - out.back().first > gap) && (next == keys.size() || keys[next].first - t > gap))
       out.emplace_back(t, curves.segment_of(pulse.curve_time_s(t)));
   }
   while (next < keys.size()) out.push_back(keys[next++]);

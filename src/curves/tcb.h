@@ -5,7 +5,7 @@
 //   df::curves::Curves curves(raw);             // precomputed knots and tangents
 //   df::motion::Pose p = curves.pose_at(12.5);  // any time, seconds
 //   df::motion::MotionClip clip = curves.sample(30.0);
-//   df::motion::Keyframes keys = curves.to_keyframes();  // CUBICSPLINE, exact
+//   df::motion::Keyframes keys = curves.to_keyframes();  // CUBICSPLINE: exact (on a beat pulse within 0.2 mm)
 //
 // The 99 curves are the root translation (x, y, z, metres) and, per SMPL joint in SMPL order,
 // the local rotation quaternion components (x, y, z, w): curve 3 + 4 * joint + component.
@@ -90,7 +90,9 @@ inline TcbParams default_params() { return {0, 0, 0, 1.0 / 3.0, 0, 2.0 / 3.0, 0}
 // pulse beats the music's (keys on every 2nd of them), so that the dance still marks every beat.
 inline constexpr double kMaxPulseDepth = 0.9;  // w' >= 0.1: the motion never stops
 struct BeatPulse {
-  std::vector<double> beat_times_s;  // finite, >= 0, strictly increasing; >= 3 when depth > 0
+  // Finite, strictly increasing, within the curves' [first, last] key time; >= 3 when depth > 0.
+  // A key inside the pulse's span that is not a pulse beat is played where the clock puts it.
+  std::vector<double> beat_times_s;
   double depth = 0;                  // [0, kMaxPulseDepth]; 0: no pulse (w(t) = t)
   bool active() const { return depth > 0 && beat_times_s.size() >= 3; }
   // w(t) and w'(t) above.
@@ -121,8 +123,8 @@ struct RawCurves {
   // segment_keys when it is not empty), a
   // non-finite or non-unit key pose, tension / continuity / bias outside [-1, 1], u1 / u2 not
   // ordered in (0, 1) with the margin kKnotMargin, d1 / d2 not finite, a pulse depth outside
-  // [0, kMaxPulseDepth], pulse beats not finite / negative / not increasing, or fewer than 3 of
-  // them for a depth above 0.
+  // [0, kMaxPulseDepth], pulse beats not finite / negative / not increasing, outside [first,
+  // last beat], or fewer than 3 of them for a depth above 0.
   std::string validation_error() const;
   // Throws df::input_error("<source>: <problem>") when invalid.
   void validate(const std::string& source) const;

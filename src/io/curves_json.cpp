@@ -57,7 +57,7 @@ std::string curves_to_json(const curves::RawCurves& raw) {
   if (!e.empty()) throw internal_error("curves_to_json: invalid curves: ", e);
   json j;
   j["format"] = kCurvesFormat;
-  j["version"] = kCurvesVersion;
+  j["version"] = raw.pulse.depth > 0 ? kCurvesVersion : 1;
   j["units"] = {{"time", "s"}, {"root_translation", "m"}, {"rotation", "unit quaternion xyzw"}};
   json names = json::array();
   for (int c = 0; c < curves::kNumCurves; ++c) names.push_back(curves::curve_name(c));
@@ -103,8 +103,8 @@ curves::RawCurves curves_from_json(const std::string& text, const std::string& s
       throw std::runtime_error(std::string("\"format\" is not \"") + kCurvesFormat + "\"");
     }
     const json& ver = field(j, "version", "the document");
-    if (!ver.is_number_integer() || ver.get<int>() != kCurvesVersion) {
-      throw std::runtime_error("unsupported \"version\" " + ver.dump() + " (this build reads " +
+    if (!ver.is_number_integer() || ver.get<int>() < 1 || ver.get<int>() > kCurvesVersion) {
+      throw std::runtime_error("unsupported \"version\" " + ver.dump() + " (this build reads 1 to " +
                                std::to_string(kCurvesVersion) + ")");
     }
     const json& beats = array_of(field(j, "beat_times_s", "the document"), -1, "beat_times_s");

@@ -13,7 +13,9 @@
 namespace df::io {
 
 inline constexpr const char* kCurvesFormat = "danceformer.curves";
-inline constexpr int kCurvesVersion = 1;
+// Version 2 adds the beat pulse ("pulse"); a file without one is written as version 1, so that
+// older readers keep reading it and refuse, rather than play unpulsed, one that has it.
+inline constexpr int kCurvesVersion = 2;
 
 // Serialises (doubles with round-trip precision). Throws internal_error when `raw` is invalid.
 std::string curves_to_json(const curves::RawCurves& raw);

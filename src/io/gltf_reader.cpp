@@ -183,8 +183,8 @@ std::vector<Sampler> read_samplers(const tinygltf::Model& model, const tinygltf:
   return samplers;
 }
 
-// The frame rate: the keys' rate when every key lies on a uniform grid, else (the exact curves
-// of `generate --no-cleanup`: a key per beat) 60 fps, generate's default.
+// The frame rate: the keys' rate when every key lies on a uniform grid, else (the curves of
+// `generate --no-cleanup`: a key per knot) 60 fps, generate's default.
 double frame_rate_of(const std::set<double>& all_times) {
   double fps = 60.0;
   if (all_times.size() >= 2) {

@@ -22,7 +22,8 @@ OutKind out_kind(const std::filesystem::path& p) {
 void write_output(const Dance& d, const std::filesystem::path& path, const ExportOptions& options) {
   switch (out_kind(path)) {
     case OutKind::kGltf:
-      // Exact for what is written: the curves' own CUBICSPLINE keys (--no-cleanup), or, for the
+      // What is written: the curves' own CUBICSPLINE keys (--no-cleanup; exact, or on a beat
+      // pulse within 0.2 mm: curves::Curves::to_keyframes), or, for the
       // cleaned motion (a dense motion: the cleaned samples at --fps), LINEAR keys at every
       // frame, the same keys as --bake and the same frames as the .bvh (docs/CLEANUP.md).
       if (d.frames_model || options.bake || d.cleanup)

@@ -20,7 +20,8 @@ struct ExportOptions {
 
 // Writes the dance to `path` in the format of its extension:
 //   .glb / .gltf: the cleaned (dense) motion as LINEAR keys at every frame; with no cleanup the
-//     exact curves as CUBICSPLINE keys (or, with `bake`, LINEAR keys at the fps); the
+//     curves as CUBICSPLINE keys, exact (on a beat pulse: curves::Curves::to_keyframes, within
+//     0.2 mm) (or, with `bake`, LINEAR keys at the fps); the
 //     Curve-to-Frames frames as LINEAR keys;
 //   .bvh, .fbx: the dense motion, LINEAR keys at every frame;
 //   .json: the curves JSON (io/curves_json.h: beats, key poses, curve parameters; the file to

@@ -72,7 +72,8 @@ BeatPlan plan_beats(const audio::Audio& audio, const audio::FrameAnalysis& fa, c
   BeatPlan p;
   if (in.edited) {
     p.keys = in.edited->beat_times_s;
-    p.music_beats = p.keys;
+    // The music's beats: the file's pulse beats when it has a pulse (a coarse grid), else its keys.
+    p.music_beats = in.edited->pulse.active() ? in.edited->pulse.beat_times_s : p.keys;
     if (p.keys.back() > audio.duration_s + kEditedEndSlackS)
       throw input_error(in.edited_source, ": its key poses run to ", p.keys.back(), " s, past the end of the song ",
                         song, " (", audio.duration_s,

@@ -142,7 +142,14 @@ curves::Curves two_stage_curves(const model::Generator& gen, const std::vector<d
   if (hold_first && !raw.segments.empty()) flatten(raw.segments.front());
   if (hold_last && !raw.segments.empty()) flatten(raw.segments.back());
   const double depth = pulse_depth >= 0 ? pulse_depth : gen.config().energy.pulse_depth_for(key_every);
-  if (depth > 0 && music_beats_s.size() >= 3) raw.pulse = {music_beats_s, depth};
+  if (depth > 0) {
+    // The pulse's beats: the music's within the keys' span (the last key may sit 1 ms before a
+    // beat at the song's very end).
+    std::vector<double> beats;
+    for (double b : music_beats_s)
+      if (b >= key_times.front() && b <= key_times.back()) beats.push_back(b);
+    if (beats.size() >= 3) raw.pulse = {std::move(beats), depth};
+  }
   raw.validate(what);
   curves::Curves c = grounded_curves(std::move(raw));
   t.curves_s = seconds_since(t0);

@@ -68,7 +68,7 @@ struct Holds {
 // its targets times energy_scale (`generate --energy`); `energy`, when given, receives its gains
 // (1 without a calibration and a scale of 1). key_every: the keys sit on every key_every-th
 // music beat (key_times.h key_grid; stage 2's offset gain for such segments, generator.h).
-// music_beats_s: the beats the keys were taken from (inside the keys' span), the beats of the
+// music_beats_s: the beats the keys were taken from (those inside the keys' span), the beats of the
 // dance's pulse (curves/tcb.h BeatPulse) of depth pulse_depth; pulse_depth < 0: the model's for
 // the grid (model::EnergyCalibration::pulse_depth_for(key_every): on a coarse grid only). No
 // pulse with fewer than 3 music beats or a depth of 0.

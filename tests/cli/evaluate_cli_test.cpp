@@ -550,11 +550,13 @@ TEST(evaluate_cli_test, calibrate_fits_the_coarse_beat_pulse) {
       rounds.emplace_back(d, m);
       target = t;
     }
-    std::sscanf(line.c_str(), "calibrate: coarse beat pulse depth %lf: BC - chance %lf (", &kept, &kept_margin);
+    if (line.find("without a pulse") != std::string::npos)
+      EXPECT_EQ(std::sscanf(line.c_str(), "calibrate: coarse beat pulse depth %lf: BC - chance %lf (", &kept, &kept_margin),
+                2)
+          << line;
   }
   ASSERT_GE(rounds.size(), 1u) << fit.err;
   ASSERT_FALSE(std::isnan(kept)) << fit.err;
-  EXPECT_NE(fit.err.find("target " + std::to_string(target).substr(0, 6)), std::string::npos) << fit.err;
   EXPECT_EQ(rounds[0].first, 0.0);
   double smallest_meeting = NAN;
   for (const auto& [d, m] : rounds) {
@@ -565,12 +567,19 @@ TEST(evaluate_cli_test, calibrate_fits_the_coarse_beat_pulse) {
   if (rounds[0].second >= target) {
     EXPECT_EQ(rounds.size(), 1u) << fit.err;
     EXPECT_EQ(kept, 0.0);
-  } else if (rounds.size() > 2) {
+  } else if (rounds.size() == 2) {  // even the largest depth short of the target: it is kept, and said
+    EXPECT_EQ(rounds[1].first, 0.9);
+    EXPECT_LT(rounds[1].second, target);
+    EXPECT_EQ(kept, 0.9);
+    EXPECT_NE(fit.err.find("the target not met at the largest depth, 0.9, kept"), std::string::npos) << fit.err;
+  } else {
     EXPECT_NEAR(kept, smallest_meeting, 1e-4) << fit.err;
     // The bisection's last lower bound: within 0.9 / 128 below, short of the target.
     bool bracketed = false;
     for (const auto& [d, m] : rounds) bracketed |= d < kept && d >= kept - 0.9 / 128 - 1e-4 && m < target;
     EXPECT_TRUE(bracketed) << fit.err;
+    EXPECT_EQ(rounds.size(), 9u) << fit.err;  // 0, 0.9, then 7 halvings
+    EXPECT_GE(kept_margin, target);
   }
   const double stored = df::model::read_model_file(fx.dir / "pulse.dfm").config.energy.coarse_pulse_depth;
   EXPECT_NEAR(stored, kept, 5e-5);

@@ -18,6 +18,7 @@ TEST(curves_json_test, round_trips_exactly) {
   // Without a pulse the document has no "pulse"; with one it round-trips.
   df::io::write_curves_json(dir / "plain.json", raw);
   EXPECT_FALSE(nlohmann::json::parse(df::test::read_text(dir / "plain.json")).contains("pulse"));
+  EXPECT_EQ(nlohmann::json::parse(df::test::read_text(dir / "plain.json"))["version"], 1);
   EXPECT_EQ(df::io::read_curves_json(dir / "plain.json").pulse.depth, 0.0);
   raw.pulse.beat_times_s = {raw.beat_times_s[0], 0.1 + raw.beat_times_s[0], raw.beat_times_s[1] + 1.0 / 3};
   raw.pulse.depth = 0.2320312;
@@ -48,7 +49,7 @@ TEST(curves_json_test, round_trips_exactly) {
   // The document names its format, version, curves and parameter order.
   const auto j = nlohmann::json::parse(df::test::read_text(dir / "c.json"));
   EXPECT_EQ(j["format"], "danceformer.curves");
-  EXPECT_EQ(j["version"], 1);
+  EXPECT_EQ(j["version"], 2);  // with a pulse
   EXPECT_EQ(j["curves"].size(), 99u);
   EXPECT_EQ(j["curves"][3], "Pelvis.rotation.x");
   EXPECT_EQ(j["parameters"][4], "d1");
@@ -78,8 +79,9 @@ TEST(curves_json_test, bad_documents_get_errors_naming_the_problem) {
   EXPECT_NE(error_of("{not json").find("bad.json: not valid JSON"), std::string::npos);
   EXPECT_NE(error_of(edited([](auto& j) { j["format"] = "danceformer.motion"; })).find("format"),
             std::string::npos);
-  EXPECT_NE(error_of(edited([](auto& j) { j["version"] = 2; })).find("unsupported \"version\" 2"),
+  EXPECT_NE(error_of(edited([](auto& j) { j["version"] = 3; })).find("unsupported \"version\" 3 (this build reads 1 to 2)"),
             std::string::npos);
+  EXPECT_NE(error_of(edited([](auto& j) { j["version"] = 0; })).find("unsupported \"version\" 0"), std::string::npos);
   EXPECT_NE(error_of(edited([](auto& j) { j.erase("segments"); })).find("no \"segments\""),
             std::string::npos);
   EXPECT_NE(error_of(edited([](auto& j) { j["segments"][0].erase(5); }))

@@ -480,6 +480,8 @@ TEST(tcb_test, a_beat_pulse_slows_the_curves_on_its_beats_along_the_same_path) {
       {"pulse beat 3 time", [](RawCurves& r) { r.pulse.beat_times_s[3] = r.pulse.beat_times_s[2]; }},
       {"pulse beat 0 time -1", [](RawCurves& r) { r.pulse.beat_times_s[0] = -1; }},
       {"needs at least 3 pulse beats, has 2", [](RawCurves& r) { r.pulse.beat_times_s.resize(2); }},
+      {"reach outside the key poses'", [](RawCurves& r) { r.pulse.beat_times_s.front() -= 0.05; }},
+      {"reach outside the key poses'", [](RawCurves& r) { r.pulse.beat_times_s.push_back(r.beat_times_s.back() + 0.1); }},
   };
   for (const auto& [expect, mutate] : cases) {
     RawCurves r = raw;
@@ -490,4 +492,54 @@ TEST(tcb_test, a_beat_pulse_slows_the_curves_on_its_beats_along_the_same_path) {
   none.pulse.beat_times_s.clear();
   none.pulse.depth = 0;
   EXPECT_EQ(none.validation_error(), "");
+}
+
+// The pulse's extremes: exactly 3 pulse beats (an ease-in and an ease-out interval only), the
+// largest depth (the clock still runs forward, at 0.1 on the beat), the keys at double
+// precision, and a key span that the pulse covers only in part.
+TEST(tcb_test, a_beat_pulse_at_its_extremes_keeps_time_and_runs_forward) {
+  for (const double depth : {0.9, 0.3}) {
+    BeatPulse p;
+    p.beat_times_s = {1.0, 1.5, 2.25};
+    p.depth = depth;
+    ASSERT_TRUE(p.active());
+    EXPECT_NEAR(p.curve_time_s(1.5), 1.5, 1e-12);
+    EXPECT_NEAR(p.curve_rate(1.5), 1 - depth, 1e-12);
+    for (double b : {1.0, 2.25}) EXPECT_NEAR(p.curve_rate(b), 1.0, 1e-12);
+    double prev = 0.9, min_rate = 2, integral = 0;
+    const int n = 20000;
+    for (int i = 0; i <= n; ++i) {
+      const double t = 0.9 + 1.5 * i / n, w = p.curve_time_s(t);
+      EXPECT_GE(w, prev);
+      prev = w;
+      min_rate = std::min(min_rate, p.curve_rate(t));
+      if (t > 1.0 && t <= 1.5) integral += p.curve_rate(t) * 1.5 / n;
+    }
+    EXPECT_NEAR(min_rate, 1 - depth, 1e-6);
+    EXPECT_NEAR(integral, 0.5, 1e-3);  // the interval's duration kept
+    // Its derivative is continuous at the middle beat (both intervals flat there).
+    EXPECT_NEAR(p.curve_rate(1.5 - 1e-4), p.curve_rate(1.5 + 1e-4), 1e-5);
+  }
+  // Pulse beats over part of the keys' span: the curves outside it are the unpulsed ones, and
+  // the keyframes (double-precision times) reproduce the played curves.
+  std::mt19937 rng(5);
+  df::test::RandomCurveSpec spec;
+  spec.num_beats = 6;
+  RawCurves raw = df::test::random_curves(rng, spec);
+  const Curves plain(raw);
+  raw.pulse.depth = 0.9;
+  for (int k = 1; k + 1 < raw.num_keys(); ++k) raw.pulse.beat_times_s.push_back(raw.beat_times_s[k]);
+  ASSERT_EQ(raw.validation_error(), "");
+  const Curves pulsed(raw);
+  const double before = (raw.beat_times_s[0] + raw.beat_times_s[1]) / 2;
+  EXPECT_EQ(pulsed.value(7, before), plain.value(7, before));
+  const df::motion::Keyframes kf = pulsed.to_keyframes(false);
+  ASSERT_EQ(kf.validation_error(), "");
+  EXPECT_EQ(kf.root_translation_m.times_s.front(), raw.beat_times_s.front());
+  EXPECT_EQ(kf.root_translation_m.times_s.back(), raw.beat_times_s.back());
+  double worst = 0;
+  for (double t = pulsed.start_s(); t < pulsed.end_s(); t += 0.0123)
+    worst = std::max(worst, std::abs(gltf_cubic(kf.root_translation_m, t, [](const Vec3& v) { return v.y; }) -
+                                     pulsed.pose_at(t).root_translation_m.y));
+  EXPECT_LT(worst, 3e-4);
 }

@@ -583,9 +583,22 @@ TEST(config_test, json_round_trip_and_validation) {
   EXPECT_EQ(model_config_from_json_text(to_json_text(og), "t").energy.offset_gain, 1.57);
   EXPECT_EQ(model_config_from_json_text(to_json_text(og), "t").energy.coarse_offset_gain, 3.11);
   EXPECT_EQ(eb.energy.coarse_offset_gain, 1.0);
+  // The coarse beat pulse: the same (absent 0), and only on a coarse grid.
+  EXPECT_EQ(eb.energy.coarse_pulse_depth, 0.0);
+  EXPECT_EQ(to_json_text(e).find("coarse_pulse_depth"), std::string::npos);
+  og.energy.coarse_pulse_depth = 0.232;
+  EXPECT_NE(to_json_text(og).find(R"("coarse_pulse_depth":0.232)"), std::string::npos) << to_json_text(og);
+  const ModelConfig pb = model_config_from_json_text(to_json_text(og), "t");
+  EXPECT_EQ(pb.energy.coarse_pulse_depth, 0.232);
+  EXPECT_EQ(pb.energy.pulse_depth_for(1), 0.0);
+  EXPECT_EQ(pb.energy.pulse_depth_for(2), 0.232);
   for (auto breaks : {+[](EnergyCalibration& c) { c.exponent = -1; }, +[](EnergyCalibration& c) { c.max_gain = 0.5; },
                       +[](EnergyCalibration& c) { c.offset_gain = 0.1; }, +[](EnergyCalibration& c) { c.offset_gain = 5; },
                       +[](EnergyCalibration& c) { c.coarse_offset_gain = 4.5; },
+                      +[](EnergyCalibration& c) { c.coarse_pulse_depth = 0.95; },
+                      +[](EnergyCalibration& c) { c.coarse_pulse_depth = -0.1; },
+                      +[](EnergyCalibration& c) { c.coarse_pulse_depth = std::nan(""); },
+                      +[](EnergyCalibration& c) { c.coarse_pulse_depth = 0.2, c.pairs = 0; },
                       +[](EnergyCalibration& c) { c.log_scale = std::nan(""); }}) {
     ModelConfig x = e;
     breaks(x.energy);

@@ -178,6 +178,13 @@ def test_options(tmp_path):
         return np.linalg.norm(np.diff(p[::30], axis=0), axis=2).mean()
 
     assert beat_motion(e) > 1.2 * beat_motion(one)
+    # --pulse: the same dance as the command, another than the model's own.
+    p = danceformer.generate(SONG, seed=1, pulse=0.5)
+    p.save(tmp_path / "api_p.bvh")
+    r = run_cli("generate", SONG, "--seed", 1, "--pulse", 0.5, "-o", tmp_path / "cli_p.bvh")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "api_p.bvh").read_bytes() == (tmp_path / "cli_p.bvh").read_bytes()
+    assert not np.array_equal(p.joint_positions(fps=60), one.joint_positions(fps=60))
 
 
 def test_an_unedited_key_pose_file_gives_the_same_dance(dance, tmp_path):
@@ -206,6 +213,8 @@ def test_bad_input_raises_the_commands_errors(dance, tmp_path):
     assert isinstance(e.value, danceformer.UsageError) and e.value.exit_code == 1
     with pytest.raises(danceformer.UsageError, match=r"^--energy must be in \[0.25, 4\], got 0$"):
         danceformer.generate(SONG, energy=0)
+    with pytest.raises(danceformer.UsageError, match=r"^--pulse must be in \[0, 0.9\], got 0.95$"):
+        danceformer.generate(SONG, pulse=0.95)
     (tmp_path / "k.json").write_text("{}")
     with pytest.raises(danceformer.UsageError, match="--keyposes keeps the file's"):
         danceformer.generate(SONG, energy=2, keyposes=tmp_path / "k.json")
