@@ -550,10 +550,11 @@ TEST(evaluate_cli_test, calibrate_fits_the_coarse_beat_pulse) {
       rounds.emplace_back(d, m);
       target = t;
     }
-    if (line.find("without a pulse") != std::string::npos)
+    if (line.find("without a pulse") != std::string::npos) {
       EXPECT_EQ(std::sscanf(line.c_str(), "calibrate: coarse beat pulse depth %lf: BC - chance %lf (", &kept, &kept_margin),
                 2)
           << line;
+    }
   }
   ASSERT_GE(rounds.size(), 1u) << fit.err;
   ASSERT_FALSE(std::isnan(kept)) << fit.err;

@@ -425,8 +425,9 @@ TEST(tcb_test, a_beat_pulse_slows_the_curves_on_its_beats_along_the_same_path) {
     for (double side : {-1e-5, 1e-5})
       EXPECT_NEAR(p.curve_rate(b[i] + side), end ? 1.0 : 0.6, 1e-7) << i;  // flat: no kink
     // Halfway: 1 + depth, in the first and last interval 1 - depth g(1/2), g(1/2) = -0.4375.
-    if (i + 1 < b.size())
+    if (i + 1 < b.size()) {
       EXPECT_NEAR(p.curve_rate((b[i] + b[i + 1]) / 2), i == 0 || i + 2 == b.size() ? 1.175 : 1.4, 1e-12) << i;
+    }
     for (int c = 0; c < kNumCurves; c += 7) EXPECT_NEAR(pulsed.value(c, b[i]), plain.value(c, b[i]), 1e-12);
   }
   // Outside the pulse beats (after the last): the clock is t.
@@ -445,7 +446,9 @@ TEST(tcb_test, a_beat_pulse_slows_the_curves_on_its_beats_along_the_same_path) {
     EXPECT_NEAR((p.curve_time_s(t + 1e-6) - p.curve_time_s(t - 1e-6)) / 2e-6, p.curve_rate(t), 1e-5);
     for (int c : {0, 1, rotation_curve(16, 2)}) {
       EXPECT_NEAR(pulsed.value(c, t), plain.value(c, w), 1e-12);
-      if (std::abs(t - w) > 1e-4) EXPECT_NE(pulsed.value(c, t), plain.value(c, t));
+      if (std::abs(t - w) > 1e-4) {
+        EXPECT_NE(pulsed.value(c, t), plain.value(c, t));
+      }
       EXPECT_NEAR(pulsed.derivative(c, t), plain.derivative(c, w) * p.curve_rate(t), 1e-9);
     }
   }
