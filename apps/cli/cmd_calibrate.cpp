@@ -227,6 +227,15 @@ SecantFit fit_limb_speed(df::model::ModelFile& file, const std::string& source,
   return fit;
 }
 
+// The key grid `generate` would give a pair's beats at --max-key-bpm (pipeline/key_times.h
+// key_grid): 1 every beat, k > 1 every k-th beat, 0 a coarser grid of fewer than 2 keys (which the
+// coarse fits below leave out, as generate would key that song on cover keys only).
+int pair_key_every(const df::data::PairRecord& p, double max_key_bpm) {
+  int every = 1;
+  df::pipeline::key_grid(p.beat_times_s, max_key_bpm, &every);
+  return every == 1 || df::data::key_grid_beats(p.beat_times_s.size(), every, 0).size() >= 2 ? every : 0;
+}
+
 // The coarse grids' offset gain (config.h EnergyCalibration::coarse_offset_gain; docs/MODEL.md
 // "Energy calibration"): the limb-speed step for the pairs that `generate` keys on a coarser grid
 // (their beats' tempo above --max-key-bpm, pipeline/key_times.h key_grid), each keyed as generate
@@ -242,12 +251,8 @@ struct CoarseFit {
 CoarseFit fit_coarse_offset_gain(df::model::ModelFile& file, const std::string& source,
                                  const std::vector<const df::data::PairRecord*>& all, const CalibrateOptions& o) {
   std::vector<LimbPair> coarse;
-  for (const auto* p : all) {
-    int every = 1;
-    df::pipeline::key_grid(p->beat_times_s, o.max_key_bpm, &every);
-    if (every > 1 && df::data::key_grid_beats(p->beat_times_s.size(), every, 0).size() >= 2)
-      coarse.push_back(limb_pair(*p, every));
-  }
+  for (const auto* p : all)
+    if (const int every = pair_key_every(*p, o.max_key_bpm); every > 1) coarse.push_back(limb_pair(*p, every));
   CoarseFit out;
   out.pairs = coarse.size();
   file.config.energy.coarse_offset_gain = 1;
@@ -298,11 +303,10 @@ PulseFit fit_coarse_pulse_depth(df::model::ModelFile& file, const std::string& s
   std::vector<const df::data::PairRecord*> every_beat;
   std::vector<std::pair<const df::data::PairRecord*, int>> coarse;
   for (const auto* p : all) {
-    int every = 1;
-    df::pipeline::key_grid(p->beat_times_s, o.max_key_bpm, &every);
+    const int every = pair_key_every(*p, o.max_key_bpm);
     if (every == 1)
       every_beat.push_back(p);
-    else if (df::data::key_grid_beats(p->beat_times_s.size(), every, 0).size() >= 2)
+    else if (every > 1)
       coarse.emplace_back(p, every);
   }
   PulseFit out;
@@ -495,7 +499,7 @@ void setup_calibrate(CLI::App& app) {
   cmd->add_option("--max-key-bpm", o->max_key_bpm,
                   std::string("The tempo above which generate keys a song on every k-th beat (its --max-key-bpm, "
                               "default ") +
-                      max_key_bpm + "): the pairs the coarse offset gain is fitted on (unused when the gain is given)");
+                      max_key_bpm + "): the pairs the coarse offset gain and beat pulse are fitted on (unused when both are given)");
   cmd->add_option("--coarse-pulse-depth", o->coarse_pulse_depth,
                   "The beat pulse generate plays a coarse key grid's dance on, in [0, 0.9] (default -1: fitted so that "
                   "the pairs above --max-key-bpm are as far above chance in beat consistency as the pairs keyed on "

@@ -406,14 +406,10 @@ std::vector<std::pair<double, int>> track_times(const Curves& curves, int first,
   return out;
 }
 
-}  // namespace
-
-namespace {
-
 // to_keyframes with a pulse. Per track: a key at every knot of its components (track_times, at
 // the time the pulse plays it: w(t) = knot, by bisection, w being increasing) with the knot's in-
 // and out-tangents, and every 1 / kPulseKeyFps s between (not within an eighth of a step of a
-// knot) with the value and derivative there; tangents in curve time times the clock's rate. Within
+// knot) with the value and derivative there (cubic_track: tangents times the clock's rate). Within
 // a piece the played curve is a cubic of the smooth w(t), so the Hermite pieces between keys err
 // by about h^4 / 384 times its fourth derivative.
 double pulse_time_of(const BeatPulse& p, double curve_time_s, double lo, double hi) {
@@ -447,11 +443,16 @@ std::vector<std::pair<double, int>> pulse_track_times(const Curves& curves, int 
   return out;
 }
 
+// One CUBICSPLINE track of the components [first, first + N) with a key at each (time, segment)
+// of `times`: each component's key (component_key) at the curve time the clock plays there, its
+// tangents times the clock's rate (without a pulse: the time itself, rate 1).
 template <typename V, int N>
-void pulse_track(const Curves& curves, int first, bool float_times, motion::Track<V>& tr) {
+void cubic_track(const Curves& curves, int first, const std::vector<std::pair<double, int>>& times, bool float_times,
+                 motion::Track<V>& tr) {
+  const BeatPulse& pulse = curves.raw().pulse;
   tr.interpolation = motion::Interpolation::kCubicSpline;
-  for (const auto& [t, k] : pulse_track_times(curves, first, N, float_times)) {
-    const double tau = curves.raw().pulse.curve_time_s(t), rate = curves.raw().pulse.curve_rate(t);
+  for (const auto& [t, k] : times) {
+    const double tau = pulse.curve_time_s(t), rate = pulse.curve_rate(t);
     const double tol = match_tolerance(t, float_times);
     double in[N], v[N], out[N];
     for (int i = 0; i < N; ++i) {
@@ -474,49 +475,18 @@ void pulse_track(const Curves& curves, int first, bool float_times, motion::Trac
   tr.values.front() = tr.values.back() = zero;  // ref: glTF 2.0 App. C: a_1 and b_n should be zero
 }
 
-motion::Keyframes pulse_keyframes(const Curves& curves, bool float_times) {
-  motion::Keyframes kf;
-  pulse_track<motion::Vec3, 3>(curves, 0, float_times, kf.root_translation_m);
-  for (int j = 0; j < motion::kNumJoints; ++j)
-    pulse_track<motion::Quat, 4>(curves, rotation_curve(j, 0), float_times, kf.rotations[j]);
-  return kf;
-}
-
 }  // namespace
 
 motion::Keyframes Curves::to_keyframes(bool float_times) const {
-  if (raw_.pulse.active()) return pulse_keyframes(*this, float_times);
+  auto times = [&](int first, int count) {
+    return raw_.pulse.active() ? pulse_track_times(*this, first, count, float_times)
+                               : track_times(*this, first, count, float_times);
+  };
   motion::Keyframes kf;
-  {
-    auto& tr = kf.root_translation_m;
-    tr.interpolation = motion::Interpolation::kCubicSpline;
-    for (const auto& [t, k] : track_times(*this, 0, 3, float_times)) {
-      const double tol = match_tolerance(t, float_times);
-      ComponentKey x = component_key(*this, k, 0, t, tol), y = component_key(*this, k, 1, t, tol),
-                   z = component_key(*this, k, 2, t, tol);
-      tr.times_s.push_back(t);
-      tr.values.push_back({x.in, y.in, z.in});
-      tr.values.push_back({x.value, y.value, z.value});
-      tr.values.push_back({x.out, y.out, z.out});
-    }
-    tr.values.front() = {};  // ref: glTF 2.0 App. C: a_1 and b_n should be zero
-    tr.values.back() = {};
-  }
+  cubic_track<motion::Vec3, 3>(*this, 0, times(0, 3), float_times, kf.root_translation_m);
   for (int j = 0; j < motion::kNumJoints; ++j) {
-    auto& tr = kf.rotations[j];
-    tr.interpolation = motion::Interpolation::kCubicSpline;
     const int first = rotation_curve(j, 0);
-    for (const auto& [t, k] : track_times(*this, first, 4, float_times)) {
-      const double tol = match_tolerance(t, float_times);
-      ComponentKey c[4];
-      for (int i = 0; i < 4; ++i) c[i] = component_key(*this, k, first + i, t, tol);
-      tr.times_s.push_back(t);
-      tr.values.push_back({c[0].in, c[1].in, c[2].in, c[3].in});
-      tr.values.push_back({c[0].value, c[1].value, c[2].value, c[3].value});
-      tr.values.push_back({c[0].out, c[1].out, c[2].out, c[3].out});
-    }
-    tr.values.front() = motion::Quat{0, 0, 0, 0};
-    tr.values.back() = motion::Quat{0, 0, 0, 0};
+    cubic_track<motion::Quat, 4>(*this, first, times(first, 4), float_times, kf.rotations[j]);
   }
   return kf;
 }

@@ -1,7 +1,7 @@
 // A prepared pair on a coarser key grid: the keys on every k-th of its beats, as `generate` keys
 // a fast song (pipeline/key_times.h key_grid). What the trainer's key grids learn from
-// (TrainOptions::key_grids) and what `calibrate` fits stage 2's coarse offset gain on
-// (model::EnergyCalibration::coarse_offset_gain). Torch-free.
+// (TrainOptions::key_grids) and what `calibrate` fits stage 2's coarse offset gain and the coarse
+// beat pulse on (model::EnergyCalibration::coarse_offset_gain, coarse_pulse_depth). Torch-free.
 //
 //   const auto beats = df::data::key_grid_beats(pair.beat_times_s.size(), 2, 0);  // 0, 2, 4, ...
 //   const df::data::KeyGridPair g = df::data::key_grid_pair(pair, beats, true);
